@@ -1,0 +1,156 @@
+"""Time-indexed reference gestures: what the character is asked to perform.
+
+A :class:`Reference` is what a motion capture (or the synthetic performer) provides: joint angles
+for the joint ("ID") mode, stick-tip positions for the hybrid ("IK + ID") mode, and the list of
+strikes the performer intended. Frames are uniformly sampled at ``rate`` (250 Hz for the captures
+this field uses); the simulator interpolates linearly to its own time step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .errors import UserError
+
+
+@dataclass(frozen=True)
+class IntendedStrikes:
+    """The strikes a reference means to play.
+
+    Attributes:
+        time: Intended impact times [s], shape (strike_count,), ascending per hand.
+        position: Intended impact points in the world frame [m], shape (strike_count, 3).
+        hand: Hand index of each strike (0 = right, 1 = left), shape (strike_count,).
+        velocity: Intended normal striking speed [m/s] (positive toward the head), shape
+            (strike_count,); NaN where unknown.
+    """
+
+    time: np.ndarray
+    position: np.ndarray
+    hand: np.ndarray
+    velocity: np.ndarray
+
+    @staticmethod
+    def empty() -> IntendedStrikes:
+        return IntendedStrikes(
+            time=np.zeros(0), position=np.zeros((0, 3)), hand=np.zeros(0, np.int32), velocity=np.zeros(0)
+        )
+
+    @property
+    def count(self) -> int:
+        return int(self.time.shape[0])
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A uniformly sampled gesture.
+
+    Attributes:
+        rate: Capture rate [Hz].
+        q: Joint angles [rad], shape (frame_count, dof_count); passive DOF hold their rest value.
+        tip: Stick-tip positions in the world frame [m], shape (frame_count, hand_count, 3).
+        butt: Stick-butt positions [m], shape (frame_count, hand_count, 3), or None.
+        strikes: The intended strikes.
+        name: A label for reports.
+        meta: Free-form provenance (performer parameters, importer options, ...).
+    """
+
+    rate: float
+    q: np.ndarray
+    tip: np.ndarray
+    butt: np.ndarray | None = None
+    strikes: IntendedStrikes = field(default_factory=IntendedStrikes.empty)
+    name: str = "reference"
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def frame_count(self) -> int:
+        return int(self.q.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Time of the last frame [s]."""
+        return (self.frame_count - 1) / self.rate
+
+    @property
+    def hand_count(self) -> int:
+        return int(self.tip.shape[1])
+
+    @property
+    def time(self) -> np.ndarray:
+        """Frame times [s], shape (frame_count,)."""
+        return np.arange(self.frame_count) / self.rate
+
+    def with_(self, **changes) -> Reference:
+        """A copy with some fields replaced."""
+        return replace(self, **changes)
+
+    def validate(self, *, dof_count: int, duration: float, source: str = "reference") -> None:
+        """Raise :class:`UserError` unless this reference can drive a run of ``duration`` seconds."""
+        if not np.isfinite(self.rate) or self.rate <= 0:
+            raise UserError(f"{source}: capture rate must be a positive number of Hz, got {self.rate}")
+        if self.q.ndim != 2 or self.q.shape[1] != dof_count:
+            raise UserError(
+                f"{source}: joint angles must have shape (frames, {dof_count}), got {tuple(self.q.shape)}"
+            )
+        if self.tip.ndim != 3 or self.tip.shape[0] != self.frame_count or self.tip.shape[2] != 3:
+            raise UserError(
+                f"{source}: tip positions must have shape ({self.frame_count}, hands, 3), got {tuple(self.tip.shape)}"
+            )
+        for label, values in (("joint angles", self.q), ("tip positions", self.tip)):
+            bad = ~np.isfinite(values.reshape(self.frame_count, -1)).all(axis=1)
+            if bad.any():
+                frames = np.flatnonzero(bad)
+                raise UserError(
+                    f"{source}: {label} contain NaN or infinite values at {frames.size} frame(s), "
+                    f"first at frame {frames[0]} (t = {frames[0] / self.rate:.4f} s)"
+                )
+        if self.frame_count < 2 or self.duration + 1e-9 < duration:
+            raise UserError(
+                f"{source}: reference lasts {max(self.duration, 0.0):.4f} s ({self.frame_count} frames at "
+                f"{self.rate:g} Hz) but the run needs {duration:.4f} s; shorten sim.duration or extend the reference"
+            )
+
+
+def smooth_stroke(
+    character,
+    *,
+    rate: float = 250.0,
+    duration: float = 2.0,
+    period: float = 0.5,
+    amplitude: tuple[float, ...] | None = None,
+) -> Reference:
+    """The built-in reference: a smooth, periodic up-and-down stroke around the rest posture.
+
+    Joint angles follow ``q_rest + amplitude · (1 − cos(2π t / period)) / 2`` (raised-cosine
+    strokes, zero velocity at the bottom and top); the tip path is the forward kinematics of those
+    angles, so both modes are asked for the same motion.
+
+    Args:
+        character: The :class:`~warp_percussion.character.Character` that plays it.
+        rate: Capture rate [Hz].
+        duration: Length [s].
+        period: Time of one up-and-down stroke [s].
+        amplitude: Per-DOF excursion from the rest posture [rad], shape (dof_count,); defaults to a
+            stroke driven by shoulder flexion, elbow and wrist.
+    """
+    from .kinematics import forward_kinematics
+
+    frames = int(round(duration * rate)) + 1
+    t = np.arange(frames) / rate
+    if amplitude is None:
+        amplitude = character.default_stroke_amplitude()
+    amp = np.asarray(amplitude, dtype=np.float64)
+    phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * t / period))
+    q = character.q_rest[None, :] + phase[:, None] * amp[None, :]
+    fk = forward_kinematics(character, q)
+    return Reference(
+        rate=rate,
+        q=q,
+        tip=fk.tip[:, None, :] if fk.tip.ndim == 2 else fk.tip,
+        butt=fk.butt[:, None, :] if fk.butt.ndim == 2 else fk.butt,
+        name="smooth-stroke",
+        meta={"period": period, "amplitude": amp.tolist()},
+    )
