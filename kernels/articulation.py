@@ -1,0 +1,319 @@
+"""Rigid-body kinematics and dynamics of a revolute kinematic tree, one Warp thread per variant.
+
+The tree's shape (parents, joint axes, which joints are actuated, which body holds each stick) is
+fixed when the kernels are built: :func:`articulation_funcs` returns ``wp.func`` s specialised for
+one :class:`Topology`, with every loop over bodies unrolled by ``wp.static``. Per-variant numbers
+(lengths, masses, inertias, gains) are read from the model arrays at run time.
+
+Conventions: body ``i`` is moved by joint ``i``; ``parents[i] < i`` (-1 is the fixed root). Body
+frame ``i`` is ``R_parent · joint_frame_i · Rot(axis_i, q_i)`` placed at
+``p_parent + R_parent · joint_offset_i``. Spatial quantities are in world-origin coordinates
+(see :mod:`.math`).
+"""
+
+
+from typing import NamedTuple
+
+import warp as wp
+
+from .math import inertia_about_origin, inertia_apply_angular, inertia_apply_linear, rotation_about_axis
+
+wp.set_module_options({"enable_backward": False})
+
+
+class Topology(NamedTuple):
+    """Compile-time shape of a character's kinematic tree.
+
+    Attributes:
+        parents: Parent body of each body (-1: the fixed root), length dof_count, ``parents[i] < i``.
+        axes: Joint axis of each joint, as (axis index 0/1/2 for x/y/z of the joint frame, sign ±1).
+        actuated: Whether each joint is driven by the controller (False: a passive DOF, e.g. the
+            grip fulcrum, which only has its spring to a rest angle).
+        stick_bodies: The body that carries each hand's stick, length hand_count.
+    """
+
+    parents: tuple[int, ...]
+    axes: tuple[tuple[int, int], ...]
+    actuated: tuple[bool, ...]
+    stick_bodies: tuple[int, ...]
+
+    @property
+    def dof_count(self) -> int:
+        return len(self.parents)
+
+    @property
+    def hand_count(self) -> int:
+        return len(self.stick_bodies)
+
+    def ancestors(self, body: int) -> "tuple[int, ...]":
+        """Bodies from ``body`` up to the root, ``body`` included."""
+        chain = []
+        while body >= 0:
+            chain.append(body)
+            body = self.parents[body]
+        return tuple(chain)
+
+    def related(self, i: int, j: int) -> bool:
+        """Whether one of bodies ``i``, ``j`` is an ancestor of the other (mass-matrix sparsity)."""
+        return i in self.ancestors(j) or j in self.ancestors(i)
+
+    def hand_dofs(self, hand: int) -> tuple[bool, ...]:
+        """Per joint: whether it is an actuated joint that moves ``hand``'s stick (the IK unknowns)."""
+        chain = self.ancestors(self.stick_bodies[hand])
+        return tuple(self.actuated[i] and i in chain for i in range(self.dof_count))
+
+
+class ArticulationFuncs(NamedTuple):
+    """The ``wp.func`` s and local types specialised for one topology."""
+
+    vec_n: type
+    mat_nn: type
+    mat_n3: type
+    mat_3n3: type
+    forward_kinematics: wp.Function
+    stick_point: wp.Function
+    stick_jacobian: tuple[wp.Function, ...]
+    ik_jacobian: tuple[wp.Function, ...]
+    bias_forces: wp.Function
+    mass_matrix: wp.Function
+    solve_spd: wp.Function
+
+
+_FUNC_CACHE: dict[Topology, ArticulationFuncs] = {}
+
+
+def articulation_funcs(topology: Topology) -> ArticulationFuncs:
+    """Build (once per topology) the kinematics and dynamics functions for ``topology``."""
+    if topology in _FUNC_CACHE:
+        return _FUNC_CACHE[topology]
+    n = topology.dof_count
+    parents = topology.parents
+    axis_index = tuple(a for a, _ in topology.axes)
+    axis_sign = tuple(float(s) for _, s in topology.axes)
+    ancestors = tuple(topology.ancestors(i) for i in range(n))
+    related = tuple(tuple(topology.related(i, j) for j in range(n)) for i in range(n))
+    vec_n = wp.types.vector(n, dtype=float)
+    mat_nn = wp.types.matrix(shape=(n, n), dtype=float)
+    mat_n3 = wp.types.matrix(shape=(n, 3), dtype=float)
+    mat_3n3 = wp.types.matrix(shape=(3 * n, 3), dtype=float)
+
+    @wp.func
+    def body_rotation(rot_rows: mat_3n3, i: int) -> wp.mat33:
+        return wp.matrix_from_rows(rot_rows[3 * i], rot_rows[3 * i + 1], rot_rows[3 * i + 2])
+
+    @wp.func
+    def forward_kinematics(
+        # Model:
+        root_position: wp.vec3,
+        joint_offset: wp.array2d[wp.vec3],
+        joint_frame: wp.array2d[wp.mat33],
+        v: int,
+        # State in:
+        q: vec_n,
+    ):
+        """World pose of every body and world axis of every joint.
+
+        Returns:
+            rot_rows: Body rotations, rows ``3i..3i+2`` are ``R_i`` (3·dof_count, 3).
+            pos: Body origins (= joint points) [m], (dof_count, 3).
+            axis: Joint axes in world coordinates, (dof_count, 3).
+        """
+        rot_rows = mat_3n3()
+        pos = mat_n3()
+        axis = mat_n3()
+        for i in range(wp.static(n)):
+            if wp.static(parents[i] >= 0):
+                r_parent = body_rotation(rot_rows, wp.static(parents[i]))
+                p_parent = pos[wp.static(parents[i])]
+            else:
+                r_parent = wp.identity(3, dtype=float)
+                p_parent = root_position
+            r_joint = r_parent * joint_frame[v, i]
+            pos[i] = p_parent + r_parent * joint_offset[v, i]
+            axis[i] = wp.static(axis_sign[i]) * wp.vec3(
+                r_joint[0, wp.static(axis_index[i])],
+                r_joint[1, wp.static(axis_index[i])],
+                r_joint[2, wp.static(axis_index[i])],
+            )
+            r_body = r_joint * rotation_about_axis(wp.static(axis_index[i]), wp.static(axis_sign[i]), q[i])
+            rot_rows[3 * i] = r_body[0]
+            rot_rows[3 * i + 1] = r_body[1]
+            rot_rows[3 * i + 2] = r_body[2]
+        return rot_rows, pos, axis
+
+    @wp.func
+    def stick_point(rot_rows: mat_3n3, pos: mat_n3, body: int, offset: wp.vec3) -> wp.vec3:
+        """World position [m] of a point at ``offset`` [m] in the frame of ``body``."""
+        return pos[body] + body_rotation(rot_rows, body) * offset
+
+    def _make_point_jacobian(mask: tuple[bool, ...]):
+        @wp.func
+        def point_jacobian(pos: mat_n3, axis: mat_n3, point: wp.vec3):
+            """Columns ``∂point/∂q_i = a_i × (point − p_i)`` for the joints in the mask (others zero).
+
+            Returns the Jacobian's transpose, shape (dof_count, 3)."""
+            jac_t = mat_n3()
+            for i in range(wp.static(n)):
+                if wp.static(mask[i]):
+                    jac_t[i] = wp.cross(axis[i], point - pos[i])
+            return jac_t
+
+        return point_jacobian
+
+    @wp.func
+    def bias_forces(
+        # Model:
+        gravity: wp.vec3,
+        body_mass: wp.array2d[float],
+        body_com: wp.array2d[wp.vec3],
+        body_inertia: wp.array2d[wp.mat33],
+        v: int,
+        # State in:
+        qd: vec_n,
+        rot_rows: mat_3n3,
+        pos: mat_n3,
+        axis: mat_n3,
+    ):
+        """Recursive Newton–Euler bias ``c(q, q̇)``: Coriolis, centrifugal and gravity torques [N·m].
+
+        Also returns the bodies' spatial inertias about the origin (mass, first moment rows,
+        inertia rows), which the mass matrix reuses.
+        """
+        mass = vec_n()
+        first_moment = mat_n3()
+        inertia_rows = mat_3n3()
+        vel_w = mat_n3()
+        vel_v = mat_n3()
+        acc_w = mat_n3()
+        acc_v = mat_n3()
+        force_n = mat_n3()
+        force_f = mat_n3()
+        for i in range(wp.static(n)):
+            r_body = body_rotation(rot_rows, i)
+            m = body_mass[v, i]
+            com = pos[i] + r_body * body_com[v, i]
+            inertia_o = inertia_about_origin(m, com, r_body * body_inertia[v, i] * wp.transpose(r_body))
+            mass[i] = m
+            first_moment[i] = m * com
+            inertia_rows[3 * i] = inertia_o[0]
+            inertia_rows[3 * i + 1] = inertia_o[1]
+            inertia_rows[3 * i + 2] = inertia_o[2]
+            # joint motion S_i q̇_i with S_i = (a_i, p_i × a_i)
+            s_w = axis[i]
+            s_v = wp.cross(pos[i], axis[i])
+            jw = s_w * qd[i]
+            jv = s_v * qd[i]
+            if wp.static(parents[i] >= 0):
+                pw = vel_w[wp.static(parents[i])]
+                pv = vel_v[wp.static(parents[i])]
+                paw = acc_w[wp.static(parents[i])]
+                pav = acc_v[wp.static(parents[i])]
+            else:
+                pw = wp.vec3(0.0)
+                pv = wp.vec3(0.0)
+                paw = wp.vec3(0.0)
+                pav = -gravity
+            w = pw + jw
+            vv = pv + jv
+            # a_i = a_parent + v_i ×m (S_i q̇_i)
+            aw = paw + wp.cross(w, jw)
+            av = pav + wp.cross(w, jv) + wp.cross(vv, jw)
+            vel_w[i] = w
+            vel_v[i] = vv
+            acc_w[i] = aw
+            acc_v[i] = av
+            # f_i = I a + v ×f (I v)
+            iv_n = inertia_apply_angular(m * com, inertia_o, w, vv)
+            iv_f = inertia_apply_linear(m, m * com, w, vv)
+            force_n[i] = (
+                inertia_apply_angular(m * com, inertia_o, aw, av) + wp.cross(w, iv_n) + wp.cross(vv, iv_f)
+            )
+            force_f[i] = inertia_apply_linear(m, m * com, aw, av) + wp.cross(w, iv_f)
+        bias = vec_n()
+        for k in range(wp.static(n)):
+            i = wp.static(n - 1 - k)
+            bias[i] = wp.dot(axis[i], force_n[i]) + wp.dot(wp.cross(pos[i], axis[i]), force_f[i])
+            if wp.static(parents[i] >= 0):
+                force_n[wp.static(parents[i])] = force_n[wp.static(parents[i])] + force_n[i]
+                force_f[wp.static(parents[i])] = force_f[wp.static(parents[i])] + force_f[i]
+        return bias, mass, first_moment, inertia_rows
+
+    @wp.func
+    def mass_matrix(mass: vec_n, first_moment: mat_n3, inertia_rows: mat_3n3, pos: mat_n3, axis: mat_n3) -> mat_nn:
+        """Joint-space mass matrix ``M(q)`` [kg·m²] by composite rigid bodies (armature not included)."""
+        for k in range(wp.static(n)):
+            i = wp.static(n - 1 - k)
+            if wp.static(parents[i] >= 0):
+                p = wp.static(parents[i])
+                mass[p] = mass[p] + mass[i]
+                first_moment[p] = first_moment[p] + first_moment[i]
+                for r in range(3):
+                    inertia_rows[3 * p + r] = inertia_rows[3 * p + r] + inertia_rows[3 * i + r]
+        m_out = mat_nn()
+        for j in range(wp.static(n)):
+            inertia_o = wp.matrix_from_rows(inertia_rows[3 * j], inertia_rows[3 * j + 1], inertia_rows[3 * j + 2])
+            s_w = axis[j]
+            s_v = wp.cross(pos[j], axis[j])
+            f_n = inertia_apply_angular(first_moment[j], inertia_o, s_w, s_v)
+            f_f = inertia_apply_linear(mass[j], first_moment[j], s_w, s_v)
+            for a in range(wp.static(len(ancestors[j]))):
+                i = wp.static(ancestors[j][a])
+                value = wp.dot(axis[i], f_n) + wp.dot(wp.cross(pos[i], axis[i]), f_f)
+                m_out[i, j] = value
+                m_out[j, i] = value
+        return m_out
+
+    @wp.func
+    def solve_spd(a: mat_nn, b: vec_n) -> vec_n:
+        """Solve ``a x = b`` for a symmetric positive-definite ``a`` by LDLᵀ, skipping the entries
+        that the tree's sparsity makes zero."""
+        low = mat_nn()
+        diag = vec_n()
+        for j in range(wp.static(n)):
+            d = a[j, j]
+            for k in range(wp.static(j)):
+                if wp.static(related[j][k]):
+                    d = d - low[j, k] * low[j, k] * diag[k]
+            diag[j] = d
+            for i in range(wp.static(j + 1), wp.static(n)):
+                if wp.static(related[i][j]):
+                    s = a[i, j]
+                    for k in range(wp.static(j)):
+                        if wp.static(related[i][k] and related[j][k]):
+                            s = s - low[i, k] * low[j, k] * diag[k]
+                    low[i, j] = s / d
+        x = vec_n()
+        for i in range(wp.static(n)):
+            s = b[i]
+            for k in range(wp.static(i)):
+                if wp.static(related[i][k]):
+                    s = s - low[i, k] * x[k]
+            x[i] = s
+        for i in range(wp.static(n)):
+            x[i] = x[i] / diag[i]
+        for r in range(wp.static(n)):
+            i = wp.static(n - 1 - r)
+            s = x[i]
+            for k in range(wp.static(i + 1), wp.static(n)):
+                if wp.static(related[k][i]):
+                    s = s - low[k, i] * x[k]
+            x[i] = s
+        return x
+
+    funcs = ArticulationFuncs(
+        vec_n=vec_n,
+        mat_nn=mat_nn,
+        mat_n3=mat_n3,
+        mat_3n3=mat_3n3,
+        forward_kinematics=forward_kinematics,
+        stick_point=stick_point,
+        stick_jacobian=tuple(
+            _make_point_jacobian(tuple(i in topology.ancestors(b) for i in range(n))) for b in topology.stick_bodies
+        ),
+        ik_jacobian=tuple(_make_point_jacobian(topology.hand_dofs(h)) for h in range(topology.hand_count)),
+        bias_forces=bias_forces,
+        mass_matrix=mass_matrix,
+        solve_spd=solve_spd,
+    )
+    _FUNC_CACHE[topology] = funcs
+    return funcs

@@ -1,0 +1,44 @@
+"""Small math used by every kernel: axis rotations and spatial algebra in world-origin coordinates.
+
+Spatial vectors are kept as pairs of ``vec3``. A motion ``(w, v)`` is an angular velocity and the
+velocity of the body point that coincides with the world origin; a force ``(n, f)`` is a moment
+about the world origin and a force. A spatial inertia about the origin is the triple
+``(m, h, I_o)``: mass [kg], first moment ``h = m · c`` [kg·m] and rotational inertia about the
+origin [kg·m²]. Sums of such triples are the composite inertias of the mass matrix.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def rotation_about_axis(axis: int, sign: float, angle: float) -> wp.mat33:
+    """Rotation by ``sign · angle`` [rad] about coordinate axis ``axis`` (0 = x, 1 = y, 2 = z)."""
+    s = wp.sin(sign * angle)
+    c = wp.cos(sign * angle)
+    if axis == 0:
+        return wp.mat33(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+    if axis == 1:
+        return wp.mat33(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+    return wp.mat33(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+
+
+@wp.func
+def inertia_about_origin(mass: float, com: wp.vec3, inertia_com: wp.mat33) -> wp.mat33:
+    """Rotational inertia about the world origin [kg·m²] of a body whose inertia about its
+    centre of mass ``com`` [m] is ``inertia_com`` (both in world axes): the parallel-axis theorem."""
+    c2 = wp.dot(com, com)
+    return inertia_com + mass * (wp.mat33(c2, 0.0, 0.0, 0.0, c2, 0.0, 0.0, 0.0, c2) - wp.outer(com, com))
+
+
+@wp.func
+def inertia_apply_angular(h: wp.vec3, inertia_o: wp.mat33, w: wp.vec3, v: wp.vec3) -> wp.vec3:
+    """Moment part ``I_o w + h × v`` of a spatial inertia times a motion."""
+    return inertia_o * w + wp.cross(h, v)
+
+
+@wp.func
+def inertia_apply_linear(mass: float, h: wp.vec3, w: wp.vec3, v: wp.vec3) -> wp.vec3:
+    """Force part ``m v − h × w`` of a spatial inertia times a motion."""
+    return mass * v - wp.cross(h, w)

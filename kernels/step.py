@@ -1,0 +1,185 @@
+"""The fused simulation step: one Warp thread per variant runs many steps with its state in registers.
+
+Each step: sample the reference at the step's time, forward kinematics, targets (joint mode: the
+reference angles; hybrid mode: one DLS IK step toward the reference tip), PD springs, soft limits,
+bias forces (RNEA), mass matrix (CRBA) and the semi-implicit update that treats the springs and
+dampers implicitly:
+
+    (M + A + h·Kd + h²·Ks) Δq̇ = h·(Ks(θ_T − q − h q̇) − Kd q̇ − c(q, q̇) + τ_limit),
+    q̇ ← q̇ + Δq̇,   q ← q + h q̇,
+
+with ``A`` the armature and ``Kd`` the controller's plus the passive damping. Frames are written
+to the recording at every ``record_every``-th step. A variant whose state turns non-finite is
+flagged, its last finite state kept, and it no longer advances.
+"""
+
+
+import warp as wp
+
+from .articulation import Topology, articulation_funcs
+from .control import limit_torque, make_dls_step, pd_torque, reference_frame
+
+wp.set_module_options({"enable_backward": False})
+
+MODES = ("joint", "hybrid")
+SPEED_LIMIT = 1.0e4
+"""Joint speed [rad/s] above which a variant counts as diverged."""
+
+_KERNEL_CACHE: dict = {}
+
+
+def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
+    """The fused step kernel for ``topology`` in control ``mode`` (``"joint"`` or ``"hybrid"``), built once."""
+    key = (topology, mode)
+    if key in _KERNEL_CACHE:
+        return _KERNEL_CACHE[key]
+    if mode not in MODES:
+        raise ValueError(f"unknown control mode {mode!r}; expected one of {MODES}")
+    funcs = articulation_funcs(topology)
+    n = topology.dof_count
+    hands = topology.hand_count
+    stick_bodies = topology.stick_bodies
+    hybrid = mode == "hybrid"
+    # joints that follow the reference angles even in hybrid mode (actuated, not in any hand chain)
+    in_hand_chain = tuple(any(topology.hand_dofs(h)[i] for h in range(hands)) for i in range(n))
+    track_angle = tuple(topology.actuated[i] and not (hybrid and in_hand_chain[i]) for i in range(n))
+    dls_steps = tuple(make_dls_step(topology, funcs, h) for h in range(hands))
+    vec_n = funcs.vec_n
+    fk = funcs.forward_kinematics
+    stick_point = funcs.stick_point
+
+    @wp.kernel(module="unique")
+    def _step_variants(
+        # Model:
+        gravity: wp.vec3,
+        dt: float,
+        root_position: wp.array[wp.vec3],
+        joint_offset: wp.array2d[wp.vec3],
+        joint_frame: wp.array2d[wp.mat33],
+        body_mass: wp.array2d[float],
+        body_com: wp.array2d[wp.vec3],
+        body_inertia: wp.array2d[wp.mat33],
+        joint_armature: wp.array2d[float],
+        joint_damping: wp.array2d[float],
+        joint_lower: wp.array2d[float],
+        joint_upper: wp.array2d[float],
+        joint_limit_stiffness: wp.array2d[float],
+        joint_rest: wp.array2d[float],
+        joint_ks: wp.array2d[float],
+        joint_kd: wp.array2d[float],
+        stick_tip: wp.array2d[wp.vec3],
+        ik_gain: wp.array[float],
+        ik_damping: wp.array[float],
+        ik_nullspace_gain: wp.array[float],
+        # Reference:
+        ref_rate: float,
+        ref_frame_count: wp.array[int],
+        ref_index: wp.array[int],
+        ref_q: wp.array3d[float],
+        ref_tip: wp.array3d[wp.vec3],
+        # Schedule:
+        variant_offset: int,
+        step_begin: int,
+        step_end: int,
+        step_total: int,
+        record_every: int,
+        record_frame_offset: int,
+        # State in/out:
+        q_io: wp.array2d[float],
+        qd_io: wp.array2d[float],
+        diverged_io: wp.array[int],
+        # Recording out:
+        q_out: wp.array3d[float],
+        qd_out: wp.array3d[float],
+        tau_out: wp.array3d[float],
+        q_ref_out: wp.array3d[float],
+        tip_out: wp.array3d[wp.vec3],
+        tip_ref_out: wp.array3d[wp.vec3],
+        body_pos_out: wp.array3d[wp.vec3],
+        body_rot_out: wp.array3d[wp.quat],
+    ):
+        v = wp.tid() + variant_offset
+        r = ref_index[v]
+        frame_count = ref_frame_count[r]
+        q = vec_n()
+        qd = vec_n()
+        q_rest = vec_n()
+        for i in range(wp.static(n)):
+            q[i] = q_io[v, i]
+            qd[i] = qd_io[v, i]
+            q_rest[i] = joint_rest[v, i]
+        diverged = diverged_io[v]
+        last = step_end
+        if step_end == step_total:
+            last = step_end + 1  # one more pass to record the final state
+        for step in range(step_begin, last):
+            i0, blend = reference_frame(float(step) * dt, ref_rate, frame_count)
+            q_ref = vec_n()
+            for i in range(wp.static(n)):
+                q_ref[i] = (1.0 - blend) * ref_q[r, i0, i] + blend * ref_q[r, i0 + 1, i]
+            rot_rows, pos, axis = fk(root_position[v], joint_offset, joint_frame, v, q)
+            # targets θ_T
+            target = vec_n()
+            for i in range(wp.static(n)):
+                if wp.static(track_angle[i]):
+                    target[i] = q_ref[i]
+                else:
+                    target[i] = q_rest[i]
+            tips = funcs.mat_n3()
+            tip_refs = funcs.mat_n3()
+            for h in range(wp.static(hands)):
+                tips[h] = stick_point(rot_rows, pos, wp.static(stick_bodies[h]), stick_tip[v, h])
+                tip_refs[h] = (1.0 - blend) * ref_tip[r, i0, h] + blend * ref_tip[r, i0 + 1, h]
+                if wp.static(hybrid):
+                    delta = wp.static(dls_steps[h])(
+                        pos, axis, tips[h], tip_refs[h], q, q_rest, ik_gain[v], ik_damping[v], ik_nullspace_gain[v]
+                    )
+                    for i in range(wp.static(n)):
+                        if wp.static(topology.hand_dofs(h)[i]):
+                            target[i] = q[i] + delta[i]
+            if step % record_every == 0:
+                f = step // record_every - record_frame_offset
+                for i in range(wp.static(n)):
+                    q_out[v, f, i] = q[i]
+                    qd_out[v, f, i] = qd[i]
+                    tau_out[v, f, i] = pd_torque(joint_ks[v, i], joint_kd[v, i], target[i], q[i], qd[i])
+                    q_ref_out[v, f, i] = q_ref[i]
+                    body_pos_out[v, f, i] = pos[i]
+                    body_rot_out[v, f, i] = wp.quat_from_matrix(
+                        wp.matrix_from_rows(rot_rows[3 * i], rot_rows[3 * i + 1], rot_rows[3 * i + 2])
+                    )
+                for h in range(wp.static(hands)):
+                    tip_out[v, f, h] = tips[h]
+                    tip_ref_out[v, f, h] = tip_refs[h]
+            if step < step_total and diverged == 0:
+                bias, mass, first_moment, inertia_rows = funcs.bias_forces(
+                    gravity, body_mass, body_com, body_inertia, v, qd, rot_rows, pos, axis
+                )
+                m = funcs.mass_matrix(mass, first_moment, inertia_rows, pos, axis)
+                rhs = vec_n()
+                for i in range(wp.static(n)):
+                    ks = joint_ks[v, i]
+                    kd = joint_kd[v, i] + joint_damping[v, i]
+                    m[i, i] = m[i, i] + joint_armature[v, i] + dt * kd + dt * dt * ks
+                    tau = pd_torque(ks, kd, target[i] - dt * qd[i], q[i], qd[i])
+                    tau = tau + limit_torque(joint_limit_stiffness[v, i], joint_lower[v, i], joint_upper[v, i], q[i])
+                    rhs[i] = dt * (tau - bias[i])
+                dqd = funcs.solve_spd(m, rhs)
+                qd_new = qd + dqd
+                q_new = q + dt * qd_new
+                finite = int(1)
+                for i in range(wp.static(n)):
+                    if not (wp.isfinite(q_new[i]) and wp.abs(qd_new[i]) < SPEED_LIMIT):
+                        finite = 0
+                if finite == 1:
+                    q = q_new
+                    qd = qd_new
+                else:
+                    diverged = 1
+        for i in range(wp.static(n)):
+            q_io[v, i] = q[i]
+            qd_io[v, i] = qd[i]
+        diverged_io[v] = diverged
+
+    _KERNEL_CACHE[key] = _step_variants
+    return _step_variants

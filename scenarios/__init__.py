@@ -1,0 +1,1 @@
+"""Bundled scenarios (TOML), reachable by name."""

@@ -1,0 +1,244 @@
+"""Batched simulation data: Model (static per-variant parameters), State, ReferenceBank, Recording.
+
+Arrays are variant-major: the first axis is the variant. ``dof_count`` is the number of joints
+(= moving bodies), ``hand_count`` the number of sticks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .character import GRAVITY, Character
+from .errors import UserError
+from .kernels.articulation import Topology
+from .reference import Reference
+
+
+@dataclass
+class Model:
+    """Static parameters of a batch of variants that share one topology."""
+
+    topology: Topology
+    """Compile-time tree shape the kernels are built for."""
+    variant_count: int
+    """Number of variants."""
+    gravity: wp.vec3
+    """Gravity [m/s²]."""
+    root_position: wp.array
+    """Root (shoulder) position [m], shape (variant_count,), vec3."""
+    joint_offset: wp.array
+    """Joint position in the parent body frame [m], shape (variant_count, dof_count), vec3."""
+    joint_frame: wp.array
+    """Joint frame rotation relative to the parent body, shape (variant_count, dof_count), mat33."""
+    body_mass: wp.array
+    """Body mass [kg], shape (variant_count, dof_count)."""
+    body_com: wp.array
+    """Body centre of mass in the body frame [m], shape (variant_count, dof_count), vec3."""
+    body_inertia: wp.array
+    """Body inertia about its CoM, body axes [kg·m²], shape (variant_count, dof_count), mat33."""
+    joint_armature: wp.array
+    """Armature [kg·m²], shape (variant_count, dof_count)."""
+    joint_damping: wp.array
+    """Passive damping [N·m·s/rad], shape (variant_count, dof_count)."""
+    joint_lower: wp.array
+    """Soft lower limit [rad], shape (variant_count, dof_count)."""
+    joint_upper: wp.array
+    """Soft upper limit [rad], shape (variant_count, dof_count)."""
+    joint_limit_stiffness: wp.array
+    """Soft limit stiffness [N·m/rad], shape (variant_count, dof_count)."""
+    joint_rest: wp.array
+    """Rest posture [rad], shape (variant_count, dof_count)."""
+    joint_ks: wp.array
+    """Joint spring stiffness ks [N·m/rad], shape (variant_count, dof_count)."""
+    joint_kd: wp.array
+    """Joint spring damping kd [N·m·s/rad], shape (variant_count, dof_count)."""
+    stick_tip: wp.array
+    """Stick tip in its body's frame [m], shape (variant_count, hand_count), vec3."""
+    stick_butt: wp.array
+    """Stick butt in its body's frame [m], shape (variant_count, hand_count), vec3."""
+    ik_gain: wp.array
+    """DLS IK gain λ [-], shape (variant_count,)."""
+    ik_damping: wp.array
+    """DLS IK damping μ [m], shape (variant_count,)."""
+    ik_nullspace_gain: wp.array
+    """Null-space pull toward the rest posture [-] per step, shape (variant_count,)."""
+
+    @property
+    def dof_count(self) -> int:
+        return self.topology.dof_count
+
+    @property
+    def hand_count(self) -> int:
+        return self.topology.hand_count
+
+    def state(self, q0: np.ndarray) -> State:
+        """A state at joint angles ``q0`` [rad], shape (variant_count, dof_count), at rest."""
+        q0 = np.ascontiguousarray(q0, dtype=np.float32)
+        device = self.root_position.device
+        return State(
+            q=wp.array(q0, dtype=float, device=device),
+            qd=wp.zeros(q0.shape, dtype=float, device=device),
+            diverged=wp.zeros(self.variant_count, dtype=int, device=device),
+        )
+
+
+@dataclass
+class State:
+    """Time-varying state of a batch."""
+
+    q: wp.array
+    """Joint angles [rad], shape (variant_count, dof_count)."""
+    qd: wp.array
+    """Joint velocities [rad/s], shape (variant_count, dof_count)."""
+    diverged: wp.array
+    """1 where the variant's state turned non-finite (then frozen), shape (variant_count,), int32."""
+
+
+@dataclass
+class ReferenceBank:
+    """The references of a batch, padded to a common length; variants index into it."""
+
+    rate: float
+    """Capture rate [Hz], shared by every reference of the bank."""
+    frame_count: wp.array
+    """Frames of each reference, shape (reference_count,), int32."""
+    index: wp.array
+    """Reference of each variant, shape (variant_count,), int32."""
+    q: wp.array
+    """Joint angles [rad], shape (reference_count, max_frames, dof_count)."""
+    tip: wp.array
+    """Stick-tip positions [m], shape (reference_count, max_frames, hand_count), vec3."""
+
+
+@dataclass
+class Recording:
+    """Trajectories written by the step kernel at the recording rate."""
+
+    q: wp.array
+    """Joint angles [rad], shape (variant_count, frame_count, dof_count)."""
+    qd: wp.array
+    """Joint velocities [rad/s], shape (variant_count, frame_count, dof_count)."""
+    tau: wp.array
+    """Joint spring torques of eq. 2 [N·m], shape (variant_count, frame_count, dof_count)."""
+    q_ref: wp.array
+    """Reference joint angles [rad], shape (variant_count, frame_count, dof_count)."""
+    tip: wp.array
+    """Stick-tip positions [m], shape (variant_count, frame_count, hand_count), vec3."""
+    tip_ref: wp.array
+    """Reference stick-tip positions [m], shape (variant_count, frame_count, hand_count), vec3."""
+    body_pos: wp.array
+    """Body origins [m], shape (variant_count, frame_count, dof_count), vec3."""
+    body_rot: wp.array
+    """Body orientations (x, y, z, w), shape (variant_count, frame_count, dof_count), quat."""
+
+    @staticmethod
+    def allocate(variant_count: int, frame_count: int, dof_count: int, hand_count: int, device) -> Recording:
+        shape_n = (variant_count, frame_count, dof_count)
+        shape_h = (variant_count, frame_count, hand_count)
+        return Recording(
+            q=wp.zeros(shape_n, dtype=float, device=device),
+            qd=wp.zeros(shape_n, dtype=float, device=device),
+            tau=wp.zeros(shape_n, dtype=float, device=device),
+            q_ref=wp.zeros(shape_n, dtype=float, device=device),
+            tip=wp.zeros(shape_h, dtype=wp.vec3, device=device),
+            tip_ref=wp.zeros(shape_h, dtype=wp.vec3, device=device),
+            body_pos=wp.zeros(shape_n, dtype=wp.vec3, device=device),
+            body_rot=wp.zeros(shape_n, dtype=wp.quat, device=device),
+        )
+
+    def numpy(self) -> dict[str, np.ndarray]:
+        """Host copies, float64, keyed by field name."""
+        return {name: getattr(self, name).numpy().astype(np.float64) for name in self.__dataclass_fields__}
+
+
+def _stack(characters: list[Character], getter) -> np.ndarray:
+    return np.ascontiguousarray(np.stack([getter(c) for c in characters]), dtype=np.float32)
+
+
+def build_model(
+    characters: list[Character],
+    *,
+    ik_gain=1.0,
+    ik_damping=0.05,
+    ik_nullspace_gain=0.0,
+    device=None,
+) -> Model:
+    """Stack per-variant characters (same topology) into a batched :class:`Model`.
+
+    Args:
+        characters: One character per variant.
+        ik_gain: DLS gain λ, a scalar or one per variant.
+        ik_damping: DLS damping μ [m], a scalar or one per variant.
+        ik_nullspace_gain: Null-space pull per step toward the rest posture, scalar or per variant.
+        device: Warp device.
+    """
+    topology = characters[0].topology
+    for i, c in enumerate(characters):
+        if c.topology != topology:
+            raise UserError(f"variant {i}: character {c.name!r} has a different joint tree than variant 0")
+    v = len(characters)
+    device = wp.get_device(device)
+
+    def arr(values, dtype):
+        return wp.array(values, dtype=dtype, device=device)
+
+    def per_variant(value, name):
+        value = np.broadcast_to(np.asarray(value, dtype=np.float32), (v,))
+        if not np.all(np.isfinite(value)) or np.any(value < 0):
+            raise UserError(f"control.{name} must be finite and non-negative, got {value[:4].tolist()}")
+        return arr(np.ascontiguousarray(value), float)
+
+    fields = {}
+    for name in ("armature", "damping", "lower", "upper", "limit_stiffness", "rest", "ks", "kd"):
+        fields[name] = arr(_stack(characters, lambda c, n=name: c.field(n)), float)
+    return Model(
+        topology=topology,
+        variant_count=v,
+        gravity=wp.vec3(*GRAVITY),
+        root_position=arr(_stack(characters, lambda c: c.root_position), wp.vec3),
+        joint_offset=arr(_stack(characters, lambda c: [j.offset for j in c.joints]), wp.vec3),
+        joint_frame=arr(_stack(characters, lambda c: [j.frame for j in c.joints]), wp.mat33),
+        body_mass=arr(_stack(characters, lambda c: c.field("mass")), float),
+        body_com=arr(_stack(characters, lambda c: [j.com for j in c.joints]), wp.vec3),
+        body_inertia=arr(_stack(characters, lambda c: [j.inertia for j in c.joints]), wp.mat33),
+        joint_armature=fields["armature"],
+        joint_damping=fields["damping"],
+        joint_lower=fields["lower"],
+        joint_upper=fields["upper"],
+        joint_limit_stiffness=fields["limit_stiffness"],
+        joint_rest=fields["rest"],
+        joint_ks=fields["ks"],
+        joint_kd=fields["kd"],
+        stick_tip=arr(_stack(characters, lambda c: [s.tip for s in c.sticks]), wp.vec3),
+        stick_butt=arr(_stack(characters, lambda c: [s.butt for s in c.sticks]), wp.vec3),
+        ik_gain=per_variant(ik_gain, "ik_gain"),
+        ik_damping=per_variant(ik_damping, "ik_damping"),
+        ik_nullspace_gain=per_variant(ik_nullspace_gain, "ik_nullspace_gain"),
+    )
+
+
+def build_reference_bank(references: list[Reference], index: np.ndarray, device=None) -> ReferenceBank:
+    """Pad ``references`` (same rate, DOF and hand count) to one bank; ``index`` maps variants to them."""
+    rate = references[0].rate
+    for r in references:
+        if abs(r.rate - rate) > 1e-9:
+            raise UserError(f"references of one batch must share a capture rate: {r.rate} Hz vs {rate} Hz")
+    frames = max(r.frame_count for r in references)
+    q = np.zeros((len(references), frames, references[0].q.shape[1]), np.float32)
+    tip = np.zeros((len(references), frames, references[0].hand_count, 3), np.float32)
+    for k, r in enumerate(references):
+        q[k, : r.frame_count] = r.q
+        tip[k, : r.frame_count] = r.tip
+        q[k, r.frame_count :] = r.q[-1]
+        tip[k, r.frame_count :] = r.tip[-1]
+    device = wp.get_device(device)
+    return ReferenceBank(
+        rate=float(rate),
+        frame_count=wp.array(np.array([r.frame_count for r in references], np.int32), dtype=int, device=device),
+        index=wp.array(np.ascontiguousarray(index, dtype=np.int32), dtype=int, device=device),
+        q=wp.array(q, dtype=float, device=device),
+        tip=wp.array(tip, dtype=wp.vec3, device=device),
+    )
