@@ -75,7 +75,9 @@ class ArticulationFuncs(NamedTuple):
     stick_jacobian: tuple[wp.Function, ...]
     ik_jacobian: tuple[wp.Function, ...]
     bias_forces: wp.Function
+    composite_inertias: wp.Function
     mass_matrix: wp.Function
+    gravity_torques: wp.Function
     solve_spd: wp.Function
 
 
@@ -239,29 +241,47 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         return bias, mass, first_moment, inertia_rows
 
     @wp.func
-    def mass_matrix(mass: vec_n, first_moment: mat_n3, inertia_rows: mat_3n3, pos: mat_n3, axis: mat_n3) -> mat_nn:
-        """Joint-space mass matrix ``M(q)`` [kg·m²] by composite rigid bodies (armature not included)."""
+    def composite_inertias(mass: vec_n, first_moment: mat_n3, inertia_rows: mat_3n3):
+        """Sum each body's spatial inertia over its subtree (leaf to root): the composite inertias."""
+        mass_c = mass
+        first_moment_c = first_moment
+        inertia_rows_c = inertia_rows
         for k in range(wp.static(n)):
             i = wp.static(n - 1 - k)
             if wp.static(parents[i] >= 0):
                 p = wp.static(parents[i])
-                mass[p] = mass[p] + mass[i]
-                first_moment[p] = first_moment[p] + first_moment[i]
+                mass_c[p] = mass_c[p] + mass_c[i]
+                first_moment_c[p] = first_moment_c[p] + first_moment_c[i]
                 for r in range(3):
-                    inertia_rows[3 * p + r] = inertia_rows[3 * p + r] + inertia_rows[3 * i + r]
+                    inertia_rows_c[3 * p + r] = inertia_rows_c[3 * p + r] + inertia_rows_c[3 * i + r]
+        return mass_c, first_moment_c, inertia_rows_c
+
+    @wp.func
+    def mass_matrix(mass_c: vec_n, first_moment_c: mat_n3, inertia_rows_c: mat_3n3, pos: mat_n3, axis: mat_n3) -> mat_nn:
+        """Joint-space mass matrix ``M(q)`` [kg·m²] from composite inertias (armature not included)."""
         m_out = mat_nn()
         for j in range(wp.static(n)):
-            inertia_o = wp.matrix_from_rows(inertia_rows[3 * j], inertia_rows[3 * j + 1], inertia_rows[3 * j + 2])
+            inertia_o = wp.matrix_from_rows(
+                inertia_rows_c[3 * j], inertia_rows_c[3 * j + 1], inertia_rows_c[3 * j + 2]
+            )
             s_w = axis[j]
             s_v = wp.cross(pos[j], axis[j])
-            f_n = inertia_apply_angular(first_moment[j], inertia_o, s_w, s_v)
-            f_f = inertia_apply_linear(mass[j], first_moment[j], s_w, s_v)
+            f_n = inertia_apply_angular(first_moment_c[j], inertia_o, s_w, s_v)
+            f_f = inertia_apply_linear(mass_c[j], first_moment_c[j], s_w, s_v)
             for a in range(wp.static(len(ancestors[j]))):
                 i = wp.static(ancestors[j][a])
                 value = wp.dot(axis[i], f_n) + wp.dot(wp.cross(pos[i], axis[i]), f_f)
                 m_out[i, j] = value
                 m_out[j, i] = value
         return m_out
+
+    @wp.func
+    def gravity_torques(gravity: wp.vec3, mass_c: vec_n, first_moment_c: mat_n3, pos: mat_n3, axis: mat_n3) -> vec_n:
+        """Joint torques [N·m] that hold the tree still against gravity (the gravity part of ``c``)."""
+        g = vec_n()
+        for i in range(wp.static(n)):
+            g[i] = -wp.dot(axis[i], wp.cross(first_moment_c[i] - mass_c[i] * pos[i], gravity))
+        return g
 
     @wp.func
     def solve_spd(a: mat_nn, b: vec_n) -> vec_n:
@@ -312,7 +332,9 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         ),
         ik_jacobian=tuple(_make_point_jacobian(topology.hand_dofs(h)) for h in range(topology.hand_count)),
         bias_forces=bias_forces,
+        composite_inertias=composite_inertias,
         mass_matrix=mass_matrix,
+        gravity_torques=gravity_torques,
         solve_spd=solve_spd,
     )
     _FUNC_CACHE[topology] = funcs

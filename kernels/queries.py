@@ -83,7 +83,8 @@ def query_kernels(topology: Topology) -> tuple[wp.Kernel, wp.Kernel]:
         bias, mass, first_moment, inertia_rows = funcs.bias_forces(
             gravity, body_mass, body_com, body_inertia, v, qd, rot_rows, pos, axis
         )
-        m = funcs.mass_matrix(mass, first_moment, inertia_rows, pos, axis)
+        mass_c, first_moment_c, inertia_rows_c = funcs.composite_inertias(mass, first_moment, inertia_rows)
+        m = funcs.mass_matrix(mass_c, first_moment_c, inertia_rows_c, pos, axis)
         rhs = vec_n()
         for i in range(wp.static(n)):
             m[i, i] = m[i, i] + joint_armature[v, i]

@@ -45,6 +45,7 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
     track_angle = tuple(topology.actuated[i] and not (hybrid and in_hand_chain[i]) for i in range(n))
     dls_steps = tuple(make_dls_step(topology, funcs, h) for h in range(hands))
     vec_n = funcs.vec_n
+    mat_h3 = wp.types.matrix(shape=(hands, 3), dtype=float)
     fk = funcs.forward_kinematics
     stick_point = funcs.stick_point
 
@@ -71,6 +72,8 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
         ik_gain: wp.array[float],
         ik_damping: wp.array[float],
         ik_nullspace_gain: wp.array[float],
+        ik_nullspace_reference: wp.array[float],
+        gravity_compensation: wp.array[float],
         # Reference:
         ref_rate: float,
         ref_frame_count: wp.array[int],
@@ -118,6 +121,11 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
             for i in range(wp.static(n)):
                 q_ref[i] = (1.0 - blend) * ref_q[r, i0, i] + blend * ref_q[r, i0 + 1, i]
             rot_rows, pos, axis = fk(root_position[v], joint_offset, joint_frame, v, q)
+            bias, mass, first_moment, inertia_rows = funcs.bias_forces(
+                gravity, body_mass, body_com, body_inertia, v, qd, rot_rows, pos, axis
+            )
+            mass_c, first_moment_c, inertia_rows_c = funcs.composite_inertias(mass, first_moment, inertia_rows)
+            feedforward = gravity_compensation[v] * funcs.gravity_torques(gravity, mass_c, first_moment_c, pos, axis)
             # targets θ_T
             target = vec_n()
             for i in range(wp.static(n)):
@@ -125,14 +133,15 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
                     target[i] = q_ref[i]
                 else:
                     target[i] = q_rest[i]
-            tips = funcs.mat_n3()
-            tip_refs = funcs.mat_n3()
+            tips = mat_h3()
+            tip_refs = mat_h3()
+            posture = q_rest + ik_nullspace_reference[v] * (q_ref - q_rest)
             for h in range(wp.static(hands)):
                 tips[h] = stick_point(rot_rows, pos, wp.static(stick_bodies[h]), stick_tip[v, h])
                 tip_refs[h] = (1.0 - blend) * ref_tip[r, i0, h] + blend * ref_tip[r, i0 + 1, h]
                 if wp.static(hybrid):
                     delta = wp.static(dls_steps[h])(
-                        pos, axis, tips[h], tip_refs[h], q, q_rest, ik_gain[v], ik_damping[v], ik_nullspace_gain[v]
+                        pos, axis, tips[h], tip_refs[h], q, posture, ik_gain[v], ik_damping[v], ik_nullspace_gain[v]
                     )
                     for i in range(wp.static(n)):
                         if wp.static(topology.hand_dofs(h)[i]):
@@ -142,7 +151,7 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
                 for i in range(wp.static(n)):
                     q_out[v, f, i] = q[i]
                     qd_out[v, f, i] = qd[i]
-                    tau_out[v, f, i] = pd_torque(joint_ks[v, i], joint_kd[v, i], target[i], q[i], qd[i])
+                    tau_out[v, f, i] = feedforward[i] + pd_torque(joint_ks[v, i], joint_kd[v, i], target[i], q[i], qd[i])
                     q_ref_out[v, f, i] = q_ref[i]
                     body_pos_out[v, f, i] = pos[i]
                     body_rot_out[v, f, i] = wp.quat_from_matrix(
@@ -152,16 +161,13 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
                     tip_out[v, f, h] = tips[h]
                     tip_ref_out[v, f, h] = tip_refs[h]
             if step < step_total and diverged == 0:
-                bias, mass, first_moment, inertia_rows = funcs.bias_forces(
-                    gravity, body_mass, body_com, body_inertia, v, qd, rot_rows, pos, axis
-                )
-                m = funcs.mass_matrix(mass, first_moment, inertia_rows, pos, axis)
+                m = funcs.mass_matrix(mass_c, first_moment_c, inertia_rows_c, pos, axis)
                 rhs = vec_n()
                 for i in range(wp.static(n)):
                     ks = joint_ks[v, i]
                     kd = joint_kd[v, i] + joint_damping[v, i]
                     m[i, i] = m[i, i] + joint_armature[v, i] + dt * kd + dt * dt * ks
-                    tau = pd_torque(ks, kd, target[i] - dt * qd[i], q[i], qd[i])
+                    tau = feedforward[i] + pd_torque(ks, kd, target[i] - dt * qd[i], q[i], qd[i])
                     tau = tau + limit_torque(joint_limit_stiffness[v, i], joint_lower[v, i], joint_upper[v, i], q[i])
                     rhs[i] = dt * (tau - bias[i])
                 dqd = funcs.solve_spd(m, rhs)

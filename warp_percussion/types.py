@@ -64,7 +64,12 @@ class Model:
     ik_damping: wp.array
     """DLS IK damping μ [m], shape (variant_count,)."""
     ik_nullspace_gain: wp.array
-    """Null-space pull toward the rest posture [-] per step, shape (variant_count,)."""
+    """Null-space pull toward the posture [-] per step, shape (variant_count,)."""
+    ik_nullspace_reference: wp.array
+    """Blend of the null-space posture from rest (0) to the reference angles (1), shape (variant_count,)."""
+    gravity_compensation: wp.array
+    """Weight of the gravity feed-forward torque added to eq. 2 (0 = the paper's pure springs, 1 =
+    full compensation), shape (variant_count,)."""
 
     @property
     def dof_count(self) -> int:
@@ -164,6 +169,8 @@ def build_model(
     ik_gain=1.0,
     ik_damping=0.05,
     ik_nullspace_gain=0.0,
+    ik_nullspace_reference=0.0,
+    gravity_compensation=0.0,
     device=None,
 ) -> Model:
     """Stack per-variant characters (same topology) into a batched :class:`Model`.
@@ -172,7 +179,9 @@ def build_model(
         characters: One character per variant.
         ik_gain: DLS gain λ, a scalar or one per variant.
         ik_damping: DLS damping μ [m], a scalar or one per variant.
-        ik_nullspace_gain: Null-space pull per step toward the rest posture, scalar or per variant.
+        ik_nullspace_gain: Null-space pull per step toward the posture, scalar or per variant.
+        ik_nullspace_reference: Null-space posture blend, rest (0) to reference angles (1).
+        gravity_compensation: Gravity feed-forward weight (0: none, 1: full).
         device: Warp device.
     """
     topology = characters[0].topology
@@ -217,6 +226,8 @@ def build_model(
         ik_gain=per_variant(ik_gain, "ik_gain"),
         ik_damping=per_variant(ik_damping, "ik_damping"),
         ik_nullspace_gain=per_variant(ik_nullspace_gain, "ik_nullspace_gain"),
+        ik_nullspace_reference=per_variant(ik_nullspace_reference, "ik_nullspace_reference"),
+        gravity_compensation=per_variant(gravity_compensation, "gravity_compensation"),
     )
 
 

@@ -1,0 +1,447 @@
+"""Modal drum head: exact discrete-time membrane modes driven by strike forces.
+
+A circular membrane of radius ``R`` vibrates as a sum of modes ``k = (m, n)`` with shape
+``J_m(κ_k r) cos m(θ − θ₀)``, where ``κ_k = j_mn / R`` is the radial wavenumber [1/m]. Each mode
+coordinate ``x_k`` [m] (the head's displacement along +z, world up, where the shape is 1) obeys
+
+    x'' + 2 σ_k x' + ω_k² x = Q_k(t) / M_k,
+
+with decay rate ``σ_k = 1/τ_k`` [1/s], modal mass ``M_k`` [kg] and generalised force
+``Q_k = −F · J_m(κ_k r_c) cos m(θ_c − θ₀)`` for a normal force ``F`` [N] that presses the head
+(along −z) at the polar point ``(r_c, θ_c)``.
+
+Both the audio synthesis and the two-way (coupled) head step use the exact zero-order-hold
+discretisation of that oscillator over a step ``h``: the force is held constant over each step and
+
+    (x, v)[i + 1] = A · (x, v)[i] + B · Q[i],
+
+with ``A = exp(h · [[0, 1], [−ω², −2σ]])`` stored row-major as ``(a00, a01, a10, a11)`` and
+``B = (∫₀ʰ e^{At} dt) · (0, 1/M)`` stored as ``(b0, b1)`` [m/N, m/(N·s)]. The poles of ``A`` are
+exactly ``exp((−σ ± iω_d) h)``, so mode frequencies and decay times carry no discretisation error
+at any rate. The host computes ``A`` and ``B`` in double precision
+(:func:`warp_percussion.membrane.step_coefficients`).
+
+Padded modes (where variants have fewer modes than the table width) have ``A = B = 0`` and a zero
+readout weight; they stay at rest and contribute nothing.
+
+Two-way state layout (the simulator steps it alongside the contact), per variant and mode:
+``state: wp.array2d[wp.vec4]``, shape (variant_count, mode_count), components
+``(x_cos [m], v_cos [m/s], x_sin [m], v_sin [m/s])`` for the partners ``cos mθ`` and ``sin mθ``
+in the drum's fixed frame (θ measured from the world +x axis around +z). For ``m = 0`` the sine
+partner has zero shape everywhere, is never excited and stays 0.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+_RESCALE_ABOVE = wp.constant(wp.float64(1.0e100))
+"""Miller recurrence values above this are rescaled to stay far from float64 overflow."""
+
+
+@wp.func
+def bessel_j(order: int, x: wp.float64) -> wp.float64:
+    """Bessel function of the first kind ``J_order(x)`` for ``order ≥ 0`` and ``x ≥ 0``.
+
+    Miller's backward recurrence ``J_{k−1} = (2k/x) J_k − J_{k+1}`` started well above
+    ``max(order, x)`` and normalised with ``J_0 + 2 Σ_{k≥1} J_{2k} = 1``; accurate to ~1e-13 for
+    the arguments a drum head needs (``x`` up to a few tens).
+    """
+    zero = wp.float64(0.0)
+    if x <= zero:
+        if order == 0:
+            return wp.float64(1.0)
+        return zero
+    span = wp.max(order, int(x) + 1)
+    top = span + 20 + int(wp.sqrt(wp.float64(160 * span)))
+    top = top + top % 2
+    two_over_x = wp.float64(2.0) / x
+    j_above = zero
+    j_here = wp.float64(1.0)
+    norm = wp.float64(2.0)
+    result = zero
+    k = top
+    while k > 0:
+        j_below = wp.float64(k) * two_over_x * j_here - j_above
+        j_above = j_here
+        j_here = j_below
+        k -= 1
+        if k == order:
+            result = j_here
+        if k > 0 and k % 2 == 0:
+            norm += wp.float64(2.0) * j_here
+        if wp.abs(j_here) > _RESCALE_ABOVE:
+            scale = wp.float64(1.0) / _RESCALE_ABOVE
+            j_here *= scale
+            j_above *= scale
+            result *= scale
+            norm *= scale
+    norm += j_here
+    return result / norm
+
+
+@wp.func
+def _held_force_average(
+    force_window: wp.array2d[float],
+    strike: int,
+    start: wp.float64,
+    end: wp.float64,
+    force_rate: wp.float64,
+) -> wp.float64:
+    """Mean over ``[start, end)`` (s after the onset) of a strike's sample-and-hold force [N].
+
+    Force sample ``i`` acts on ``[i, i + 1) / force_rate``; before the onset and after the window
+    the force is zero.
+    """
+    zero = wp.float64(0.0)
+    window = force_window.shape[1]
+    first = wp.max(int(wp.floor(start * force_rate)), 0)
+    last = wp.min(int(wp.floor(end * force_rate)), window - 1)
+    total = zero
+    for i in range(first, last + 1):
+        lo = wp.max(start, wp.float64(i) / force_rate)
+        hi = wp.min(end, wp.float64(i + 1) / force_rate)
+        if hi > lo:
+            total += wp.float64(force_window[strike, i]) * (hi - lo)
+    return total / (end - start)
+
+
+@wp.kernel
+def _evaluate_strike_gains(
+    # Model:
+    mode_order: wp.array2d[int],
+    mode_wavenumber: wp.array2d[wp.float64],
+    listener_azimuth: wp.float64,
+    # In:
+    strike_variant_in: wp.array[int],
+    strike_r_in: wp.array[wp.float64],
+    strike_theta_in: wp.array[wp.float64],
+    # Out:
+    strike_gain_out: wp.array2d[wp.float64],
+):
+    strike, mode = wp.tid()
+    variant = strike_variant_in[strike]
+    order = mode_order[variant, mode]
+    radial = bessel_j(order, mode_wavenumber[variant, mode] * strike_r_in[strike])
+    angular = wp.cos(wp.float64(order) * (strike_theta_in[strike] - listener_azimuth))
+    strike_gain_out[strike, mode] = -radial * angular
+
+
+def strike_gains(
+    mode_order: wp.array2d[int],
+    mode_wavenumber: wp.array2d[wp.float64],
+    strike_variant: wp.array[int],
+    strike_r: wp.array[wp.float64],
+    strike_theta: wp.array[wp.float64],
+    strike_gain: wp.array2d[wp.float64],
+    *,
+    listener_azimuth: float = 0.0,
+) -> None:
+    """How strongly each strike drives each mode, as heard from the listener's azimuth.
+
+    A force pressing the head at ``(r, θ)`` drives the ``cos mθ'`` and ``sin mθ'`` partners of mode
+    ``(m, n)`` with ``−J_m(κ r)·(cos mθ, sin mθ)``; a listener (a far-field microphone) at azimuth
+    ``φ`` hears ``cos mφ · x_cos + sin mφ · x_sin``. Both partners share frequency and decay, so by
+    linearity the audio needs one oscillator per mode driven with gain
+    ``−J_m(κ r) cos m(θ − φ)``. A centre strike (``r = 0``) gives 0 for every ``m ≥ 1``.
+
+    Args:
+        mode_order: Azimuthal order ``m`` of each mode, shape (variant_count, mode_count).
+        mode_wavenumber: Radial wavenumber ``κ = j_mn / R`` [1/m], shape (variant_count, mode_count).
+        strike_variant: Variant of each strike, shape (strike_count,).
+        strike_r: Radial strike position [m], shape (strike_count,), within [0, R].
+        strike_theta: Strike azimuth [rad] from the world +x axis, shape (strike_count,).
+        strike_gain: Output, dimensionless gain, shape (strike_count, mode_count).
+        listener_azimuth: Azimuth of the listener around the drum axis [rad].
+    """
+    wp.launch(
+        _evaluate_strike_gains,
+        dim=strike_gain.shape,
+        inputs=[mode_order, mode_wavenumber, wp.float64(listener_azimuth), strike_variant, strike_r, strike_theta],
+        outputs=[strike_gain],
+        device=strike_gain.device,
+    )
+
+
+@wp.kernel
+def _synthesize_modes(
+    # Model:
+    mode_transition: wp.array2d[wp.vec4d],
+    mode_input: wp.array2d[wp.vec2d],
+    mode_readout: wp.array2d[wp.float64],
+    sample_period: wp.float64,
+    # In:
+    variant_strike_start_in: wp.array[int],
+    strike_sample_in: wp.array[int],
+    strike_offset_in: wp.array[wp.float64],
+    strike_gain_in: wp.array2d[wp.float64],
+    force_window_in: wp.array2d[float],
+    force_rate: wp.float64,
+    strike_sample_span: int,
+    # Out:
+    signal_out: wp.array2d[float],
+):
+    mode, variant = wp.tid()
+    readout = mode_readout[variant, mode]
+    if readout == wp.float64(0.0):
+        return
+    a = mode_transition[variant, mode]
+    b = mode_input[variant, mode]
+    end = variant_strike_start_in[variant + 1]
+    active_first = variant_strike_start_in[variant]
+    active_end = active_first
+    x = wp.float64(0.0)
+    v = wp.float64(0.0)
+    for n in range(signal_out.shape[1]):
+        wp.atomic_add(signal_out, variant, n, float(readout * v))
+        while active_end < end and strike_sample_in[active_end] <= n:
+            active_end += 1
+        while active_first < active_end and strike_sample_in[active_first] + strike_sample_span <= n:
+            active_first += 1
+        load = wp.float64(0.0)
+        for s in range(active_first, active_end):
+            start = wp.float64(n - strike_sample_in[s]) * sample_period - strike_offset_in[s]
+            force = _held_force_average(force_window_in, s, start, start + sample_period, force_rate)
+            load += strike_gain_in[s, mode] * force
+        x_next = a[0] * x + a[1] * v + b[0] * load
+        v = a[2] * x + a[3] * v + b[1] * load
+        x = x_next
+
+
+def synthesize_modes(
+    mode_transition: wp.array2d[wp.vec4d],
+    mode_input: wp.array2d[wp.vec2d],
+    mode_readout: wp.array2d[wp.float64],
+    variant_strike_start: wp.array[int],
+    strike_sample: wp.array[int],
+    strike_offset: wp.array[wp.float64],
+    strike_gain: wp.array2d[wp.float64],
+    force_window: wp.array2d[float],
+    signal: wp.array2d[float],
+    *,
+    sample_rate: float,
+    force_rate: float,
+) -> None:
+    """Add the modal sound of a batch of strikes to ``signal`` (one thread per mode and variant).
+
+    Each thread runs one mode of one variant through every audio sample with the exact
+    zero-order-hold step (see the module docstring); the load at sample ``n`` is the sum over the
+    variant's strikes whose force window covers it of ``gain · ⟨F⟩_n``, where ``⟨F⟩_n`` is the
+    exact mean of the sample-and-hold contact force over ``[n, n + 1) / sample_rate`` (so strike
+    impulses are kept exactly whatever the two rates). Sample ``n`` of the output is
+    ``Σ_modes readout · v(n / sample_rate)``.
+
+    Strikes must be sorted by variant, then by onset sample; all windows have the same length, so
+    the strikes sounding at any sample form one contiguous range.
+
+    Args:
+        mode_transition: ``A`` of each mode at the audio rate, shape (variant_count, mode_count).
+        mode_input: ``B`` of each mode at the audio rate [m/N, m/(N·s)], shape (variant_count,
+            mode_count).
+        mode_readout: Weight of each mode's velocity in the output, shape (variant_count,
+            mode_count); 0 marks a padded mode, which is skipped.
+        variant_strike_start: First strike of each variant, shape (variant_count + 1,); strikes
+            ``[start[v], start[v + 1])`` belong to variant ``v``. Absolute indices into the strike
+            arrays, so a slice of the variant axis (a shard) needs no renumbering.
+        strike_sample: Audio sample at or just before each onset, ``floor(t · sample_rate)``,
+            shape (strike_count,).
+        strike_offset: Onset time minus ``strike_sample / sample_rate`` [s], in
+            ``[0, 1 / sample_rate)``, shape (strike_count,).
+        strike_gain: From :func:`strike_gains`, shape (strike_count, mode_count).
+        force_window: Normal contact force [N] from each onset, sample ``i`` held over
+            ``[i, i + 1) / force_rate``, shape (strike_count, window_length).
+        signal: Output, accumulated into, shape (variant_count, sample_count).
+        sample_rate: Audio rate [Hz].
+        force_rate: Rate of the force windows [Hz].
+    """
+    window_length = force_window.shape[1]
+    span = int(window_length * sample_rate // force_rate) + 2
+    wp.launch(
+        _synthesize_modes,
+        dim=(mode_readout.shape[1], mode_readout.shape[0]),
+        inputs=[
+            mode_transition,
+            mode_input,
+            mode_readout,
+            wp.float64(1.0 / sample_rate),
+            variant_strike_start,
+            strike_sample,
+            strike_offset,
+            strike_gain,
+            force_window,
+            wp.float64(force_rate),
+            span,
+        ],
+        outputs=[signal],
+        device=signal.device,
+    )
+
+
+@wp.func
+def membrane_displacement(
+    state: wp.array2d[wp.vec4],
+    mode_order: wp.array2d[int],
+    mode_wavenumber: wp.array2d[float],
+    variant: int,
+    r: float,
+    theta: float,
+) -> float:
+    """Displacement of the head along +z [m] at the polar point ``(r, θ)`` of one variant.
+
+    ``w = Σ_k J_m(κ_k r) (x_cos,k cos mθ + x_sin,k sin mθ)``, for ``r`` within [0, R] and ``θ``
+    [rad] from the world +x axis; negative where the head is pushed in.
+    """
+    w = float(0.0)
+    for k in range(state.shape[1]):
+        order = mode_order[variant, k]
+        radial = float(bessel_j(order, wp.float64(mode_wavenumber[variant, k] * r)))
+        q = state[variant, k]
+        angle = float(order) * theta
+        w += radial * (q[0] * wp.cos(angle) + q[2] * wp.sin(angle))
+    return w
+
+
+@wp.func
+def membrane_step(
+    mode_transition: wp.array2d[wp.vec4],
+    mode_input: wp.array2d[wp.vec2],
+    mode_order: wp.array2d[int],
+    mode_wavenumber: wp.array2d[float],
+    state: wp.array2d[wp.vec4],
+    variant: int,
+    force: float,
+    r: float,
+    theta: float,
+):
+    """Advance one variant's head state by one simulation step, in place.
+
+    ``force`` [N] is the normal force pressing the head (along −z, ≥ 0 in contact) at ``(r, θ)``,
+    held over the step; ``mode_transition``/``mode_input`` are ``A``/``B`` at the simulation step.
+    Call it once per step from the simulator's own per-variant thread, after the contact force
+    of the step is known.
+    """
+    for k in range(state.shape[1]):
+        load_cos = float(0.0)
+        load_sin = float(0.0)
+        if force != 0.0:
+            order = mode_order[variant, k]
+            radial = float(bessel_j(order, wp.float64(mode_wavenumber[variant, k] * r)))
+            angle = float(order) * theta
+            load_cos = -force * radial * wp.cos(angle)
+            load_sin = -force * radial * wp.sin(angle)
+        a = mode_transition[variant, k]
+        b = mode_input[variant, k]
+        q = state[variant, k]
+        state[variant, k] = wp.vec4(
+            a[0] * q[0] + a[1] * q[1] + b[0] * load_cos,
+            a[2] * q[0] + a[3] * q[1] + b[1] * load_cos,
+            a[0] * q[2] + a[1] * q[3] + b[0] * load_sin,
+            a[2] * q[2] + a[3] * q[3] + b[1] * load_sin,
+        )
+
+
+@wp.kernel
+def _step_membrane(
+    # Model:
+    mode_transition: wp.array2d[wp.vec4],
+    mode_input: wp.array2d[wp.vec2],
+    mode_order: wp.array2d[int],
+    mode_wavenumber: wp.array2d[float],
+    # In:
+    contact_force_in: wp.array[float],
+    contact_r_in: wp.array[float],
+    contact_theta_in: wp.array[float],
+    # Out:
+    state_out: wp.array2d[wp.vec4],
+):
+    variant = wp.tid()
+    membrane_step(
+        mode_transition,
+        mode_input,
+        mode_order,
+        mode_wavenumber,
+        state_out,
+        variant,
+        contact_force_in[variant],
+        contact_r_in[variant],
+        contact_theta_in[variant],
+    )
+
+
+def step_membrane(
+    mode_transition: wp.array2d[wp.vec4],
+    mode_input: wp.array2d[wp.vec2],
+    mode_order: wp.array2d[int],
+    mode_wavenumber: wp.array2d[float],
+    contact_force: wp.array[float],
+    contact_r: wp.array[float],
+    contact_theta: wp.array[float],
+    state: wp.array2d[wp.vec4],
+) -> None:
+    """Advance every variant's head by one simulation step (one thread per variant), in place.
+
+    The standalone form of :func:`membrane_step`, for tests and for simulators that step the head
+    in their own launch.
+
+    Args:
+        mode_transition: ``A`` at the simulation step, shape (variant_count, mode_count).
+        mode_input: ``B`` at the simulation step [m/N, m/(N·s)], shape (variant_count, mode_count).
+        mode_order: Azimuthal order ``m``, shape (variant_count, mode_count).
+        mode_wavenumber: Radial wavenumber ``κ`` [1/m], shape (variant_count, mode_count).
+        contact_force: Normal force pressing each head [N] over the step, shape (variant_count,).
+        contact_r: Radial contact position [m], shape (variant_count,).
+        contact_theta: Contact azimuth [rad], shape (variant_count,).
+        state: Head state, shape (variant_count, mode_count), updated in place.
+    """
+    wp.launch(
+        _step_membrane,
+        dim=state.shape[0],
+        inputs=[mode_transition, mode_input, mode_order, mode_wavenumber, contact_force, contact_r, contact_theta],
+        outputs=[state],
+        device=state.device,
+    )
+
+
+@wp.kernel
+def _evaluate_displacement(
+    # Model:
+    mode_order: wp.array2d[int],
+    mode_wavenumber: wp.array2d[float],
+    # In:
+    state_in: wp.array2d[wp.vec4],
+    point_r_in: wp.array[float],
+    point_theta_in: wp.array[float],
+    # Out:
+    displacement_out: wp.array[float],
+):
+    variant = wp.tid()
+    displacement_out[variant] = membrane_displacement(
+        state_in, mode_order, mode_wavenumber, variant, point_r_in[variant], point_theta_in[variant]
+    )
+
+
+def evaluate_displacement(
+    mode_order: wp.array2d[int],
+    mode_wavenumber: wp.array2d[float],
+    state: wp.array2d[wp.vec4],
+    point_r: wp.array[float],
+    point_theta: wp.array[float],
+    displacement: wp.array[float],
+) -> None:
+    """Displacement along +z [m] of each variant's head at one polar point per variant.
+
+    Args:
+        mode_order: Azimuthal order ``m``, shape (variant_count, mode_count).
+        mode_wavenumber: Radial wavenumber ``κ`` [1/m], shape (variant_count, mode_count).
+        state: Head state, shape (variant_count, mode_count).
+        point_r: Radial position [m], shape (variant_count,).
+        point_theta: Azimuth [rad], shape (variant_count,).
+        displacement: Output [m], shape (variant_count,).
+    """
+    wp.launch(
+        _evaluate_displacement,
+        dim=state.shape[0],
+        inputs=[mode_order, mode_wavenumber, state, point_r, point_theta],
+        outputs=[displacement],
+        device=state.device,
+    )

@@ -1,0 +1,200 @@
+"""The batched simulator: allocate once, shard the batch across CPU threads, launch the fused step.
+
+On the CPU one Warp launch runs on one core, and launches from separate Python threads run in
+parallel (Warp releases the GIL), so the variants are split into one contiguous shard per thread.
+Each variant is computed by one kernel thread with the same code whatever the split, so results
+are bitwise independent of the shard layout. On CUDA the whole batch is one launch per chunk, and
+the chunk sequence is captured once in a CUDA graph.
+"""
+
+from __future__ import annotations
+
+import os
+import time as _time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from .errors import UserError
+from .kernels.step import MODES, step_kernel
+from .types import Model, Recording, ReferenceBank
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """How to step a batch.
+
+    Attributes:
+        mode: ``"joint"`` (track reference angles) or ``"hybrid"`` (DLS IK toward reference tips).
+        dt: Simulation time step [s].
+        duration: Simulated time [s].
+        record_rate: Recording rate [Hz]; rounded to a whole number of steps per frame.
+        thread_count: CPU threads (shards); default: one per core.
+        chunk_count: Launches per shard (more gives a finer progress bar).
+    """
+
+    mode: str = "hybrid"
+    dt: float = 1.0e-3
+    duration: float = 2.0
+    record_rate: float = 250.0
+    thread_count: int | None = None
+    chunk_count: int = 1
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise UserError(f"control.mode must be one of {list(MODES)}, got {self.mode!r}")
+        for key, value in (("sim.dt", self.dt), ("sim.duration", self.duration), ("sim.record_rate", self.record_rate)):
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise UserError(f"{key} must be a positive number, got {value!r}")
+
+    @property
+    def step_count(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    @property
+    def record_every(self) -> int:
+        """Steps per recorded frame."""
+        return max(1, int(round(1.0 / (self.record_rate * self.dt))))
+
+    @property
+    def frame_count(self) -> int:
+        return self.step_count // self.record_every + 1
+
+
+@dataclass
+class SimOutput:
+    """What a batch produced, on the host."""
+
+    time: np.ndarray
+    """Frame times [s], shape (frame_count,)."""
+    recording: dict[str, np.ndarray]
+    """Recorded arrays (see :class:`~warp_percussion.types.Recording`), variant-major."""
+    q_final: np.ndarray
+    """Joint angles at the end [rad], shape (variant_count, dof_count)."""
+    qd_final: np.ndarray
+    """Joint velocities at the end [rad/s], shape (variant_count, dof_count)."""
+    diverged: np.ndarray
+    """Whether each variant diverged (and was frozen), shape (variant_count,) bool."""
+    wall_time: float = 0.0
+    """Seconds spent stepping."""
+    info: dict = field(default_factory=dict)
+
+
+def _shards(variant_count: int, thread_count: int) -> list[tuple[int, int]]:
+    """Contiguous ``(offset, count)`` shards of nearly equal size."""
+    thread_count = max(1, min(thread_count, variant_count))
+    bounds = np.linspace(0, variant_count, thread_count + 1).round().astype(int)
+    return [(int(a), int(b - a)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
+class Simulator:
+    """Steps one batch: a :class:`Model`, its :class:`ReferenceBank`, and :class:`SimOptions`.
+
+    Everything the step loop touches is allocated in the constructor; :meth:`run` only launches.
+    """
+
+    def __init__(self, model: Model, bank: ReferenceBank, options: SimOptions, q0: np.ndarray):
+        self.model = model
+        self.bank = bank
+        self.options = options
+        self.device = model.root_position.device
+        self.kernel = step_kernel(model.topology, options.mode)
+        wp.load_module(self.kernel.module, device=self.device)  # compile once, before the threads start
+        self.state = model.state(q0)
+        self.recording = Recording.allocate(
+            model.variant_count, options.frame_count, model.dof_count, model.hand_count, self.device
+        )
+
+    def _launch(self, offset: int, count: int, step_begin: int, step_end: int) -> None:
+        m, b, o, s, r = self.model, self.bank, self.options, self.state, self.recording
+        wp.launch(
+            self.kernel,
+            dim=count,
+            inputs=[
+                m.gravity,
+                float(o.dt),
+                m.root_position,
+                m.joint_offset,
+                m.joint_frame,
+                m.body_mass,
+                m.body_com,
+                m.body_inertia,
+                m.joint_armature,
+                m.joint_damping,
+                m.joint_lower,
+                m.joint_upper,
+                m.joint_limit_stiffness,
+                m.joint_rest,
+                m.joint_ks,
+                m.joint_kd,
+                m.stick_tip,
+                m.ik_gain,
+                m.ik_damping,
+                m.ik_nullspace_gain,
+                m.ik_nullspace_reference,
+                m.gravity_compensation,
+                float(b.rate),
+                b.frame_count,
+                b.index,
+                b.q,
+                b.tip,
+                offset,
+                step_begin,
+                step_end,
+                o.step_count,
+                o.record_every,
+                0,
+                s.q,
+                s.qd,
+                s.diverged,
+            ],
+            outputs=[r.q, r.qd, r.tau, r.q_ref, r.tip, r.tip_ref, r.body_pos, r.body_rot],
+            device=self.device,
+        )
+
+    def _chunks(self) -> list[tuple[int, int]]:
+        steps = self.options.step_count
+        bounds = np.linspace(0, steps, max(1, self.options.chunk_count) + 1).round().astype(int)
+        return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a] or [(0, 0)]
+
+    def run(self, progress=None) -> SimOutput:
+        """Step the whole duration. ``progress(variant_steps)`` is called after each chunk."""
+        chunks = self._chunks()
+        v = self.model.variant_count
+        start = _time.perf_counter()
+        if self.device.is_cuda:
+            with wp.ScopedCapture(device=self.device) as capture:
+                for a, b in chunks:
+                    self._launch(0, v, a, b)
+            wp.capture_launch(capture.graph)
+            wp.synchronize_device(self.device)
+            if progress:
+                progress(v * self.options.step_count)
+        else:
+            threads = self.options.thread_count or os.cpu_count() or 1
+            shards = _shards(v, threads)
+
+            def run_shard(shard):
+                offset, count = shard
+                for a, b in chunks:
+                    self._launch(offset, count, a, b)
+                    if progress:
+                        progress(count * (b - a))
+
+            if len(shards) == 1:
+                run_shard(shards[0])
+            else:
+                with ThreadPoolExecutor(max_workers=len(shards)) as pool:
+                    list(pool.map(run_shard, shards))
+        wall = _time.perf_counter() - start
+        o = self.options
+        return SimOutput(
+            time=np.arange(o.frame_count) * o.record_every * o.dt,
+            recording=self.recording.numpy(),
+            q_final=self.state.q.numpy().astype(np.float64),
+            qd_final=self.state.qd.numpy().astype(np.float64),
+            diverged=self.state.diverged.numpy().astype(bool),
+            wall_time=wall,
+        )
