@@ -31,6 +31,8 @@ in the drum's fixed frame (θ measured from the world +x axis around +z). For ``
 partner has zero shape everywhere, is never excited and stays 0.
 """
 
+from typing import Any
+
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})
@@ -163,6 +165,31 @@ def strike_gains(
     )
 
 
+MODE_LANES = 5
+"""Modes advanced together by one synthesis thread. One mode's recursion is latency-bound (≈ 3 ns per
+sample on a CPU core); five independent ones overlap in the pipeline (≈ 1.3 ns per mode-sample) and
+the presets' ten modes fill two groups. The mode axis of the synthesis arrays must be a multiple of
+this (pad with silent modes)."""
+
+_lanes = wp.types.vector(length=MODE_LANES, dtype=wp.float64)
+
+
+@wp.func
+def _gather_lanes(values: wp.array2d[wp.float64], row: int, first: int) -> _lanes:
+    lanes = _lanes()
+    for i in range(wp.static(MODE_LANES)):
+        lanes[i] = values[row, first + i]
+    return lanes
+
+
+@wp.func
+def _gather_component(values: wp.array2d[Any], row: int, first: int, component: int) -> _lanes:
+    lanes = _lanes()
+    for i in range(wp.static(MODE_LANES)):
+        lanes[i] = values[row, first + i][component]
+    return lanes
+
+
 @wp.kernel
 def _synthesize_modes(
     # Model:
@@ -181,30 +208,35 @@ def _synthesize_modes(
     # Out:
     signal_out: wp.array2d[float],
 ):
-    mode, variant = wp.tid()
-    readout = mode_readout[variant, mode]
-    if readout == wp.float64(0.0):
+    group, variant = wp.tid()
+    first_mode = group * wp.static(MODE_LANES)
+    readout = _gather_lanes(mode_readout, variant, first_mode)
+    if wp.length_sq(readout) == wp.float64(0.0):
         return
-    a = mode_transition[variant, mode]
-    b = mode_input[variant, mode]
+    a00 = _gather_component(mode_transition, variant, first_mode, 0)
+    a01 = _gather_component(mode_transition, variant, first_mode, 1)
+    a10 = _gather_component(mode_transition, variant, first_mode, 2)
+    a11 = _gather_component(mode_transition, variant, first_mode, 3)
+    b0 = _gather_component(mode_input, variant, first_mode, 0)
+    b1 = _gather_component(mode_input, variant, first_mode, 1)
     end = variant_strike_start_in[variant + 1]
     active_first = variant_strike_start_in[variant]
     active_end = active_first
-    x = wp.float64(0.0)
-    v = wp.float64(0.0)
+    x = _lanes()
+    v = _lanes()
     for n in range(signal_out.shape[1]):
-        wp.atomic_add(signal_out, variant, n, float(readout * v))
+        wp.atomic_add(signal_out, variant, n, float(wp.dot(readout, v)))
         while active_end < end and strike_sample_in[active_end] <= n:
             active_end += 1
         while active_first < active_end and strike_sample_in[active_first] + strike_sample_span <= n:
             active_first += 1
-        load = wp.float64(0.0)
+        load = _lanes()
         for s in range(active_first, active_end):
             start = wp.float64(n - strike_sample_in[s]) * sample_period - strike_offset_in[s]
             force = _held_force_average(force_window_in, s, start, start + sample_period, force_rate)
-            load += strike_gain_in[s, mode] * force
-        x_next = a[0] * x + a[1] * v + b[0] * load
-        v = a[2] * x + a[3] * v + b[1] * load
+            load += force * _gather_lanes(strike_gain_in, s, first_mode)
+        x_next = wp.cw_mul(a00, x) + wp.cw_mul(a01, v) + wp.cw_mul(b0, load)
+        v = wp.cw_mul(a10, x) + wp.cw_mul(a11, v) + wp.cw_mul(b1, load)
         x = x_next
 
 
@@ -222,24 +254,25 @@ def synthesize_modes(
     sample_rate: float,
     force_rate: float,
 ) -> None:
-    """Add the modal sound of a batch of strikes to ``signal`` (one thread per mode and variant).
+    """Add the modal sound of a batch of strikes to ``signal``.
 
-    Each thread runs one mode of one variant through every audio sample with the exact
-    zero-order-hold step (see the module docstring); the load at sample ``n`` is the sum over the
-    variant's strikes whose force window covers it of ``gain · ⟨F⟩_n``, where ``⟨F⟩_n`` is the
-    exact mean of the sample-and-hold contact force over ``[n, n + 1) / sample_rate`` (so strike
-    impulses are kept exactly whatever the two rates). Sample ``n`` of the output is
-    ``Σ_modes readout · v(n / sample_rate)``.
+    One thread per variant and group of :data:`MODE_LANES` modes runs those modes through every
+    audio sample with the exact zero-order-hold step (see the module docstring); the load at
+    sample ``n`` is the sum over the variant's strikes whose force window covers it of
+    ``gain · ⟨F⟩_n``, where ``⟨F⟩_n`` is the exact mean of the sample-and-hold contact force over
+    ``[n, n + 1) / sample_rate`` (so strike impulses are kept exactly whatever the two rates).
+    Sample ``n`` of the output is ``Σ_modes readout · v(n / sample_rate)``.
 
     Strikes must be sorted by variant, then by onset sample; all windows have the same length, so
     the strikes sounding at any sample form one contiguous range.
 
     Args:
-        mode_transition: ``A`` of each mode at the audio rate, shape (variant_count, mode_count).
+        mode_transition: ``A`` of each mode at the audio rate, shape (variant_count, mode_count),
+            ``mode_count`` a multiple of :data:`MODE_LANES`.
         mode_input: ``B`` of each mode at the audio rate [m/N, m/(N·s)], shape (variant_count,
             mode_count).
         mode_readout: Weight of each mode's velocity in the output, shape (variant_count,
-            mode_count); 0 marks a padded mode, which is skipped.
+            mode_count); 0 (with ``A = B = 0``) marks a padded mode.
         variant_strike_start: First strike of each variant, shape (variant_count + 1,); strikes
             ``[start[v], start[v + 1])`` belong to variant ``v``. Absolute indices into the strike
             arrays, so a slice of the variant axis (a shard) needs no renumbering.
@@ -254,11 +287,13 @@ def synthesize_modes(
         sample_rate: Audio rate [Hz].
         force_rate: Rate of the force windows [Hz].
     """
+    if mode_readout.shape[1] % MODE_LANES:
+        raise ValueError(f"the mode axis ({mode_readout.shape[1]}) must be a multiple of MODE_LANES = {MODE_LANES}")
     window_length = force_window.shape[1]
     span = int(window_length * sample_rate // force_rate) + 2
     wp.launch(
         _synthesize_modes,
-        dim=(mode_readout.shape[1], mode_readout.shape[0]),
+        dim=(mode_readout.shape[1] // MODE_LANES, mode_readout.shape[0]),
         inputs=[
             mode_transition,
             mode_input,
