@@ -25,6 +25,9 @@ MODES = ("joint", "hybrid")
 SPEED_LIMIT = 1.0e4
 """Joint speed [rad/s] above which a variant counts as diverged."""
 
+CPU_COMPILER_FLAGS = (wp.config.cpu_compiler_flags or "-march=native") + " -ffp-contract=fast"
+"""Warp's default CPU flags plus fused multiply-add contraction (measured ≈ 18 % faster, DESIGN §6)."""
+
 _KERNEL_CACHE: dict = {}
 
 
@@ -49,7 +52,7 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
     fk = funcs.forward_kinematics
     stick_point = funcs.stick_point
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", module_options={"cpu_compiler_flags": CPU_COMPILER_FLAGS})
     def _step_variants(
         # Model:
         gravity: wp.vec3,

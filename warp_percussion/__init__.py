@@ -3,14 +3,19 @@
 from .character import Character, load_character
 from .errors import UserError
 from .kinematics import forward_dynamics, forward_kinematics
-from .reference import IntendedStrikes, Reference
+from .reference import IntendedStrikes, Reference, load_reference, save_reference
+from .run import RunResult, run_scenario
 
 __all__ = [
     "Character",
     "IntendedStrikes",
     "Reference",
+    "RunResult",
     "UserError",
     "forward_dynamics",
     "forward_kinematics",
     "load_character",
+    "load_reference",
+    "run_scenario",
+    "save_reference",
 ]

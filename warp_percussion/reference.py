@@ -154,3 +154,50 @@ def smooth_stroke(
         name="smooth-stroke",
         meta={"period": period, "amplitude": amp.tolist()},
     )
+
+
+def save_reference(reference: Reference, path) -> None:
+    """Write ``reference`` as an ``.npz`` that :func:`load_reference` reads back."""
+    import json
+
+    s = reference.strikes
+    arrays = {
+        "rate": np.array(reference.rate),
+        "q": reference.q,
+        "tip": reference.tip,
+        "strike_time": s.time,
+        "strike_position": s.position,
+        "strike_hand": s.hand,
+        "strike_velocity": s.velocity,
+        "name": np.array(reference.name),
+        "meta": np.array(json.dumps(reference.meta)),
+    }
+    if reference.butt is not None:
+        arrays["butt"] = reference.butt
+    np.savez_compressed(path, **arrays)
+
+
+def load_reference(path) -> Reference:
+    """Read a reference written by :func:`save_reference` (or ``warp-percussion import-mocap``)."""
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"reference file {str(path)!r} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return Reference(
+                rate=float(z["rate"]),
+                q=z["q"],
+                tip=z["tip"],
+                butt=z["butt"] if "butt" in z else None,
+                strikes=IntendedStrikes(
+                    time=z["strike_time"], position=z["strike_position"], hand=z["strike_hand"],
+                    velocity=z["strike_velocity"],
+                ),
+                name=str(z["name"]),
+                meta=json.loads(str(z["meta"])),
+            )
+    except (KeyError, ValueError, OSError) as exc:
+        raise UserError(f"reference file {str(path)!r} is not a warp-percussion reference: {exc}") from None

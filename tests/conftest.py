@@ -1,0 +1,16 @@
+"""Shared fixtures: Warp devices (CPU always, CUDA when present) and quiet Warp output."""
+
+import pytest
+import warp as wp
+
+wp.config.quiet = True
+wp.init()
+
+DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
+
+
+@pytest.fixture(params=DEVICES)
+def device(request):
+    """Each device the tests can run on: the CPU, and cuda:0 where a GPU exists."""
+    with wp.ScopedDevice(request.param):
+        yield request.param
