@@ -24,9 +24,8 @@ EPILOG = """examples:
 def _setup_warp(quiet: bool) -> None:
     import warp as wp
 
-    wp.config.quiet = True
-    if quiet:
-        wp.config.verbose = False
+    wp.config.quiet = True  # no start-up banner
+    wp.config.log_level = wp.LOG_ERROR if quiet else wp.LOG_WARNING  # no per-module load lines
 
 
 def cmd_list(args) -> int:
