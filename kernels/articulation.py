@@ -70,6 +70,7 @@ class ArticulationFuncs(NamedTuple):
     mat_nn: type
     mat_n3: type
     mat_3n3: type
+    body_rotation: wp.Function
     forward_kinematics: wp.Function
     stick_point: wp.Function
     stick_jacobian: tuple[wp.Function, ...]
@@ -101,6 +102,7 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
 
     @wp.func
     def body_rotation(rot_rows: mat_3n3, i: int) -> wp.mat33:
+        """Rotation of body ``i`` from the stacked rows returned by ``forward_kinematics``."""
         return wp.matrix_from_rows(rot_rows[3 * i], rot_rows[3 * i + 1], rot_rows[3 * i + 2])
 
     @wp.func
@@ -325,6 +327,7 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         mat_nn=mat_nn,
         mat_n3=mat_n3,
         mat_3n3=mat_3n3,
+        body_rotation=body_rotation,
         forward_kinematics=forward_kinematics,
         stick_point=stick_point,
         stick_jacobian=tuple(

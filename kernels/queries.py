@@ -45,7 +45,7 @@ def query_kernels(topology: Topology) -> tuple[wp.Kernel, wp.Kernel]:
         rot_rows, pos, axis = funcs.forward_kinematics(root_position[v], joint_offset, joint_frame, v, q)
         for i in range(wp.static(n)):
             body_pos_out[v, i] = pos[i]
-            body_rot_out[v, i] = wp.matrix_from_rows(rot_rows[3 * i], rot_rows[3 * i + 1], rot_rows[3 * i + 2])
+            body_rot_out[v, i] = funcs.body_rotation(rot_rows, i)
             joint_axis_out[v, i] = axis[i]
         for h in range(wp.static(hands)):
             tip = funcs.stick_point(rot_rows, pos, wp.static(stick_bodies[h]), stick_tip[v, h])

@@ -157,9 +157,7 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
                     tau_out[v, f, i] = feedforward[i] + pd_torque(joint_ks[v, i], joint_kd[v, i], target[i], q[i], qd[i])
                     q_ref_out[v, f, i] = q_ref[i]
                     body_pos_out[v, f, i] = pos[i]
-                    body_rot_out[v, f, i] = wp.quat_from_matrix(
-                        wp.matrix_from_rows(rot_rows[3 * i], rot_rows[3 * i + 1], rot_rows[3 * i + 2])
-                    )
+                    body_rot_out[v, f, i] = wp.quat_from_matrix(funcs.body_rotation(rot_rows, i))
                 for h in range(wp.static(hands)):
                     tip_out[v, f, h] = tips[h]
                     tip_ref_out[v, f, h] = tip_refs[h]

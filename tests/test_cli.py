@@ -23,11 +23,14 @@ def test_run_writes_summary_and_trajectories(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "tip RMS" in proc.stdout
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["variants"] == 3 and len(summary["metrics"]["tip_rms_error"]) == 3
+    assert summary["variants"] == 3
     with np.load(out / "trajectories.npz") as z:
         assert z["q"].shape == (3, z["time"].shape[0], 8)
         assert z["tip"].shape == (3, z["time"].shape[0], 1, 3)
         assert np.isclose(z["time"][-1], 0.5)
+        tip_rms = np.sqrt(np.mean(np.sum((z["tip"] - z["tip_ref"]) ** 2, axis=-1), axis=(1, 2)))
+    assert np.allclose(summary["metrics"]["tip_rms_error"], tip_rms, rtol=1e-9)
+    assert 1e-4 < tip_rms[0] < 0.1  # the tip moved off its reference, but tracked it
 
 
 def _bad_reference(tmp_path, nan=False, frames=100):

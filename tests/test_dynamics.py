@@ -32,7 +32,7 @@ def test_forward_dynamics_matches_pinocchio_aba(device, params, tmp_path):
     c = wpc.load_character(**params)
     model = pin.buildModelFromMJCF(_write_mjcf(c, tmp_path))
     data = model.createData()
-    assert np.allclose(model.armature, c.field("armature"))
+    assert np.allclose(model.armature, c.joint_values("armature"))
     rng = np.random.default_rng(2)
     q = c.q_rest + rng.uniform(-0.6, 0.6, size=(64, c.dof_count))
     qd = rng.normal(0.0, 2.0, size=q.shape)
@@ -58,10 +58,7 @@ def test_joint_mode_matches_mujoco_position_actuators(tmp_path):
     every = int(round(1.0 / (250.0 * dt)))
     qs = [d.qpos.copy()]
     for step in range(steps):
-        u = step * dt * ref.rate
-        i0 = min(int(u), ref.frame_count - 2)
-        a = u - i0
-        d.ctrl[:] = ((1 - a) * ref.q[i0] + a * ref.q[i0 + 1])[c.actuated]
+        d.ctrl[:] = ref.q_at(step * dt)[c.actuated]
         mujoco.mj_step(m, d)
         if (step + 1) % every == 0:
             qs.append(d.qpos.copy())
@@ -78,8 +75,8 @@ def _energy(c, q, qd):
     minv = np.stack([wpc.forward_dynamics(c, q[None], zero, e[None])[0] - base[0] for e in np.eye(n)], 1)
     kinetic = 0.5 * qd @ np.linalg.solve(minv, qd)
     fk = wpc.forward_kinematics(c, q)
-    com = fk.body_pos + np.einsum("bij,bj->bi", fk.body_rot, c.field("com").reshape(n, 3))
-    return kinetic + 9.81 * np.sum(c.field("mass") * com[:, 2])
+    com = fk.body_pos + np.einsum("bij,bj->bi", fk.body_rot, c.joint_values("com").reshape(n, 3))
+    return kinetic + 9.81 * np.sum(c.joint_values("mass") * com[:, 2])
 
 
 def test_passive_arm_conserves_energy():

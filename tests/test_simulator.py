@@ -50,10 +50,10 @@ def test_results_are_bitwise_equal_across_thread_splits_and_runs():
     """The same batch gives identical bits with 1, 2 and 3 threads (different shard layouts) and on a rerun."""
     chars, refs = _varied_batch()
     index = np.arange(len(chars), dtype=np.int32)
+    layouts = ((1, 1), (2, 3), (3, 2), (2, 3))  # (threads, launches per shard); the last one is a rerun
     runs = [
-        simulate(chars, refs, index, SimOptions(mode=mode, dt=1e-3, duration=0.5, thread_count=t, chunk_count=k))
-        for mode in ("hybrid",)
-        for t, k in ((1, 1), (2, 3), (3, 2), (2, 3))
+        simulate(chars, refs, index, SimOptions(mode="hybrid", dt=1e-3, duration=0.5, thread_count=t, chunk_count=k))
+        for t, k in layouts
     ]
     for other in runs[1:]:
         for key, value in runs[0].recording.items():

@@ -31,7 +31,7 @@ def _model_bytes_per_variant(model, state) -> float:
     return sum(a.capacity for a in arrays) / model.variant_count
 
 
-def run_mujoco(character, reference_q: np.ndarray, variants: int, steps: int, dt: float) -> float:
+def run_mujoco(character, reference, variants: int, steps: int, dt: float) -> float:
     """Seconds that ``mujoco.rollout`` takes for ``variants`` × ``steps`` on all cores."""
     import mujoco
     from mujoco import rollout
@@ -45,14 +45,11 @@ def run_mujoco(character, reference_q: np.ndarray, variants: int, steps: int, dt
     threads = os.cpu_count() or 1
     datas = [mujoco.MjData(m) for _ in range(threads)]
     d = mujoco.MjData(m)
-    d.qpos[:] = reference_q[0]
+    d.qpos[:] = reference.q[0]
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.zeros(mujoco.mj_stateSize(m, spec))
     mujoco.mj_getState(m, d, state0, spec)
-    t = np.arange(steps) * dt
-    frames = np.arange(reference_q.shape[0])
-    idx = np.clip(np.searchsorted(frames, t * 250.0), 0, frames.size - 1)
-    ctrl = reference_q[idx][:, character.actuated]
+    ctrl = reference.q_at(np.arange(steps) * dt)[:, character.actuated]
     initial = np.tile(state0, (variants, 1))
     control = np.broadcast_to(ctrl, (variants, steps, ctrl.shape[1])).copy()
     rollout.rollout(m, datas, initial[:1], control[:1, :10])  # warm the pool
@@ -96,7 +93,7 @@ def bench(
         "diverged": int(out.diverged.sum()),
     }
     if against == "mujoco":
-        seconds = run_mujoco(character, ref.q, variants, steps, dt)
+        seconds = run_mujoco(character, ref, variants, steps, dt)
         result["mujoco_seconds"] = seconds
         result["mujoco_variant_steps_per_s"] = variants * steps / seconds
         result["ratio"] = result["variant_steps_per_s"] / result["mujoco_variant_steps_per_s"]

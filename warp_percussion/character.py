@@ -163,7 +163,7 @@ class Character:
             stick_bodies=tuple(s.body for s in self.sticks),
         )
 
-    def field(self, name: str) -> np.ndarray:
+    def joint_values(self, name: str) -> np.ndarray:
         """A per-joint attribute as an array, shape (dof_count, ...)."""
         return np.array([getattr(j, name) for j in self.joints], dtype=np.float64)
 
@@ -176,11 +176,8 @@ class Character:
     def default_stroke_amplitude(self) -> np.ndarray:
         """Excursion [rad] of the built-in stroke: shoulder flexion, elbow and wrist lift the tip."""
         amp = np.zeros(self.dof_count)
-        names = self.joint_names
         for name, value in (("shoulder_flexion", 0.15), ("elbow_flexion", 0.35), ("wrist_flexion", -0.5)):
-            for prefix in ("", "left_"):
-                if prefix + name in names:
-                    amp[names.index(prefix + name)] = value
+            amp[self.joint_names.index(name)] = value
         return amp
 
     def to_mjcf(self, *, timestep: float = 1.0e-3) -> str:
@@ -304,7 +301,8 @@ def _adult(params: dict) -> Character:
     ks, kd = _per_dof(p, "ks", count), _per_dof(p, "kd", count)
     armature, damping = _per_dof(p, "armature", count), _per_dof(p, "damping", count)
     rest = _per_dof(p, "rest_posture", count).copy()
-    rest[4] = GRIP_FOREARM_ROTATION[p["grip"]] if "rest_posture" not in params else rest[4]
+    if "rest_posture" not in params:  # the grip sets the forearm rotation unless a posture is given
+        rest[4] = GRIP_FOREARM_ROTATION[p["grip"]]
     for key, values in (("ks", ks), ("kd", kd), ("armature", armature), ("damping", damping)):
         if not np.all(np.isfinite(values)) or np.any(values < 0):
             raise UserError(f"character parameter {key!r} must be finite and non-negative, got {values.tolist()}")

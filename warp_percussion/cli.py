@@ -66,7 +66,7 @@ def cmd_run(args) -> int:
     total = scenario["variants"] * int(round(scenario["sim.duration"] / scenario["sim.dt"]))
     bar, progress = _progress_bar(total, args.quiet)
     try:
-        result = run_scenario(args.scenario, args.override, device=args.device, progress=progress)
+        result = run_scenario(scenario, device=args.device, progress=progress)
     finally:
         if bar is not None:
             bar.close()
@@ -89,12 +89,9 @@ def cmd_run(args) -> int:
 def cmd_export_model(args) -> int:
     from .character import load_character
 
-    params = {}
-    for text in args.param:
-        from .scenario import parse_override
+    from .scenario import parse_override
 
-        key, value = parse_override(text)
-        params[key] = value
+    params = dict(parse_override(text) for text in args.param)
     character = load_character(args.character, **params)
     if args.format != "mjcf":
         raise UserError(f"--format: expected 'mjcf', got {args.format!r}")

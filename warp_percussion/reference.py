@@ -83,6 +83,14 @@ class Reference:
         """Frame times [s], shape (frame_count,)."""
         return np.arange(self.frame_count) / self.rate
 
+    def q_at(self, time) -> np.ndarray:
+        """Joint angles [rad] linearly interpolated at ``time`` [s] (scalar or (k,)), clamped to the
+        last frame: the same rule the step kernel uses. Shape (..., dof_count)."""
+        u = np.asarray(time, dtype=np.float64) * self.rate
+        i0 = np.clip(np.floor(u).astype(int), 0, self.frame_count - 2)
+        blend = np.clip(u - i0, 0.0, 1.0)[..., None]
+        return (1.0 - blend) * self.q[i0] + blend * self.q[i0 + 1]
+
     def with_(self, **changes) -> Reference:
         """A copy with some fields replaced."""
         return replace(self, **changes)
@@ -149,8 +157,8 @@ def smooth_stroke(
     return Reference(
         rate=rate,
         q=q,
-        tip=fk.tip[:, None, :] if fk.tip.ndim == 2 else fk.tip,
-        butt=fk.butt[:, None, :] if fk.butt.ndim == 2 else fk.butt,
+        tip=fk.tip,
+        butt=fk.butt,
         name="smooth-stroke",
         meta={"period": period, "amplitude": amp.tolist()},
     )

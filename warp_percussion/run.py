@@ -158,12 +158,12 @@ def run_scenario(name_or_path, overrides=None, device=None, *, progress=None) ->
     """Run a bundled scenario (by name) or a scenario file.
 
     Args:
-        name_or_path: Scenario name or TOML path.
+        name_or_path: Scenario name, TOML path, or an already loaded :class:`Scenario`.
         overrides: ``{"key.path": value}`` or ``["key.path=value", ...]``.
         device: Warp device; default: the scenario's ``sim.device``.
         progress: Optional callback ``progress(variant_steps_done)``.
     """
-    scenario = load_scenario(name_or_path, overrides)
+    scenario = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(name_or_path, overrides)
     character = scenario_character(scenario)
     reference = scenario_reference(scenario, character)
     variants = scenario["variants"]

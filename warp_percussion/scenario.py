@@ -77,7 +77,8 @@ class Field:
         if self.list_of_numbers:
             schema["anyOf"] = [{"type": kinds}, {"type": "array", "items": {"type": "number"}}]
         else:
-            schema["type"] = kinds + (["null"] if self.nullable else []) if len(kinds) > 1 or self.nullable else kinds[0]
+            kinds += ["null"] if self.nullable else []
+            schema["type"] = kinds if len(kinds) > 1 else kinds[0]
         if self.default is not None:
             schema["default"] = self.default
         for key, bound in (("exclusiveMinimum", self.gt), ("minimum", self.ge), ("maximum", self.le)):
@@ -159,10 +160,7 @@ def _validate(data: dict, schema: dict, source: str, prefix: str = "") -> dict:
             out[key] = _validate(value, spec, source, path + ".")
         else:
             out[key] = spec.check(value, f"{source}: {path!r}")
-    merged = _defaults(schema)
-    for key, value in out.items():
-        merged[key] = {**merged[key], **value} if isinstance(value, dict) and isinstance(schema[key], dict) else value
-    return merged
+    return {**_defaults(schema), **out}
 
 
 def json_schema() -> dict:

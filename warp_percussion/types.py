@@ -160,7 +160,9 @@ class Recording:
 
 
 def _stack(characters: list[Character], getter) -> np.ndarray:
-    return np.ascontiguousarray(np.stack([getter(c) for c in characters]), dtype=np.float32)
+    """``getter(c)`` for every variant, evaluated once per distinct character."""
+    distinct = {id(c): np.asarray(getter(c), dtype=np.float32) for c in characters}
+    return np.ascontiguousarray(np.stack([distinct[id(c)] for c in characters]))
 
 
 def build_model(
@@ -202,7 +204,7 @@ def build_model(
 
     fields = {}
     for name in ("armature", "damping", "lower", "upper", "limit_stiffness", "rest", "ks", "kd"):
-        fields[name] = arr(_stack(characters, lambda c, n=name: c.field(n)), float)
+        fields[name] = arr(_stack(characters, lambda c, n=name: c.joint_values(n)), float)
     return Model(
         topology=topology,
         variant_count=v,
@@ -210,7 +212,7 @@ def build_model(
         root_position=arr(_stack(characters, lambda c: c.root_position), wp.vec3),
         joint_offset=arr(_stack(characters, lambda c: [j.offset for j in c.joints]), wp.vec3),
         joint_frame=arr(_stack(characters, lambda c: [j.frame for j in c.joints]), wp.mat33),
-        body_mass=arr(_stack(characters, lambda c: c.field("mass")), float),
+        body_mass=arr(_stack(characters, lambda c: c.joint_values("mass")), float),
         body_com=arr(_stack(characters, lambda c: [j.com for j in c.joints]), wp.vec3),
         body_inertia=arr(_stack(characters, lambda c: [j.inertia for j in c.joints]), wp.mat33),
         joint_armature=fields["armature"],
