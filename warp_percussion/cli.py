@@ -52,8 +52,16 @@ def _progress_bar(total: int, quiet: bool):
         return None, None
     from tqdm import tqdm
 
+    log.info("preparing kernels (compiled on first use, then loaded from Warp's cache)")
     bar = tqdm(total=total, unit="variant-step", unit_scale=True, file=sys.stderr, leave=False)
-    return bar, bar.update
+
+    def progress(done: int) -> None:
+        if done == 0:  # stepping starts: restart the clock so compile time does not skew the ETA
+            bar.reset(total)
+        else:
+            bar.update(done)
+
+    return bar, progress
 
 
 def cmd_run(args) -> int:

@@ -161,7 +161,8 @@ def run_scenario(name_or_path, overrides=None, device=None, *, progress=None) ->
         name_or_path: Scenario name, TOML path, or an already loaded :class:`Scenario`.
         overrides: ``{"key.path": value}`` or ``["key.path=value", ...]``.
         device: Warp device; default: the scenario's ``sim.device``.
-        progress: Optional callback ``progress(variant_steps_done)``.
+        progress: Optional callback: ``progress(0)`` when stepping starts, then
+            ``progress(variant_steps)`` after each chunk.
     """
     scenario = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(name_or_path, overrides)
     character = scenario_character(scenario)

@@ -160,9 +160,12 @@ class Simulator:
         return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a] or [(0, 0)]
 
     def run(self, progress=None) -> SimOutput:
-        """Step the whole duration. ``progress(variant_steps)`` is called after each chunk."""
+        """Step the whole duration. ``progress(0)`` is called when stepping starts, then
+        ``progress(variant_steps)`` after each chunk."""
         chunks = self._chunks()
         v = self.model.variant_count
+        if progress:
+            progress(0)
         start = _time.perf_counter()
         if self.device.is_cuda:
             with wp.ScopedCapture(device=self.device) as capture:
