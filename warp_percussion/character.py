@@ -100,9 +100,11 @@ class Stick:
         body: Index of the body that carries it (the fulcrum's body).
         tip: Tip centre in that body's frame [m], shape (3,).
         butt: Butt end in that body's frame [m], shape (3,).
-        tip_radius: Radius of the tip sphere [m].
+        tip_radius: Radius of the tip sphere (a mallet's felt head) [m].
         radius: Shaft radius [m].
         hand: 0 = right, 1 = left.
+        tip_stiffness: Hertzian stiffness of the tip itself [N/m^1.5] (wood: effectively rigid;
+            felt: soft), in series with the drum surface's.
     """
 
     body: int
@@ -111,6 +113,7 @@ class Stick:
     tip_radius: float
     radius: float
     hand: int = 0
+    tip_stiffness: float = 1.0e9
 
 
 @dataclass(frozen=True)
@@ -216,10 +219,12 @@ ADULT_DEFAULTS: dict = {
     "segment_mass_scale": 1.0,
     "shoulder_position": (0.0, 0.0, None),
     "grip": "german",
+    "stick": "5A",
     "stick_length": 0.406,
     "stick_mass": 0.047,
     "stick_diameter": 0.0145,
     "tip_radius": 0.006,
+    "tip_stiffness": 1.0e9,
     "grip_position": 1.0 / 3.0,
     "grip_angle": 0.25,
     "ks": (600.0, 600.0, 320.0, 400.0, 80.0, 80.0, 60.0),
@@ -235,7 +240,16 @@ ADULT_DEFAULTS: dict = {
 }
 """Parameters of the ``adult`` preset and their defaults (SI units, angles in rad; per-DOF tuples
 list shoulder flexion, abduction, rotation, elbow flexion, forearm rotation, wrist flexion,
-wrist deviation). ``shoulder_position`` z of None puts the shoulder at 0.818 × stature."""
+wrist deviation). ``shoulder_position`` z of None puts the shoulder at 0.818 × stature.
+``stick`` picks a preset of the stick fields (:data:`STICK_PRESETS`); fields given explicitly win."""
+
+STICK_PRESETS: dict = {
+    "5A": {"stick_length": 0.406, "stick_mass": 0.047, "stick_diameter": 0.0145, "tip_radius": 0.006,
+           "tip_stiffness": 1.0e9},
+    "mallet": {"stick_length": 0.34, "stick_mass": 0.055, "stick_diameter": 0.012, "tip_radius": 0.018,
+               "tip_stiffness": 3.0e4},
+}
+"""Sticks: a 5A drumstick (wooden bead, rigid next to a head) and a timpani mallet (felt head)."""
 
 ADULT_JOINTS = (
     # name, axis, lower, upper [rad]
@@ -276,6 +290,10 @@ def _adult(params: dict) -> Character:
         hints = [difflib.get_close_matches(k, list(p), n=1) for k in unknown]
         detail = ", ".join(f"{k!r}" + (f" (did you mean {h[0]!r}?)" if h else "") for k, h in zip(unknown, hints))
         raise UserError(f"unknown parameter(s) for character 'adult': {detail}; known: {', '.join(sorted(p))}")
+    stick_preset = params.get("stick", p["stick"])
+    if stick_preset not in STICK_PRESETS:
+        raise UserError(f"character parameter 'stick' must be one of {sorted(STICK_PRESETS)}, got {stick_preset!r}")
+    p.update(STICK_PRESETS[stick_preset])
     p.update(params)
     _check_positive(
         p,
@@ -290,6 +308,7 @@ def _adult(params: dict) -> Character:
             "stick_mass",
             "stick_diameter",
             "tip_radius",
+            "tip_stiffness",
         ),
     )
     if not 0.0 < p["grip_position"] < 1.0:
@@ -385,7 +404,8 @@ def _adult(params: dict) -> Character:
                 radius=float(radius),
             )
         )
-        stick = Stick(body=7, tip=tip, butt=butt, tip_radius=p["tip_radius"], radius=radius)
+        stick = Stick(body=7, tip=tip, butt=butt, tip_radius=p["tip_radius"], radius=radius,
+                      tip_stiffness=p["tip_stiffness"])
     else:
         # rigidly held: fold the stick into the hand body
         to_hand = lambda x: grip_point + stick_frame @ x  # noqa: E731
@@ -401,7 +421,8 @@ def _adult(params: dict) -> Character:
             mass, stick_frame @ stick_inertia @ stick_frame.T, to_hand(stick_com)
         )
         joints[6] = replace(hand, mass=total, com=com, inertia=inertia)
-        stick = Stick(body=6, tip=to_hand(tip), butt=to_hand(butt), tip_radius=p["tip_radius"], radius=radius)
+        stick = Stick(body=6, tip=to_hand(tip), butt=to_hand(butt), tip_radius=p["tip_radius"], radius=radius,
+                      tip_stiffness=p["tip_stiffness"])
     shoulder = list(p["shoulder_position"])
     if shoulder[2] is None:
         shoulder[2] = 0.818 * p["stature"]

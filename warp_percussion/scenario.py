@@ -105,6 +105,14 @@ SCHEMA: dict = {
         "body_mass": Field(NUMBER, 73.0, "Body mass [kg].", gt=0),
         "params": Field((dict,), {}, "Any other preset parameter (see ADULT_DEFAULTS), e.g. grip = \"french\"."),
     },
+    "drum": {
+        "preset": Field((str,), "snare", "Drum preset: snare (14-inch), tom (12-inch) or timpano (26-inch).",
+                        choices=("snare", "tom", "timpano")),
+        "center": Field(NUMBER, None, "Head centre [m], [x, y, z] (default: the preset's place).",
+                        list_of_numbers=True, nullable=True),
+        "tilt": Field(NUMBER, 0.0, "Tilt of the head toward the player [rad].", ge=-1.0, le=1.0),
+        "params": Field((dict,), {}, "Any other drum field, e.g. head_stiffness = 8e4 (see warp_percussion.drum)."),
+    },
     "reference": {
         "kind": Field((str,), "stroke", "Where the gesture comes from: the built-in stroke or a saved reference file.",
                       choices=("stroke", "file")),
