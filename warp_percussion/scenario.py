@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -36,6 +37,8 @@ class Field:
     choices: tuple | None = None
     list_of_numbers: bool = False
     nullable: bool = False
+    path: bool = False
+    """A file name relative to the scenario file; it must exist."""
 
     def check(self, value, where: str):
         if value is None and self.nullable:
@@ -120,7 +123,8 @@ SCHEMA: dict = {
         "period": Field(NUMBER, 0.5, "Stroke period of the built-in stroke [s].", gt=0),
         "duration": Field(NUMBER, None, "Length of a generated reference [s] (default: sim.duration).", gt=0,
                           nullable=True),
-        "file": Field((str,), None, "Saved reference (.npz), relative to the scenario file.", nullable=True),
+        "file": Field((str,), None, "Saved reference (.npz), relative to the scenario file.", nullable=True,
+                      path=True),
     },
     "control": {
         "mode": Field((str,), "hybrid", "joint (track reference angles, ID) or hybrid (DLS IK to reference tips).",
@@ -144,6 +148,13 @@ SCHEMA: dict = {
         "device": Field((str,), "cpu", "Warp device: cpu or cuda:N."),
         "threads": Field((int,), None, "CPU threads (default: one per core).", ge=1, nullable=True),
     },
+    "outputs": {
+        "trajectories": Field((bool,), True, "Write trajectories (a sweep: trajectories-NNNNN.npz per shard)."),
+        "trajectory_rate": Field(NUMBER, None, "Rate of written trajectories [Hz] (default: sim.record_rate); "
+                                 "frames are picked from the recording, never interpolated.", gt=0, nullable=True),
+        "force_windows": Field((bool,), True, "Write each strike's contact-force window (forces-NNNNN.npy)."),
+        "strikes": Field((bool,), True, "Write the strike table (strikes-NNNNN.parquet)."),
+    },
 }
 
 
@@ -151,24 +162,85 @@ def _defaults(schema: dict) -> dict:
     return {k: (_defaults(v) if isinstance(v, dict) else copy.deepcopy(v.default)) for k, v in schema.items()}
 
 
-def _validate(data: dict, schema: dict, source: str, prefix: str = "") -> dict:
+def _validate(data: dict, schema: dict, where, prefix: str = "") -> dict:
+    """Check ``data`` against ``schema``; ``where(path)`` names a key path in error messages."""
     out = {}
     for key, value in data.items():
         path = prefix + key
         if key not in schema:
             hint = difflib.get_close_matches(key, list(schema), n=1)
             raise UserError(
-                f"{source}: unknown key {path!r}" + (f" (did you mean {prefix + hint[0]!r}?)" if hint else "")
+                f"{where(path)}: unknown key" + (f" (did you mean {prefix + hint[0]!r}?)" if hint else "")
                 + f"; expected one of: {', '.join(prefix + k for k in schema)}"
             )
         spec = schema[key]
         if isinstance(spec, dict):
             if not isinstance(value, dict):
-                raise UserError(f"{source}: {path!r} must be a table, found {type(value).__name__} {value!r}")
-            out[key] = _validate(value, spec, source, path + ".")
+                raise UserError(f"{where(path)}: expected a table, found {type(value).__name__} {value!r}")
+            out[key] = _validate(value, spec, where, path + ".")
         else:
-            out[key] = spec.check(value, f"{source}: {path!r}")
+            out[key] = spec.check(value, where(path))
     return {**_defaults(schema), **out}
+
+
+def _check_files(data: dict, schema: dict, base_dir: Path, where, prefix: str = "") -> None:
+    """Every ``Field(path=True)`` value names an existing file (relative to ``base_dir``)."""
+    for key, spec in schema.items():
+        value = data.get(key)
+        if isinstance(spec, dict):
+            _check_files(value or {}, spec, base_dir, where, prefix + key + ".")
+        elif spec.path and value is not None and not (base_dir / value).is_file():
+            raise UserError(f"{where(prefix + key)}: expected an existing file, found {value!r} "
+                            f"(no such file: {base_dir / value})")
+
+
+def key_position(text: str, path: str) -> tuple[int, int] | None:
+    """(line, column), 1-based, where ``path`` (``"sim.dt"``) is set in TOML ``text``, or where its
+    nearest enclosing table is (an inline table, say); None if the text never names it."""
+    table, best, best_depth = "", None, 0
+    for number, line in enumerate(text.splitlines(), start=1):
+        stripped = line.strip()
+        header = re.fullmatch(r"\[\[?\s*([^\]]+?)\s*\]\]?\s*(#.*)?", stripped)
+        if header:
+            table = header.group(1).replace('"', "").replace(" ", "")
+            name, column = table, line.index("[") + 1
+        else:
+            match = re.match(r"\s*([A-Za-z0-9_\-.\"' ]+?)\s*=", line)
+            if not match:
+                continue
+            key = match.group(1).replace('"', "").replace("'", "").replace(" ", "")
+            name, column = (f"{table}.{key}" if table else key), match.start(1) + 1
+        if name == path:
+            return number, column
+        if path.startswith(name + ".") and name.count(".") + 1 > best_depth:
+            best, best_depth = (number, column), name.count(".") + 1
+    return best
+
+
+def _namer(source: str, text: str, overridden: set[str] = frozenset()):
+    """``where(path)`` for error messages: ``file:line:col: 'key.path'`` (or ``(from override)``)."""
+
+    def where(path: str) -> str:
+        if path in overridden:
+            return f"{source}: override {path!r}"
+        position = key_position(text, path) if text else None
+        return f"{source}:{position[0]}:{position[1]}: {path!r}" if position else f"{source}: {path!r}"
+
+    return where
+
+
+def lookup_field(path: str) -> tuple[Field | None, str]:
+    """The :class:`Field` that ``path`` names and the rest of the path inside it (a ``params``
+    table's own keys, say ``"grip"`` of ``"character.params.grip"``); ``(None, "")`` if the schema
+    has no such key."""
+    node, parts = SCHEMA, path.split(".")
+    for i, part in enumerate(parts):
+        if not isinstance(node, dict) or part not in node:
+            return None, ""
+        node = node[part]
+        if isinstance(node, Field):
+            return node, ".".join(parts[i + 1:])
+    return None, ""
 
 
 def json_schema() -> dict:
@@ -222,6 +294,16 @@ class Scenario:
             node = node[part]
         return node
 
+    def with_overrides(self, overrides: dict) -> Scenario:
+        """A copy with ``{"key.path": value}`` applied and validated again (the file is not re-read)."""
+        data = copy.deepcopy(self.data)
+        for key, value in overrides.items():
+            _set_path(data, key, value, self.source)
+        where = _namer(self.source, "", set(overrides))
+        data = _validate(data, SCHEMA, where)
+        _check_files(data, SCHEMA, self.base_dir, where)
+        return Scenario(data=data, source=self.source, base_dir=self.base_dir, text=self.text)
+
     @property
     def name(self) -> str:
         return self.data["name"] or Path(self.source).stem
@@ -253,14 +335,35 @@ def load_scenario(name_or_path, overrides: dict | list | None = None) -> Scenari
         )
     source = str(path)
     text = path.read_text()
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{source}: not valid TOML: {exc}") from None
+    data = parse_toml(text, source)
     if isinstance(overrides, dict):
         overrides = [(k, v) for k, v in overrides.items()]
     else:
         overrides = [parse_override(o) if isinstance(o, str) else o for o in (overrides or [])]
     for key, value in overrides:
         _set_path(data, key, value, source)
-    return Scenario(data=_validate(data, SCHEMA, source), source=source, base_dir=path.parent, text=text)
+    where = _namer(source, text, {key for key, _ in overrides})
+    data = _validate(data, SCHEMA, where)
+    _check_files(data, SCHEMA, path.parent, where)
+    return Scenario(data=data, source=source, base_dir=path.parent, text=text)
+
+
+def parse_toml(text: str, source: str) -> dict:
+    """Parse TOML ``text``; a syntax error becomes a :class:`UserError` ``file:line:col: ...``."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        message = str(exc)
+        at = re.search(r"\(at line (\d+), column (\d+)\)", message)
+        if at:
+            message = message[: at.start()].strip()
+            line = text.splitlines()[int(at.group(1)) - 1] if int(at.group(1)) <= len(text.splitlines()) else ""
+            raise UserError(f"{source}:{at.group(1)}:{at.group(2)}: not valid TOML: {message}"
+                            + (f" in {line.strip()!r}" if line.strip() else "")) from None
+        raise UserError(f"{source}: not valid TOML: {message}") from None
+
+
+def scenario_from_settings(data: dict, source: str, base_dir=None) -> Scenario:
+    """A scenario from already parsed settings (e.g. the ``settings`` of a run's summary.json),
+    validated like a file; ``source`` names where they came from in error messages."""
+    return Scenario(data=_validate(data, SCHEMA, source), source=source, base_dir=Path(base_dir or Path.cwd()))
