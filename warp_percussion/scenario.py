@@ -366,4 +366,5 @@ def parse_toml(text: str, source: str) -> dict:
 def scenario_from_settings(data: dict, source: str, base_dir=None) -> Scenario:
     """A scenario from already parsed settings (e.g. the ``settings`` of a run's summary.json),
     validated like a file; ``source`` names where they came from in error messages."""
-    return Scenario(data=_validate(data, SCHEMA, source), source=source, base_dir=Path(base_dir or Path.cwd()))
+    return Scenario(data=_validate(data, SCHEMA, _namer(source, "")), source=source,
+                    base_dir=Path(base_dir or Path.cwd()))
