@@ -180,7 +180,9 @@ class Character:
         """Excursion [rad] of the built-in stroke: shoulder flexion, elbow and wrist lift the tip."""
         amp = np.zeros(self.dof_count)
         for name, value in (("shoulder_flexion", 0.15), ("elbow_flexion", 0.35), ("wrist_flexion", -0.5)):
-            amp[self.joint_names.index(name)] = value
+            for i, joint in enumerate(self.joint_names):  # "elbow_flexion", or "left_elbow_flexion" of two arms
+                if joint == name or joint.endswith("_" + name):
+                    amp[i] = value
         return amp
 
     def to_mjcf(self, *, timestep: float = 1.0e-3) -> str:
@@ -435,7 +437,73 @@ def _adult(params: dict) -> Character:
     )
 
 
-PRESETS = {"adult": _adult}
+TWO_HANDS_DEFAULTS: dict = {
+    "shoulder_half_width": 0.18,
+    "sternum_position": (0.0, -0.08, None),
+    "rest_posture": (0.35, 0.25, 0.3, 1.45, 0.0, 0.0, 0.0),
+}
+"""Parameters of ``adult_two_hands`` beyond :data:`ADULT_DEFAULTS` (which both arms share):
+``shoulder_half_width`` [m at 1.74 m stature, scaled with it] from the sternum (the root) to each
+shoulder; ``sternum_position`` [m] (z of None: 0.818 × stature), centred on the default snare;
+and a rest posture turned inward (shoulder internal rotation) so the tips meet over the head."""
+
+_MIRROR = np.diag([1.0, -1.0, 1.0])
+"""Reflection through the body's sagittal (x–z) plane: turns the right arm into the left."""
+
+
+def _mirrored(joint: Joint, parent_shift: int, name: str) -> Joint:
+    """``joint`` reflected through the x–z plane, with the same positive sense of every angle.
+
+    Points and offsets map by ``M = diag(1, −1, 1)``, frames and inertias by ``M R M``. A rotation
+    axis is a pseudo-vector (``M Rot(a, q) M = Rot(−M a, q)``): axes along x or z flip sign, y stays.
+    """
+    index, sign = joint.axis
+    return replace(
+        joint,
+        name=name,
+        parent=joint.parent + parent_shift if joint.parent >= 0 else -1,
+        offset=_MIRROR @ joint.offset,
+        frame=_MIRROR @ joint.frame @ _MIRROR,
+        axis=(index, sign if index == 1 else -sign),
+        com=_MIRROR @ joint.com,
+        inertia=_MIRROR @ joint.inertia @ _MIRROR,
+    )
+
+
+def _adult_two_hands(params: dict) -> Character:
+    """Both arms of the adult preset, each with its stick and fulcrum, rooted at the sternum.
+
+    The right arm (hand 0) comes first (DOF 0..n−1), then its mirror image, the left arm (hand 1),
+    with the left shoulder at +y. Joint names carry a ``right_`` / ``left_`` prefix.
+    """
+    p = {**TWO_HANDS_DEFAULTS, **params}
+    arm_params = {k: v for k, v in p.items() if k not in ("shoulder_half_width", "sternum_position")}
+    right = _adult(arm_params)
+    if not (isinstance(p["shoulder_half_width"], (int, float)) and p["shoulder_half_width"] > 0):
+        raise UserError(f"character parameter 'shoulder_half_width' must be a positive number [m], "
+                        f"got {p['shoulder_half_width']!r}")
+    half_width = p["shoulder_half_width"] * p["stature"] / REFERENCE_STATURE
+    shoulder = np.array([0.0, -half_width, 0.0])
+    n = right.dof_count
+    right_joints = [replace(j, name="right_" + j.name) for j in right.joints]
+    right_joints[0] = replace(right_joints[0], offset=shoulder)
+    left_joints = [_mirrored(j, n, "left_" + j.name[len("right_"):]) for j in right_joints]
+    (stick,) = right.sticks
+    left_stick = replace(stick, body=stick.body + n, tip=_MIRROR @ stick.tip, butt=_MIRROR @ stick.butt, hand=1)
+    sternum = list(p["sternum_position"])
+    if sternum[2] is None:
+        sternum[2] = 0.818 * p["stature"]
+    return Character(
+        name="adult_two_hands",
+        joints=tuple(right_joints + left_joints),
+        sticks=(stick, left_stick),
+        root_position=np.asarray(sternum, dtype=np.float64),
+        params={**right.params, "shoulder_half_width": p["shoulder_half_width"],
+                "sternum_position": sternum},
+    )
+
+
+PRESETS = {"adult": _adult, "adult_two_hands": _adult_two_hands}
 """Character presets by name; each takes a dict of parameters."""
 
 

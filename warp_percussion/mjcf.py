@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .character import GRAVITY, Character
+from .character import GRAVITY, LINK_INERTIA, LINK_MASS, Character
 
 
 def _fmt(values) -> str:
@@ -35,7 +35,8 @@ def character_to_mjcf(character: Character, *, timestep: float = 1.0e-3) -> str:
     def body_xml(i: int, depth: int) -> list[str]:
         j = joints[i]
         pad = "  " * depth
-        offset = j.offset + (character.root_position if j.parent < 0 else 0.0)
+        roots_in_world = len(children.get(-1, [])) == 1
+        offset = j.offset + (character.root_position if j.parent < 0 and roots_in_world else 0.0)
         axis = np.zeros(3)
         axis[j.axis[0]] = j.axis[1]
         inertia = j.inertia
@@ -67,9 +68,16 @@ def character_to_mjcf(character: Character, *, timestep: float = 1.0e-3) -> str:
         lines.append(f"{pad}</body>")
         return lines
 
-    world = []
-    for root in children.get(-1, []):
-        world.extend(body_xml(root, 2))
+    roots = children.get(-1, [])
+    if len(roots) == 1:
+        world = body_xml(roots[0], 2)
+    else:  # several chains (two arms): one fixed body at the root position carries them all, as
+        # Pinocchio's MJCF parser only follows the first body of the worldbody
+        world = [f'    <body name="root" pos="{_fmt(character.root_position)}">',  # fixed: no joint
+                 f'      <inertial pos="0 0 0" mass="{LINK_MASS:.10g}" diaginertia="{_fmt([LINK_INERTIA] * 3)}"/>']
+        for root in roots:
+            world.extend(body_xml(root, 3))
+        world.append("    </body>")
     actuators = [
         f'    <position name="{j.name}" joint="{j.name}" kp="{j.ks:.10g}" kv="{j.kd:.10g}"/>'
         for j in joints
