@@ -2,28 +2,36 @@
 
 Each step: sample the reference at the step's time, forward kinematics, targets (joint mode: the
 reference angles; hybrid mode: one DLS IK step toward the reference tip), PD springs, soft limits,
-bias forces (RNEA), mass matrix (CRBA) and the semi-implicit update that treats the springs and
-dampers implicitly:
+bias forces (RNEA), the drum's contact force on each stick tip (Hunt–Crossley, applied through the
+tip Jacobian's transpose), mass matrix (CRBA) and the semi-implicit update that treats the springs
+and dampers implicitly:
 
-    (M + A + h·Kd + h²·Ks) Δq̇ = h·(Ks(θ_T − q − h q̇) − Kd q̇ − c(q, q̇) + τ_limit),
+    (M + A + h·Kd + h²·Ks) Δq̇ = h·(Ks(θ_T − q − h q̇) − Kd q̇ − c(q, q̇) + τ_limit + Jᵀ f_c),
     q̇ ← q̇ + Δq̇,   q ← q + h q̇,
 
-with ``A`` the armature and ``Kd`` the controller's plus the passive damping. Frames are written
-to the recording at every ``record_every``-th step. A variant whose state turns non-finite is
-flagged, its last finite state kept, and it no longer advances.
+with ``A`` the armature and ``Kd`` the controller's plus the passive damping. A step whose tip is
+in contact, or close enough to touch within the step, is split into ``contact_substeps`` sub-steps
+(so a 3 ms contact is resolved with ≥ 10 samples at dt = 1 ms and 10 sub-steps); strike events are
+tracked at every (sub-)step (:mod:`.events`). Frames are written to the recording at every
+``record_every``-th step. A variant whose state turns non-finite is flagged, its last finite state
+kept, and it no longer advances.
 """
 
 
 import warp as wp
 
 from .articulation import Topology, articulation_funcs
+from .contact import drum_force, drum_gap
 from .control import limit_torque, make_dls_step, pd_torque, reference_frame
+from .events import StrikeEvent, StrikeTracker, track_strike
 
 wp.set_module_options({"enable_backward": False})
 
 MODES = ("joint", "hybrid")
 SPEED_LIMIT = 1.0e4
 """Joint speed [rad/s] above which a variant counts as diverged."""
+NEAR_CONTACT = 0.003
+"""Gap [m] (beyond the distance the tip covers in two steps) under which a step is sub-stepped."""
 
 CPU_COMPILER_FLAGS = (wp.config.cpu_compiler_flags or "-march=native") + " -ffp-contract=fast"
 """Warp's default CPU flags plus fused multiply-add contraction (measured ≈ 18 % faster, DESIGN §6)."""
@@ -51,6 +59,7 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
     mat_h3 = wp.types.matrix(shape=(hands, 3), dtype=float)
     fk = funcs.forward_kinematics
     stick_point = funcs.stick_point
+    stick_jacobians = funcs.stick_jacobian
 
     @wp.kernel(module="unique", module_options={"cpu_compiler_flags": CPU_COMPILER_FLAGS})
     def _step_variants(
@@ -72,6 +81,19 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
         joint_ks: wp.array2d[float],
         joint_kd: wp.array2d[float],
         stick_tip: wp.array2d[wp.vec3],
+        stick_butt: wp.array2d[wp.vec3],
+        tip_radius: wp.array2d[float],
+        drum_center: wp.array[wp.vec3],
+        drum_frame: wp.array[wp.mat33],
+        drum_radius: wp.array[float],
+        rim_radius: wp.array[float],
+        rim_height: wp.array[float],
+        head_stiffness: wp.array2d[float],
+        head_damping: wp.array[float],
+        rim_stiffness: wp.array2d[float],
+        rim_damping: wp.array[float],
+        friction: wp.array[float],
+        friction_velocity: wp.array[float],
         ik_gain: wp.array[float],
         ik_damping: wp.array[float],
         ik_nullspace_gain: wp.array[float],
@@ -90,10 +112,18 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
         step_total: int,
         record_every: int,
         record_frame_offset: int,
+        contact_substeps: int,
+        merge_gap: float,
         # State in/out:
         q_io: wp.array2d[float],
         qd_io: wp.array2d[float],
         diverged_io: wp.array[int],
+        # Strikes in/out:
+        tracker_io: wp.array2d[StrikeTracker],
+        event_io: wp.array2d[StrikeEvent],
+        event_count_io: wp.array[int],
+        event_overflow_io: wp.array[int],
+        force_window_io: wp.array3d[float],
         # Recording out:
         q_out: wp.array3d[float],
         qd_out: wp.array3d[float],
@@ -101,6 +131,8 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
         q_ref_out: wp.array3d[float],
         tip_out: wp.array3d[wp.vec3],
         tip_ref_out: wp.array3d[wp.vec3],
+        butt_out: wp.array3d[wp.vec3],
+        contact_force_out: wp.array3d[wp.vec3],
         body_pos_out: wp.array3d[wp.vec3],
         body_rot_out: wp.array3d[wp.quat],
     ):
@@ -118,71 +150,135 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
         last = step_end
         if step_end == step_total:
             last = step_end + 1  # one more pass to record the final state
+        center = drum_center[v]
+        frame = drum_frame[v]
+        head_normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
+        force_rate = float(contact_substeps) / dt
         for step in range(step_begin, last):
-            i0, blend = reference_frame(float(step) * dt, ref_rate, frame_count)
-            q_ref = vec_n()
-            for i in range(wp.static(n)):
-                q_ref[i] = (1.0 - blend) * ref_q[r, i0, i] + blend * ref_q[r, i0 + 1, i]
-            rot_rows, pos, axis = fk(root_position[v], joint_offset, joint_frame, v, q)
-            bias, mass, first_moment, inertia_rows = funcs.bias_forces(
-                gravity, body_mass, body_com, body_inertia, v, qd, rot_rows, pos, axis
-            )
-            mass_c, first_moment_c, inertia_rows_c = funcs.composite_inertias(mass, first_moment, inertia_rows)
-            feedforward = gravity_compensation[v] * funcs.gravity_torques(gravity, mass_c, first_moment_c, pos, axis)
-            # targets θ_T
-            target = vec_n()
-            for i in range(wp.static(n)):
-                if wp.static(track_angle[i]):
-                    target[i] = q_ref[i]
-                else:
-                    target[i] = q_rest[i]
-            tips = mat_h3()
-            tip_refs = mat_h3()
-            posture = q_rest + ik_nullspace_reference[v] * (q_ref - q_rest)
-            for h in range(wp.static(hands)):
-                tips[h] = stick_point(rot_rows, pos, wp.static(stick_bodies[h]), stick_tip[v, h])
-                tip_refs[h] = (1.0 - blend) * ref_tip[r, i0, h] + blend * ref_tip[r, i0 + 1, h]
-                if wp.static(hybrid):
-                    delta = wp.static(dls_steps[h])(
-                        pos, axis, tips[h], tip_refs[h], q, posture, ik_gain[v], ik_damping[v], ik_nullspace_gain[v]
-                    )
+            sub_count = int(1)
+            sub_dt = float(dt)
+            sub = int(0)
+            while sub < sub_count:
+                time = float(step) * dt + float(sub) * sub_dt
+                i0, blend = reference_frame(time, ref_rate, frame_count)
+                q_ref = vec_n()
+                for i in range(wp.static(n)):
+                    q_ref[i] = (1.0 - blend) * ref_q[r, i0, i] + blend * ref_q[r, i0 + 1, i]
+                rot_rows, pos, axis = fk(root_position[v], joint_offset, joint_frame, v, q)
+                bias, mass, first_moment, inertia_rows = funcs.bias_forces(
+                    gravity, body_mass, body_com, body_inertia, v, qd, rot_rows, pos, axis
+                )
+                mass_c, first_moment_c, inertia_rows_c = funcs.composite_inertias(mass, first_moment, inertia_rows)
+                feedforward = gravity_compensation[v] * funcs.gravity_torques(
+                    gravity, mass_c, first_moment_c, pos, axis
+                )
+                # targets θ_T
+                target = vec_n()
+                for i in range(wp.static(n)):
+                    if wp.static(track_angle[i]):
+                        target[i] = q_ref[i]
+                    else:
+                        target[i] = q_rest[i]
+                tips = mat_h3()
+                tip_refs = mat_h3()
+                forces = mat_h3()
+                rim_forces = mat_h3()
+                tip_velocities = mat_h3()
+                tau_contact = vec_n()
+                near = int(0)
+                posture = q_rest + ik_nullspace_reference[v] * (q_ref - q_rest)
+                for hand in range(wp.static(hands)):
+                    tip = stick_point(rot_rows, pos, wp.static(stick_bodies[hand]), stick_tip[v, hand])
+                    tips[hand] = tip
+                    tip_refs[hand] = (1.0 - blend) * ref_tip[r, i0, hand] + blend * ref_tip[r, i0 + 1, hand]
+                    if wp.static(hybrid):
+                        delta = wp.static(dls_steps[hand])(
+                            pos, axis, tip, tip_refs[hand], q, posture, ik_gain[v], ik_damping[v],
+                            ik_nullspace_gain[v],
+                        )
+                        for i in range(wp.static(n)):
+                            if wp.static(topology.hand_dofs(hand)[i]):
+                                target[i] = q[i] + delta[i]
+                    # contact: the tip's velocity, the drum's force, and its joint torques Jᵀ f
+                    jac_t = wp.static(stick_jacobians[hand])(pos, axis, tip)
+                    tip_velocity = wp.vec3(0.0)
                     for i in range(wp.static(n)):
-                        if wp.static(topology.hand_dofs(h)[i]):
-                            target[i] = q[i] + delta[i]
-            if step % record_every == 0:
-                f = step // record_every - record_frame_offset
-                for i in range(wp.static(n)):
-                    q_out[v, f, i] = q[i]
-                    qd_out[v, f, i] = qd[i]
-                    tau_out[v, f, i] = feedforward[i] + pd_torque(joint_ks[v, i], joint_kd[v, i], target[i], q[i], qd[i])
-                    q_ref_out[v, f, i] = q_ref[i]
-                    body_pos_out[v, f, i] = pos[i]
-                    body_rot_out[v, f, i] = wp.quat_from_matrix(funcs.body_rotation(rot_rows, i))
-                for h in range(wp.static(hands)):
-                    tip_out[v, f, h] = tips[h]
-                    tip_ref_out[v, f, h] = tip_refs[h]
-            if step < step_total and diverged == 0:
-                m = funcs.mass_matrix(mass_c, first_moment_c, inertia_rows_c, pos, axis)
-                rhs = vec_n()
-                for i in range(wp.static(n)):
-                    ks = joint_ks[v, i]
-                    kd = joint_kd[v, i] + joint_damping[v, i]
-                    m[i, i] = m[i, i] + joint_armature[v, i] + dt * kd + dt * dt * ks
-                    tau = feedforward[i] + pd_torque(ks, kd, target[i] - dt * qd[i], q[i], qd[i])
-                    tau = tau + limit_torque(joint_limit_stiffness[v, i], joint_lower[v, i], joint_upper[v, i], q[i])
-                    rhs[i] = dt * (tau - bias[i])
-                dqd = funcs.solve_spd(m, rhs)
-                qd_new = qd + dqd
-                q_new = q + dt * qd_new
-                finite = int(1)
-                for i in range(wp.static(n)):
-                    if not (wp.isfinite(q_new[i]) and wp.abs(qd_new[i]) < SPEED_LIMIT):
-                        finite = 0
-                if finite == 1:
-                    q = q_new
-                    qd = qd_new
-                else:
-                    diverged = 1
+                        tip_velocity = tip_velocity + jac_t[i] * qd[i]
+                    tip_velocities[hand] = tip_velocity
+                    f_head, f_rim = drum_force(
+                        tip, tip_velocity, tip_radius[v, hand], center, frame, drum_radius[v], rim_radius[v],
+                        rim_height[v], head_stiffness[v, hand], head_damping[v], rim_stiffness[v, hand],
+                        rim_damping[v], friction[v], friction_velocity[v],
+                    )
+                    f = f_head + f_rim
+                    forces[hand] = f
+                    rim_forces[hand] = f_rim
+                    for i in range(wp.static(n)):
+                        tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)
+                    gap = drum_gap(tip, tip_radius[v, hand], center, frame, drum_radius[v], rim_radius[v],
+                                   rim_height[v])
+                    if gap < 2.0 * dt * wp.length(tip_velocity) + NEAR_CONTACT:
+                        near = 1
+                if sub == 0:
+                    if near == 1:
+                        sub_count = contact_substeps
+                        sub_dt = dt / float(contact_substeps)
+                    if step % record_every == 0:
+                        fr = step // record_every - record_frame_offset
+                        for i in range(wp.static(n)):
+                            q_out[v, fr, i] = q[i]
+                            qd_out[v, fr, i] = qd[i]
+                            tau_out[v, fr, i] = feedforward[i] + pd_torque(
+                                joint_ks[v, i], joint_kd[v, i], target[i], q[i], qd[i]
+                            )
+                            q_ref_out[v, fr, i] = q_ref[i]
+                            body_pos_out[v, fr, i] = pos[i]
+                            body_rot_out[v, fr, i] = wp.quat_from_matrix(funcs.body_rotation(rot_rows, i))
+                        for hand in range(wp.static(hands)):
+                            tip_out[v, fr, hand] = tips[hand]
+                            tip_ref_out[v, fr, hand] = tip_refs[hand]
+                            butt_out[v, fr, hand] = stick_point(
+                                rot_rows, pos, wp.static(stick_bodies[hand]), stick_butt[v, hand]
+                            )
+                            contact_force_out[v, fr, hand] = forces[hand]
+                if step < step_total and diverged == 0:
+                    m = funcs.mass_matrix(mass_c, first_moment_c, inertia_rows_c, pos, axis)
+                    rhs = vec_n()
+                    for i in range(wp.static(n)):
+                        ks = joint_ks[v, i]
+                        kd = joint_kd[v, i] + joint_damping[v, i]
+                        m[i, i] = m[i, i] + joint_armature[v, i] + sub_dt * kd + sub_dt * sub_dt * ks
+                        tau = feedforward[i] + pd_torque(ks, kd, target[i] - sub_dt * qd[i], q[i], qd[i])
+                        tau = tau + limit_torque(
+                            joint_limit_stiffness[v, i], joint_lower[v, i], joint_upper[v, i], q[i]
+                        )
+                        rhs[i] = sub_dt * (tau + tau_contact[i] - bias[i])
+                    dqd = funcs.solve_spd(m, rhs)
+                    qd_new = qd + dqd
+                    q_new = q + sub_dt * qd_new
+                    finite = int(1)
+                    for i in range(wp.static(n)):
+                        if not (wp.isfinite(q_new[i]) and wp.abs(qd_new[i]) < SPEED_LIMIT):
+                            finite = 0
+                    if finite == 1:
+                        q = q_new
+                        qd = qd_new
+                    else:
+                        diverged = 1
+                    for hand in range(wp.static(hands)):
+                        tip = tips[hand]
+                        f = forces[hand]
+                        f_rim = rim_forces[hand]
+                        rim_touched = int(0)
+                        if wp.length_sq(f_rim) > 0.0:
+                            rim_touched = 1
+                        track_strike(
+                            event_io, event_count_io, event_overflow_io, tracker_io, force_window_io, v, hand,
+                            time, sub_dt, force_rate, merge_gap, wp.dot(f, head_normal), rim_touched,
+                            frame * (tip - center), tip - tip_radius[v, hand] * head_normal,
+                            -wp.dot(tip_velocities[hand], head_normal),
+                        )
+                sub += 1
         for i in range(wp.static(n)):
             q_io[v, i] = q[i]
             qd_io[v, i] = qd[i]

@@ -1,28 +1,33 @@
-"""The pipeline: scenario → (characters, reference) → Model → simulator → :class:`RunResult` → files."""
+"""The pipeline: scenario → (characters, drums, references) → Model → simulator → :class:`RunResult` → files."""
 
 from __future__ import annotations
 
 import json
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import warp as wp
 
 from .character import Character, load_character
+from .drum import Drum, load_drum
 from .errors import UserError
 from .reference import Reference, load_reference, smooth_stroke
 from .scenario import Scenario, load_scenario
-from .simulator import SimOptions, Simulator
+from .simulator import SimOptions, SimOutput, Simulator
+from .strikes import match_strikes, strike_table
 from .types import build_model, build_reference_bank
 
-TRAJECTORY_KEYS = ("time", "q", "qd", "tau", "q_ref", "tip", "tip_ref", "body_pos", "body_rot")
+TRAJECTORY_KEYS = (
+    "time", "q", "qd", "tau", "q_ref", "tip", "tip_ref", "butt", "contact_force", "body_pos", "body_rot",
+)
 """Arrays of ``RunResult.trajectories``: ``time`` (frame_count,) [s]; ``q``, ``qd``, ``tau``,
-``q_ref`` (variants, frames, dof_count) [rad, rad/s, N·m, rad]; ``tip``, ``tip_ref`` (variants,
-frames, hand_count, 3) [m]; ``body_pos`` (variants, frames, dof_count, 3) [m]; ``body_rot``
-(variants, frames, dof_count, 4) quaternions (x, y, z, w)."""
+``q_ref`` (variants, frames, dof_count) [rad, rad/s, N·m, rad]; ``tip``, ``tip_ref``, ``butt``
+(variants, frames, hand_count, 3) [m]; ``contact_force`` (variants, frames, hand_count, 3) [N], the
+drum's force on each tip at the frame instant; ``body_pos`` (variants, frames, dof_count, 3) [m];
+``body_rot`` (variants, frames, dof_count, 4) quaternions (x, y, z, w)."""
 
 
 @dataclass
@@ -31,10 +36,20 @@ class RunResult:
 
     Attributes:
         trajectories: Recorded arrays, see :data:`TRAJECTORY_KEYS`.
-        metrics: Per-variant ``tip_rms_error`` [m], ``joint_rms_error`` [rad] (actuated DOF),
-            ``tip_max_error`` [m] and ``diverged`` (bool), each shaped (variants,).
-        scenario: The validated scenario.
+        metrics: Per-variant arrays (variants,): ``tip_rms_error`` [m], ``tip_max_error`` [m],
+            ``joint_rms_error`` [rad] (actuated DOF), ``diverged`` (bool), ``strike_count``,
+            ``strike_overflow``, ``missed_strikes`` (intended strikes with no event),
+            ``extra_strikes`` (events matching no intended strike), ``strike_time_rms`` [s] and
+            ``strike_position_rms`` [m] over the matched strikes (NaN when none).
+        scenario: The validated (base) scenario.
         characters: One character per variant.
+        drums: One drum per variant.
+        references: The distinct references; variant v tracks ``references[reference_index[v]]``.
+        reference_index: Shape (variants,).
+        strikes: One row per strike event (see :data:`warp_percussion.strikes.STRIKE_COLUMNS`).
+        strike_forces: Normal force [N] of each strike row from its onset, sampled at
+            ``info["force_rate"]``, shape (strike_count, window_length), float32.
+        scenarios: One scenario per variant.
         wall_time: Seconds spent stepping.
     """
 
@@ -42,6 +57,12 @@ class RunResult:
     metrics: dict[str, np.ndarray]
     scenario: Scenario
     characters: list[Character]
+    drums: list[Drum]
+    references: list[Reference]
+    reference_index: np.ndarray
+    strikes: object
+    strike_forces: np.ndarray
+    scenarios: list[Scenario] = field(default_factory=list)
     wall_time: float = 0.0
     info: dict = field(default_factory=dict)
 
@@ -50,7 +71,8 @@ class RunResult:
         return len(self.characters)
 
     def summary(self) -> dict:
-        """JSON-ready summary: scenario, metrics (per variant) and run facts."""
+        """JSON-ready summary: scenario, metrics (per variant), the drum and run facts."""
+        drum = self.drums[0]
         return {
             "scenario": self.scenario.name,
             "source": self.scenario.source,
@@ -59,16 +81,20 @@ class RunResult:
             "dof_count": self.characters[0].dof_count,
             "joint_names": list(self.characters[0].joint_names),
             "metrics": {k: np.asarray(v).tolist() for k, v in self.metrics.items()},
+            "drum": {k: getattr(drum, k) for k in drum.__dataclass_fields__ if k != "params"},
             "wall_time_s": self.wall_time,
+            "info": self.info,
             **self.info,
         }
 
     def save(self, out_dir) -> Path:
-        """Write ``summary.json`` and ``trajectories.npz`` into ``out_dir``; each file appears whole
-        (written under a temporary name, then renamed)."""
+        """Write ``summary.json``, ``trajectories.npz``, ``strikes.parquet`` and ``strike_forces.npy``
+        into ``out_dir``; each file appears whole (written under a temporary name, then renamed)."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         _atomic_write(out / "trajectories.npz", lambda f: np.savez_compressed(f, **self.trajectories))
+        _atomic_write(out / "strikes.parquet", lambda f: self.strikes.to_parquet(f, index=False))
+        _atomic_write(out / "strike_forces.npy", lambda f: np.save(f, self.strike_forces))
         text = json.dumps(self.summary(), indent=2, default=_json_default)
         _atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
         return out
@@ -116,6 +142,12 @@ def scenario_character(scenario: Scenario) -> Character:
     return load_character(c["preset"], stature=c["stature"], body_mass=c["body_mass"], **params)
 
 
+def scenario_drum(scenario: Scenario) -> Drum:
+    """The drum a scenario describes."""
+    d = scenario["drum"]
+    return load_drum(d["preset"], center=d["center"], tilt=d["tilt"], **d["params"])
+
+
 def scenario_reference(scenario: Scenario, character: Character) -> Reference:
     """The reference a scenario describes, checked against the character and the run's length."""
     r = scenario["reference"]
@@ -130,8 +162,120 @@ def scenario_reference(scenario: Scenario, character: Character) -> Reference:
     return ref
 
 
+SHARED_KEYS = ("control.mode", "sim.dt", "sim.duration", "sim.record_rate", "sim.threads",
+               "sim.contact_substeps", "sim.merge_gap", "sim.force_window")
+"""Scenario keys that every variant of one batch must agree on (they shape the kernel or the schedule)."""
+
+_REFERENCE_SECTIONS_EXCLUDED = ("name", "description", "variants", "control", "sim", "outputs")
+
+
+def _section_key(scenario: Scenario, exclude=()) -> str:
+    return json.dumps({k: v for k, v in scenario.data.items() if k not in exclude}, sort_keys=True, default=str)
+
+
+def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> RunResult:
+    """Run one variant per scenario, all in one batch.
+
+    Each scenario brings its own character, drum, reference and control gains; they must agree on
+    :data:`SHARED_KEYS` and on the reference's capture rate. Characters and references that several
+    scenarios describe identically are built once.
+
+    Args:
+        scenarios: Validated scenarios, one per variant (their ``variants`` key is ignored).
+        device: Warp device; default: the first scenario's ``sim.device``.
+        progress: Optional callback: ``progress(0)`` when stepping starts, then
+            ``progress(variant_steps)`` after each chunk.
+    """
+    if not scenarios:
+        raise UserError("run_scenarios needs at least one scenario")
+    base = scenarios[0]
+    for s in scenarios[1:]:
+        for key in SHARED_KEYS:
+            if s[key] != base[key]:
+                raise UserError(
+                    f"{s.source}: {key!r} = {s[key]!r} differs from {base[key]!r} of {base.source}; "
+                    "variants of one batch must share it (run them as separate batches)"
+                )
+    characters_by_key: dict[str, Character] = {}
+    drums_by_key: dict[str, Drum] = {}
+    references_by_key: dict[str, int] = {}
+    characters, drums, references, reference_index = [], [], [], []
+    for s in scenarios:
+        key = json.dumps([s["character"], s["control.ks"], s["control.kd"]], sort_keys=True, default=str)
+        if key not in characters_by_key:
+            characters_by_key[key] = scenario_character(s)
+        character = characters_by_key[key]
+        key = json.dumps(s["drum"], sort_keys=True, default=str)
+        if key not in drums_by_key:
+            drums_by_key[key] = scenario_drum(s)
+        key = _section_key(s, _REFERENCE_SECTIONS_EXCLUDED)
+        if key not in references_by_key:
+            references_by_key[key] = len(references)
+            references.append(scenario_reference(s, character))
+        characters.append(character)
+        drums.append(drums_by_key[json.dumps(s["drum"], sort_keys=True, default=str)])
+        reference_index.append(references_by_key[key])
+    reference_index = np.asarray(reference_index, dtype=np.int32)
+    sim = base["sim"]
+    intended = max((int(np.bincount(r.strikes.hand, minlength=1).max()) if r.strikes.count else 0)
+                   for r in references)
+    options = SimOptions(
+        mode=base["control.mode"], dt=sim["dt"], duration=sim["duration"], record_rate=sim["record_rate"],
+        thread_count=sim["threads"], chunk_count=8 if progress else 1, contact_substeps=sim["contact_substeps"],
+        merge_gap=sim["merge_gap"], force_window=sim["force_window"],
+        strike_capacity=sim["strike_capacity"] or max(16, 2 * intended * characters[0].hand_count + 8),
+    )
+    control = {k: np.array([s[f"control.{k}"] for s in scenarios], np.float32) for k in
+               ("ik_gain", "ik_damping", "ik_nullspace_gain", "ik_nullspace_reference", "gravity_compensation")}
+    out = simulate(characters, drums, references, reference_index, options, control=control,
+                   device=device or sim["device"], progress=progress)
+    rec = out.recording
+    trajectories = {"time": out.time, **{k: rec[k] for k in TRAJECTORY_KEYS if k in rec}}
+    metrics = tracking_metrics(trajectories, characters[0].actuated, out.diverged)
+    table, forces = strike_table(out, drums)
+    table = match_strikes(table, references, reference_index, drums)
+    metrics.update(_strike_metrics(table, references, reference_index, out))
+    return RunResult(
+        trajectories=trajectories,
+        metrics=metrics,
+        scenario=base,
+        characters=characters,
+        drums=drums,
+        references=references,
+        reference_index=reference_index,
+        strikes=table,
+        strike_forces=forces,
+        scenarios=list(scenarios),
+        wall_time=out.wall_time,
+        info={"mode": base["control.mode"], "dt": sim["dt"], "record_rate": 1.0 / (options.record_every * sim["dt"]),
+              "force_rate": options.force_rate, "contact_substeps": options.contact_substeps},
+    )
+
+
+def _strike_metrics(table, references, reference_index, out: SimOutput) -> dict:
+    v = len(reference_index)
+    counts = np.bincount(table["variant"].to_numpy(), minlength=v) if len(table) else np.zeros(v, int)
+    matched = table[table["intended"] >= 0]
+    matched_counts = np.bincount(matched["variant"].to_numpy(), minlength=v) if len(matched) else np.zeros(v, int)
+    intended = np.array([references[k].strikes.count for k in reference_index])
+    time_rms = np.full(v, np.nan)
+    position_rms = np.full(v, np.nan)
+    for variant, group in matched.groupby("variant"):
+        time_rms[variant] = np.sqrt(np.mean(group["time_error"].to_numpy() ** 2))
+        position_rms[variant] = np.sqrt(np.mean(group["position_error"].to_numpy() ** 2))
+    return {
+        "strike_count": counts,
+        "strike_overflow": out.event_overflow,
+        "missed_strikes": intended - matched_counts,
+        "extra_strikes": counts - matched_counts,
+        "strike_time_rms": time_rms,
+        "strike_position_rms": position_rms,
+    }
+
+
 def simulate(
     characters: list[Character],
+    drums: list[Drum],
     references: list[Reference],
     reference_index: np.ndarray,
     options: SimOptions,
@@ -139,23 +283,28 @@ def simulate(
     control: dict | None = None,
     device=None,
     progress=None,
-):
-    """Run a batch: one character per variant, each tracking ``references[reference_index[v]]``.
+) -> SimOutput:
+    """Run a batch: one character and drum per variant, each tracking ``references[reference_index[v]]``.
 
     ``control`` holds the per-variant (or scalar) IK and feed-forward settings of
-    :func:`~warp_percussion.types.build_model`. Returns the simulator's
-    :class:`~warp_percussion.simulator.SimOutput`.
+    :func:`~warp_percussion.types.build_model`.
     """
     control = control or {}
     with wp.ScopedDevice(device):
-        model = build_model(characters, **control)
+        model = build_model(characters, drums, **control)
         bank = build_reference_bank(references, reference_index)
         q0 = np.stack([references[k].q[0] for k in reference_index])
         return Simulator(model, bank, options, q0).run(progress=progress)
 
 
+def variant_scenarios(scenario: Scenario) -> list[Scenario]:
+    """The ``variants`` copies of a scenario; copy ``i`` has seed ``seed + i`` (its own jitter)."""
+    return [replace(scenario, data={**scenario.data, "seed": scenario["seed"] + i, "variants": 1})
+            for i in range(scenario["variants"])]
+
+
 def run_scenario(name_or_path, overrides=None, device=None, *, progress=None) -> RunResult:
-    """Run a bundled scenario (by name) or a scenario file.
+    """Run a bundled scenario (by name) or a scenario file, all its variants in one batch.
 
     Args:
         name_or_path: Scenario name, TOML path, or an already loaded :class:`Scenario`.
@@ -165,30 +314,6 @@ def run_scenario(name_or_path, overrides=None, device=None, *, progress=None) ->
             ``progress(variant_steps)`` after each chunk.
     """
     scenario = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(name_or_path, overrides)
-    character = scenario_character(scenario)
-    reference = scenario_reference(scenario, character)
-    variants = scenario["variants"]
-    characters = [character] * variants
-    ctl = scenario["control"]
-    sim = scenario["sim"]
-    options = SimOptions(
-        mode=ctl["mode"], dt=sim["dt"], duration=sim["duration"], record_rate=sim["record_rate"],
-        thread_count=sim["threads"], chunk_count=8 if progress else 1,
-    )
-    control = {k: ctl[k] for k in ("ik_gain", "ik_damping", "ik_nullspace_gain", "ik_nullspace_reference",
-                                   "gravity_compensation")}
-    out = simulate(
-        characters, [reference], np.zeros(variants, np.int32), options, control=control,
-        device=device or sim["device"], progress=progress,
-    )
-    rec = out.recording
-    trajectories = {"time": out.time, **{k: rec[k] for k in TRAJECTORY_KEYS if k in rec}}
-    metrics = tracking_metrics(trajectories, character.actuated, out.diverged)
-    return RunResult(
-        trajectories=trajectories,
-        metrics=metrics,
-        scenario=scenario,
-        characters=characters,
-        wall_time=out.wall_time,
-        info={"mode": ctl["mode"], "dt": sim["dt"], "record_rate": 1.0 / (options.record_every * sim["dt"])},
-    )
+    result = run_scenarios(variant_scenarios(scenario), device=device, progress=progress)
+    result.scenario = scenario
+    return result

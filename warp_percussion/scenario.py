@@ -147,6 +147,13 @@ SCHEMA: dict = {
         "record_rate": Field(NUMBER, 250.0, "Recording rate of trajectories [Hz].", gt=0),
         "device": Field((str,), "cpu", "Warp device: cpu or cuda:N."),
         "threads": Field((int,), None, "CPU threads (default: one per core).", ge=1, nullable=True),
+        "contact_substeps": Field((int,), 10, "Sub-steps of a step in or near contact (force windows sample at "
+                                  "contact_substeps / dt).", ge=1, le=1000),
+        "merge_gap": Field(NUMBER, 0.025, "Re-contacts within this time [s] of the last contact are one strike "
+                           "(chatter).", ge=0, le=1),
+        "force_window": Field(NUMBER, 0.02, "Length of each strike's recorded force window [s].", gt=0, le=1),
+        "strike_capacity": Field((int,), None, "Strike events kept per variant (default: from the reference's "
+                                 "intended strikes); more are counted as overflow.", ge=1, nullable=True),
     },
     "outputs": {
         "trajectories": Field((bool,), True, "Write trajectories (a sweep: trajectories-NNNNN.npz per shard)."),

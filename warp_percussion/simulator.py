@@ -19,7 +19,7 @@ import warp as wp
 
 from .errors import UserError
 from .kernels.step import MODES, step_kernel
-from .types import Model, Recording, ReferenceBank
+from .types import Model, Recording, ReferenceBank, StrikeBuffers
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,12 @@ class SimOptions:
         record_rate: Recording rate [Hz]; rounded to a whole number of steps per frame.
         thread_count: CPU threads (shards); default: one per core.
         chunk_count: Launches per shard (more gives a finer progress bar).
+        contact_substeps: Sub-steps of a step in or near contact (the force-window rate is
+            ``contact_substeps / dt``).
+        merge_gap: Re-contacts of a stick within this time [s] of its last contact belong to the
+            same strike event (chatter).
+        strike_capacity: Strike events kept per variant (more are counted as overflow).
+        force_window: Length of each strike's force window [s].
     """
 
     mode: str = "hybrid"
@@ -41,6 +47,10 @@ class SimOptions:
     record_rate: float = 250.0
     thread_count: int | None = None
     chunk_count: int = 1
+    contact_substeps: int = 10
+    merge_gap: float = 0.025
+    strike_capacity: int = 64
+    force_window: float = 0.02
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -48,6 +58,9 @@ class SimOptions:
         for key, value in (("sim.dt", self.dt), ("sim.duration", self.duration), ("sim.record_rate", self.record_rate)):
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
                 raise UserError(f"{key} must be a positive number, got {value!r}")
+        for key, value in (("sim.contact_substeps", self.contact_substeps), ("sim.strike_capacity", self.strike_capacity)):
+            if not (isinstance(value, int) and value >= 1):
+                raise UserError(f"{key} must be a positive integer, got {value!r}")
 
     @property
     def step_count(self) -> int:
@@ -61,6 +74,16 @@ class SimOptions:
     @property
     def frame_count(self) -> int:
         return self.step_count // self.record_every + 1
+
+    @property
+    def force_rate(self) -> float:
+        """Sample rate of the strike force windows [Hz]."""
+        return self.contact_substeps / self.dt
+
+    @property
+    def window_length(self) -> int:
+        """Samples per strike force window."""
+        return max(1, int(round(self.force_window * self.force_rate)))
 
 
 @dataclass
@@ -77,6 +100,15 @@ class SimOutput:
     """Joint velocities at the end [rad/s], shape (variant_count, dof_count)."""
     diverged: np.ndarray
     """Whether each variant diverged (and was frozen), shape (variant_count,) bool."""
+    events: np.ndarray
+    """Strike events (structured, fields of :class:`~warp_percussion.kernels.events.StrikeEvent`),
+    shape (variant_count, strike_capacity); the first ``event_count[v]`` of row v are valid."""
+    event_count: np.ndarray
+    """Valid events per variant, shape (variant_count,)."""
+    event_overflow: np.ndarray
+    """Events lost to a full buffer, shape (variant_count,)."""
+    force_window: np.ndarray
+    """Normal force [N] of each event from its onset, shape (variant_count, strike_capacity, window_length)."""
     wall_time: float = 0.0
     """Seconds spent stepping."""
     info: dict = field(default_factory=dict)
@@ -106,9 +138,12 @@ class Simulator:
         self.recording = Recording.allocate(
             model.variant_count, options.frame_count, model.dof_count, model.hand_count, self.device
         )
+        self.strikes = StrikeBuffers.allocate(
+            model.variant_count, model.hand_count, options.strike_capacity, options.window_length, self.device
+        )
 
     def _launch(self, offset: int, count: int, step_begin: int, step_end: int) -> None:
-        m, b, o, s, r = self.model, self.bank, self.options, self.state, self.recording
+        m, b, o, s, r, e = self.model, self.bank, self.options, self.state, self.recording, self.strikes
         wp.launch(
             self.kernel,
             dim=count,
@@ -130,6 +165,19 @@ class Simulator:
                 m.joint_ks,
                 m.joint_kd,
                 m.stick_tip,
+                m.stick_butt,
+                m.tip_radius,
+                m.drum_center,
+                m.drum_frame,
+                m.drum_radius,
+                m.rim_radius,
+                m.rim_height,
+                m.head_stiffness,
+                m.head_damping,
+                m.rim_stiffness,
+                m.rim_damping,
+                m.friction,
+                m.friction_velocity,
                 m.ik_gain,
                 m.ik_damping,
                 m.ik_nullspace_gain,
@@ -146,11 +194,18 @@ class Simulator:
                 o.step_count,
                 o.record_every,
                 0,
+                int(o.contact_substeps),
+                float(o.merge_gap),
                 s.q,
                 s.qd,
                 s.diverged,
+                e.trackers,
+                e.events,
+                e.count,
+                e.overflow,
+                e.force_window,
             ],
-            outputs=[r.q, r.qd, r.tau, r.q_ref, r.tip, r.tip_ref, r.body_pos, r.body_rot],
+            outputs=[r.q, r.qd, r.tau, r.q_ref, r.tip, r.tip_ref, r.butt, r.contact_force, r.body_pos, r.body_rot],
             device=self.device,
         )
 
@@ -199,5 +254,9 @@ class Simulator:
             q_final=self.state.q.numpy().astype(np.float64),
             qd_final=self.state.qd.numpy().astype(np.float64),
             diverged=self.state.diverged.numpy().astype(bool),
+            events=self.strikes.events.numpy(),
+            event_count=self.strikes.count.numpy().astype(np.int64),
+            event_overflow=self.strikes.overflow.numpy().astype(np.int64),
+            force_window=self.strikes.force_window.numpy(),
             wall_time=wall,
         )

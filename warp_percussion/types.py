@@ -12,8 +12,10 @@ import numpy as np
 import warp as wp
 
 from .character import GRAVITY, Character
+from .drum import Drum, effective_stiffness, load_drum
 from .errors import UserError
 from .kernels.articulation import Topology
+from .kernels.events import StrikeEvent, StrikeTracker
 from .reference import Reference
 
 
@@ -59,6 +61,30 @@ class Model:
     """Stick tip in its body's frame [m], shape (variant_count, hand_count), vec3."""
     stick_butt: wp.array
     """Stick butt in its body's frame [m], shape (variant_count, hand_count), vec3."""
+    tip_radius: wp.array
+    """Radius of each stick's tip sphere [m], shape (variant_count, hand_count)."""
+    drum_center: wp.array
+    """Head centre [m], shape (variant_count,), vec3."""
+    drum_frame: wp.array
+    """Head axes u, v, n as rows, shape (variant_count,), mat33."""
+    drum_radius: wp.array
+    """Head radius [m], shape (variant_count,)."""
+    rim_radius: wp.array
+    """Rim tube radius [m], shape (variant_count,)."""
+    rim_height: wp.array
+    """Height of the rim's centre circle above the head [m], shape (variant_count,)."""
+    head_stiffness: wp.array
+    """Hunt–Crossley stiffness of head and tip in series [N/m^1.5], shape (variant_count, hand_count)."""
+    head_damping: wp.array
+    """Hunt–Crossley damping of the head [s/m], shape (variant_count,)."""
+    rim_stiffness: wp.array
+    """Hunt–Crossley stiffness of rim and tip in series [N/m^1.5], shape (variant_count, hand_count)."""
+    rim_damping: wp.array
+    """Hunt–Crossley damping of the rim [s/m], shape (variant_count,)."""
+    friction: wp.array
+    """Coulomb friction coefficient [-], shape (variant_count,)."""
+    friction_velocity: wp.array
+    """Friction regularisation speed [m/s], shape (variant_count,)."""
     ik_gain: wp.array
     """DLS IK gain λ [-], shape (variant_count,)."""
     ik_damping: wp.array
@@ -103,6 +129,36 @@ class State:
 
 
 @dataclass
+class StrikeBuffers:
+    """Strike events detected in the kernel, and the detector's state between launches."""
+
+    events: wp.array
+    """Events in onset order, shape (variant_count, strike_capacity), :class:`StrikeEvent`."""
+    count: wp.array
+    """Events written per variant, shape (variant_count,), int32."""
+    overflow: wp.array
+    """Events that did not fit the buffer, shape (variant_count,), int32."""
+    trackers: wp.array
+    """Detector state per stick, shape (variant_count, hand_count), :class:`StrikeTracker`."""
+    force_window: wp.array
+    """Normal force [N] of each event from its onset at the sub-step rate, shape
+    (variant_count, strike_capacity, window_length)."""
+
+    @staticmethod
+    def allocate(variant_count: int, hand_count: int, capacity: int, window_length: int, device) -> StrikeBuffers:
+        trackers = np.zeros((variant_count, hand_count), dtype=StrikeTracker.numpy_dtype())
+        trackers["slot"] = -1
+        trackers["last_contact"] = -1.0e9
+        return StrikeBuffers(
+            events=wp.zeros((variant_count, capacity), dtype=StrikeEvent, device=device),
+            count=wp.zeros(variant_count, dtype=int, device=device),
+            overflow=wp.zeros(variant_count, dtype=int, device=device),
+            trackers=wp.array(trackers, dtype=StrikeTracker, device=device),
+            force_window=wp.zeros((variant_count, capacity, window_length), dtype=float, device=device),
+        )
+
+
+@dataclass
 class ReferenceBank:
     """The references of a batch, padded to a common length; variants index into it."""
 
@@ -134,6 +190,10 @@ class Recording:
     """Stick-tip positions [m], shape (variant_count, frame_count, hand_count), vec3."""
     tip_ref: wp.array
     """Reference stick-tip positions [m], shape (variant_count, frame_count, hand_count), vec3."""
+    butt: wp.array
+    """Stick-butt positions [m], shape (variant_count, frame_count, hand_count), vec3."""
+    contact_force: wp.array
+    """Drum's force on each stick tip [N], world frame, shape (variant_count, frame_count, hand_count), vec3."""
     body_pos: wp.array
     """Body origins [m], shape (variant_count, frame_count, dof_count), vec3."""
     body_rot: wp.array
@@ -150,6 +210,8 @@ class Recording:
             q_ref=wp.zeros(shape_n, dtype=float, device=device),
             tip=wp.zeros(shape_h, dtype=wp.vec3, device=device),
             tip_ref=wp.zeros(shape_h, dtype=wp.vec3, device=device),
+            butt=wp.zeros(shape_h, dtype=wp.vec3, device=device),
+            contact_force=wp.zeros(shape_h, dtype=wp.vec3, device=device),
             body_pos=wp.zeros(shape_n, dtype=wp.vec3, device=device),
             body_rot=wp.zeros(shape_n, dtype=wp.quat, device=device),
         )
@@ -167,6 +229,7 @@ def _stack(characters: list[Character], getter) -> np.ndarray:
 
 def build_model(
     characters: list[Character],
+    drums: list[Drum] | None = None,
     *,
     ik_gain=1.0,
     ik_damping=0.05,
@@ -179,6 +242,7 @@ def build_model(
 
     Args:
         characters: One character per variant.
+        drums: One drum per variant (default: the snare preset; kinematic queries need none).
         ik_gain: DLS gain λ, a scalar or one per variant.
         ik_damping: DLS damping μ [m], a scalar or one per variant.
         ik_nullspace_gain: Null-space pull per step toward the posture, scalar or per variant.
@@ -193,8 +257,21 @@ def build_model(
     v = len(characters)
     device = wp.get_device(device)
 
+    drums = drums if drums is not None else [load_drum()] * v
+    if len(drums) != v:
+        raise ValueError(f"expected one drum per variant ({v}), got {len(drums)}")
+
     def arr(values, dtype):
         return wp.array(values, dtype=dtype, device=device)
+
+    def per_drum(getter, dtype=float):
+        return arr(_stack(drums, getter), dtype)
+
+    def in_series(surface: str):
+        """Surface stiffness in series with each stick's tip, shape (variant_count, hand_count)."""
+        values = [[effective_stiffness(getattr(d, surface), s.tip_stiffness) for s in c.sticks]
+                  for c, d in zip(characters, drums)]
+        return arr(np.asarray(values, dtype=np.float32), float)
 
     def per_variant(value, name):
         value = np.broadcast_to(np.asarray(value, dtype=np.float32), (v,))
@@ -225,6 +302,18 @@ def build_model(
         joint_kd=fields["kd"],
         stick_tip=arr(_stack(characters, lambda c: [s.tip for s in c.sticks]), wp.vec3),
         stick_butt=arr(_stack(characters, lambda c: [s.butt for s in c.sticks]), wp.vec3),
+        tip_radius=arr(_stack(characters, lambda c: [s.tip_radius for s in c.sticks]), float),
+        drum_center=per_drum(lambda d: d.center, wp.vec3),
+        drum_frame=per_drum(lambda d: d.frame(), wp.mat33),
+        drum_radius=per_drum(lambda d: d.radius),
+        rim_radius=per_drum(lambda d: d.rim_radius),
+        rim_height=per_drum(lambda d: d.rim_height),
+        head_stiffness=in_series("head_stiffness"),
+        head_damping=per_drum(lambda d: d.head_damping),
+        rim_stiffness=in_series("rim_stiffness"),
+        rim_damping=per_drum(lambda d: d.rim_damping),
+        friction=per_drum(lambda d: d.friction),
+        friction_velocity=per_drum(lambda d: d.friction_velocity),
         ik_gain=per_variant(ik_gain, "ik_gain"),
         ik_damping=per_variant(ik_damping, "ik_damping"),
         ik_nullspace_gain=per_variant(ik_nullspace_gain, "ik_nullspace_gain"),

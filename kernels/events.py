@@ -1,0 +1,134 @@
+"""Strike events, detected inside the step kernel.
+
+A stick's contact with the drum opens an event in the variant's fixed-capacity buffer; re-contacts
+within ``merge_gap`` seconds of the last contact (chatter, a buzz) belong to the same event and are
+counted as ``bounces``. A full buffer counts the event in ``overflow`` instead (never silently
+dropped). While an event is open the normal force is written to its force window at the contact
+sub-step rate.
+"""
+
+
+import warp as wp
+
+from .contact import SURFACE_HEAD, SURFACE_RIM
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.struct
+class StrikeEvent:
+    """One strike. Positions are of the tip at the onset."""
+
+    onset: float
+    """Time of the first contact [s]."""
+    x: float
+    """Head coordinate along the head's u axis [m]."""
+    y: float
+    """Head coordinate along the head's v axis [m]."""
+    point: wp.vec3
+    """Contact point in the world frame [m]."""
+    velocity: float
+    """Tip speed toward the head plane at the onset [m/s] (> 0 approaching)."""
+    peak_force: float
+    """Largest normal force [N]."""
+    impulse: float
+    """Normal impulse [N·s] over the event."""
+    duration: float
+    """Length of the first continuous contact [s]."""
+    surface: int
+    """0: head only, 1: the rim was touched."""
+    hand: int
+    """Stick (hand) index."""
+    bounces: int
+    """Re-contacts merged into this event."""
+    first_open: int
+    """1 while the first contact lasts (internal)."""
+
+
+@wp.struct
+class StrikeTracker:
+    """Per-hand detector state, kept between launches."""
+
+    slot: int
+    """Buffer slot of the open event; −1: none open; −2: open but overflowed."""
+    touching: int
+    """1 if the stick touched the drum at the previous sub-step."""
+    last_contact: float
+    """End time of the last contact sub-step [s]."""
+
+
+@wp.func
+def track_strike(
+    events: wp.array2d[StrikeEvent],
+    event_count: wp.array[int],
+    event_overflow: wp.array[int],
+    trackers: wp.array2d[StrikeTracker],
+    force_window: wp.array3d[float],
+    variant: int,
+    hand: int,
+    time: float,
+    h: float,
+    force_rate: float,
+    merge_gap: float,
+    normal_force: float,
+    rim_touched: int,
+    local: wp.vec3,
+    point: wp.vec3,
+    approach_speed: float,
+):
+    """Advance the detector of ``hand`` over one (sub-)step ``[time, time + h)`` [s].
+
+    ``normal_force`` [N] is the drum's force along the head normal (> 0: touching), ``local`` the
+    tip centre in head coordinates, ``point`` the contact point [m], ``approach_speed`` [m/s].
+    """
+    tracker = trackers[variant, hand]
+    if normal_force > 0.0:
+        if tracker.slot == -1:
+            slot = event_count[variant]
+            if slot < events.shape[1]:
+                e = StrikeEvent()
+                e.onset = time
+                e.x = local[0]
+                e.y = local[1]
+                e.point = point
+                e.velocity = approach_speed
+                e.peak_force = 0.0
+                e.impulse = 0.0
+                e.duration = 0.0
+                e.surface = SURFACE_HEAD
+                e.hand = hand
+                e.bounces = 0
+                e.first_open = 1
+                events[variant, slot] = e
+                event_count[variant] = slot + 1
+                tracker.slot = slot
+            else:
+                event_overflow[variant] = event_overflow[variant] + 1
+                tracker.slot = -2
+        elif tracker.slot >= 0 and tracker.touching == 0:
+            e = events[variant, tracker.slot]
+            e.bounces = e.bounces + 1
+            events[variant, tracker.slot] = e
+        if tracker.slot >= 0:
+            e = events[variant, tracker.slot]
+            e.peak_force = wp.max(e.peak_force, normal_force)
+            e.impulse = e.impulse + normal_force * h
+            if e.first_open == 1:
+                e.duration = e.duration + h
+            if rim_touched == 1:
+                e.surface = SURFACE_RIM
+            sample = int((time - e.onset) * force_rate + 0.5)
+            if sample < force_window.shape[2]:
+                force_window[variant, tracker.slot, sample] = normal_force
+            events[variant, tracker.slot] = e
+        tracker.touching = 1
+        tracker.last_contact = time + h
+    else:
+        if tracker.touching == 1 and tracker.slot >= 0:
+            e = events[variant, tracker.slot]
+            e.first_open = 0
+            events[variant, tracker.slot] = e
+        tracker.touching = 0
+        if tracker.slot != -1 and time - tracker.last_contact > merge_gap:
+            tracker.slot = -1
+    trackers[variant, hand] = tracker
