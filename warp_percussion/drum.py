@@ -182,3 +182,8 @@ def load_drum(
         params={"preset": preset, "center": center.tolist(), "normal": normal.tolist(), "tilt": tilt, **params},
         **{k: float(v) for k, v in fields.items()},
     )
+
+
+def out_of_reach() -> Drum:
+    """A snare 1 km below the world: no stick can touch it (for runs without contact)."""
+    return load_drum("snare", center=(0.0, 0.0, -1000.0))

@@ -227,7 +227,7 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
     )
     control = {k: np.array([s[f"control.{k}"] for s in scenarios], np.float32) for k in
                ("ik_gain", "ik_damping", "ik_nullspace_gain", "ik_nullspace_reference", "gravity_compensation")}
-    out = simulate(characters, drums, references, reference_index, options, control=control,
+    out = simulate(characters, references, reference_index, options, drums=drums, control=control,
                    device=device or sim["device"], progress=progress)
     rec = out.recording
     trajectories = {"time": out.time, **{k: rec[k] for k in TRAJECTORY_KEYS if k in rec}}
@@ -275,18 +275,18 @@ def _strike_metrics(table, references, reference_index, out: SimOutput) -> dict:
 
 def simulate(
     characters: list[Character],
-    drums: list[Drum],
     references: list[Reference],
     reference_index: np.ndarray,
     options: SimOptions,
     *,
+    drums: list[Drum] | None = None,
     control: dict | None = None,
     device=None,
     progress=None,
 ) -> SimOutput:
     """Run a batch: one character and drum per variant, each tracking ``references[reference_index[v]]``.
 
-    ``control`` holds the per-variant (or scalar) IK and feed-forward settings of
+    ``drums`` default to none within reach (no contact). ``control`` holds the per-variant (or scalar) IK and feed-forward settings of
     :func:`~warp_percussion.types.build_model`.
     """
     control = control or {}

@@ -12,7 +12,7 @@ import numpy as np
 import warp as wp
 
 from .character import GRAVITY, Character
-from .drum import Drum, effective_stiffness, load_drum
+from .drum import Drum, effective_stiffness, out_of_reach
 from .errors import UserError
 from .kernels.articulation import Topology
 from .kernels.events import StrikeEvent, StrikeTracker
@@ -242,7 +242,7 @@ def build_model(
 
     Args:
         characters: One character per variant.
-        drums: One drum per variant (default: the snare preset; kinematic queries need none).
+        drums: One drum per variant (default: none within reach).
         ik_gain: DLS gain λ, a scalar or one per variant.
         ik_damping: DLS damping μ [m], a scalar or one per variant.
         ik_nullspace_gain: Null-space pull per step toward the posture, scalar or per variant.
@@ -257,7 +257,7 @@ def build_model(
     v = len(characters)
     device = wp.get_device(device)
 
-    drums = drums if drums is not None else [load_drum()] * v
+    drums = drums if drums is not None else [out_of_reach()] * v
     if len(drums) != v:
         raise ValueError(f"expected one drum per variant ({v}), got {len(drums)}")
 
