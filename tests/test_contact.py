@@ -123,3 +123,23 @@ def test_rim_contact_is_told_apart(device):
     table, _ = strike_table(out, [rim])
     assert len(table) >= 1 and table.iloc[0]["surface"] == "rim"
     assert table.iloc[0]["r"] > rim.radius
+
+
+def test_exported_mjcf_has_the_drum_where_the_contact_is(device):
+    """MuJoCo, given our MJCF with the drum, finds the tip touching the head where our kernel does."""
+    mujoco = pytest.importorskip("mujoco")
+    drum = vertical_head(0.0)
+    pressed = drum.with_(center=drum.center + np.array([1.0e-3, 0.0, 0.0]))  # 1 mm into the tip at q = 0
+    model = mujoco.MjModel.from_xml_string(pendulum().to_mjcf(drum=pressed))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    head = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "drum_head")
+    contacts = [data.contact[i] for i in range(data.ncon) if head in (data.contact[i].geom1, data.contact[i].geom2)]
+    assert len(contacts) == 1
+    tip = PIVOT + np.array([0.0, 0.0, -LENGTH])
+    np.testing.assert_allclose(contacts[0].pos[1:], tip[1:], atol=1e-6)
+    assert contacts[0].dist == pytest.approx(-1.0e-3, abs=1e-5)
+    assert abs(contacts[0].frame[:3] @ pressed.normal) == pytest.approx(1.0, abs=1e-9)
+    # the rim is a ring of capsules at the hoop's circle
+    rim = [model.geom(i) for i in range(model.ngeom) if model.geom(i).name.startswith("drum_rim_")]
+    assert len(rim) > 8 and all(g.size[0] == pytest.approx(pressed.rim_radius) for g in rim)

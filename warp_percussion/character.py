@@ -185,16 +185,18 @@ class Character:
                     amp[i] = value
         return amp
 
-    def to_mjcf(self, *, timestep: float = 1.0e-3) -> str:
+    def to_mjcf(self, *, timestep: float = 1.0e-3, drum=None) -> str:
         """An MJCF model with the same kinematics, inertias, armature, damping, limits and springs.
 
         Every body has an explicit ``<inertial>`` (Pinocchio does not derive masses from geoms);
         each actuated joint gets a ``position`` actuator with ``kp = ks`` and ``kv = kd``; passive
-        joints get their spring as joint ``stiffness`` / ``springref``.
+        joints (the grip fulcrum) get their spring as joint ``stiffness`` / ``springref``. With a
+        :class:`~warp_percussion.drum.Drum`, its head and rim are static geoms that collide with
+        the stick tips (MuJoCo's own soft contact, not this package's Hunt–Crossley law).
         """
         from .mjcf import character_to_mjcf
 
-        return character_to_mjcf(self, timestep=timestep)
+        return character_to_mjcf(self, timestep=timestep, drum=drum)
 
 
 def _segment_inertia(mass: float, length: float, gyration: tuple[float, float, float]) -> np.ndarray:

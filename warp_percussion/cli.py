@@ -103,7 +103,12 @@ def cmd_export_model(args) -> int:
     character = load_character(args.character, **params)
     if args.format != "mjcf":
         raise UserError(f"--format: expected 'mjcf', got {args.format!r}")
-    text = character.to_mjcf()
+    drum = None
+    if args.drum != "none":
+        from .drum import load_drum
+
+        drum = load_drum(args.drum)
+    text = character.to_mjcf(drum=drum)
     if args.out:
         Path(args.out).write_text(text)
         print(f"wrote {args.out} ({character.dof_count} DOF)")
@@ -170,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", default="mjcf", help="output format (mjcf)")
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="character parameter, e.g. --param stature=1.6 (repeatable)")
+    p.add_argument("--drum", default="snare", help="drum preset placed in the model, or 'none' (default: snare)")
     p.add_argument("--out", help="output file (default: standard output)")
     p.set_defaults(func=cmd_export_model)
 

@@ -24,7 +24,37 @@ def _quat_wxyz(rotation: np.ndarray) -> np.ndarray:
     return np.array([w, x, y, z])
 
 
-def character_to_mjcf(character: Character, *, timestep: float = 1.0e-3) -> str:
+RIM_SEGMENTS = 24
+"""Capsules that approximate the rim's torus in MJCF (which has no torus geom)."""
+
+
+def drum_geoms(drum) -> list[str]:
+    """Static worldbody geoms of a drum: the head (a thin cylinder), the rim (a ring of capsules)
+    and the shell (a visual-only cylinder under the head)."""
+    frame = drum.frame()  # rows u, v, n: columns of the head's rotation matrix
+    rotation = frame.T
+    quat = _fmt(_quat_wxyz(rotation))
+    n = frame[2]
+    head_thickness = 0.001
+    lines = [
+        f'    <geom name="drum_head" type="cylinder" pos="{_fmt(drum.center - 0.5 * head_thickness * n)}"'
+        f' quat="{quat}" size="{drum.radius:.10g} {0.5 * head_thickness:.10g}" rgba="0.9 0.88 0.8 1"/>',
+        f'    <geom name="drum_shell" type="cylinder" pos="{_fmt(drum.center - (head_thickness + 0.5 * drum.shell_depth) * n)}"'
+        f' quat="{quat}" size="{drum.radius:.10g} {0.5 * drum.shell_depth:.10g}" contype="0" conaffinity="0"'
+        ' rgba="0.55 0.1 0.1 1"/>',
+    ]
+    ring = drum.radius + drum.rim_radius
+    angles = np.linspace(0.0, 2.0 * np.pi, RIM_SEGMENTS + 1)
+    points = [drum.center + ring * (np.cos(a) * frame[0] + np.sin(a) * frame[1]) + drum.rim_height * n for a in angles]
+    for k in range(RIM_SEGMENTS):
+        lines.append(
+            f'    <geom name="drum_rim_{k}" type="capsule" fromto="{_fmt(points[k])} {_fmt(points[k + 1])}"'
+            f' size="{drum.rim_radius:.10g}" rgba="0.75 0.75 0.78 1"/>'
+        )
+    return lines
+
+
+def character_to_mjcf(character: Character, *, timestep: float = 1.0e-3, drum=None) -> str:
     """The MJCF text of ``character`` (see :meth:`Character.to_mjcf`)."""
     joints = character.joints
     children: dict[int, list[int]] = {}
@@ -63,6 +93,11 @@ def character_to_mjcf(character: Character, *, timestep: float = 1.0e-3) -> str:
             lines.append(
                 f'{pad}  <site name="tip_{s.hand}" pos="{_fmt(s.tip)}" size="{s.tip_radius:.10g}"/>'
             )
+            if drum is not None:  # the tip sphere meets the drum's geoms; the arm does not collide
+                lines.append(
+                    f'{pad}  <geom name="tip_{s.hand}" type="sphere" pos="{_fmt(s.tip)}" size="{s.tip_radius:.10g}"'
+                    ' mass="0"/>'
+                )
         for c in children.get(i, []):
             lines.extend(body_xml(c, depth + 1))
         lines.append(f"{pad}</body>")
@@ -89,6 +124,7 @@ def character_to_mjcf(character: Character, *, timestep: float = 1.0e-3) -> str:
             '  <compiler angle="radian" inertiafromgeom="false"/>',
             f'  <option timestep="{timestep:.10g}" gravity="{_fmt(GRAVITY)}" integrator="implicitfast"/>',
             "  <worldbody>",
+            *(drum_geoms(drum) if drum is not None else []),
             *world,
             "  </worldbody>",
             "  <actuator>",
