@@ -156,10 +156,24 @@ def scenario_reference(scenario: Scenario, character: Character) -> Reference:
         if not r["file"]:
             raise UserError(f"{scenario.source}: 'reference.file' is required when reference.kind = \"file\"")
         ref = load_reference(scenario.base_dir / r["file"])
+    elif r["kind"] == "mocap":
+        ref = scenario_mocap_reference(scenario, character)
     else:
         ref = smooth_stroke(character, rate=r["rate"], duration=r["duration"] or duration, period=r["period"])
     ref.validate(dof_count=character.dof_count, duration=duration, source=f"{scenario.source}: reference")
     return ref
+
+
+def scenario_mocap_reference(scenario: Scenario, character: Character) -> Reference:
+    """The reference imported from the scenario's ``[mocap]`` capture, aligned to its character and drum."""
+    from .mocap.importer import import_mocap
+
+    m = dict(scenario["mocap"])
+    if not m["file"] or not m["tip"]:
+        raise UserError(f"{scenario.source}: 'mocap.file' and 'mocap.tip' are required when reference.kind = \"mocap\"")
+    options = {k: v for k, v in m.items() if k not in ("file", "options") and v is not None}
+    return import_mocap(scenario.base_dir / m["file"], **options, **m["options"], character=character,
+                        drum=scenario_drum(scenario))
 
 
 SHARED_KEYS = ("control.mode", "sim.dt", "sim.duration", "sim.record_rate", "sim.threads",
@@ -235,6 +249,7 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
     table, forces = strike_table(out, drums)
     table = match_strikes(table, references, reference_index, drums)
     metrics.update(_strike_metrics(table, references, reference_index, out))
+    metrics["stick_collisions"] = _stick_collision_count(trajectories, characters)
     return RunResult(
         trajectories=trajectories,
         metrics=metrics,
@@ -250,6 +265,23 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
         info={"mode": base["control.mode"], "dt": sim["dt"], "record_rate": 1.0 / (options.record_every * sim["dt"]),
               "force_rate": options.force_rate, "contact_substeps": options.contact_substeps},
     )
+
+
+def _stick_collision_count(trajectories: dict, characters: list[Character]) -> np.ndarray:
+    """Stick–stick collision episodes per variant (see :mod:`.collisions`), with a warning naming them."""
+    import logging
+
+    from .collisions import find_stick_collisions
+
+    radius = np.array([[s.radius for s in c.sticks] for c in characters])
+    found = find_stick_collisions(trajectories["time"], trajectories["tip"], trajectories["butt"], radius)
+    if len(found.events):
+        first = found.events.iloc[0]
+        logging.getLogger("warp_percussion").warning(
+            "sticks pass through each other (not simulated): %d episode(s) in %d variant(s), the first in variant %d "
+            "at t = %.3f–%.3f s", len(found.events), int((found.count > 0).sum()), first["variant"],
+            first["start_time"], first["end_time"])
+    return found.count
 
 
 def _strike_metrics(table, references, reference_index, out: SimOutput) -> dict:

@@ -69,12 +69,12 @@ class Field:
         return value
 
     def describe(self) -> str:
-        names = {int: "an integer", float: "a number", str: "a string", bool: "true/false", dict: "a table"}
+        names = {int: "an integer", float: "a number", str: "a string", bool: "true/false", dict: "a table", list: "a list"}
         text = " or ".join(names[k] for k in self.kind if k in names)
         return text + (" or a list of numbers" if self.list_of_numbers else "")
 
     def json_schema(self) -> dict:
-        types = {int: "integer", float: "number", str: "string", bool: "boolean", dict: "object"}
+        types = {int: "integer", float: "number", str: "string", bool: "boolean", dict: "object", list: "array"}
         schema: dict = {"description": self.doc}
         kinds = [types[k] for k in self.kind if k in types]
         if self.list_of_numbers:
@@ -103,7 +103,8 @@ SCHEMA: dict = {
     "variants": Field((int,), 1, "Number of variants run in parallel.", ge=1),
     "seed": Field((int,), 0, "Seed of every random choice (jitter, sampling).", ge=0),
     "character": {
-        "preset": Field((str,), "adult", "Character preset.", choices=("adult",)),
+        "preset": Field((str,), "adult", "Character preset: adult (right arm) or adult_two_hands (both arms).",
+                        choices=("adult", "adult_two_hands")),
         "stature": Field(NUMBER, 1.74, "Standing height [m].", gt=0),
         "body_mass": Field(NUMBER, 73.0, "Body mass [kg].", gt=0),
         "params": Field((dict,), {}, "Any other preset parameter (see ADULT_DEFAULTS), e.g. grip = \"french\"."),
@@ -117,14 +118,49 @@ SCHEMA: dict = {
         "params": Field((dict,), {}, "Any other drum field, e.g. head_stiffness = 8e4 (see warp_percussion.drum)."),
     },
     "reference": {
-        "kind": Field((str,), "stroke", "Where the gesture comes from: the built-in stroke or a saved reference file.",
-                      choices=("stroke", "file")),
+        "kind": Field((str,), "stroke", "Where the gesture comes from: the built-in stroke, a saved reference file "
+                      "(.npz, e.g. from import-mocap) or a raw motion capture ([mocap] section).",
+                      choices=("stroke", "file", "mocap")),
         "rate": Field(NUMBER, 250.0, "Capture rate of a generated reference [Hz].", gt=0),
         "period": Field(NUMBER, 0.5, "Stroke period of the built-in stroke [s].", gt=0),
         "duration": Field(NUMBER, None, "Length of a generated reference [s] (default: sim.duration).", gt=0,
                           nullable=True),
         "file": Field((str,), None, "Saved reference (.npz), relative to the scenario file.", nullable=True,
                       path=True),
+    },
+    "mocap": {
+        "file": Field((str,), None, "Capture file (C3D, CSV or BVH), relative to the scenario file.", nullable=True,
+                      path=True),
+        "format": Field((str,), None, "c3d, csv or bvh (default: from the file suffix).", nullable=True,
+                        choices=("c3d", "csv", "bvh")),
+        "units": Field((str,), None, "Length units of the file (C3D files say theirs).", nullable=True,
+                       choices=("m", "cm", "mm", "in")),
+        "up_axis": Field((str,), None, "The file's up axis (default z; BVH y).", nullable=True, choices=("z", "y")),
+        "handedness": Field((str,), "right", "The file's axes: right- or left-handed.", choices=("right", "left")),
+        "rate": Field(NUMBER, None, "Capture rate [Hz] where the file gives none.", gt=0, nullable=True),
+        "tip": Field((str, list), None, "Tracked stick-tip marker / rigid body / BVH point: a name or one per hand.",
+                     nullable=True),
+        "butt": Field((str, list), None, "Stick-butt marker (or rigid body) per hand.", nullable=True),
+        "shoulder_marker": Field((str, list), None, "Shoulder marker per hand (default: shoulder given or estimated).",
+                                 nullable=True),
+        "tip_offset": Field(NUMBER, 0.0, "Tracked point to tip centre [m]: a distance along the stick (markers) or "
+                            "[x, y, z] (rigid-body frame; capture axes for markers).", list_of_numbers=True),
+        "columns": Field((dict,), None, "CSV: track name -> its columns (default <name>_x, <name>_y, <name>_z).",
+                         nullable=True),
+        "time_column": Field((str,), None, "CSV: column of frame times [s].", nullable=True),
+        "cutoff": Field(NUMBER, 12.0, "Impact-preserving low-pass cutoff [Hz] (null: no filtering).", gt=0,
+                        nullable=True),
+        "max_gap": Field((int,), 10, "Longest gap interpolated [frames].", ge=0),
+        "head_normal": Field(NUMBER, None, "Captured head normal [x, y, z] (default: estimated).",
+                             list_of_numbers=True, nullable=True),
+        "head_center": Field(NUMBER, None, "Captured head centre [m] (default: the mean strike point).",
+                             list_of_numbers=True, nullable=True),
+        "shoulder": Field(NUMBER, None, "Captured shoulder [m], [x, y, z] (default: marker or butt-path fit).",
+                          list_of_numbers=True, nullable=True),
+        "scale": Field(NUMBER, None, "Size ratio simulated / captured (default: ratio of reach).", gt=0, nullable=True),
+        "target": Field(NUMBER, [0.0, 0.0], "Head coordinates [m] where the played spot lands.", list_of_numbers=True),
+        "options": Field((dict,), {}, "Any other import_mocap option (frames, rotation_order, degrees, butt_offset, "
+                         "min_interval, min_speed, capture_tip_radius, ...)."),
     },
     "control": {
         "mode": Field((str,), "hybrid", "joint (track reference angles, ID) or hybrid (DLS IK to reference tips).",
