@@ -78,11 +78,16 @@ def track_strike(
 ):
     """Advance the detector of ``hand`` over one (sub-)step ``[time, time + h)`` [s].
 
+    Only needs calling while the tip is close to the drum: an event closes lazily, when the next
+    contact comes more than ``merge_gap`` after its last one.
+
     ``normal_force`` [N] is the drum's force along the head normal (> 0: touching), ``local`` the
     tip centre in head coordinates, ``point`` the contact point [m], ``approach_speed`` [m/s].
     """
     tracker = trackers[variant, hand]
     if normal_force > 0.0:
+        if tracker.slot != -1 and time - tracker.last_contact > merge_gap:
+            tracker.slot = -1  # the previous event ended merge_gap after its last contact
         if tracker.slot == -1:
             slot = event_count[variant]
             if slot < events.shape[1]:
@@ -129,6 +134,4 @@ def track_strike(
             e.first_open = 0
             events[variant, tracker.slot] = e
         tracker.touching = 0
-        if tracker.slot != -1 and time - tracker.last_contact > merge_gap:
-            tracker.slot = -1
     trackers[variant, hand] = tracker

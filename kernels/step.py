@@ -32,6 +32,9 @@ SPEED_LIMIT = 1.0e4
 """Joint speed [rad/s] above which a variant counts as diverged."""
 NEAR_CONTACT = 0.003
 """Gap [m] (beyond the distance the tip covers in two steps) under which a step is sub-stepped."""
+MAX_TIP_SPEED = 30.0
+"""Fastest tip [m/s] the contact check allows for: farther than two steps at this speed, the tip's
+velocity is not even evaluated."""
 
 CPU_COMPILER_FLAGS = (wp.config.cpu_compiler_flags or "-march=native") + " -ffp-contract=fast"
 """Warp's default CPU flags plus fused multiply-add contraction (measured ≈ 18 % faster, DESIGN §6)."""
@@ -57,6 +60,7 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
     dls_steps = tuple(make_dls_step(topology, funcs, h) for h in range(hands))
     vec_n = funcs.vec_n
     mat_h3 = wp.types.matrix(shape=(hands, 3), dtype=float)
+    vec_h = wp.types.vector(length=hands, dtype=int)
     fk = funcs.forward_kinematics
     stick_point = funcs.stick_point
     stick_jacobians = funcs.stick_jacobian
@@ -185,6 +189,7 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
                 rim_forces = mat_h3()
                 tip_velocities = mat_h3()
                 tau_contact = vec_n()
+                close = vec_h()  # 1 where the tip might reach the drum within two steps
                 near = int(0)
                 posture = q_rest + ik_nullspace_reference[v] * (q_ref - q_rest)
                 for hand in range(wp.static(hands)):
@@ -199,26 +204,30 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
                         for i in range(wp.static(n)):
                             if wp.static(topology.hand_dofs(hand)[i]):
                                 target[i] = q[i] + delta[i]
-                    # contact: the tip's velocity, the drum's force, and its joint torques Jᵀ f
-                    jac_t = wp.static(stick_jacobians[hand])(pos, axis, tip)
-                    tip_velocity = wp.vec3(0.0)
-                    for i in range(wp.static(n)):
-                        tip_velocity = tip_velocity + jac_t[i] * qd[i]
-                    tip_velocities[hand] = tip_velocity
-                    f_head, f_rim = drum_force(
-                        tip, tip_velocity, tip_radius[v, hand], center, frame, drum_radius[v], rim_radius[v],
-                        rim_height[v], head_stiffness[v, hand], head_damping[v], rim_stiffness[v, hand],
-                        rim_damping[v], friction[v], friction_velocity[v],
-                    )
-                    f = f_head + f_rim
-                    forces[hand] = f
-                    rim_forces[hand] = f_rim
-                    for i in range(wp.static(n)):
-                        tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)
+                    # contact: only a tip that could reach the drum within two steps needs its
+                    # velocity (Jacobian), the drum's force and the torques Jᵀ f
                     gap = drum_gap(tip, tip_radius[v, hand], center, frame, drum_radius[v], rim_radius[v],
                                    rim_height[v])
-                    if gap < 2.0 * dt * wp.length(tip_velocity) + NEAR_CONTACT:
-                        near = 1
+                    if gap < 2.0 * dt * MAX_TIP_SPEED + NEAR_CONTACT:
+                        close[hand] = 1
+                        jac_t = wp.static(stick_jacobians[hand])(pos, axis, tip)
+                        tip_velocity = wp.vec3(0.0)
+                        for i in range(wp.static(n)):
+                            tip_velocity = tip_velocity + jac_t[i] * qd[i]
+                        tip_velocities[hand] = tip_velocity
+                        if gap < 2.0 * dt * wp.length(tip_velocity) + NEAR_CONTACT:
+                            near = 1
+                        if gap < 0.0:
+                            f_head, f_rim = drum_force(
+                                tip, tip_velocity, tip_radius[v, hand], center, frame, drum_radius[v],
+                                rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
+                                rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
+                            )
+                            f = f_head + f_rim
+                            forces[hand] = f
+                            rim_forces[hand] = f_rim
+                            for i in range(wp.static(n)):
+                                tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)
                 if sub == 0:
                     if near == 1:
                         sub_count = contact_substeps
@@ -266,18 +275,18 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
                     else:
                         diverged = 1
                     for hand in range(wp.static(hands)):
-                        tip = tips[hand]
-                        f = forces[hand]
-                        f_rim = rim_forces[hand]
-                        rim_touched = int(0)
-                        if wp.length_sq(f_rim) > 0.0:
-                            rim_touched = 1
-                        track_strike(
-                            event_io, event_count_io, event_overflow_io, tracker_io, force_window_io, v, hand,
-                            time, sub_dt, force_rate, merge_gap, wp.dot(f, head_normal), rim_touched,
-                            frame * (tip - center), tip - tip_radius[v, hand] * head_normal,
-                            -wp.dot(tip_velocities[hand], head_normal),
-                        )
+                        if close[hand] == 1:
+                            tip = tips[hand]
+                            f = forces[hand]
+                            rim_touched = int(0)
+                            if wp.length_sq(rim_forces[hand]) > 0.0:
+                                rim_touched = 1
+                            track_strike(
+                                event_io, event_count_io, event_overflow_io, tracker_io, force_window_io, v, hand,
+                                time, sub_dt, force_rate, merge_gap, wp.dot(f, head_normal), rim_touched,
+                                frame * (tip - center), tip - tip_radius[v, hand] * head_normal,
+                                -wp.dot(tip_velocities[hand], head_normal),
+                            )
                 sub += 1
         for i in range(wp.static(n)):
             q_io[v, i] = q[i]
