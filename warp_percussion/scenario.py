@@ -116,6 +116,25 @@ SCHEMA: dict = {
                         list_of_numbers=True, nullable=True),
         "tilt": Field(NUMBER, 0.0, "Tilt of the head toward the player [rad].", ge=-1.0, le=1.0),
         "params": Field((dict,), {}, "Any other drum field, e.g. head_stiffness = 8e4 (see warp_percussion.drum)."),
+        "fundamental": Field(NUMBER, None, "Frequency of the head's (0, 1) mode [Hz] (default: the membrane "
+                             "preset's; the timpano's (1, 1) principal sounds at fundamental / 0.85).", gt=0,
+                             nullable=True),
+        "tension": Field(NUMBER, None, "Head tension [N/m] instead of fundamental: f01 = j01 / (2 pi R) "
+                         "sqrt(T / sigma).", gt=0, nullable=True),
+        "decay_time": Field(NUMBER, None, "Decay time of the (0, 1) mode [s] (default: the membrane preset's).",
+                            gt=0, nullable=True),
+        "modes": Field((int,), None, "Membrane modes for sound and coupling (default: the preset's; the timpano "
+                       "has at most 6).", ge=1, le=200, nullable=True),
+        "membrane_coupling": Field((bool,), False, "Two-way coupling: the head moves under the stick (its "
+                                   "membrane displacement and velocity enter the contact)."),
+    },
+    "audio": {
+        "sample_rate": Field((int,), 48000, "Audio rate of rendered sound [Hz].", ge=8000, le=384000),
+        "tail": Field(NUMBER, 1.0, "Sound rendered after the end of the simulation [s] (the last strikes ring).",
+                      ge=0),
+        "listener_azimuth": Field(NUMBER, 0.0, "Azimuth of the listener around the drum axis [rad], from the "
+                                  "head's u axis.", ge=-7.0, le=7.0),
+        "clip_duration": Field(NUMBER, 0.5, "Length of each strike's audio clip in datasets [s].", gt=0, le=10),
     },
     "reference": {
         "kind": Field((str,), "stroke", "Where the gesture comes from: the built-in stroke, a saved reference file "
@@ -197,6 +216,10 @@ SCHEMA: dict = {
                                  "frames are picked from the recording, never interpolated.", gt=0, nullable=True),
         "force_windows": Field((bool,), True, "Write each strike's contact-force window (forces-NNNNN.npy)."),
         "strikes": Field((bool,), True, "Write the strike table (strikes-NNNNN.parquet)."),
+        "audio": Field((bool,), False, "`run --out`: also write the sound of every variant (audio/*.wav, "
+                       "audio/audio.json with the batch gain); see [audio]."),
+        "strike_audio": Field((bool,), False, "A sweep: write an audio clip per strike row (audio-NNNNN.npy, "
+                              "float32, unnormalised; see audio.clip_duration)."),
     },
 }
 
