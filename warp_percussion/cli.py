@@ -18,7 +18,30 @@ EPILOG = """examples:
   warp-percussion run basic-stroke -o control.mode=joint -o sim.dt=5e-4
   warp-percussion export-model --character adult --format mjcf --out adult.xml
   warp-percussion bench --mode hybrid --variants 512 --steps 2000 --against mujoco
+  warp-percussion sweep gains --out data/gains
 """
+
+EXAMPLES = {
+    "list": "  warp-percussion list",
+    "schema": "  warp-percussion schema --out scenario.schema.json",
+    "run": "  warp-percussion run basic-stroke --out runs/basic\n"
+           "  warp-percussion run basic-stroke -o control.mode=joint -o sim.dt=5e-4 --seed 3\n"
+           "  warp-percussion run my-scenario.toml --device cuda:0 --quiet",
+    "export-model": "  warp-percussion export-model --character adult --format mjcf --out adult.xml\n"
+                    "  warp-percussion export-model --param stature=1.6 --drum none",
+    "import-mocap": "  warp-percussion import-mocap take.c3d --tip STICK_TIP --butt STICK_BUTT --out take.npz\n"
+                    "  warp-percussion import-mocap take.csv --units mm --rate 250 --tip RT --tip LT --butt RB --butt LB \\\n"
+                    "      --tip-offset 0.01 --drum tom --out rudiment.npz\n"
+                    "  warp-percussion import-mocap take.bvh --units cm --tip stick:end --butt stick --shoulder 0,-0.2,1.4 \\\n"
+                    "      --out take.npz",
+    "bench": "  warp-percussion bench --mode hybrid --variants 512 --steps 2000 --against mujoco\n"
+             "  warp-percussion bench --device cuda:0 --variants 65536 --format json",
+    "sweep": "  warp-percussion sweep gains --out data/gains          # a bundled sweep (see `list`)\n"
+             "  warp-percussion sweep my-sweep.toml --out data/a --seed 7 --batch-size 512\n"
+             "  warp-percussion sweep my-sweep.toml --out data/a --resume     # finish an interrupted run\n"
+             "  warp-percussion sweep my-sweep.toml --out data/a --executor ray --address 10.0.0.1:6379\n"
+             "then, in Python:  table = warp_percussion.load_dataset(\"data/a\")",
+}
 
 
 def _setup_warp(quiet: bool) -> None:
@@ -30,9 +53,14 @@ def _setup_warp(quiet: bool) -> None:
 
 def cmd_list(args) -> int:
     from .scenario import bundled_scenarios, load_scenario
+    from .sweep import bundled_sweeps, sweep_description
 
+    print("scenarios (warp-percussion run NAME):")
     for name, path in sorted(bundled_scenarios().items()):
-        print(f"{name:24s} {load_scenario(path).data['description']}")
+        print(f"  {name:24s} {load_scenario(path).data['description']}")
+    print("sweeps (warp-percussion sweep NAME --out DIR):")
+    for name, path in sorted(bundled_sweeps().items()):
+        print(f"  {name:24s} {sweep_description(path)}")
     return 0
 
 
@@ -70,7 +98,8 @@ def cmd_run(args) -> int:
     from .run import run_scenario
     from .scenario import load_scenario
 
-    scenario = load_scenario(args.scenario, args.override)  # validate before any work
+    overrides = list(args.override) + ([("seed", args.seed)] if args.seed is not None else [])
+    scenario = load_scenario(args.scenario, overrides)  # validate before any work
     total = scenario["variants"] * int(round(scenario["sim.duration"] / scenario["sim.dt"]))
     bar, progress = _progress_bar(total, args.quiet)
     try:
@@ -85,12 +114,97 @@ def cmd_run(args) -> int:
     for label, sel in (("mean", slice(None)),) + tuple((f"variant {i}", i) for i in range(min(4, result.variant_count))):
         print(f"{label:10s}{1e3 * np.mean(m['tip_rms_error'][sel]):14.2f}{1e3 * np.mean(m['tip_max_error'][sel]):14.2f}"
               f"{np.degrees(np.mean(m['joint_rms_error'][sel])):17.2f}{int(np.sum(m['diverged'][sel])):10d}")
+    _print_strike_summary(result)
     if m["diverged"].any():
         log.warning("%d variant(s) diverged and were frozen: %s", int(m["diverged"].sum()),
                     np.flatnonzero(m["diverged"])[:20].tolist())
     if args.out:
         out = result.save(args.out)
-        print(f"wrote {out / 'summary.json'} and {out / 'trajectories.npz'}")
+        print(f"wrote {out}/: summary.json, trajectories.npz, strikes.parquet, strike_forces.npy")
+    return 0
+
+
+def _print_strike_summary(result) -> None:
+    """Strikes found against intended, their timing/position errors and contact figures."""
+    import numpy as np
+
+    m, table = result.metrics, result.strikes
+    intended = int(sum(result.references[k].strikes.count for k in result.reference_index))
+    matched = table[table["intended"] >= 0]
+    print(f"strikes: {len(table)} detected, {intended} intended, {len(matched)} matched, "
+          f"{int(m['missed_strikes'].sum())} missed, {int(m['extra_strikes'].sum())} extra"
+          + (f", {int(m['strike_overflow'].sum())} lost to full buffers (raise sim.strike_capacity)"
+             if m["strike_overflow"].any() else ""))
+    if len(table):
+        surfaces = ", ".join(f"{n} {k}" for k, n in table["surface"].value_counts().sort_index().items())
+        print(f"  impact speed {table['velocity'].mean():.2f} m/s (max {table['velocity'].max():.2f}), "
+              f"contact {1e3 * table['duration'].mean():.2f} ms, peak force {table['peak_force'].mean():.1f} N; "
+              f"{surfaces}")
+    if len(matched):
+        print(f"  timing error RMS {1e3 * np.sqrt(np.mean(matched['time_error'] ** 2)):.2f} ms, "
+              f"position error RMS {1e3 * np.sqrt(np.mean(matched['position_error'] ** 2)):.2f} mm")
+
+
+def _numbers(text: str, count: int, what: str) -> list[float]:
+    """``"x,y,z"`` -> floats, or a UserError naming the option."""
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != count:
+        raise UserError(f"{what}: expected {count} comma-separated numbers, got {text!r}")
+    return values
+
+
+def cmd_import_mocap(args) -> int:
+    from .character import load_character
+    from .drum import load_drum
+    from .mocap.importer import import_mocap_report
+    from .reference import save_reference
+    from .scenario import parse_override
+
+    options = dict(parse_override(text) for text in args.option)
+    if args.columns:
+        options["columns"] = {}
+        for text in args.columns:
+            track, _, names = text.partition("=")
+            if not names:
+                raise UserError(f"--columns: expected TRACK=COL1,COL2,COL3, got {text!r}")
+            options["columns"][track] = tuple(names.split(","))
+    for key in ("format", "units", "up_axis", "rate", "time_column", "max_gap", "scale"):
+        if getattr(args, key) is not None:
+            options[key] = getattr(args, key)
+    if args.tip_offset is not None:
+        options["tip_offset"] = (float(args.tip_offset) if "," not in args.tip_offset
+                                 else _numbers(args.tip_offset, 3, "--tip-offset"))
+    if args.cutoff is not None:
+        options["cutoff"] = None if args.cutoff == "none" else float(args.cutoff)
+    for key, count in (("head_normal", 3), ("head_center", 3), ("target", 2)):
+        if getattr(args, key) is not None:
+            options[key] = _numbers(getattr(args, key), count, "--" + key.replace("_", "-"))
+    if args.shoulder:
+        options["shoulder"] = [_numbers(text, 3, "--shoulder") for text in args.shoulder]
+    hands = len(args.tip)
+    params = dict(parse_override(text) for text in args.param)
+    character = load_character(args.character or ("adult" if hands == 1 else "adult_two_hands"), **params)
+    reference, report = import_mocap_report(
+        args.file, tip=args.tip if hands > 1 else args.tip[0], butt=(args.butt or None) if hands > 1 else
+        (args.butt[0] if args.butt else None), shoulder_marker=(args.shoulder_marker or None) if hands > 1 else
+        (args.shoulder_marker[0] if args.shoulder_marker else None), handedness=args.handedness,
+        character=character, drum=load_drum(args.drum), **options,
+    )
+    print(f"{args.file}: {reference.frame_count} frames at {reference.rate:g} Hz ({reference.duration:.3f} s), "
+          f"{reference.hand_count} hand(s), retargeted to {character.name!r}; joint angles miss the tip path by "
+          f"at most {1e3 * reference.meta['ik_max_error']:.2f} mm")
+    print(report.describe())
+    out = Path(args.out)
+    tmp = out.with_name(f".{out.name}.tmp.npz")
+    try:
+        save_reference(reference, tmp)
+        tmp.replace(out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    print(f"wrote {out}")
     return 0
 
 
@@ -142,6 +256,51 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    import numpy as np
+
+    from .dataset import load_variants, run_sweep
+    from .sweep import load_sweep
+
+    sweep = load_sweep(args.sweep, seed=args.seed)  # validate before any work
+    bar = None
+
+    def progress(done: int) -> None:
+        nonlocal bar
+        if args.quiet:
+            return
+        if bar is None:  # the first call reports the variants an earlier run already did
+            from tqdm import tqdm
+
+            bar = tqdm(total=sweep.variant_count, initial=done, unit="variant", file=sys.stderr, leave=False,
+                       smoothing=0.1)
+        else:
+            bar.update(done)
+
+    if not args.quiet:
+        log.info("sweep %s: %d variants (%s); kernels compile on first use, then load from Warp's cache",
+                 sweep.source, sweep.variant_count, sweep.method)
+    try:
+        summary = run_sweep(sweep, args.out, batch_size=args.batch_size, resume=args.resume,
+                            executor=args.executor, address=args.address, device=args.device, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    ran = summary["variant_count"] * summary["shards_run"] / max(summary["shard_count"], 1)
+    print(f"sweep {Path(sweep.source).stem} ({sweep.method}, seed {sweep.seed}): {summary['variant_count']} variants "
+          f"in {summary['shard_count']} shard(s) of {summary['batch_size']} -> {summary['out_dir']}")
+    print(f"  ran {summary['shards_run']} shard(s) ({summary['shards_skipped']} already done) in "
+          f"{summary['wall_time_s']:.1f} s, {ran / max(summary['wall_time_s'], 1e-9):.1f} variants/s, "
+          f"{summary['strike_count']} strike(s), executor {args.executor}")
+    columns = ["tip_rms_error", "joint_rms_error", "diverged", "strike_count"]
+    table = load_variants(args.out, columns=columns)
+    print(f"  mean over variants: tip RMS {1e3 * table['tip_rms_error'].mean():.2f} mm, joint RMS "
+          f"{np.degrees(table['joint_rms_error'].mean()):.2f} deg, {table['strike_count'].mean():.2f} strike(s); "
+          f"{int(table['diverged'].sum())} diverged")
+    print(f"  load it: warp_percussion.load_dataset({summary['out_dir']!r})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="warp-percussion",
@@ -152,25 +311,76 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bars or Warp messages")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="no progress bars, logs or Warp messages; only the summary and errors")
 
-    p = sub.add_parser("list", help="list the bundled scenarios")
+    def add_command(name: str, help: str):
+        return sub.add_parser(name, help=help, description=help, parents=[common],
+                              epilog="examples:\n" + EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    p = add_command("list", "list the bundled scenarios and sweeps")
     p.set_defaults(func=cmd_list)
 
-    p = sub.add_parser("schema", help="print the scenario format as a JSON Schema")
+    p = add_command("schema", "print the scenario format as a JSON Schema")
     p.add_argument("--out", help="write to this file instead of standard output")
     p.set_defaults(func=cmd_schema)
 
-    p = sub.add_parser("run", help="run a scenario and print a summary", epilog=EPILOG,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = add_command("run", "run a scenario and print a summary")
     p.add_argument("scenario", help="bundled scenario name (see `list`) or a TOML file")
     p.add_argument("--out", help="folder for summary.json and trajectories.npz")
     p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0 (default: the scenario's sim.device)")
     p.add_argument("-o", "--override", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. -o control.mode=joint (repeatable)")
-    p.add_argument("--quiet", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--seed", type=int, help="the scenario's seed (same scenario + seed -> same numbers)")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("export-model", help="write a character as MJCF (for MuJoCo and Pinocchio)")
+    p = add_command("sweep", "run a sweep's variants in batches and write a strike dataset")
+    p.add_argument("sweep", metavar="FILE", help="bundled sweep name (see `list`) or a sweep TOML file")
+    p.add_argument("--out", required=True, help="dataset folder (new or empty; with --resume, the interrupted one)")
+    p.add_argument("--resume", action="store_true", help="finish the missing shards of an interrupted run")
+    p.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local: this process; ray: one task per shard on a Ray cluster (default: local)")
+    p.add_argument("--address", help="Ray cluster address (default: RAY_ADDRESS, else a new local instance)")
+    p.add_argument("--batch-size", type=int, help="variants per shard (default: the sweep's, else sized to the device)")
+    p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0 (default: the scenario's sim.device; Ray "
+                   "workers use their GPU when they have one)")
+    p.add_argument("--seed", type=int, help="the sweep's seed (default: sweep.seed of the file)")
+    p.set_defaults(func=cmd_sweep)
+
+    p = add_command("import-mocap", "import a motion capture (C3D, CSV, BVH) as a reference, aligned to the "
+                    "character and drum, and print what was estimated and the strikes found")
+    p.add_argument("file", metavar="FILE", help="the capture (.c3d, .csv or .bvh)")
+    p.add_argument("--out", required=True, help="the reference to write (.npz; use with reference.kind = \"file\")")
+    p.add_argument("--tip", action="append", required=True, metavar="NAME",
+                   help="stick-tip marker, rigid body or BVH point (repeat per hand: right first)")
+    p.add_argument("--butt", action="append", default=[], metavar="NAME", help="stick-butt marker (per hand)")
+    p.add_argument("--shoulder-marker", action="append", default=[], metavar="NAME", help="shoulder marker (per hand)")
+    p.add_argument("--tip-offset", metavar="D|X,Y,Z",
+                   help="tracked point to tip centre [m]: along the stick, or a vector (rigid-body frame)")
+    p.add_argument("--format", choices=("c3d", "csv", "bvh"), help="default: from the suffix")
+    p.add_argument("--units", choices=("m", "cm", "mm", "in"), help="length units (required for CSV and BVH)")
+    p.add_argument("--up-axis", dest="up_axis", choices=("z", "y"), help="the file's up axis (default z; BVH y)")
+    p.add_argument("--handedness", choices=("right", "left"), default="right")
+    p.add_argument("--rate", type=float, help="capture rate [Hz] where the file has none")
+    p.add_argument("--columns", action="append", default=[], metavar="TRACK=C1,C2,C3",
+                   help="CSV columns of a track (default <name>_x, <name>_y, <name>_z)")
+    p.add_argument("--time-column", dest="time_column", help="CSV column of frame times [s]")
+    p.add_argument("--max-gap", dest="max_gap", type=int, help="longest gap interpolated [frames] (default 10)")
+    p.add_argument("--cutoff", help="impact-preserving filter cutoff [Hz], or 'none' (default 12)")
+    p.add_argument("--character", help="character preset (default: adult, or adult_two_hands for two tips)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="character parameter")
+    p.add_argument("--drum", default="snare", help="drum preset (default: snare)")
+    p.add_argument("--head-normal", dest="head_normal", metavar="X,Y,Z", help="captured head normal (default: estimated)")
+    p.add_argument("--head-center", dest="head_center", metavar="X,Y,Z", help="captured head centre [m]")
+    p.add_argument("--shoulder", action="append", metavar="X,Y,Z", help="captured shoulder [m] (per hand)")
+    p.add_argument("--scale", type=float, help="size ratio simulated / captured (default: ratio of reach)")
+    p.add_argument("--target", metavar="X,Y", help="head coordinates [m] where the played spot lands (default 0,0)")
+    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="any other import_mocap option, e.g. --option min_speed=0.5 (repeatable)")
+    p.set_defaults(func=cmd_import_mocap)
+
+    p = add_command("export-model", "write a character as MJCF (for MuJoCo and Pinocchio)")
     p.add_argument("--character", default="adult", help="character preset (default: adult)")
     p.add_argument("--format", default="mjcf", help="output format (mjcf)")
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
@@ -179,7 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output file (default: standard output)")
     p.set_defaults(func=cmd_export_model)
 
-    p = sub.add_parser("bench", help="measure variant-steps per second (optionally against MuJoCo)")
+    p = add_command("bench", "measure variant-steps per second (optionally against MuJoCo)")
     p.add_argument("--mode", choices=("joint", "hybrid"), default="joint")
     p.add_argument("--variants", type=int, default=512)
     p.add_argument("--steps", type=int, default=2000)
@@ -204,6 +414,10 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError, FileExistsError) as exc:
+        # a file or folder the user named cannot be read or written
+        print(f"error: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

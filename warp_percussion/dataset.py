@@ -163,11 +163,12 @@ def run_sweep(
     local_device = device or sweep.base["sim.device"]
     _preflight(sweep)
     manifest_path = out / MANIFEST
+    old_manifest = None
     if resume and manifest_path.is_file():
-        old = json.loads(manifest_path.read_text())
+        old = old_manifest = json.loads(manifest_path.read_text())
         batch_size = batch_size or old.get("batch_size")
-        manifest = build_manifest(sweep, batch_size)
-        _check_same_dataset(old, manifest, out)
+        _check_same_dataset(old, build_manifest(sweep, batch_size), out)
+        manifest = old  # kept as the first run wrote it
     else:
         if out.exists() and (not out.is_dir() or any(out.iterdir())):
             raise UserError(f"{out}: exists and is not an empty folder; pass --resume to finish an interrupted "
@@ -180,7 +181,8 @@ def run_sweep(
     out.mkdir(parents=True, exist_ok=True)
     for stale in out.glob(".*.tmp"):  # temporary files of a killed run
         stale.unlink()
-    _atomic_write(manifest_path, json.dumps(manifest, indent=2, sort_keys=True, default=_json_default).encode())
+    if manifest is not old_manifest:
+        _atomic_write(manifest_path, json.dumps(manifest, indent=2, sort_keys=True, default=_json_default).encode())
     shards = manifest["shards"]
     todo = [s["index"] for s in shards if not _shard_done(out, s)]
     done_variants = sum(s["variants"][1] - s["variants"][0] for s in shards if s["index"] not in todo)
@@ -225,9 +227,15 @@ def _preflight(sweep: Sweep) -> None:
 
 
 def _check_same_dataset(old: dict, new: dict, out: Path) -> None:
-    for key in ("format", "format_version", "scenario", "sweep", "variant_count", "batch_size", "shards", "schema"):
-        if json.dumps(old.get(key), sort_keys=True, default=_json_default) != json.dumps(
-                new.get(key), sort_keys=True, default=_json_default):
+    """The inputs that define a dataset's content must match (the scenario's and the sweep's text, the
+    seed, the sharding); defaults a newer package adds to the settings do not count."""
+    def identity(manifest: dict) -> str:
+        return json.dumps([manifest.get("format_version"), manifest["scenario"]["text"], manifest["sweep"]["text"],
+                           manifest["sweep"]["seed"], manifest["variant_count"], manifest["batch_size"]])
+
+    for key, same in (("scenario", old["scenario"]["text"] == new["scenario"]["text"]),
+                      ("sweep", identity(old) == identity(new))):
+        if not same:
             raise UserError(f"{out / MANIFEST}: {key!r} differs from this sweep's; --resume finishes the same "
                             "sweep only (same file, seed and batch size): choose a new folder")
     if old.get("versions") != new.get("versions"):
@@ -448,14 +456,15 @@ def _read_manifest(path: Path) -> dict:
     return manifest
 
 
-def load_variants(path):
-    """The per-variant table of a dataset (parameters and summary metrics), all shards."""
+def load_variants(path, columns: list[str] | None = None):
+    """The per-variant table of a dataset (parameters and summary metrics), all shards; ``columns``
+    picks some (default: all)."""
     import pandas as pd
 
     path = Path(path)
     manifest = _read_manifest(path)
-    return pd.concat([pd.read_parquet(path / shard_files(s["index"])["variants"]) for s in manifest["shards"]],
-                     ignore_index=True)
+    return pd.concat([pd.read_parquet(path / shard_files(s["index"])["variants"], columns=columns)
+                      for s in manifest["shards"]], ignore_index=True)
 
 
 def load_dataset(path, arrays: bool = False):

@@ -154,11 +154,30 @@ def expand(sweep: Sweep, start: int = 0, stop: int | None = None) -> Iterator[tu
         yield index, sweep.variant(index)
 
 
-def load_sweep(path, *, seed: int | None = None) -> Sweep:
-    """Read and validate a sweep file (see the module docstring); ``seed`` replaces the file's."""
-    path = Path(path)
+def bundled_sweeps() -> dict[str, Path]:
+    """Bundled sweep names → files (``scenarios/sweeps/*.toml``)."""
+    from importlib import resources
+
+    root = resources.files("warp_percussion.scenarios") / "sweeps"
+    return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
+
+
+def sweep_description(path) -> str:
+    """The ``sweep.description`` line of a sweep file (for ``warp-percussion list``)."""
+    return str(parse_toml(Path(path).read_text(), str(path)).get("sweep", {}).get("description", ""))
+
+
+def load_sweep(name_or_path, *, seed: int | None = None) -> Sweep:
+    """Read and validate a sweep: a bundled name (see ``warp-percussion list``) or a TOML file
+    (see the module docstring); ``seed`` replaces the file's ``sweep.seed``."""
+    path = Path(str(name_or_path))
+    bundled = bundled_sweeps()
+    if not path.suffix and str(name_or_path) in bundled:
+        path = bundled[str(name_or_path)]
     if not path.is_file():
-        raise UserError(f"sweep file {str(path)!r} does not exist")
+        hint = difflib.get_close_matches(str(name_or_path), list(bundled), n=1)
+        raise UserError(f"sweep {str(name_or_path)!r} is neither a bundled sweep nor a file"
+                        + (f" (did you mean {hint[0]!r}?)" if hint else "") + f"; bundled: {', '.join(sorted(bundled))}")
     source, text = str(path), path.read_text()
     data = parse_toml(text, source)
     for key in data:
