@@ -1,6 +1,7 @@
 """warp-percussion: batched physics simulation of virtual percussionists in NVIDIA Warp."""
 
 from .character import Character, load_character
+from .dataset import load_dataset
 from .errors import UserError
 from .kinematics import forward_dynamics, forward_kinematics
 from .reference import IntendedStrikes, Reference, load_reference, save_reference
@@ -15,6 +16,7 @@ __all__ = [
     "forward_dynamics",
     "forward_kinematics",
     "load_character",
+    "load_dataset",
     "load_reference",
     "run_scenario",
     "save_reference",
