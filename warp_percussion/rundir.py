@@ -25,9 +25,10 @@ def variant_parameters(result) -> list[dict]:
     """Per variant, the scenario settings (``"key.path": value``) that differ between the variants
     of ``result``; empty dicts when every variant runs the same scenario."""
     scenarios = result.scenarios or [result.scenario] * result.variant_count
-    flat = [_flatten(s.data) for s in scenarios]
-    keys = sorted({k for f in flat for k in f})
-    varying = [k for k in keys if len({json.dumps(f.get(k), sort_keys=True) for f in flat}) > 1]
+    distinct = {id(s): _flatten(s.data) for s in scenarios}
+    flat = [distinct[id(s)] for s in scenarios]
+    keys = sorted({k for f in distinct.values() for k in f})
+    varying = [k for k in keys if len({json.dumps(f.get(k), sort_keys=True) for f in distinct.values()}) > 1]
     return [{k: f.get(k) for k in varying} for f in flat]
 
 

@@ -155,7 +155,7 @@ class Playback:
 
 
 def playback(time: np.ndarray, fps: float | None = None) -> Playback:
-    """Resample a recording with frame times ``time`` [s] (uniform, from 0) to ``fps`` [Hz]
+    """Resample a recording with frame times ``time`` [s] (uniform) to ``fps`` [Hz] from its start
     (default: the recording rate, i.e. every recorded frame)."""
     time = np.asarray(time, float)
     if time.shape[0] < 2:
@@ -165,12 +165,20 @@ def playback(time: np.ndarray, fps: float | None = None) -> Playback:
     if not np.isfinite(fps) or fps <= 0:
         raise UserError(f"--fps must be a positive number, got {fps!r}")
     count = int(np.floor((time[-1] - time[0]) * fps + 1e-6)) + 1
-    t = time[0] + np.arange(count) / fps
-    position = np.clip((t - time[0]) * rate, 0.0, time.shape[0] - 1)
+    return playback_at(time, time[0] + np.arange(count) / fps, fps)
+
+
+def playback_at(time: np.ndarray, at, fps: float = 0.0) -> Playback:
+    """A :class:`Playback` of the recording with frame times ``time`` [s] at the instants ``at`` [s]
+    (clamped to the recording); ``fps`` is recorded as given."""
+    time = np.asarray(time, float)
+    at = np.atleast_1d(np.asarray(at, float))
+    rate = (time.shape[0] - 1) / (time[-1] - time[0])
+    position = np.clip((at - time[0]) * rate, 0.0, time.shape[0] - 1)
     lower = np.minimum(np.floor(position + 1e-9).astype(int), time.shape[0] - 1)
     weight = np.clip(position - lower, 0.0, 1.0)
     weight[weight < 1e-9] = 0.0
-    return Playback(fps=fps, time=t, lower=lower, weight=weight)
+    return Playback(fps=fps, time=at, lower=lower, weight=weight)
 
 
 def body_matrices(body_pos: np.ndarray, body_rot: np.ndarray) -> np.ndarray:

@@ -110,7 +110,8 @@ def export_usd(result, path, *, variants=None, fps: float | None = None, layout:
     if not chosen:
         raise UserError("no variants selected")
     frames = playback(result.trajectories["time"], fps)
-    names = variant_names(result)
+    params = variant_parameters(result)
+    names = variant_names(result, params)
     offsets = grid_offsets(len(chosen)) if layout == "grid" else np.zeros((len(chosen), 3))
     groups = [list(range(len(chosen)))] if layout == "grid" else [[i] for i in range(len(chosen))]
     paths = []
@@ -119,7 +120,8 @@ def export_usd(result, path, *, variants=None, fps: float | None = None, layout:
         stage = _new_stage(frames)
         samples: list[tuple] = []
         for i in group:
-            _author_variant(stage, result, chosen[i], names[chosen[i]], offsets[i], frames, skeleton, samples)
+            v = chosen[i]
+            _author_variant(stage, result, v, names[v], params[v], offsets[i], frames, skeleton, samples)
         layer = stage.GetRootLayer()
         with Sdf.ChangeBlock():
             for attr_path, values in samples:
@@ -131,12 +133,13 @@ def export_usd(result, path, *, variants=None, fps: float | None = None, layout:
                      fps=frames.fps, frame_count=frames.frame_count)
 
 
-def variant_names(result) -> list[str]:
+def variant_names(result, params: list[dict] | None = None) -> list[str]:
     """Prim name of each variant: ``v<index>`` plus up to three of the settings that vary across
-    the run, e.g. ``v0003_stature_1p8_ks_600``."""
+    the run (``params``, default :func:`~warp_percussion.rundir.variant_parameters`), e.g.
+    ``v0003_stature_1p8_ks_600``."""
     width = max(4, len(str(result.variant_count - 1)))
     names = []
-    for v, params in enumerate(variant_parameters(result)):
+    for v, params in enumerate(variant_parameters(result) if params is None else params):
         parts = [f"v{v:0{width}d}"]
         for key, value in list(params.items())[:3]:
             text = json.dumps(value) if isinstance(value, (list, dict)) else f"{value:g}" if isinstance(
@@ -170,7 +173,8 @@ def _new_stage(frames: Playback):
     return stage
 
 
-def _author_variant(stage, result, v: int, name: str, offset, frames: Playback, skeleton: bool, samples: list):
+def _author_variant(stage, result, v: int, name: str, params: dict, offset, frames: Playback, skeleton: bool,
+                    samples: list):
     """Make the prims of variant ``v`` under ``/World/<name>``; queue its time samples in ``samples``."""
     from pxr import Gf, Sdf, UsdGeom, Vt
 
@@ -180,7 +184,6 @@ def _author_variant(stage, result, v: int, name: str, offset, frames: Playback, 
     root.AddTranslateOp().Set(Gf.Vec3d(*map(float, offset)))
     prim = root.GetPrim()
     prim.SetCustomDataByKey("warp_percussion:variant", v)
-    params = variant_parameters(result)[v]
     if params:
         prim.SetCustomDataByKey("warp_percussion:parameters", {k: _custom_value(x) for k, x in params.items()})
     for key, values in result.metrics.items():
