@@ -419,13 +419,14 @@ def parse_toml(text: str, source: str) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        message = str(exc)
+        message, lines = str(exc), text.splitlines()
         at = re.search(r"\(at line (\d+), column (\d+)\)", message)
-        if at:
-            message = message[: at.start()].strip()
-            line = text.splitlines()[int(at.group(1)) - 1] if int(at.group(1)) <= len(text.splitlines()) else ""
-            raise UserError(f"{source}:{at.group(1)}:{at.group(2)}: not valid TOML: {message}"
-                            + (f" in {line.strip()!r}" if line.strip() else "")) from None
+        end = re.search(r"\(at end of document\)", message)
+        if at or end:
+            row, column = (int(at.group(1)), int(at.group(2))) if at else (len(lines), len(lines[-1]) + 1 if lines else 1)
+            line = lines[row - 1].strip() if 0 < row <= len(lines) else ""
+            raise UserError(f"{source}:{row}:{column}: not valid TOML: {message[: (at or end).start()].strip()}"
+                            + (f" in {line!r}" if line else "")) from None
         raise UserError(f"{source}: not valid TOML: {message}") from None
 
 
