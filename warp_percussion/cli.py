@@ -19,6 +19,8 @@ EPILOG = """examples:
   warp-percussion export-model --character adult --format mjcf --out adult.xml
   warp-percussion bench --mode hybrid --variants 512 --steps 2000 --against mujoco
   warp-percussion sweep gains --out data/gains
+  warp-percussion export-usd runs/basic --out basic.usda --fps 60
+  warp-percussion render runs/basic --out stroke.mp4
 """
 
 EXAMPLES = {
@@ -34,6 +36,13 @@ EXAMPLES = {
                     "      --tip-offset 0.01 --drum tom --out rudiment.npz\n"
                     "  warp-percussion import-mocap take.bvh --units cm --tip stick:end --butt stick --shoulder 0,-0.2,1.4 \\\n"
                     "      --out take.npz",
+    "export-usd": "  warp-percussion export-usd runs/basic --out basic.usda            # every variant, recording rate\n"
+                  "  warp-percussion export-usd runs/basic --out basic.usdc --variants 0,3,5-9 --fps 60 --skeleton\n"
+                  "  warp-percussion export-usd runs/basic --out take.usd --variants first:8 --layout per-variant",
+    "render": "  warp-percussion render runs/basic --out frame.png --time 0.25\n"
+              "  warp-percussion render runs/basic --out grid.png --variants first:4\n"
+              "  warp-percussion render runs/basic --out stroke.mp4 --fps 30      # or .gif\n"
+              "  warp-percussion render runs/basic                               # a window (needs a display)",
     "bench": "  warp-percussion bench --mode hybrid --variants 512 --steps 2000 --against mujoco\n"
              "  warp-percussion bench --device cuda:0 --variants 65536 --format json",
     "sweep": "  warp-percussion sweep gains --out data/gains          # a bundled sweep (see `list`)\n"
@@ -301,6 +310,36 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_export_usd(args) -> int:
+    from .rundir import load_run, select_variants
+    from .usd import export_usd
+
+    result = load_run(args.run_dir)
+    chosen = select_variants(args.variants, result.variant_count)
+    written = export_usd(result, args.out, variants=chosen, fps=args.fps, layout=args.layout, skeleton=args.skeleton)
+    strikes = int(result.strikes["variant"].isin(chosen).sum())
+    print(f"{args.run_dir}: {len(chosen)} of {result.variant_count} variant(s), {written.frame_count} time codes at "
+          f"{written.fps:g} fps ({(written.frame_count - 1) / written.fps:.3f} s), {strikes} strike marker(s)"
+          + (", skeleton" if args.skeleton else ""))
+    for path in written.paths[:4]:
+        print(f"wrote {path}")
+    if len(written.paths) > 4:
+        print(f"... and {len(written.paths) - 4} more")
+    return 0
+
+
+def cmd_render(args) -> int:
+    from .render import render
+    from .rundir import load_run
+
+    result = load_run(args.run_dir)
+    out = render(result, args.out, variants=args.variants, time=args.time, fps=args.fps,
+                 size=(args.width, args.height))
+    if out is not None:
+        print(f"wrote {out} ({args.variants or 'variant 0'} of {result.variant_count} variant(s))")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="warp-percussion",
@@ -388,6 +427,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--drum", default="snare", help="drum preset placed in the model, or 'none' (default: snare)")
     p.add_argument("--out", help="output file (default: standard output)")
     p.set_defaults(func=cmd_export_model)
+
+    p = add_command("export-usd", "write a run folder as a time-sampled USD stage (arm, stick, drum, strikes)")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `run --out`")
+    p.add_argument("--out", required=True, help="the stage: .usda (text), .usdc or .usd (binary)")
+    p.add_argument("--variants", metavar="SEL", help="e.g. 0,3,5-9 or first:8 (default: all)")
+    p.add_argument("--fps", type=float, help="time codes per second (default: the recording rate)")
+    p.add_argument("--layout", choices=("grid", "per-variant"), default="grid",
+                   help="grid: all variants side by side in one stage; per-variant: one stage each")
+    p.add_argument("--skeleton", action="store_true", help="also write a UsdSkel skeleton and its animation")
+    p.set_defaults(func=cmd_export_usd)
+
+    p = add_command("render", "render a run folder with pyvista: a frame (.png) or an animation (.mp4, .gif)")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `run --out`")
+    p.add_argument("--out", help="the image or animation (default: an interactive window)")
+    p.add_argument("--variants", metavar="SEL", help="e.g. 0,3 or first:4, side by side (default: 0)")
+    p.add_argument("--time", type=float, help="time of a frame [s] (default: the first strike, else 0)")
+    p.add_argument("--fps", type=float, help="frames per second of an animation (default 30)")
+    p.add_argument("--width", type=int, default=960, help="width of each view [px] (default 960)")
+    p.add_argument("--height", type=int, default=720, help="height of each view [px] (default 720)")
+    p.set_defaults(func=cmd_render)
 
     p = add_command("bench", "measure variant-steps per second (optionally against MuJoCo)")
     p.add_argument("--mode", choices=("joint", "hybrid"), default="joint")
