@@ -15,9 +15,11 @@ gain for a whole batch, :func:`strike_clips` cuts a fixed-length clip per strike
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import struct
+import tempfile
 import wave
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -202,15 +204,17 @@ def strike_clips(
     return clips
 
 
-def normalize(signals: np.ndarray, *, peak: float = DEFAULT_PEAK) -> tuple[np.ndarray, float]:
+def normalize(signals: np.ndarray, *, peak: float = DEFAULT_PEAK, gain: float | None = None) -> tuple[np.ndarray, float]:
     """Scale a whole batch by one gain so that its loudest sample reaches ``peak`` (full scale 1).
 
     One gain for the batch keeps the relative loudness of variants (a pp and an ff strike stay
-    apart) and guarantees that no sample exceeds ``peak``.
+    apart) and guarantees that no sample exceeds ``peak``. A given ``gain`` (e.g. an earlier
+    batch's, so that several batches of a sweep stay comparable) is applied as is.
 
     Args:
         signals: Any shape, e.g. (variant_count, sample_count).
         peak: Target peak, in (0, 1].
+        gain: Fixed gain instead of the batch's own; refused if it would clip (exceed ±1).
 
     Returns:
         ``(scaled, gain)``: the scaled signals (float32, same shape) and the gain applied (1 for
@@ -219,8 +223,14 @@ def normalize(signals: np.ndarray, *, peak: float = DEFAULT_PEAK) -> tuple[np.nd
     if not 0 < peak <= 1:
         raise UserError(f"normalisation peak must lie in (0, 1], got {peak}")
     loudest = float(np.max(np.abs(signals), initial=0.0))
-    gain = peak / loudest if loudest > 0 else 1.0
-    return (np.asarray(signals, dtype=np.float64) * gain).astype(np.float32), gain
+    if gain is None:
+        gain = peak / loudest if loudest > 0 else 1.0
+    elif not (math.isfinite(gain) and gain > 0):
+        raise UserError(f"audio gain must be a positive number, got {gain}")
+    elif loudest * gain > 1.0:
+        raise UserError(f"gain {gain:.6g} would clip this batch (peak {loudest * gain:.3f} of full scale); "
+                        f"at most {1.0 / loudest:.6g}")
+    return (np.asarray(signals, dtype=np.float64) * gain).astype(np.float32), float(gain)
 
 
 def write_wav(path: str | os.PathLike, signal: np.ndarray, sample_rate: int, *, sample_format: str = "int16") -> Path:
@@ -264,6 +274,256 @@ def write_wav(path: str | os.PathLike, signal: np.ndarray, sample_rate: int, *, 
     else:
         raise UserError(f"WAV sample format must be 'int16' or 'float32', got {sample_format!r}")
     return path
+
+
+AUDIO_SUMMARY = "audio.json"
+"""What :func:`write_run_audio` writes next to the WAV files: gain, rate and each variant's mode table."""
+
+SIGNAL_UNITS = "modal surface velocity [m/s] (sum over modes of readout x modal velocity), before the gain"
+"""Units of unnormalised signals (:func:`synthesize`, :func:`render_run`, :func:`run_strike_clips`)."""
+
+
+def run_strikes(result, variants: Sequence[int] | None = None) -> tuple[Strikes, np.ndarray]:
+    """The head strikes of a run's variants as a :class:`Strikes` batch.
+
+    Each strike row of ``result.strikes`` on the head (rim shots do not drive the membrane; the
+    hoop's sound is not modelled) becomes one strike at its simulated onset and polar point, with
+    its simulated normal-force window ``result.strike_forces`` at ``result.info["force_rate"]``.
+
+    Args:
+        result: A :class:`~warp_percussion.run.RunResult` (fresh, or from
+            :func:`~warp_percussion.rundir.load_run`).
+        variants: Variant indices to keep (default: all); strike ``variant`` numbers are the
+            positions in this list.
+
+    Returns:
+        ``(strikes, rows)``: the batch (``variant_count = len(variants)``) and, for each of its
+        strikes, the row of ``result.strikes`` it came from, shape (strike_count,).
+    """
+    variants = _variant_list(result, variants)
+    position = np.full(result.variant_count, -1, dtype=np.int64)
+    position[variants] = np.arange(len(variants))
+    table = result.strikes
+    variant = table["variant"].to_numpy().astype(np.int64)
+    rows = np.flatnonzero((position[variant] >= 0) & (table["surface"].to_numpy() == "head"))
+    forces = np.asarray(result.strike_forces, dtype=np.float32)
+    strikes = Strikes(
+        variant=position[variant[rows]],
+        time=table["time"].to_numpy()[rows],
+        r=table["r"].to_numpy()[rows],
+        theta=table["theta"].to_numpy()[rows],
+        force_window=forces[rows].reshape(rows.size, forces.shape[1] if forces.ndim == 2 else 0),
+        force_rate=float(result.info["force_rate"]),
+        variant_count=len(variants),
+    )
+    return strikes, rows
+
+
+def run_membranes(result, variants: Sequence[int] | None = None, **overrides) -> list[Membrane]:
+    """One membrane per chosen variant: its drum's membrane preset at the drum's radius, tuned by
+    the variant's ``[drum]`` keys (see :func:`warp_percussion.run.scenario_membrane`).
+
+    Args:
+        result: A run result.
+        variants: Variant indices (default: all).
+        **overrides: ``fundamental`` [Hz], ``tension`` [N/m], ``decay_time`` [s], ``modes``: a
+            value for every variant, or a sequence with one value per chosen variant (None: keep
+            the scenario's).
+    """
+    from .run import scenario_membrane
+
+    variants = _variant_list(result, variants)
+    scenarios = result.scenarios or [result.scenario] * result.variant_count
+    for key, value in overrides.items():
+        if isinstance(value, (Sequence, np.ndarray)) and len(value) != len(variants):
+            raise UserError(f"membrane {key}: {len(value)} values for {len(variants)} variant(s)")
+
+    def pick(value, i):
+        return value[i] if isinstance(value, (Sequence, np.ndarray)) else value
+
+    return [
+        scenario_membrane(scenarios[v], result.drums[v], **{k: pick(value, i) for k, value in overrides.items()})
+        for i, v in enumerate(variants)
+    ]
+
+
+def render_run(
+    result,
+    *,
+    variants: Sequence[int] | None = None,
+    sample_rate: int | None = None,
+    tail: float | None = None,
+    listener_azimuth: float | None = None,
+    membranes: Sequence[Membrane] | None = None,
+    device=None,
+    thread_count: int | None = None,
+    **membrane_overrides,
+) -> np.ndarray:
+    """The sound of a run: each variant's simulated head strikes through its drum's membrane.
+
+    Args:
+        result: A run result (fresh, or from :func:`~warp_percussion.rundir.load_run`).
+        variants: Variant indices to render (default: all).
+        sample_rate: Audio rate [Hz] (default: the scenario's ``audio.sample_rate``).
+        tail: Time rendered after the simulation's end [s] (default: ``audio.tail``).
+        listener_azimuth: [rad] (default: ``audio.listener_azimuth``).
+        membranes: One membrane per chosen variant, replacing the scenario's heads.
+        device: Warp device (default: the scenario's ``sim.device``).
+        thread_count: CPU threads (default: all cores).
+        **membrane_overrides: See :func:`run_membranes` (``fundamental``, ``tension``,
+            ``decay_time``, ``modes``), for sweeping the head after the fact.
+
+    Returns:
+        Unnormalised signals (:data:`SIGNAL_UNITS`), shape (len(variants), sample_count) with
+        ``sample_count = round((sim.duration + tail) · sample_rate)``, float32.
+    """
+    settings = result.scenario["audio"]
+    variants = _variant_list(result, variants)
+    strikes, _ = run_strikes(result, variants)
+    if membranes is None:
+        membranes = run_membranes(result, variants, **membrane_overrides)
+    elif membrane_overrides:
+        raise UserError("give membranes or membrane overrides, not both")
+    tail = settings["tail"] if tail is None else tail
+    return synthesize(
+        list(membranes),
+        strikes,
+        sample_rate=sample_rate or settings["sample_rate"],
+        duration=float(result.scenario["sim.duration"]) + tail,
+        listener_azimuth=settings["listener_azimuth"] if listener_azimuth is None else listener_azimuth,
+        device=device or result.scenario["sim.device"],
+        thread_count=thread_count,
+    )
+
+
+def run_strike_clips(
+    result,
+    *,
+    clip_duration: float | None = None,
+    pre_roll: float = 0.0,
+    isolated: bool = True,
+    sample_rate: int | None = None,
+    listener_azimuth: float | None = None,
+    membranes: Sequence[Membrane] | None = None,
+    device=None,
+    thread_count: int | None = None,
+    **membrane_overrides,
+) -> np.ndarray:
+    """An audio clip per row of ``result.strikes`` (see :func:`strike_clips`), for datasets.
+
+    Clips are unnormalised (:data:`SIGNAL_UNITS`, float32), so clips of different batches of a
+    sweep compare directly; rim-shot rows are silent. Defaults come from the scenario's
+    ``[audio]`` section (``clip_duration``, ``sample_rate``, ``listener_azimuth``).
+
+    Returns:
+        Shape (len(result.strikes), round(clip_duration · sample_rate)), float32.
+    """
+    settings = result.scenario["audio"]
+    strikes, rows = run_strikes(result)
+    if membranes is None:
+        membranes = run_membranes(result, **membrane_overrides)
+    sample_rate = sample_rate or settings["sample_rate"]
+    clip_duration = clip_duration or settings["clip_duration"]
+    clips = np.zeros((len(result.strikes), _sample_count(clip_duration, sample_rate)), dtype=np.float32)
+    if strikes.count:
+        clips[rows] = strike_clips(
+            list(membranes), strikes, clip_duration=clip_duration, pre_roll=pre_roll, isolated=isolated,
+            sample_rate=sample_rate,
+            listener_azimuth=settings["listener_azimuth"] if listener_azimuth is None else listener_azimuth,
+            device=device or result.scenario["sim.device"], thread_count=thread_count,
+        )
+    return clips
+
+
+def write_run_audio(
+    result,
+    out_dir: str | os.PathLike,
+    *,
+    variants: Sequence[int] | None = None,
+    gain: float | None = None,
+    peak: float = DEFAULT_PEAK,
+    sample_format: str = "int16",
+    **render_options,
+) -> dict:
+    """Write one WAV per variant (``variant-NNNNN.wav``) and :data:`AUDIO_SUMMARY` into ``out_dir``.
+
+    All variants share one gain (the batch's loudest sample reaches ``peak``, or the given
+    ``gain``, e.g. another batch's from its ``audio.json``), so loudness stays comparable across a
+    sweep and nothing clips. Every file appears whole (temporary name, then renamed).
+
+    Args:
+        result: A run result.
+        out_dir: Output folder (created).
+        variants: Variant indices (default: all).
+        gain: Fixed gain (refused if it would clip).
+        peak: Target peak of the batch, in (0, 1].
+        sample_format: ``"int16"`` or ``"float32"`` (see :func:`write_wav`).
+        **render_options: Passed to :func:`render_run` (``sample_rate``, ``tail``, ``modes``, ...).
+
+    Returns:
+        The summary written to ``audio.json``: ``sample_rate``, ``sample_count``, ``gain``,
+        ``peak`` (largest |sample| after the gain), ``units``, and per variant its ``file``,
+        ``strike_count`` and mode table (``modes`` [(m, n)], ``frequency`` [Hz], ``decay_time`` [s]).
+    """
+    variants = _variant_list(result, variants)
+    overrides = {k: render_options.pop(k) for k in ("fundamental", "tension", "decay_time", "modes")
+                 if k in render_options}
+    membranes = render_options.pop("membranes", None) or run_membranes(result, variants, **overrides)
+    sample_rate = int(render_options.pop("sample_rate", None) or result.scenario["audio.sample_rate"])
+    signals = render_run(result, variants=variants, membranes=membranes, sample_rate=sample_rate, **render_options)
+    scaled, gain = normalize(signals, peak=peak, gain=gain)
+    strikes, _ = run_strikes(result, variants)
+    counts = np.bincount(strikes.variant, minlength=len(variants))
+    entries = []
+    for i, (v, head) in enumerate(zip(variants, membranes)):
+        entries.append({
+            "variant": int(v),
+            "file": f"variant-{v:05d}.wav",
+            "strike_count": int(counts[i]),
+            "membrane": {"preset": head.name, "radius": head.radius, "fundamental": float(np.ravel(head.fundamental)[0]),
+                         "tension": float(head.tension[0]), "decay_time": float(np.ravel(head.decay_time)[0])},
+            "modes": [list(mode) for mode in head.modes],
+            "frequency": head.mode_frequencies()[0].tolist(),
+            "decay_time": head.mode_decay_times()[0].tolist(),
+        })
+    summary = {
+        "sample_rate": sample_rate,
+        "sample_count": int(scaled.shape[1]),
+        "sample_format": sample_format,
+        "gain": gain,
+        "peak": float(np.max(np.abs(scaled), initial=0.0)),
+        "units": SIGNAL_UNITS + "; file samples = signal x gain (full scale 1)",
+        "variants": entries,
+    }
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[tuple[str, Path]] = []
+    try:
+        for entry, signal in zip(entries, scaled):
+            fd, tmp = tempfile.mkstemp(dir=out, prefix=".variant.", suffix=".wav.tmp")
+            os.close(fd)
+            written.append((tmp, out / entry["file"]))
+            write_wav(tmp, signal, sample_rate, sample_format=sample_format)
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=".audio.", suffix=".json.tmp")
+        with os.fdopen(fd, "w") as f:
+            json.dump(summary, f, indent=2)
+        written.append((tmp, out / AUDIO_SUMMARY))
+    except BaseException:
+        for tmp, _ in written:
+            Path(tmp).unlink(missing_ok=True)
+        raise
+    for tmp, final in written:
+        os.replace(tmp, final)
+    return summary
+
+
+def _variant_list(result, variants: Sequence[int] | None) -> list[int]:
+    count = result.variant_count
+    chosen = list(range(count)) if variants is None else [int(v) for v in variants]
+    bad = [v for v in chosen if not 0 <= v < count]
+    if bad or not chosen:
+        raise UserError(f"variants {bad or chosen} out of range; the run has {count} variant(s)")
+    return chosen
 
 
 def _sample_count(duration: float, sample_rate: float) -> int:

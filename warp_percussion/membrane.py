@@ -272,6 +272,56 @@ def timpano(*, principal: float | np.ndarray = 146.8, decay_time: float | np.nda
 PRESETS = {"snare": snare, "tom": tom, "timpano": timpano}
 """Membrane presets by name."""
 
+_PER_MODE_FIELDS = ("frequency_ratios", "decay_scale", "radiation")
+
+
+def drum_membrane(
+    preset: str,
+    radius: float,
+    *,
+    fundamental: float | None = None,
+    tension: float | None = None,
+    decay_time: float | None = None,
+    modes: int | None = None,
+) -> Membrane:
+    """The head of a drum: membrane ``preset`` sized to the drum's ``radius``, optionally retuned.
+
+    Args:
+        preset: A key of :data:`PRESETS` (a drum's ``membrane`` field).
+        radius: Head radius [m] (the drum's).
+        fundamental: Frequency of the (0, 1) mode ``f₀₁`` [Hz]; default: the preset's. For the
+            timpano the (1, 1) principal sounds at ``f₀₁ / 0.85``.
+        tension: Membrane tension [N/m] instead of ``fundamental``:
+            ``f₀₁ = j₀₁ / (2πR) · sqrt(T / σ)`` with the preset's areal density ``σ``.
+        decay_time: Decay time ``τ₀₁`` [s] of the decay law; default: the preset's.
+        modes: Number of modes: the lowest ideal modes for presets with ideal ratios, the first
+            ``modes`` measured ones for the timpano (at most its 6); default: the preset's.
+
+    Raises:
+        UserError: Unknown preset, both ``fundamental`` and ``tension``, or a bad value.
+    """
+    if preset not in PRESETS:
+        raise UserError(f"unknown membrane preset {preset!r}; available: {', '.join(PRESETS)}")
+    if fundamental is not None and tension is not None:
+        raise UserError("give the membrane's fundamental or its tension, not both")
+    head = replace(PRESETS[preset](), radius=float(radius))
+    if tension is not None:
+        density = float(_per_variant(head.areal_density, "areal_density")[0])
+        fundamental = J01 / (2.0 * math.pi * radius) * math.sqrt(float(_per_variant(tension, "tension")[0]) / density)
+    changes = {k: float(v) for k, v in (("fundamental", fundamental), ("decay_time", decay_time)) if v is not None}
+    if modes is not None:
+        if modes < 1:
+            raise UserError(f"membrane {preset}: the mode count must be at least 1, got {modes}")
+        if head.frequency_ratios is None:
+            changes["modes"] = lowest_modes(int(modes))
+            changes.update({k: None for k in _PER_MODE_FIELDS if getattr(head, k) is not None})
+        elif modes > head.mode_count:
+            raise UserError(f"membrane {preset} has {head.mode_count} measured modes; asked for {modes}")
+        else:
+            changes["modes"] = head.modes[:modes]
+            changes.update({k: getattr(head, k)[:modes] for k in _PER_MODE_FIELDS if getattr(head, k) is not None})
+    return replace(head, **changes)
+
 
 @dataclass(frozen=True)
 class ModeTable:

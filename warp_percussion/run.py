@@ -14,6 +14,7 @@ import warp as wp
 from .character import Character, load_character
 from .drum import Drum, load_drum
 from .errors import UserError
+from .membrane import Membrane, drum_membrane
 from .reference import Reference, load_reference, smooth_stroke
 from .scenario import Scenario, load_scenario
 from .simulator import SimOptions, SimOutput, Simulator
@@ -148,6 +149,22 @@ def scenario_drum(scenario: Scenario) -> Drum:
     return load_drum(d["preset"], center=d["center"], tilt=d["tilt"], **d["params"])
 
 
+def scenario_membrane(scenario: Scenario, drum: Drum, **overrides) -> Membrane:
+    """The membrane (sound and two-way coupling) of the scenario's drum: the drum's membrane preset
+    at its radius, tuned by ``[drum]`` ``fundamental`` | ``tension``, ``decay_time``, ``modes``;
+    ``overrides`` (same names, None = keep) take precedence."""
+    d = scenario["drum"]
+    keys = {k: d[k] for k in ("fundamental", "tension", "decay_time", "modes")}
+    for key, value in overrides.items():
+        if value is not None:
+            if key in ("fundamental", "tension"):
+                keys["fundamental"] = keys["tension"] = None
+            keys[key] = value
+    if keys["fundamental"] is not None and keys["tension"] is not None:
+        raise UserError(f"{scenario.source}: give 'drum.fundamental' or 'drum.tension', not both")
+    return drum_membrane(drum.membrane, drum.radius, **keys)
+
+
 def scenario_reference(scenario: Scenario, character: Character) -> Reference:
     """The reference a scenario describes, checked against the character and the run's length."""
     r = scenario["reference"]
@@ -177,10 +194,10 @@ def scenario_mocap_reference(scenario: Scenario, character: Character) -> Refere
 
 
 SHARED_KEYS = ("control.mode", "sim.dt", "sim.duration", "sim.record_rate", "sim.threads",
-               "sim.contact_substeps", "sim.merge_gap", "sim.force_window")
+               "sim.contact_substeps", "sim.merge_gap", "sim.force_window", "drum.membrane_coupling")
 """Scenario keys that every variant of one batch must agree on (they shape the kernel or the schedule)."""
 
-_REFERENCE_SECTIONS_EXCLUDED = ("name", "description", "variants", "control", "sim", "outputs")
+_REFERENCE_SECTIONS_EXCLUDED = ("name", "description", "variants", "control", "sim", "outputs", "audio")
 
 
 def _section_key(scenario: Scenario, exclude=()) -> str:
