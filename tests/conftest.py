@@ -23,3 +23,31 @@ def short_run():
     from warp_percussion.run import run_scenario
 
     return run_scenario("basic-stroke", overrides={"sim.duration": 0.5, "variants": 2}, device="cpu")
+
+
+@pytest.fixture(scope="session")
+def struck_run(short_run):
+    """``short_run`` with strikes: its own if it has any, else one per lowest point of each
+    variant's simulated tip path (the tip projected on the head, 6 ms contact, 40 N + 60 N per
+    strike), built from the run's real trajectories in the run-output contract's columns."""
+    import dataclasses
+
+    import numpy as np
+    import pandas as pd
+
+    if len(short_run.strikes):
+        return short_run
+    traj, rows = short_run.trajectories, []
+    for v, drum in enumerate(short_run.drums):
+        z = traj["tip"][v, :, 0, 2]
+        lows = [k for k in range(1, len(z) - 1) if z[k] <= z[k - 1] and z[k] < z[k + 1]] or [int(np.argmin(z))]
+        for j, k in enumerate(lows):
+            x, y, _ = drum.head_coordinates(traj["tip"][v, k, 0])
+            point = drum.head_point(x, y)
+            rows.append({"variant": v, "hand": 0, "surface": "head", "time": float(traj["time"][k]), "x": x, "y": y,
+                         "r": float(np.hypot(x, y)), "theta": float(np.arctan2(y, x)), "world_x": point[0],
+                         "world_y": point[1], "world_z": point[2], "velocity": 2.0, "peak_force": 40.0 + 60.0 * j,
+                         "impulse": 0.1, "duration": 0.006, "bounces": 0, "intended": -1, "intended_time": np.nan,
+                         "time_error": np.nan, "position_error": np.nan})
+    table = pd.DataFrame(rows, columns=list(short_run.strikes.columns))
+    return dataclasses.replace(short_run, strikes=table, strike_forces=np.zeros((len(table), 8), np.float32))
