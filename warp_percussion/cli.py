@@ -43,6 +43,9 @@ EXAMPLES = {
               "  warp-percussion render runs/basic --out grid.png --variants first:4\n"
               "  warp-percussion render runs/basic --out stroke.mp4 --fps 30      # or .gif\n"
               "  warp-percussion render runs/basic                               # a window (needs a display)",
+    "audio": "  warp-percussion audio runs/basic --out runs/basic/audio          # one WAV per variant + audio.json\n"
+             "  warp-percussion audio runs/basic --out a --variants 0,3 --rate 44100 --modes 16\n"
+             "  warp-percussion audio runs/b --out b --gain 123.4     # the gain of a's audio.json: comparable loudness",
     "bench": "  warp-percussion bench --mode hybrid --variants 512 --steps 2000 --against mujoco\n"
              "  warp-percussion bench --device cuda:0 --variants 65536 --format json",
     "sweep": "  warp-percussion sweep gains --out data/gains          # a bundled sweep (see `list`)\n"
@@ -130,6 +133,12 @@ def cmd_run(args) -> int:
     if args.out:
         out = result.save(args.out)
         print(f"wrote {out}/: summary.json, trajectories.npz, strikes.parquet, strike_forces.npy")
+        if result.scenario["outputs.audio"]:
+            from .audio import write_run_audio
+
+            sound = write_run_audio(result, out / "audio")
+            print(f"wrote {out / 'audio'}/: {len(sound['variants'])} WAV file(s) at {sound['sample_rate']} Hz, "
+                  f"gain {sound['gain']:.6g} (audio.json)")
     return 0
 
 
@@ -340,6 +349,22 @@ def cmd_render(args) -> int:
     return 0
 
 
+def cmd_audio(args) -> int:
+    from .audio import write_run_audio
+    from .rundir import load_run, select_variants
+
+    result = load_run(args.run_dir)
+    chosen = select_variants(args.variants, result.variant_count)
+    sound = write_run_audio(result, args.out, variants=chosen, sample_rate=args.rate, modes=args.modes,
+                            gain=args.gain, tail=args.tail, sample_format=args.format)
+    strikes = sum(entry["strike_count"] for entry in sound["variants"])
+    print(f"{args.run_dir}: {len(chosen)} of {result.variant_count} variant(s), {strikes} head strike(s), "
+          f"{sound['sample_count'] / sound['sample_rate']:.3f} s at {sound['sample_rate']} Hz")
+    print(f"wrote {args.out}/: {len(chosen)} WAV file(s) and audio.json; batch gain {sound['gain']:.6g}, "
+          f"peak {sound['peak']:.3f} of full scale")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="warp-percussion",
@@ -437,6 +462,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="grid: all variants side by side in one stage; per-variant: one stage each")
     p.add_argument("--skeleton", action="store_true", help="also write a UsdSkel skeleton and its animation")
     p.set_defaults(func=cmd_export_usd)
+
+    p = add_command("audio", "render the sound of a run folder's strikes (modal drum head): one WAV per variant")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `run --out`")
+    p.add_argument("--out", required=True, help="folder for variant-NNNNN.wav and audio.json")
+    p.add_argument("--variants", metavar="SEL", help="e.g. 0,3,5-9 or first:8 (default: all)")
+    p.add_argument("--rate", type=int, help="audio rate [Hz] (default: the scenario's audio.sample_rate, 48000)")
+    p.add_argument("--modes", type=int, help="membrane modes (default: the scenario's drum.modes or the preset's)")
+    p.add_argument("--gain", type=float, help="fixed gain instead of the batch's own (e.g. another run's, from its "
+                   "audio.json), refused if it would clip")
+    p.add_argument("--tail", type=float, help="seconds rendered after the run's end (default: audio.tail)")
+    p.add_argument("--format", choices=("int16", "float32"), default="int16", help="WAV sample format")
+    p.set_defaults(func=cmd_audio)
 
     p = add_command("render", "render a run folder with pyvista: a frame (.png) or an animation (.mp4, .gif)")
     p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `run --out`")
