@@ -27,9 +27,9 @@ def short_run():
 
 @pytest.fixture(scope="session")
 def struck_run(short_run):
-    """``short_run`` with strikes: its own if it has any, else one per lowest point of each
-    variant's simulated tip path (the tip projected on the head, 6 ms contact, 40 N + 60 N per
-    strike), built from the run's real trajectories in the run-output contract's columns."""
+    """``short_run`` with strikes: its own if it has any, else three per variant at the lowest tip
+    point of each third of the run (the tip projected on the head, 6 ms contact, 40, 100, 160 N),
+    built from the run's real trajectories in the run-output contract's columns."""
     import dataclasses
 
     import numpy as np
@@ -40,8 +40,8 @@ def struck_run(short_run):
     traj, rows = short_run.trajectories, []
     for v, drum in enumerate(short_run.drums):
         z = traj["tip"][v, :, 0, 2]
-        lows = [k for k in range(1, len(z) - 1) if z[k] <= z[k - 1] and z[k] < z[k + 1]] or [int(np.argmin(z))]
-        for j, k in enumerate(lows):
+        thirds = np.array_split(np.arange(len(z)), 3)
+        for j, k in enumerate(int(part[np.argmin(z[part])]) for part in thirds):
             x, y, _ = drum.head_coordinates(traj["tip"][v, k, 0])
             point = drum.head_point(x, y)
             rows.append({"variant": v, "hand": 0, "surface": "head", "time": float(traj["time"][k]), "x": x, "y": y,
