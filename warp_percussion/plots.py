@@ -150,8 +150,9 @@ def strike_distributions(runs, path) -> Path:
         ax.set_xlabel(name)
         ax.set_ylabel("strikes")
         ax.grid(alpha=0.3)
-        if any_strikes:
+        if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
         else:
-            ax.text(0.5, 0.5, "no strikes", ha="center", va="center", transform=ax.transAxes)
+            ax.text(0.5, 0.5, "no strikes" if not any_strikes else "no matched strikes", ha="center",
+                    va="center", transform=ax.transAxes)
     return _save(fig, path)
