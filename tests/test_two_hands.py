@@ -79,3 +79,26 @@ def test_stick_collisions_are_found_at_the_frames_where_the_sticks_cross():
     assert hit["first_frame"].min() == expected[0] and hit["last_frame"].max() == expected[-1]
     assert hit["min_distance"].min() == pytest.approx(0.0, abs=1e-12)
     assert (found.events["variant"] == 1).sum() == 0
+
+
+@pytest.mark.parametrize("mode", ["hybrid", "joint"])
+def test_paradiddle_strikes_come_from_the_assigned_hands(mode, tmp_path):
+    """A paradiddle (RLRR LRLL) at 120 bpm in sixteenths: every stroke is struck once, on the head, by
+    the stick of the hand the pattern assigns, within 30 ms of its time (measured: 14–25 ms late, the
+    springs' tracking lag), and the sticks never pass through each other."""
+    performer = pytest.importorskip("warp_percussion.performer")
+    c, drum = wpc.load_character("adult_two_hands"), wpc.drum.load_drum("snare")
+    ref = performer.perform(c, drum, pattern="paradiddle", tempo=120.0, subdivision=4, strokes=16)
+    assert "".join("RL"[h] for h in ref.strikes.hand) == "RLRRLRLL" * 2
+    wpc.save_reference(ref, tmp_path / "paradiddle.npz")
+    (tmp_path / "run.toml").write_text(
+        f'name = "paradiddle"\n[character]\npreset = "adult_two_hands"\n[reference]\nkind = "file"\n'
+        f'file = "paradiddle.npz"\n[control]\nmode = "{mode}"\n[sim]\nduration = {ref.duration:.3f}\n'
+    )
+    result = wpc.run_scenario(tmp_path / "run.toml")
+    strikes = result.strikes.sort_values("time")
+    assert list(strikes["intended"]) == list(range(16))
+    assert list(strikes["surface"]) == ["head"] * 16
+    assert list(strikes["hand"]) == list(ref.strikes.hand)
+    assert np.abs(strikes["time_error"]).max() < 0.030
+    assert result.metrics["stick_collisions"].tolist() == [0]

@@ -4,6 +4,7 @@ from .character import Character, load_character
 from .dataset import load_dataset
 from .errors import UserError
 from .kinematics import forward_dynamics, forward_kinematics
+from .mocap.importer import import_mocap
 from .reference import IntendedStrikes, Reference, load_reference, save_reference
 from .run import RunResult, run_scenario
 
@@ -15,6 +16,7 @@ __all__ = [
     "UserError",
     "forward_dynamics",
     "forward_kinematics",
+    "import_mocap",
     "load_character",
     "load_dataset",
     "load_reference",
