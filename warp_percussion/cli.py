@@ -112,6 +112,7 @@ def cmd_run(args) -> int:
 
     overrides = list(args.override) + ([("seed", args.seed)] if args.seed is not None else [])
     scenario = load_scenario(args.scenario, overrides)  # validate before any work
+    _check_output_files(scenario)
     total = scenario["variants"] * int(round(scenario["sim.duration"] / scenario["sim.dt"]))
     bar, progress = _progress_bar(total, args.quiet)
     try:
@@ -139,7 +140,28 @@ def cmd_run(args) -> int:
             sound = write_run_audio(result, out / "audio")
             print(f"wrote {out / 'audio'}/: {len(sound['variants'])} WAV file(s) at {sound['sample_rate']} Hz, "
                   f"gain {sound['gain']:.6g} (audio.json)")
+        if result.scenario["outputs.usd"]:
+            from .usd import export_usd
+
+            written = export_usd(result, out / result.scenario["outputs.usd"])
+            print(f"wrote {written.paths[0]} ({len(written.variants)} variant(s), {written.frame_count} time codes)")
+        if result.scenario["outputs.render"]:
+            from .render import render
+
+            print(f"wrote {render(result, out / result.scenario['outputs.render'])}")
     return 0
+
+
+def _check_output_files(scenario) -> None:
+    """The ``[outputs]`` file names have suffixes their writers know (checked before the run)."""
+    from .render import ANIMATION_SUFFIXES, STILL_SUFFIXES
+    from .usd import USD_SUFFIXES
+
+    for key, suffixes in (("outputs.usd", USD_SUFFIXES), ("outputs.render", STILL_SUFFIXES + ANIMATION_SUFFIXES)):
+        name = scenario[key]
+        if name and Path(name).suffix.lower() not in suffixes:
+            raise UserError(f"{scenario.source}: {key!r}: expected a file name ending in {', '.join(suffixes)}, "
+                            f"found {name!r}")
 
 
 def _print_strike_summary(result) -> None:

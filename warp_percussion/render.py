@@ -96,9 +96,9 @@ def render(result, path=None, *, variants=None, time: float | None = None, fps: 
     if path is not None:
         path = Path(path)
         if suffix not in STILL_SUFFIXES + ANIMATION_SUFFIXES:
-            raise UserError(f"--out {str(path)!r}: expected .png (a frame), .mp4 or .gif (an animation)")
+            raise UserError(f"{str(path)!r}: expected .png (a frame), .mp4 or .gif (an animation)")
         if not path.parent.is_dir():
-            raise UserError(f"--out {str(path)!r}: folder {str(path.parent)!r} does not exist")
+            raise UserError(f"{str(path)!r}: folder {str(path.parent)!r} does not exist")
     elif not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise UserError("no display for an interactive window; pass --out FILE.png|.mp4|.gif")
     time_axis = result.trajectories["time"]

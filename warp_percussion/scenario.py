@@ -220,6 +220,12 @@ SCHEMA: dict = {
                        "audio/audio.json with the batch gain); see [audio]."),
         "strike_audio": Field((bool,), False, "A sweep: write an audio clip per strike row (audio-NNNNN.npy, "
                               "float32, unnormalised; see audio.clip_duration)."),
+        "usd": Field((str,), None, "`run --out`: also write the run as a USD stage, this file in the run folder "
+                     "(.usda text, .usdc / .usd binary), every variant on a grid at the recording rate.",
+                     nullable=True),
+        "render": Field((str,), None, "`run --out`: also render the run with pyvista, this file in the run folder "
+                        "(.png: the first strike of variant 0; .mp4 / .gif: an animation at 30 fps).",
+                        nullable=True),
     },
 }
 

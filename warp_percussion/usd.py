@@ -100,11 +100,11 @@ def export_usd(result, path, *, variants=None, fps: float | None = None, layout:
 
     path = Path(path)
     if path.suffix not in USD_SUFFIXES:
-        raise UserError(f"--out {str(path)!r}: expected a file ending in {', '.join(USD_SUFFIXES)}")
+        raise UserError(f"{str(path)!r}: expected a file ending in {', '.join(USD_SUFFIXES)}")
     if layout not in ("grid", "per-variant"):
         raise UserError(f"layout: expected 'grid' or 'per-variant', got {layout!r}")
     if not path.parent.is_dir():
-        raise UserError(f"--out {str(path)!r}: folder {str(path.parent)!r} does not exist")
+        raise UserError(f"{str(path)!r}: folder {str(path.parent)!r} does not exist")
     chosen = variants if isinstance(variants, (list, tuple, range)) else select_variants(variants, result.variant_count)
     chosen = [int(v) for v in chosen]
     if not chosen:
