@@ -1,0 +1,72 @@
+"""Peak memory of a sweep for N and 10·N variants: it must stay flat, since shards stream to disk.
+
+Each size runs in its own process (``ru_maxrss`` is a process high-water mark), with one fixed
+batch size, so both runs hold one shard at a time and only the number of shards differs.
+
+    .venv/bin/python benchmarks/bench_sweep_memory.py [--variants 200] [--batch-size 100] [--duration 0.3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+SWEEP = """[sweep]
+scenario = "basic-stroke"
+method = "latin"
+samples = {samples}
+seed = 3
+
+[set]
+"sim.duration" = {duration}
+"drum.center" = [0.66, 0.03, 1.27]
+"outputs.trajectory_rate" = 50.0
+
+[axes]
+"control.ks" = {{ low = 20.0, high = 200.0, log = true }}
+"control.ik_gain" = {{ low = 0.5, high = 1.0 }}
+"drum.params.head_stiffness" = {{ low = 5e4, high = 5e5, log = true }}
+"""
+
+CHILD = """
+import json, resource, sys, time
+import warp as wp
+wp.config.quiet = True
+from warp_percussion.dataset import run_sweep
+from warp_percussion.sweep import load_sweep
+start = time.perf_counter()
+summary = run_sweep(load_sweep(sys.argv[1]), sys.argv[2], batch_size=int(sys.argv[3]))
+print(json.dumps({"peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "wall_s": time.perf_counter() - start, "strikes": summary["strike_count"],
+                  "shards": summary["shard_count"]}))
+"""
+
+
+def measure(samples: int, batch_size: int, duration: float, folder: Path) -> dict:
+    sweep = folder / f"sweep-{samples}.toml"
+    sweep.write_text(SWEEP.format(samples=samples, duration=duration))
+    out = subprocess.run([sys.executable, "-c", CHILD, str(sweep), str(folder / f"data-{samples}"), str(batch_size)],
+                         check=True, capture_output=True, text=True)
+    return {"variants": samples, **json.loads(out.stdout.strip().splitlines()[-1])}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--variants", type=int, default=200, help="N (the second run has 10·N)")
+    parser.add_argument("--batch-size", type=int, default=100)
+    parser.add_argument("--duration", type=float, default=0.3, help="simulated time per variant [s]")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = [measure(n, args.batch_size, args.duration, Path(tmp)) for n in (args.variants, 10 * args.variants)]
+    for r in rows:
+        print(f"{r['variants']:7d} variants, {r['shards']:4d} shards: peak RSS {r['peak_rss_mib']:7.1f} MiB, "
+              f"{r['wall_s']:6.1f} s ({r['variants'] / r['wall_s']:.0f} variants/s), {r['strikes']} strikes")
+    print(f"peak RSS ratio (10·N / N): {rows[1]['peak_rss_mib'] / rows[0]['peak_rss_mib']:.3f}")
+
+
+if __name__ == "__main__":
+    main()
