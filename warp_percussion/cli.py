@@ -21,6 +21,7 @@ EPILOG = """examples:
   warp-percussion sweep gains --out data/gains
   warp-percussion export-usd runs/basic --out basic.usda --fps 60
   warp-percussion render runs/basic --out stroke.mp4
+  warp-percussion report french-legato --out reports/french-legato
 """
 
 EXAMPLES = {
@@ -46,6 +47,9 @@ EXAMPLES = {
     "audio": "  warp-percussion audio runs/basic --out runs/basic/audio          # one WAV per variant + audio.json\n"
              "  warp-percussion audio runs/basic --out a --variants 0,3 --rate 44100 --modes 16\n"
              "  warp-percussion audio runs/b --out b --gain 123.4     # the gain of a's audio.json: comparable loudness",
+    "report": "  warp-percussion report french-legato --out reports/french-legato   # the paper's comparison\n"
+              "  warp-percussion report runs/legato --out reports/legato     # reuse a run, simulate the other mode\n"
+              "  warp-percussion report french-legato -o control.ks=300 --no-sizes",
     "bench": "  warp-percussion bench --mode hybrid --variants 512 --steps 2000 --against mujoco\n"
              "  warp-percussion bench --device cuda:0 --variants 65536 --format json",
     "sweep": "  warp-percussion sweep gains --out data/gains          # a bundled sweep (see `list`)\n"
@@ -94,10 +98,13 @@ def _progress_bar(total: int, quiet: bool):
 
     log.info("preparing kernels (compiled on first use, then loaded from Warp's cache)")
     bar = tqdm(total=total, unit="variant-step", unit_scale=True, file=sys.stderr, leave=False)
+    started = []
 
     def progress(done: int) -> None:
-        if done == 0:  # stepping starts: restart the clock so compile time does not skew the ETA
-            bar.reset(total)
+        if done == 0:  # stepping starts: restart the clock once, so compile time does not skew the ETA
+            if not started:
+                bar.reset(total)
+                started.append(True)
         else:
             bar.update(done)
 
@@ -245,6 +252,29 @@ def cmd_import_mocap(args) -> int:
     finally:
         tmp.unlink(missing_ok=True)
     print(f"wrote {out}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .report import SIZE_FACTORS, SIZED_REFERENCES, compare_modes, format_table, report_target, verdict, write_report
+
+    scenario, given = report_target(args.target, args.override)
+    sizes = () if args.no_sizes or scenario["reference.kind"] not in SIZED_REFERENCES else SIZE_FACTORS
+    steps = int(round(scenario["sim.duration"] / scenario["sim.dt"]))
+    runs = 2 * scenario["variants"] + 2 * len(sizes) - (scenario["variants"] if given is not None else 0)
+    bar, progress = _progress_bar(runs * steps, args.quiet)
+    try:
+        comparison = compare_modes(scenario, size_factors=sizes, given=given,
+                                   device=args.device, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(f"scenario {scenario.name}: joint (ID) vs hybrid (IK + ID), same springs")
+    print(format_table(comparison.table))
+    print(verdict(comparison.table))
+    if args.out:
+        paths = write_report(comparison, args.out)
+        print(f"wrote {len(paths)} files to {args.out}/: " + ", ".join(p.name for p in paths))
     return 0
 
 
@@ -474,6 +504,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--drum", default="snare", help="drum preset placed in the model, or 'none' (default: snare)")
     p.add_argument("--out", help="output file (default: standard output)")
     p.set_defaults(func=cmd_export_model)
+
+    p = add_command("report", "the paper's comparison: joint vs hybrid tracking (and a smaller/larger character), "
+                    "figures and a table")
+    p.add_argument("target", metavar="RUN_DIR|SCENARIO", help="a run folder (its run reused) or a scenario")
+    p.add_argument("--out", help="folder for the figures and comparison.csv/json")
+    p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0")
+    p.add_argument("-o", "--override", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key (scenarios only; repeatable)")
+    p.add_argument("--no-sizes", action="store_true", help="skip the smaller/larger character case")
+    p.set_defaults(func=cmd_report)
 
     p = add_command("export-usd", "write a run folder as a time-sampled USD stage (arm, stick, drum, strikes)")
     p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `run --out`")
