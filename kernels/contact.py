@@ -122,3 +122,40 @@ def drum_force(
         normal = wp.transpose(frame) * (rim / rim_distance)
         f_rim = surface_force(normal, rim_depth, velocity, rim_stiffness, rim_damping, friction, friction_velocity)
     return f_head, f_rim
+
+
+@wp.func
+def moving_head_drum_force(
+    tip: wp.vec3,
+    velocity: wp.vec3,
+    tip_radius: float,
+    center: wp.vec3,
+    frame: wp.mat33,
+    radius: float,
+    rim_radius: float,
+    rim_height: float,
+    head_stiffness: float,
+    head_damping: float,
+    rim_stiffness: float,
+    rim_damping: float,
+    friction: float,
+    friction_velocity: float,
+    head_shift: float,
+    head_speed: float,
+):
+    """:func:`drum_force` against a head that vibrates (two-way coupling with the membrane).
+
+    Under the tip, the head is displaced by ``head_shift`` [m] along its normal and moves at
+    ``head_speed`` [m/s]: penetration and its rate (and the slip) are measured against the moving
+    head. The rim stays put. Returns the head's and the rim's force on the tip [N].
+    """
+    normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
+    f_head, f_moved_rim = drum_force(
+        tip - head_shift * normal, velocity - head_speed * normal, tip_radius, center, frame, radius, rim_radius,
+        rim_height, head_stiffness, head_damping, rim_stiffness, rim_damping, friction, friction_velocity,
+    )
+    f_still_head, f_rim = drum_force(
+        tip, velocity, tip_radius, center, frame, radius, rim_radius, rim_height, head_stiffness, head_damping,
+        rim_stiffness, rim_damping, friction, friction_velocity,
+    )
+    return f_head, f_rim

@@ -313,6 +313,35 @@ def synthesize_modes(
 
 
 @wp.func
+def membrane_motion(
+    state: wp.array2d[wp.vec4],
+    mode_order: wp.array2d[int],
+    mode_wavenumber: wp.array2d[float],
+    variant: int,
+    r: float,
+    theta: float,
+) -> wp.vec2:
+    """Displacement [m] and velocity [m/s] of the head along +z at the polar point ``(r, θ)``.
+
+    ``w = Σ_k J_m(κ_k r) (x_cos,k cos mθ + x_sin,k sin mθ)`` and ``ẇ`` likewise from the modal
+    velocities, for ``r`` within [0, R] and ``θ`` [rad] from the head's u axis (world +x for a
+    flat drum); ``w`` is negative where the head is pushed in. Returns ``(w, ẇ)``.
+    """
+    w = float(0.0)
+    w_dot = float(0.0)
+    for k in range(state.shape[1]):
+        order = mode_order[variant, k]
+        radial = float(bessel_j(order, wp.float64(mode_wavenumber[variant, k] * r)))
+        q = state[variant, k]
+        angle = float(order) * theta
+        cos_part = radial * wp.cos(angle)
+        sin_part = radial * wp.sin(angle)
+        w += cos_part * q[0] + sin_part * q[2]
+        w_dot += cos_part * q[1] + sin_part * q[3]
+    return wp.vec2(w, w_dot)
+
+
+@wp.func
 def membrane_displacement(
     state: wp.array2d[wp.vec4],
     mode_order: wp.array2d[int],
@@ -321,19 +350,19 @@ def membrane_displacement(
     r: float,
     theta: float,
 ) -> float:
-    """Displacement of the head along +z [m] at the polar point ``(r, θ)`` of one variant.
+    """Displacement of the head along +z [m] at the polar point ``(r, θ)`` (see :func:`membrane_motion`)."""
+    return membrane_motion(state, mode_order, mode_wavenumber, variant, r, theta)[0]
 
-    ``w = Σ_k J_m(κ_k r) (x_cos,k cos mθ + x_sin,k sin mθ)``, for ``r`` within [0, R] and ``θ``
-    [rad] from the world +x axis; negative where the head is pushed in.
-    """
-    w = float(0.0)
-    for k in range(state.shape[1]):
-        order = mode_order[variant, k]
-        radial = float(bessel_j(order, wp.float64(mode_wavenumber[variant, k] * r)))
-        q = state[variant, k]
-        angle = float(order) * theta
-        w += radial * (q[0] * wp.cos(angle) + q[2] * wp.sin(angle))
-    return w
+
+@wp.func
+def _point_load(order: int, wavenumber: float, force: float, r: float, theta: float) -> wp.vec2:
+    """Generalised forces on a mode's ``cos mθ`` and ``sin mθ`` partners of a normal force [N]
+    pressing the head (along −z) at ``(r, θ)``: ``−F J_m(κ r) (cos mθ, sin mθ)``."""
+    if force == 0.0:
+        return wp.vec2(0.0)
+    radial = float(bessel_j(order, wp.float64(wavenumber * r)))
+    angle = float(order) * theta
+    return wp.vec2(-force * radial * wp.cos(angle), -force * radial * wp.sin(angle))
 
 
 @wp.func
@@ -356,23 +385,39 @@ def membrane_step(
     of the step is known.
     """
     for k in range(state.shape[1]):
-        load_cos = float(0.0)
-        load_sin = float(0.0)
-        if force != 0.0:
-            order = mode_order[variant, k]
-            radial = float(bessel_j(order, wp.float64(mode_wavenumber[variant, k] * r)))
-            angle = float(order) * theta
-            load_cos = -force * radial * wp.cos(angle)
-            load_sin = -force * radial * wp.sin(angle)
+        load = _point_load(mode_order[variant, k], mode_wavenumber[variant, k], force, r, theta)
         a = mode_transition[variant, k]
         b = mode_input[variant, k]
         q = state[variant, k]
         state[variant, k] = wp.vec4(
-            a[0] * q[0] + a[1] * q[1] + b[0] * load_cos,
-            a[2] * q[0] + a[3] * q[1] + b[1] * load_cos,
-            a[0] * q[2] + a[1] * q[3] + b[0] * load_sin,
-            a[2] * q[2] + a[3] * q[3] + b[1] * load_sin,
+            a[0] * q[0] + a[1] * q[1] + b[0] * load[0],
+            a[2] * q[0] + a[3] * q[1] + b[1] * load[0],
+            a[0] * q[2] + a[1] * q[3] + b[0] * load[1],
+            a[2] * q[2] + a[3] * q[3] + b[1] * load[1],
         )
+
+
+@wp.func
+def membrane_add_load(
+    mode_input: wp.array2d[wp.vec2],
+    mode_order: wp.array2d[int],
+    mode_wavenumber: wp.array2d[float],
+    state: wp.array2d[wp.vec4],
+    variant: int,
+    force: float,
+    r: float,
+    theta: float,
+):
+    """Add a second point force's response over the step just taken by :func:`membrane_step`.
+
+    The step is linear, ``x ← A x + B (Q₁ + Q₂)``: after ``membrane_step`` with the first stick's
+    force, this adds ``B Q₂`` for another stick pressing the same head at ``(r, θ)`` [m, rad].
+    """
+    if force != 0.0:
+        for k in range(state.shape[1]):
+            load = _point_load(mode_order[variant, k], mode_wavenumber[variant, k], force, r, theta)
+            b = mode_input[variant, k]
+            state[variant, k] = state[variant, k] + wp.vec4(b[0] * load[0], b[1] * load[0], b[0] * load[1], b[1] * load[1])
 
 
 @wp.kernel

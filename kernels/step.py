@@ -21,9 +21,10 @@ kept, and it no longer advances.
 import warp as wp
 
 from .articulation import Topology, articulation_funcs
-from .contact import drum_force, drum_gap
+from .contact import drum_force, drum_gap, moving_head_drum_force
 from .control import limit_torque, make_dls_step, pd_torque, reference_frame
 from .events import StrikeEvent, StrikeTracker, track_strike
+from .modal import membrane_add_load, membrane_motion, membrane_step
 
 wp.set_module_options({"enable_backward": False})
 
@@ -35,6 +36,9 @@ NEAR_CONTACT = 0.003
 MAX_TIP_SPEED = 30.0
 """Fastest tip [m/s] the contact check allows for: farther than two steps at this speed, the tip's
 velocity is not even evaluated."""
+HEAD_TRAVEL = 0.01
+"""Largest displacement [m] of a vibrating head toward the stick that the coupled contact check
+allows for."""
 
 CPU_COMPILER_FLAGS = (wp.config.cpu_compiler_flags or "-march=native") + " -ffp-contract=fast"
 """Warp's default CPU flags plus fused multiply-add contraction (measured ≈ 18 % faster, DESIGN §6)."""
@@ -42,9 +46,16 @@ CPU_COMPILER_FLAGS = (wp.config.cpu_compiler_flags or "-march=native") + " -ffp-
 _KERNEL_CACHE: dict = {}
 
 
-def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
-    """The fused step kernel for ``topology`` in control ``mode`` (``"joint"`` or ``"hybrid"``), built once."""
-    key = (topology, mode)
+def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kernel:
+    """The fused step kernel for ``topology`` in control ``mode`` (``"joint"`` or ``"hybrid"``), built once.
+
+    ``coupled``: two-way coupling with the drum head's membrane modes (:mod:`.modal`). Every
+    (sub-)step reads the head's displacement and velocity under each tip (the contact is measured
+    against the moving head) and advances the head's modes with the tips' normal forces, with the
+    exact step coefficients for ``dt`` (``head_transition[0]``) or the contact sub-step
+    (``head_transition[1]``). Without it the membrane arguments are not read.
+    """
+    key = (topology, mode, bool(coupled))
     if key in _KERNEL_CACHE:
         return _KERNEL_CACHE[key]
     if mode not in MODES:
@@ -61,6 +72,8 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
     vec_n = funcs.vec_n
     mat_h3 = wp.types.matrix(shape=(hands, 3), dtype=float)
     vec_h = wp.types.vector(length=hands, dtype=int)
+    mat_h2 = wp.types.matrix(shape=(hands, 2), dtype=float)
+    head_travel = HEAD_TRAVEL if coupled else 0.0
     fk = funcs.forward_kinematics
     stick_point = funcs.stick_point
     stick_jacobians = funcs.stick_jacobian
@@ -128,6 +141,12 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
         event_count_io: wp.array[int],
         event_overflow_io: wp.array[int],
         force_window_io: wp.array3d[float],
+        # Membrane (two-way coupling; read only by the coupled kernel):
+        head_transition: wp.array3d[wp.vec4],
+        head_input: wp.array3d[wp.vec2],
+        head_order: wp.array2d[int],
+        head_wavenumber: wp.array2d[float],
+        head_state_io: wp.array2d[wp.vec4],
         # Recording out:
         q_out: wp.array3d[float],
         qd_out: wp.array3d[float],
@@ -190,6 +209,7 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
                 tip_velocities = mat_h3()
                 tau_contact = vec_n()
                 close = vec_h()  # 1 where the tip might reach the drum within two steps
+                contact_polar = mat_h2()  # (r, θ) on the head under each tip (coupled)
                 near = int(0)
                 posture = q_rest + ik_nullspace_reference[v] * (q_ref - q_rest)
                 for hand in range(wp.static(hands)):
@@ -208,21 +228,39 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
                     # velocity (Jacobian), the drum's force and the torques Jᵀ f
                     gap = drum_gap(tip, tip_radius[v, hand], center, frame, drum_radius[v], rim_radius[v],
                                    rim_height[v])
-                    if gap < 2.0 * dt * MAX_TIP_SPEED + NEAR_CONTACT:
+                    if gap < 2.0 * dt * MAX_TIP_SPEED + NEAR_CONTACT + wp.static(head_travel):
                         close[hand] = 1
                         jac_t = wp.static(stick_jacobians[hand])(pos, axis, tip)
                         tip_velocity = wp.vec3(0.0)
                         for i in range(wp.static(n)):
                             tip_velocity = tip_velocity + jac_t[i] * qd[i]
                         tip_velocities[hand] = tip_velocity
+                        head_motion = wp.vec2(0.0)
+                        if wp.static(coupled):
+                            local = frame * (tip - center)
+                            rho = wp.sqrt(local[0] * local[0] + local[1] * local[1])
+                            if rho < drum_radius[v]:
+                                theta = wp.atan2(local[1], local[0])
+                                contact_polar[hand] = wp.vec2(rho, theta)
+                                head_motion = membrane_motion(head_state_io, head_order, head_wavenumber, v, rho,
+                                                              theta)
+                            gap = gap - wp.max(head_motion[0], 0.0)
                         if gap < 2.0 * dt * wp.length(tip_velocity) + NEAR_CONTACT:
                             near = 1
                         if gap < 0.0:
-                            f_head, f_rim = drum_force(
-                                tip, tip_velocity, tip_radius[v, hand], center, frame, drum_radius[v],
-                                rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
-                                rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
-                            )
+                            if wp.static(coupled):
+                                f_head, f_rim = moving_head_drum_force(
+                                    tip, tip_velocity, tip_radius[v, hand], center, frame, drum_radius[v],
+                                    rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
+                                    rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
+                                    head_motion[0], head_motion[1],
+                                )
+                            else:
+                                f_head, f_rim = drum_force(
+                                    tip, tip_velocity, tip_radius[v, hand], center, frame, drum_radius[v],
+                                    rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
+                                    rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
+                                )
                             f = f_head + f_rim
                             forces[hand] = f
                             rim_forces[hand] = f_rim
@@ -274,6 +312,20 @@ def step_kernel(topology: Topology, mode: str) -> wp.Kernel:
                         qd = qd_new
                     else:
                         diverged = 1
+                    if wp.static(coupled):
+                        # the head's modes over this (sub-)step, pressed by each stick's head force
+                        size = int(0)
+                        if sub_count > 1:
+                            size = 1
+                        for hand in range(wp.static(hands)):
+                            press = wp.dot(forces[hand] - rim_forces[hand], head_normal)
+                            polar = contact_polar[hand]
+                            if wp.static(hand == 0):
+                                membrane_step(head_transition[size], head_input[size], head_order, head_wavenumber,
+                                              head_state_io, v, press, polar[0], polar[1])
+                            else:
+                                membrane_add_load(head_input[size], head_order, head_wavenumber, head_state_io, v,
+                                                  press, polar[0], polar[1])
                     for hand in range(wp.static(hands)):
                         if close[hand] == 1:
                             tip = tips[hand]

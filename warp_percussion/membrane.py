@@ -439,20 +439,22 @@ class MembraneModel:
 
     Allocate once with :func:`membrane_model`; each simulation step, call :meth:`step` (or the
     ``membrane_step`` Warp function from a fused step kernel) with the contact force, and use
-    :meth:`displacement` (``membrane_displacement`` in kernels) for the head's height under the tip.
+    :meth:`displacement` (``membrane_motion`` in kernels) for the head's height under the tip.
+    The coefficients exist for each step size the simulator uses (e.g. ``dt`` and the contact
+    sub-step ``dt / contact_substeps``), along the first axis of ``mode_transition`` and ``mode_input``.
 
     Attributes:
-        time_step: Simulation step ``h`` the coefficients were made for [s].
-        mode_transition: ``A`` at ``h``, shape (variant_count, mode_count), ``wp.vec4``.
-        mode_input: ``B`` at ``h`` [m/N, m/(N·s)], shape (variant_count, mode_count), ``wp.vec2``.
+        time_steps: Step sizes ``h`` the coefficients were made for [s], shape (step_size_count,).
+        mode_transition: ``A`` at each ``h``, shape (step_size_count, variant_count, mode_count), ``wp.vec4``.
+        mode_input: ``B`` at each ``h`` [m/N, m/(N·s)], same shape, ``wp.vec2``.
         mode_order: Azimuthal order ``m``, shape (variant_count, mode_count), int.
         mode_wavenumber: Radial wavenumber ``κ`` [1/m], shape (variant_count, mode_count).
         table: The host-side mode parameters.
     """
 
-    time_step: float
-    mode_transition: wp.array2d[wp.vec4]
-    mode_input: wp.array2d[wp.vec2]
+    time_steps: tuple[float, ...]
+    mode_transition: wp.array3d[wp.vec4]
+    mode_input: wp.array3d[wp.vec2]
     mode_order: wp.array2d[int]
     mode_wavenumber: wp.array2d[float]
     table: ModeTable
@@ -462,11 +464,19 @@ class MembraneModel:
         return wp.zeros(self.mode_order.shape, dtype=wp.vec4, device=self.mode_order.device)
 
     def step(
-        self, state: wp.array2d[wp.vec4], force: wp.array[float], r: wp.array[float], theta: wp.array[float]
+        self,
+        state: wp.array2d[wp.vec4],
+        force: wp.array[float],
+        r: wp.array[float],
+        theta: wp.array[float],
+        *,
+        step_size: int = 0,
     ) -> None:
-        """One step with a normal force [N] pressing each head at ``(r [m], θ [rad])``, shapes (variant_count,)."""
+        """One step of ``time_steps[step_size]`` with a normal force [N] pressing each head at
+        ``(r [m], θ [rad])``, shapes (variant_count,)."""
         modal.step_membrane(
-            self.mode_transition, self.mode_input, self.mode_order, self.mode_wavenumber, force, r, theta, state
+            self.mode_transition[step_size], self.mode_input[step_size], self.mode_order, self.mode_wavenumber,
+            force, r, theta, state,
         )
 
     def displacement(
@@ -477,17 +487,24 @@ class MembraneModel:
 
 
 def membrane_model(
-    membrane_or_list: Membrane | Sequence[Membrane], *, variant_count: int, time_step: float, device=None
+    membrane_or_list: Membrane | Sequence[Membrane],
+    *,
+    variant_count: int,
+    time_step: float | Sequence[float],
+    device=None,
 ) -> MembraneModel:
-    """Device arrays for stepping the heads of ``variant_count`` variants at ``time_step`` [s]."""
-    if not (math.isfinite(time_step) and time_step > 0):
-        raise UserError(f"membrane time step must be positive [s], got {time_step}")
+    """Device arrays for stepping the heads of ``variant_count`` variants at ``time_step`` [s]
+    (one step size, or several: see :attr:`MembraneModel.time_steps`)."""
+    steps = tuple(float(h) for h in np.atleast_1d(time_step))
+    if not steps or not all(math.isfinite(h) and h > 0 for h in steps):
+        raise UserError(f"membrane time steps must be positive [s], got {time_step}")
     table = mode_table(membrane_or_list, variant_count)
-    transition, step_input = step_coefficients(table, time_step)
+    coefficients = [step_coefficients(table, h) for h in steps]
     return MembraneModel(
-        time_step=time_step,
-        mode_transition=wp.array(transition.astype(np.float32), dtype=wp.vec4, device=device),
-        mode_input=wp.array(step_input.astype(np.float32), dtype=wp.vec2, device=device),
+        time_steps=steps,
+        mode_transition=wp.array(np.stack([a for a, _ in coefficients]).astype(np.float32), dtype=wp.vec4,
+                                 device=device),
+        mode_input=wp.array(np.stack([b for _, b in coefficients]).astype(np.float32), dtype=wp.vec2, device=device),
         mode_order=wp.array(table.order, dtype=int, device=device),
         mode_wavenumber=wp.array(table.wavenumber.astype(np.float32), dtype=float, device=device),
         table=table,

@@ -14,7 +14,7 @@ import warp as wp
 from .character import Character, load_character
 from .drum import Drum, load_drum
 from .errors import UserError
-from .membrane import Membrane, drum_membrane
+from .membrane import Membrane, drum_membrane, membrane_model
 from .reference import Reference, load_reference, smooth_stroke
 from .scenario import Scenario, load_scenario
 from .simulator import SimOptions, SimOutput, Simulator
@@ -258,8 +258,10 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
     )
     control = {k: np.array([s[f"control.{k}"] for s in scenarios], np.float32) for k in
                ("ik_gain", "ik_damping", "ik_nullspace_gain", "ik_nullspace_reference", "gravity_compensation")}
+    membranes = ([scenario_membrane(s, d) for s, d in zip(scenarios, drums)]
+                 if base["drum.membrane_coupling"] else None)
     out = simulate(characters, references, reference_index, options, drums=drums, control=control,
-                   device=device or sim["device"], progress=progress)
+                   membranes=membranes, device=device or sim["device"], progress=progress)
     rec = out.recording
     trajectories = {"time": out.time, **{k: rec[k] for k in TRAJECTORY_KEYS if k in rec}}
     metrics = tracking_metrics(trajectories, characters[0].actuated, out.diverged)
@@ -280,7 +282,8 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
         scenarios=list(scenarios),
         wall_time=out.wall_time,
         info={"mode": base["control.mode"], "dt": sim["dt"], "record_rate": 1.0 / (options.record_every * sim["dt"]),
-              "force_rate": options.force_rate, "contact_substeps": options.contact_substeps},
+              "force_rate": options.force_rate, "contact_substeps": options.contact_substeps,
+              "membrane_coupling": bool(base["drum.membrane_coupling"])},
     )
 
 
@@ -330,20 +333,26 @@ def simulate(
     *,
     drums: list[Drum] | None = None,
     control: dict | None = None,
+    membranes: list[Membrane] | None = None,
     device=None,
     progress=None,
 ) -> SimOutput:
     """Run a batch: one character and drum per variant, each tracking ``references[reference_index[v]]``.
 
     ``drums`` default to none within reach (no contact). ``control`` holds the per-variant (or scalar) IK and feed-forward settings of
-    :func:`~warp_percussion.types.build_model`.
+    :func:`~warp_percussion.types.build_model`. ``membranes`` (one per variant) switch on the
+    two-way coupling of the contact with the drum heads' membranes.
     """
     control = control or {}
     with wp.ScopedDevice(device):
         model = build_model(characters, drums, **control)
         bank = build_reference_bank(references, reference_index)
         q0 = np.stack([references[k].q[0] for k in reference_index])
-        return Simulator(model, bank, options, q0).run(progress=progress)
+        head = None
+        if membranes is not None:
+            head = membrane_model(membranes, variant_count=len(reference_index),
+                                  time_step=(options.dt, options.dt / options.contact_substeps))
+        return Simulator(model, bank, options, q0, head=head).run(progress=progress)
 
 
 def variant_scenarios(scenario: Scenario) -> list[Scenario]:

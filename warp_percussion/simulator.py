@@ -19,6 +19,7 @@ import warp as wp
 
 from .errors import UserError
 from .kernels.step import MODES, step_kernel
+from .membrane import MembraneModel
 from .types import Model, Recording, ReferenceBank, StrikeBuffers
 
 
@@ -125,14 +126,33 @@ class Simulator:
     """Steps one batch: a :class:`Model`, its :class:`ReferenceBank`, and :class:`SimOptions`.
 
     Everything the step loop touches is allocated in the constructor; :meth:`run` only launches.
+    With a ``head`` (a :class:`~warp_percussion.membrane.MembraneModel` made for the step sizes
+    ``(dt, dt / contact_substeps)``) the drum heads vibrate and the contact meets the moving head
+    (two-way coupling, the coupled step kernel); its state ``head_state`` persists between launches.
     """
 
-    def __init__(self, model: Model, bank: ReferenceBank, options: SimOptions, q0: np.ndarray):
+    def __init__(self, model: Model, bank: ReferenceBank, options: SimOptions, q0: np.ndarray,
+                 head: MembraneModel | None = None):
         self.model = model
         self.bank = bank
         self.options = options
         self.device = model.root_position.device
-        self.kernel = step_kernel(model.topology, options.mode)
+        self.head = head
+        if head is not None:
+            expected = (options.dt, options.dt / options.contact_substeps)
+            if len(head.time_steps) != 2 or not np.allclose(head.time_steps, expected, rtol=1e-12, atol=0.0):
+                raise ValueError(f"the coupled head needs coefficients for steps {expected}, got {head.time_steps}")
+            self.head_state = head.state()
+            self.head_arrays = (head.mode_transition, head.mode_input, head.mode_order, head.mode_wavenumber,
+                                self.head_state)
+        else:  # the uncoupled kernel never reads these
+            self.head_state = None
+            self.head_arrays = (wp.zeros((0, 0, 0), dtype=wp.vec4, device=self.device),
+                                wp.zeros((0, 0, 0), dtype=wp.vec2, device=self.device),
+                                wp.zeros((0, 0), dtype=int, device=self.device),
+                                wp.zeros((0, 0), dtype=float, device=self.device),
+                                wp.zeros((0, 0), dtype=wp.vec4, device=self.device))
+        self.kernel = step_kernel(model.topology, options.mode, coupled=head is not None)
         wp.load_module(self.kernel.module, device=self.device)  # compile once, before the threads start
         self.state = model.state(q0)
         self.recording = Recording.allocate(
@@ -204,6 +224,7 @@ class Simulator:
                 e.count,
                 e.overflow,
                 e.force_window,
+                *self.head_arrays,
             ],
             outputs=[r.q, r.qd, r.tau, r.q_ref, r.tip, r.tip_ref, r.butt, r.contact_force, r.body_pos, r.body_rot],
             device=self.device,
