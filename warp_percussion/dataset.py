@@ -22,8 +22,6 @@ import hashlib
 import io
 import json
 import logging
-import os
-import tempfile
 import zipfile
 from importlib import metadata
 from pathlib import Path
@@ -31,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
+from .run import _atomic_write, _json_default
 from .sweep import Sweep
 
 log = logging.getLogger("warp_percussion")
@@ -182,7 +181,8 @@ def run_sweep(
     for stale in out.glob(".*.tmp"):  # temporary files of a killed run
         stale.unlink()
     if manifest is not old_manifest:
-        _atomic_write(manifest_path, json.dumps(manifest, indent=2, sort_keys=True, default=_json_default).encode())
+        text = json.dumps(manifest, indent=2, sort_keys=True, default=_json_default)
+        _atomic_write(manifest_path, lambda f: f.write(text.encode()))
     shards = manifest["shards"]
     todo = [s["index"] for s in shards if not _shard_done(out, s)]
     done_variants = sum(s["variants"][1] - s["variants"][0] for s in shards if s["index"] not in todo)
@@ -253,9 +253,10 @@ def _write_shard(out: Path, index: int, files: dict) -> None:
     digests = {}
     for kind in ("strikes", "variants", "trajectories", "forces"):
         if kind in files:
-            _atomic_write(out / names[kind], files[kind])
+            _atomic_write(out / names[kind], lambda f, data=files[kind]: f.write(data))
             digests[names[kind]] = hashlib.sha256(files[kind]).hexdigest()
-    _atomic_write(out / names["shard"], json.dumps({"files": digests}, indent=1, sort_keys=True).encode())
+    marker = json.dumps({"files": digests}, indent=1, sort_keys=True).encode()
+    _atomic_write(out / names["shard"], lambda f: f.write(marker))
 
 
 def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple[int, dict]:
@@ -371,36 +372,6 @@ def _npz_bytes(arrays: dict) -> bytes:
             with archive.open(info, "w", force_zip64=True) as f:
                 np.lib.format.write_array(f, np.ascontiguousarray(array), allow_pickle=False)
     return buffer.getvalue()
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _json_default(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, (np.ndarray, tuple)):
-        return list(value)
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
 def _ray_shards(sweep: Sweep, todo: list[int], batch_size: int, address: str | None, device: str | None):

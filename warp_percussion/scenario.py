@@ -387,6 +387,21 @@ def bundled_scenarios() -> dict[str, Path]:
     return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
 
 
+def find_bundled_or_file(name_or_path, bundled: dict[str, Path], what: str) -> Path:
+    """The file of a bundled ``what`` (a name without suffix) or the path itself, which must exist."""
+    path = Path(str(name_or_path))
+    if not path.suffix and str(name_or_path) in bundled:
+        path = bundled[str(name_or_path)]
+    if not path.is_file():
+        hint = difflib.get_close_matches(str(name_or_path), list(bundled), n=1)
+        raise UserError(
+            f"{what} {str(name_or_path)!r} is neither a bundled {what} nor a file"
+            + (f" (did you mean {hint[0]!r}?)" if hint else "")
+            + f"; bundled: {', '.join(sorted(bundled))}"
+        )
+    return path
+
+
 def load_scenario(name_or_path, overrides: dict | list | None = None) -> Scenario:
     """Read, override and validate a scenario.
 
@@ -394,17 +409,7 @@ def load_scenario(name_or_path, overrides: dict | list | None = None) -> Scenari
         name_or_path: A bundled scenario's name (see ``warp-percussion list``) or a TOML file.
         overrides: ``{"sim.dt": 5e-4}`` or a list of ``"key.path=value"`` strings.
     """
-    path = Path(str(name_or_path))
-    bundled = bundled_scenarios()
-    if not path.suffix and str(name_or_path) in bundled:
-        path = bundled[str(name_or_path)]
-    if not path.is_file():
-        hint = difflib.get_close_matches(str(name_or_path), list(bundled), n=1)
-        raise UserError(
-            f"scenario {str(name_or_path)!r} is neither a bundled scenario nor a file"
-            + (f" (did you mean {hint[0]!r}?)" if hint else "")
-            + f"; bundled: {', '.join(sorted(bundled))}"
-        )
+    path = find_bundled_or_file(name_or_path, bundled_scenarios(), "scenario")
     source = str(path)
     text = path.read_text()
     data = parse_toml(text, source)

@@ -36,7 +36,7 @@ from typing import Iterator
 import numpy as np
 
 from .errors import UserError
-from .scenario import Scenario, bundled_scenarios, load_scenario, lookup_field, parse_toml
+from .scenario import Scenario, bundled_scenarios, find_bundled_or_file, load_scenario, lookup_field, parse_toml
 
 METHODS = ("grid", "zip", "random", "latin")
 SPEC_KEYS = ("values", "choices", "low", "high", "log", "count")
@@ -170,14 +170,7 @@ def sweep_description(path) -> str:
 def load_sweep(name_or_path, *, seed: int | None = None) -> Sweep:
     """Read and validate a sweep: a bundled name (see ``warp-percussion list``) or a TOML file
     (see the module docstring); ``seed`` replaces the file's ``sweep.seed``."""
-    path = Path(str(name_or_path))
-    bundled = bundled_sweeps()
-    if not path.suffix and str(name_or_path) in bundled:
-        path = bundled[str(name_or_path)]
-    if not path.is_file():
-        hint = difflib.get_close_matches(str(name_or_path), list(bundled), n=1)
-        raise UserError(f"sweep {str(name_or_path)!r} is neither a bundled sweep nor a file"
-                        + (f" (did you mean {hint[0]!r}?)" if hint else "") + f"; bundled: {', '.join(sorted(bundled))}")
+    path = find_bundled_or_file(name_or_path, bundled_sweeps(), "sweep")
     source, text = str(path), path.read_text()
     data = parse_toml(text, source)
     for key in data:
