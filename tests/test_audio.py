@@ -176,20 +176,29 @@ def test_shorter_contact_is_brighter(device):
     assert share(short) > 2.0 * share(long)
 
 
-def test_decay_times_match_damping(device):
-    """Each mode's amplitude decays with its model decay time within 5 % (windowed demodulation)."""
-    head = membrane.Membrane(radius=0.1778, fundamental=400.0, modes=10, decay_time=0.5, decay_exponent=1.0)
-    signal = _synthesize(head, _strikes(40.0, r=EVEN_RADIUS * head.radius), duration=1.0)[0].astype(np.float64)
-    length, first, gap = int(0.25 * FS), int(0.05 * FS), int(0.1 * FS)
+def measured_decay_times(signal, frequencies, *, start=0.05, length=0.25, gap=0.1, sample_rate=FS):
+    """Amplitude decay time [s] at each frequency [Hz]: the ratio of the signal's demodulated
+    amplitude in two Blackman–Harris windows of ``length`` s, ``gap`` s apart, from ``start`` s."""
+    signal = np.asarray(signal, dtype=np.float64)
+    length, first, gap = (int(round(value * sample_rate)) for value in (length, start, gap))
     n = np.arange(length)
     phase = 2 * np.pi * n / length
     blackman_harris = 0.35875 - 0.48829 * np.cos(phase) + 0.14128 * np.cos(2 * phase) - 0.01168 * np.cos(3 * phase)
-    for f, tau in zip(head.mode_frequencies()[0], head.mode_decay_times()[0]):
-        carrier = blackman_harris * np.exp(-2j * np.pi * f * n / FS)
+    times = []
+    for f in frequencies:
+        carrier = blackman_harris * np.exp(-2j * np.pi * f * n / sample_rate)
         early = abs(signal[first : first + length] @ carrier)
         late = abs(signal[first + gap : first + gap + length] @ carrier)
-        measured = (gap / FS) / math.log(early / late)
-        assert measured == pytest.approx(tau, rel=DECAY_TOLERANCE), f
+        times.append((gap / sample_rate) / math.log(early / late))
+    return np.array(times)
+
+
+def test_decay_times_match_damping(device):
+    """Each mode's amplitude decays with its model decay time within 5 % (windowed demodulation)."""
+    head = membrane.Membrane(radius=0.1778, fundamental=400.0, modes=10, decay_time=0.5, decay_exponent=1.0)
+    signal = _synthesize(head, _strikes(40.0, r=EVEN_RADIUS * head.radius), duration=1.0)[0]
+    measured = measured_decay_times(signal, head.mode_frequencies()[0])
+    np.testing.assert_allclose(measured, head.mode_decay_times()[0], rtol=DECAY_TOLERANCE)
 
 
 def test_per_variant_sweep_and_membrane_list(device):
