@@ -1,6 +1,8 @@
 """Time the modal synthesis of a batch: 256 variants × 2 s at 48 kHz, four strikes each.
 
-Run: ``python benchmarks/bench_audio.py [--variants 256] [--modes 10] [--threads N] [--device cpu]``.
+Run: ``python benchmarks/bench_audio.py [--variants 256] [--modes 10] [--threads N] [--device cpu]``;
+``--run RUN_DIR`` uses the simulated head strikes of a run folder (``warp-percussion run ... --out``)
+instead of half-sine pulses, each variant getting the strikes of run variant ``v mod run_variants``.
 Prints the warm-up time (kernel compile or cache load), then the best of ``--repeat`` runs in seconds,
 output samples per second and mode-samples per second (one oscillator advanced by one sample).
 """
@@ -41,6 +43,23 @@ def make_strikes(variant_count: int, *, strikes_per_variant: int, duration: floa
     )
 
 
+def run_strikes(run_dir: str, variant_count: int):
+    """The head strikes (simulated force windows and positions) of a run folder, cycled over ``variant_count``."""
+    from warp_percussion.rundir import load_run
+
+    strikes, _ = audio.run_strikes(load_run(run_dir))
+    if strikes.count == 0:
+        raise SystemExit(f"{run_dir}: the run has no head strikes")
+    source = np.arange(variant_count) % strikes.variant_count
+    picks = [np.flatnonzero(strikes.variant == s) for s in source]
+    rows = np.concatenate(picks)
+    return audio.Strikes(
+        variant=np.repeat(np.arange(variant_count), [len(p) for p in picks]), time=strikes.time[rows],
+        r=strikes.r[rows], theta=strikes.theta[rows], force_window=strikes.force_window[rows],
+        force_rate=strikes.force_rate, variant_count=variant_count,
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variants", type=int, default=256)
@@ -52,12 +71,16 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--run", metavar="RUN_DIR", help="use a run folder's simulated strikes")
     args = parser.parse_args()
 
     head = membrane.snare(fundamental=np.linspace(250.0, 400.0, args.variants), modes=args.modes)
-    strikes = make_strikes(
-        args.variants, strikes_per_variant=args.strikes, duration=args.duration, force_rate=args.force_rate
-    )
+    if args.run:
+        strikes = run_strikes(args.run, args.variants)
+    else:
+        strikes = make_strikes(
+            args.variants, strikes_per_variant=args.strikes, duration=args.duration, force_rate=args.force_rate
+        )
     options = dict(
         sample_rate=args.sample_rate, duration=args.duration, device=args.device, thread_count=args.threads
     )
@@ -73,7 +96,8 @@ def main() -> None:
     _, gain = audio.normalize(signal)
     print(
         f"modal synthesis on {wp.get_device(args.device).alias}: {args.variants} variants x {args.duration:g} s at "
-        f"{args.sample_rate:g} Hz, {args.modes} modes, {args.strikes} strikes each, threads={args.threads or 'all'}"
+        f"{args.sample_rate:g} Hz, {args.modes} modes, {strikes.count / args.variants:g} strikes each "
+        f"({'simulated: ' + args.run if args.run else 'half-sine'}), threads={args.threads or 'all'}"
     )
     print(f"  warm-up (compile or cache load + first run): {warmup:.3f} s")
     print(f"  best of {args.repeat}: {best:.3f} s")
