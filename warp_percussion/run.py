@@ -83,10 +83,17 @@ class RunResult:
             "joint_names": list(self.characters[0].joint_names),
             "metrics": {k: np.asarray(v).tolist() for k, v in self.metrics.items()},
             "drum": {k: getattr(drum, k) for k in drum.__dataclass_fields__ if k != "params"},
+            **({"variant_settings": [v.data for v in self.scenarios]} if self._variants_differ() else {}),
             "wall_time_s": self.wall_time,
             "info": self.info,
             **self.info,
         }
+
+    def _variants_differ(self) -> bool:
+        """Whether the variants are more than the scenario's seeded copies (then each one's settings are saved)."""
+        if not self.scenarios:
+            return False
+        return [s.data for s in self.scenarios] != [s.data for s in variant_scenarios(self.scenario)]
 
     def save(self, out_dir) -> Path:
         """Write ``summary.json``, ``trajectories.npz``, ``strikes.parquet`` and ``strike_forces.npy``

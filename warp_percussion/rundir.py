@@ -51,8 +51,9 @@ def load_run(run_dir):
 
     Returns:
         A :class:`~warp_percussion.run.RunResult` whose scenario, characters and drums are rebuilt
-        from the saved settings (every variant from the one saved scenario, seeds ``seed + v`` as
-        :func:`~warp_percussion.run.variant_scenarios` makes them); its ``references`` are empty.
+        from the saved settings (each variant's own, when the run saved them, else the scenario's
+        seeded copies as :func:`~warp_percussion.run.variant_scenarios` makes them); its
+        ``references`` are empty.
 
     Raises:
         UserError: The folder or a file is missing, unreadable or not what a run writes.
@@ -79,13 +80,29 @@ def load_run(run_dir):
     strike_forces = _read_array(forces_path, ndim=2)
     if strike_forces.shape[0] != len(strikes):
         raise UserError(f"{forces_path}: {strike_forces.shape[0]} rows, but strikes.parquet has {len(strikes)}")
-    scenarios = variant_scenarios(scenario) if scenario["variants"] == variants else [scenario] * variants
+    if isinstance(summary.get("variant_settings"), list) and len(summary["variant_settings"]) == variants:
+        # a batch of different scenarios (run_scenarios): every variant's own settings
+        scenarios = [scenario_from_settings(d, source=f"{summary_path} variant {v}", base_dir=scenario.base_dir)
+                     for v, d in enumerate(summary["variant_settings"])]
+    else:
+        scenarios = variant_scenarios(scenario) if scenario["variants"] == variants else [scenario] * variants
+    built: dict[str, object] = {}
+
+    def once(key, make):
+        key = json.dumps(key, sort_keys=True, default=str)
+        if key not in built:
+            built[key] = make()
+        return built[key]
+
+    characters = [once(["character", s["character"], s["control.ks"], s["control.kd"]], lambda s=s: scenario_character(s))
+                  for s in scenarios]
+    drums = [once(["drum", s["drum"]], lambda s=s: scenario_drum(s)) for s in scenarios]
     return RunResult(
         trajectories=trajectories,
         metrics=metrics,
         scenario=scenario,
-        characters=[character] * variants,
-        drums=[scenario_drum(scenario)] * variants,
+        characters=characters,
+        drums=drums,
         references=[],
         reference_index=np.zeros(variants, np.int32),
         strikes=strikes,
