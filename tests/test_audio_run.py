@@ -248,3 +248,25 @@ def test_coupling_lengthens_and_softens_the_contact():
         np.testing.assert_array_equal(fixed.recording[key], value, err_msg=key)
     np.testing.assert_array_equal(fixed.force_window, default.force_window)
     assert not fixed.diverged.any() and default.event_count[0] == 1
+
+
+def test_sweep_writes_strike_audio_next_to_the_rows(tmp_path):
+    """outputs.strike_audio: a tension sweep's dataset holds one clip per strike row, pitched by its tension."""
+    from warp_percussion.dataset import load_dataset, run_sweep
+    from warp_percussion.membrane import J01, MYLAR_HEAD_DENSITY
+    from warp_percussion.sweep import load_sweep
+
+    (tmp_path / "sweep.toml").write_text(
+        '[sweep]\ndescription = "tension"\nscenario = "basic-stroke"\nmethod = "grid"\n'
+        '[set]\n"sim.duration" = 0.6\n"outputs.trajectories" = false\n"outputs.strike_audio" = true\n'
+        '"audio.clip_duration" = 0.3\n"drum.center" = [0.6, 0.03, 1.255]\n'
+        '[axes]\n"drum.tension" = [3000.0, 6000.0]\n')
+    run_sweep(load_sweep(tmp_path / "sweep.toml"), tmp_path / "data", device="cpu")
+    table, arrays = load_dataset(tmp_path / "data", arrays=True)
+    assert arrays["audio"].shape == (len(table), int(0.3 * 48000)) and len(table) >= 2
+    radius = vertical_head(0.0).radius
+    for tension, clip in zip(table["drum.tension"], arrays["audio"]):
+        frequency = np.fft.rfftfreq(4 * clip.size, 1.0 / 48000)
+        peak = frequency[np.argmax(np.abs(np.fft.rfft(clip, 4 * clip.size)))]
+        f01 = J01 / (2 * np.pi * radius) * np.sqrt(tension / MYLAR_HEAD_DENSITY)
+        assert peak == pytest.approx(f01, rel=FREQUENCY_TOLERANCE)

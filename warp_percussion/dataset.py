@@ -7,6 +7,7 @@ A dataset folder holds::
     variants-00000.parquet      one row per variant: its parameters, then its summary metrics
     trajectories-00000.npz      (outputs.trajectories) downsampled trajectories, float32, variant-major
     forces-00000.npy            (outputs.force_windows) per-strike normal force windows, float32
+    audio-00000.npy             (outputs.strike_audio) per-strike sound clips, float32, unnormalised
     shard-00000.done            completion marker, written last
 
 Shard ``k`` holds variants ``k·batch_size`` to ``(k+1)·batch_size − 1``. Every file appears whole
@@ -50,7 +51,7 @@ def shard_files(index: int) -> dict[str, str]:
     """File names of shard ``index`` by kind."""
     return {kind: f"{kind}-{index:05d}.{ext}" for kind, ext in (
         ("strikes", "parquet"), ("variants", "parquet"), ("trajectories", "npz"), ("forces", "npy"),
-        ("shard", "done"))}
+        ("audio", "npy"), ("shard", "done"))}
 
 
 def default_batch_size(sweep: Sweep, device: str) -> int:
@@ -68,13 +69,14 @@ def default_batch_size(sweep: Sweep, device: str) -> int:
 
 def build_manifest(sweep: Sweep, batch_size: int) -> dict:
     """The manifest of a dataset: everything that defines its content, no timestamps."""
+    from .audio import SIGNAL_UNITS
     from .strikes import STRIKE_COLUMNS
 
     base = sweep.base
     shard_count = -(-sweep.variant_count // batch_size)
     outputs = base["outputs"]
     kinds = ["strikes", "variants"] * 1 + (["trajectories"] if outputs["trajectories"] else []) + (
-        ["forces"] if outputs["force_windows"] else [])
+        ["forces"] if outputs["force_windows"] else []) + (["audio"] if outputs["strike_audio"] else [])
     kinds = [k for k in kinds if k != "strikes" or outputs["strikes"]]
     parameters = {a.path: _dtype_name(a) for a in sweep.axes} | {"seed": "int64"}
     versions = {name: _version(name) for name in ("warp-percussion", "warp-lang", "numpy", "pandas", "pyarrow")}
@@ -108,6 +110,11 @@ def build_manifest(sweep: Sweep, batch_size: int) -> dict:
             "forces": {"doc": "npy float32 (strikes, window): normal force [N] of each strike row from its "
                               "onset, at the run's force rate (variants-*.parquet: force_rate)"}
             if outputs["force_windows"] else None,
+            "audio": {"doc": "npy float32 (strikes, samples): each strike row's sound alone on a head at rest, "
+                             "from its onset (warp_percussion.audio.run_strike_clips; rim shots silent), "
+                             "unnormalised: " + SIGNAL_UNITS, "sample_rate": base["audio.sample_rate"],
+                      "clip_duration": base["audio.clip_duration"]}
+            if outputs["strike_audio"] else None,
         },
         "versions": versions,
     }
@@ -251,7 +258,7 @@ def _shard_done(out: Path, shard: dict) -> bool:
 def _write_shard(out: Path, index: int, files: dict) -> None:
     names = shard_files(index)
     digests = {}
-    for kind in ("strikes", "variants", "trajectories", "forces"):
+    for kind in ("strikes", "variants", "trajectories", "forces", "audio"):
         if kind in files:
             _atomic_write(out / names[kind], lambda f, data=files[kind]: f.write(data))
             digests[names[kind]] = hashlib.sha256(files[kind]).hexdigest()
@@ -267,6 +274,7 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple
     """
     import pandas as pd
 
+    from .audio import run_strike_clips
     from .run import SHARED_KEYS, run_scenarios
 
     lo, hi = index * batch_size, min((index + 1) * batch_size, sweep.variant_count)
@@ -277,7 +285,7 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple
         key = json.dumps([s[k] for k in SHARED_KEYS + GROUP_KEYS], default=str)
         groups.setdefault(key, []).append(local)
     outputs = sweep.base["outputs"]
-    strikes, forces, variants, trajectories = [], [], [], []
+    strikes, forces, variants, trajectories, clips = [], [], [], [], []
     for members in groups.values():
         result = run_scenarios([scenarios[i] for i in members], device=device)
         global_index = np.asarray(members, np.int64) + lo
@@ -295,6 +303,8 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple
         variants.append(metrics)
         if outputs["trajectories"]:
             trajectories.append((global_index, _downsample(result, outputs["trajectory_rate"])))
+        if outputs["strike_audio"]:
+            clips.append(run_strike_clips(result))
     variants_table = pd.concat(variants, ignore_index=True)
     order = np.argsort(variants_table["variant"].to_numpy(), kind="stable")
     files = {"variants": _parquet_bytes(_typed(variants_table.iloc[order], sweep))}
@@ -308,6 +318,10 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple
         files["forces"] = _npy_bytes(stacked[strike_order])
     if outputs["trajectories"]:
         files["trajectories"] = _npz_bytes(_merge_trajectories(trajectories, sweep))
+    if outputs["strike_audio"]:
+        width = max(c.shape[1] for c in clips)
+        files["audio"] = _npy_bytes(np.concatenate([np.pad(c, ((0, 0), (0, width - c.shape[1]))) for c in clips])
+                                    [strike_order])
     files["_strike_count"] = len(strike_table)
     return index, files
 
@@ -444,7 +458,8 @@ def load_dataset(path, arrays: bool = False):
     Args:
         path: Dataset folder written by :func:`run_sweep` (``warp-percussion sweep``).
         arrays: Also return the arrays: ``forces`` (strikes, window) float32, row s = strike row s,
-            and, when written, the trajectories (``time``, ``variant`` and each key, variant-major).
+            and, when written, the trajectories (``time``, ``variant`` and each key, variant-major)
+            and ``audio`` (strikes, samples) float32, the sound clip of strike row s.
 
     Returns:
         The strike table (pandas DataFrame), or ``(table, arrays)`` with ``arrays=True``.
@@ -465,6 +480,10 @@ def load_dataset(path, arrays: bool = False):
         parts = [np.load(path / shard_files(s["index"])["forces"]) for s in shards]
         width = max(p.shape[1] for p in parts)
         out["forces"] = np.concatenate([np.pad(p, ((0, 0), (0, width - p.shape[1]))) for p in parts])
+    if manifest["schema"].get("audio") is not None:
+        parts = [np.load(path / shard_files(s["index"])["audio"]) for s in shards]
+        width = max(p.shape[1] for p in parts)
+        out["audio"] = np.concatenate([np.pad(p, ((0, 0), (0, width - p.shape[1]))) for p in parts])
     if manifest["schema"]["trajectories"] is not None:
         parts = [np.load(path / shard_files(s["index"])["trajectories"]) for s in shards]
         out["time"] = parts[0]["time"]
