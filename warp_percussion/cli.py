@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -580,6 +581,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`... | head`): stop quietly, as other commands do
+        sys.stdout = open(os.devnull, "w")
+        return 0
     except Exception as exc:  # an internal error: say so, with the details for a bug report
         log.exception("internal error: %s", exc)
         return 1
