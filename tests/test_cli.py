@@ -52,7 +52,7 @@ def _bad_reference(tmp_path, nan=False, frames=100):
         (["run", "basic-stroke", "-o", "character.stature=0"], "'character.stature': expected a value > 0"),
         (["run", "basic-stroke", "-o", "character.body_mass=-70"], "'character.body_mass'"),
         (["run", "basic-stroke", "-o", "character.params.stick_length=-0.4"], "'stick_length' must be a positive"),
-        (["run", "basic-stroke", "-o", "character.preset=child"], "expected one of ['adult']"),
+        (["run", "basic-stroke", "-o", "character.preset=child"], "expected one of ['adult', 'adult_two_hands']"),
         (["run", "basic-stroke", "-o", "character.params.statue=1"], "did you mean 'stature'"),
         (["run", "basic-stroke", "-o", "control.mdoe=joint"], "did you mean 'control.mode'"),
         (["run", "no-such-scenario"], "neither a bundled scenario nor a file"),

@@ -19,7 +19,6 @@ import json
 import math
 import os
 import struct
-import tempfile
 import wave
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -30,6 +29,7 @@ import numpy as np
 import warp as wp
 
 from .errors import UserError
+from .files import temporary_sibling
 from .kernels import modal
 from .membrane import Membrane, ModeTable, mode_table, step_coefficients
 
@@ -500,14 +500,12 @@ def write_run_audio(
     written: list[tuple[str, Path]] = []
     try:
         for entry, signal in zip(entries, scaled):
-            fd, tmp = tempfile.mkstemp(dir=out, prefix=".variant.", suffix=".wav.tmp")
-            os.close(fd)
+            tmp = temporary_sibling(out / entry["file"])
             written.append((tmp, out / entry["file"]))
             write_wav(tmp, signal, sample_rate, sample_format=sample_format)
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=".audio.", suffix=".json.tmp")
-        with os.fdopen(fd, "w") as f:
-            json.dump(summary, f, indent=2)
+        tmp = temporary_sibling(out / AUDIO_SUMMARY)
         written.append((tmp, out / AUDIO_SUMMARY))
+        tmp.write_text(json.dumps(summary, indent=2))
     except BaseException:
         for tmp, _ in written:
             Path(tmp).unlink(missing_ok=True)

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
-from .run import _atomic_write, _json_default
+from .files import atomic_write, json_default
 from .sweep import Sweep
 
 log = logging.getLogger("warp_percussion")
@@ -188,8 +188,8 @@ def run_sweep(
     for stale in out.glob(".*.tmp"):  # temporary files of a killed run
         stale.unlink()
     if manifest is not old_manifest:
-        text = json.dumps(manifest, indent=2, sort_keys=True, default=_json_default)
-        _atomic_write(manifest_path, lambda f: f.write(text.encode()))
+        text = json.dumps(manifest, indent=2, sort_keys=True, default=json_default)
+        atomic_write(manifest_path, lambda f: f.write(text.encode()))
     shards = manifest["shards"]
     todo = [s["index"] for s in shards if not _shard_done(out, s)]
     done_variants = sum(s["variants"][1] - s["variants"][0] for s in shards if s["index"] not in todo)
@@ -260,10 +260,10 @@ def _write_shard(out: Path, index: int, files: dict) -> None:
     digests = {}
     for kind in ("strikes", "variants", "trajectories", "forces", "audio"):
         if kind in files:
-            _atomic_write(out / names[kind], lambda f, data=files[kind]: f.write(data))
+            atomic_write(out / names[kind], lambda f, data=files[kind]: f.write(data))
             digests[names[kind]] = hashlib.sha256(files[kind]).hexdigest()
     marker = json.dumps({"files": digests}, indent=1, sort_keys=True).encode()
-    _atomic_write(out / names["shard"], lambda f: f.write(marker))
+    atomic_write(out / names["shard"], lambda f: f.write(marker))
 
 
 def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple[int, dict]:

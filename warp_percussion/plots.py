@@ -6,13 +6,12 @@ returns the path; ``runs`` may be one :class:`~warp_percussion.run.RunResult` or
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .errors import UserError
+from .files import atomic_write_path
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
@@ -43,14 +42,8 @@ def _save(fig, path) -> Path:
         plt.close(fig)
         raise UserError(f"{path}: expected a plot file ending in {', '.join(PLOT_SUFFIXES)}")
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        atomic_write_path(path, lambda tmp: fig.savefig(tmp, dpi=120))
     finally:
         plt.close(fig)
     return path

@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .errors import UserError
+from .files import atomic_write_path
 from .rundir import select_variants
 from .shapes import (
     COLORS, body_matrices, character_shapes, marker_radius, playback, playback_at, quat_to_matrix, rotation_to_axis,
@@ -118,9 +118,9 @@ def render(result, path=None, *, variants=None, time: float | None = None, fps: 
         return None
     if suffix in STILL_SUFFIXES:
         scene.pose(0, frames)
-        _atomic(path, lambda tmp: scene.plotter.screenshot(tmp))
+        atomic_write_path(path, lambda tmp: scene.plotter.screenshot(tmp))
     else:
-        _atomic(path, lambda tmp: _write_animation(scene, frames, tmp, suffix))
+        atomic_write_path(path, lambda tmp: _write_animation(scene, frames, tmp, suffix))
     scene.plotter.close()
     return path
 
@@ -143,17 +143,6 @@ def _write_animation(scene, frames, tmp: str, suffix: str) -> None:
         for k in range(frames.frame_count):
             scene.pose(k, frames, accumulate_markers=True)
             writer.append_data(scene.plotter.screenshot(return_img=True))
-
-
-def _atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _pyvista(offscreen: bool):

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -14,6 +12,7 @@ import warp as wp
 from .character import Character, load_character
 from .drum import Drum, load_drum
 from .errors import UserError
+from .files import atomic_write, json_default
 from .membrane import Membrane, drum_membrane, membrane_model
 from .reference import Reference, load_reference, smooth_stroke
 from .scenario import Scenario, load_scenario
@@ -100,31 +99,12 @@ class RunResult:
         into ``out_dir``; each file appears whole (written under a temporary name, then renamed)."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        _atomic_write(out / "trajectories.npz", lambda f: np.savez_compressed(f, **self.trajectories))
-        _atomic_write(out / "strikes.parquet", lambda f: self.strikes.to_parquet(f, index=False))
-        _atomic_write(out / "strike_forces.npy", lambda f: np.save(f, self.strike_forces))
-        text = json.dumps(self.summary(), indent=2, default=_json_default)
-        _atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
+        atomic_write(out / "trajectories.npz", lambda f: np.savez_compressed(f, **self.trajectories))
+        atomic_write(out / "strikes.parquet", lambda f: self.strikes.to_parquet(f, index=False))
+        atomic_write(out / "strike_forces.npy", lambda f: np.save(f, self.strike_forces))
+        text = json.dumps(self.summary(), indent=2, default=json_default)
+        atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
         return out
-
-
-def _json_default(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
-def _atomic_write(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def tracking_metrics(trajectories: dict[str, np.ndarray], actuated: np.ndarray, diverged: np.ndarray) -> dict:

@@ -29,15 +29,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .errors import UserError
+from .files import atomic_write_path
 from .rundir import select_variants, variant_parameters
 from .shapes import (
     COLORS, HAND_NAMES, Playback, body_matrices, character_shapes, drum_pose, marker_radius, playback,
@@ -369,12 +368,8 @@ def _author_skeleton(stage, prim_path: str, character, body_pos, body_rot, sampl
 
 def _save(layer, out: Path) -> None:
     """Export ``layer`` to ``out`` atomically (temporary name with the same suffix, then rename)."""
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=out.suffix)
-    os.close(fd)
-    try:
+    def export(tmp: str) -> None:
         if not layer.Export(tmp):
             raise UserError(f"{out}: USD could not write the file")
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    atomic_write_path(out, export)
