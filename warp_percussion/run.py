@@ -184,10 +184,15 @@ SHARED_KEYS = ("control.mode", "sim.dt", "sim.duration", "sim.record_rate", "sim
                "sim.contact_substeps", "sim.merge_gap", "sim.force_window", "drum.membrane_coupling")
 """Scenario keys that every variant of one batch must agree on (they shape the kernel or the schedule)."""
 
-_REFERENCE_SECTIONS_EXCLUDED = ("name", "description", "variants", "control", "sim", "outputs", "audio")
+_NOT_IN_REFERENCE = ("name", "description", "variants", "control", "sim", "outputs", "audio")
+"""Scenario sections a reference never depends on."""
+SEEDED_REFERENCES = ("performer",)
+"""Reference kinds that draw random numbers (timing jitter) from the scenario's seed."""
 
 
-def _section_key(scenario: Scenario, exclude=()) -> str:
+def _reference_key(scenario: Scenario) -> str:
+    """Equal for scenarios that describe the same reference (so it is built once per batch)."""
+    exclude = _NOT_IN_REFERENCE + (() if scenario["reference.kind"] in SEEDED_REFERENCES else ("seed",))
     return json.dumps({k: v for k, v in scenario.data.items() if k not in exclude}, sort_keys=True, default=str)
 
 
@@ -226,7 +231,7 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
         key = json.dumps(s["drum"], sort_keys=True, default=str)
         if key not in drums_by_key:
             drums_by_key[key] = scenario_drum(s)
-        key = _section_key(s, _REFERENCE_SECTIONS_EXCLUDED)
+        key = _reference_key(s)
         if key not in references_by_key:
             references_by_key[key] = len(references)
             references.append(scenario_reference(s, character))

@@ -221,10 +221,21 @@ class Recording:
         return {name: getattr(self, name).numpy().astype(np.float64) for name in self.__dataclass_fields__}
 
 
-def _stack(characters: list[Character], getter) -> np.ndarray:
-    """``getter(c)`` for every variant, evaluated once per distinct character."""
-    distinct = {id(c): np.asarray(getter(c), dtype=np.float32) for c in characters}
-    return np.ascontiguousarray(np.stack([distinct[id(c)] for c in characters]))
+def _distinct(items: list) -> tuple[list, np.ndarray]:
+    """The distinct objects of ``items`` (by identity) and each item's index among them."""
+    first: dict[int, int] = {}
+    index = np.array([first.setdefault(id(x), len(first)) for x in items], dtype=np.int64)
+    unique = [None] * len(first)
+    for x, k in zip(items, index):
+        unique[k] = x
+    return unique, index
+
+
+def _stack(items: list, getter) -> np.ndarray:
+    """``getter(x)`` for every variant's ``x`` (a character or a drum), evaluated once per distinct object."""
+    unique, index = _distinct(items)
+    values = np.stack([np.asarray(getter(x), dtype=np.float32) for x in unique])
+    return np.ascontiguousarray(values[index])
 
 
 def build_model(
@@ -251,8 +262,10 @@ def build_model(
         device: Warp device.
     """
     topology = characters[0].topology
-    for i, c in enumerate(characters):
+    distinct, index = _distinct(characters)
+    for k, c in enumerate(distinct):
         if c.topology != topology:
+            i = int(np.flatnonzero(index == k)[0])
             raise UserError(f"variant {i}: character {c.name!r} has a different joint tree than variant 0")
     v = len(characters)
     device = wp.get_device(device)
@@ -269,9 +282,9 @@ def build_model(
 
     def in_series(surface: str):
         """Surface stiffness in series with each stick's tip, shape (variant_count, hand_count)."""
-        values = [[effective_stiffness(getattr(d, surface), s.tip_stiffness) for s in c.sticks]
-                  for c, d in zip(characters, drums)]
-        return arr(np.asarray(values, dtype=np.float32), float)
+        tips = _stack(characters, lambda c: [s.tip_stiffness for s in c.sticks])
+        values = effective_stiffness(_stack(drums, lambda d: getattr(d, surface))[:, None], tips)
+        return arr(np.ascontiguousarray(values, dtype=np.float32), float)
 
     def per_variant(value, name):
         value = np.broadcast_to(np.asarray(value, dtype=np.float32), (v,))
