@@ -113,3 +113,27 @@ def test_bad_edits_are_user_errors(values, message):
 def test_impacts_moved_off_the_head_are_refused(original, performer, snare):
     with pytest.raises(UserError, match="off the head"):
         edit_reference(original, snare, performer, Edit(offset_x=0.3))
+
+
+def test_scenario_builds_and_edits_the_performer_reference():
+    from warp_percussion.run import scenario_character, scenario_reference
+    from warp_percussion.scenario import load_scenario
+
+    scenario = load_scenario("french-legato")
+    character = scenario_character(scenario)
+    ref = scenario_reference(scenario, character)
+    assert ref.strikes.count == 8 and ref.meta["grip"] == "french" and ref.duration >= scenario["sim.duration"]
+    assert ref.strikes.time[-1] < scenario["sim.duration"] - 0.2
+    again = scenario_reference(load_scenario("french-legato"), character)
+    other_seed = scenario_reference(load_scenario("french-legato", ["seed=1"]), character)
+    assert np.array_equal(again.strikes.time, ref.strikes.time)
+    assert not np.array_equal(other_seed.strikes.time, ref.strikes.time)  # the scenario's seed drives the jitter
+    moved = scenario_reference(load_scenario("french-legato", ["edit.offset_x=0.02", "edit.tempo_scale=1.1"]),
+                               character)
+    shift = load_drum("snare").head_coordinates(moved.strikes.position) - load_drum("snare").head_coordinates(
+        ref.strikes.position)
+    assert np.allclose(shift[:, 0], 0.02) and moved.strikes.count == 8
+    with pytest.raises(UserError, match=r"french-legato.toml: \[performer\]:.*'pattern'"):
+        scenario_reference(load_scenario("french-legato", ["performer.pattern=RXL"]), character)
+    with pytest.raises(UserError, match="did you mean 'edit.tempo_scale'"):
+        load_scenario("french-legato", ["edit.tempo_scal=2"])

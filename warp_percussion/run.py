@@ -162,10 +162,63 @@ def scenario_reference(scenario: Scenario, character: Character) -> Reference:
         ref = load_reference(scenario.base_dir / r["file"])
     elif r["kind"] == "mocap":
         ref = scenario_mocap_reference(scenario, character)
+    elif r["kind"] == "performer":
+        ref = scenario_performer_reference(scenario, character)
     else:
         ref = smooth_stroke(character, rate=r["rate"], duration=r["duration"] or duration, period=r["period"])
+    ref = scenario_edited_reference(scenario, ref, character)
     ref.validate(dof_count=character.dof_count, duration=duration, source=f"{scenario.source}: reference")
     return ref
+
+
+def scenario_performer(scenario: Scenario, character: Character) -> Character:
+    """The ``[performer]``'s character: the simulated one, unless its stature, mass or grip differ."""
+    p = scenario["performer"]
+    if p["stature"] is None and p["body_mass"] is None and p["grip"] is None:
+        return character
+    c = scenario["character"]
+    params = {**c["params"], **({"grip": p["grip"]} if p["grip"] else {})}
+    return load_character(c["preset"], stature=p["stature"] or c["stature"], body_mass=p["body_mass"] or c["body_mass"],
+                          **params)
+
+
+def scenario_performer_reference(scenario: Scenario, character: Character) -> Reference:
+    """The synthetic performer's reference of the scenario's ``[performer]`` section, as long as the
+    reference (``reference.duration``, default ``sim.duration``); jitter seeded by ``seed``."""
+    from .performer import PerformerParams, perform
+
+    p = scenario["performer"]
+    values = {k: p[k] for k in ("articulation", "dynamics", "tempo", "subdivision", "strokes", "lead_in",
+                                "location", "x", "y", "accents", "jitter", "scatter", "pattern", "grip")}
+    try:
+        params = PerformerParams(**values, seed=scenario["seed"] + p["seed_offset"], rate=scenario["reference.rate"],
+                                 duration=scenario["reference.duration"] or scenario["sim.duration"])
+        return perform(scenario_performer(scenario, character), scenario_drum(scenario), params)
+    except UserError as exc:
+        raise UserError(f"{scenario.source}: [performer]: {exc}") from None
+
+
+def scenario_edited_reference(scenario: Scenario, reference: Reference, character: Character) -> Reference:
+    """``reference`` with the scenario's ``[edit]`` applied (unchanged when the edit is the identity).
+
+    The edited joint angles are solved for the performer (``reference.kind = "performer"`` without
+    ``edit.retarget``) or else for the simulated ``character``.
+    """
+    from dataclasses import fields
+
+    from .editing import Edit, edit_reference
+
+    e = scenario["edit"]
+    try:
+        edit = Edit(**{f.name: e[f.name] for f in fields(Edit)})
+        if edit == Edit() and not e["retarget"]:
+            return reference
+        player = character
+        if scenario["reference.kind"] == "performer" and not e["retarget"]:
+            player = scenario_performer(scenario, character)
+        return edit_reference(reference, scenario_drum(scenario), player, edit)
+    except UserError as exc:
+        raise UserError(f"{scenario.source}: [edit]: {exc}") from None
 
 
 def scenario_mocap_reference(scenario: Scenario, character: Character) -> Reference:

@@ -138,8 +138,9 @@ SCHEMA: dict = {
     },
     "reference": {
         "kind": Field((str,), "stroke", "Where the gesture comes from: the built-in stroke, a saved reference file "
-                      "(.npz, e.g. from import-mocap) or a raw motion capture ([mocap] section).",
-                      choices=("stroke", "file", "mocap")),
+                      "(.npz, e.g. from import-mocap), a raw motion capture ([mocap] section) or the synthetic "
+                      "performer ([performer] section).",
+                      choices=("stroke", "file", "mocap", "performer")),
         "rate": Field(NUMBER, 250.0, "Capture rate of a generated reference [Hz].", gt=0),
         "period": Field(NUMBER, 0.5, "Stroke period of the built-in stroke [s].", gt=0),
         "duration": Field(NUMBER, None, "Length of a generated reference [s] (default: sim.duration).", gt=0,
@@ -180,6 +181,48 @@ SCHEMA: dict = {
         "target": Field(NUMBER, [0.0, 0.0], "Head coordinates [m] where the played spot lands.", list_of_numbers=True),
         "options": Field((dict,), {}, "Any other import_mocap option (frames, rotation_order, degrees, butt_offset, "
                          "min_interval, min_speed, capture_tip_radius, ...)."),
+    },
+    "performer": {
+        "stature": Field(NUMBER, None, "Performer's stature [m] (default: the character's; differ to test size "
+                         "mismatch).", gt=0, nullable=True),
+        "body_mass": Field(NUMBER, None, "Performer's body mass [kg] (default: the character's).", gt=0, nullable=True),
+        "grip": Field((str,), None, "german, american or french (default: the character's grip).", nullable=True,
+                      choices=("german", "american", "french")),
+        "articulation": Field((str,), "legato", "Stroke shape.",
+                              choices=("legato", "staccato", "tenuto", "accent", "marcato", "piston")),
+        "dynamics": Field((str,), "mf", "Stroke height and striking speed.", choices=("pp", "p", "mp", "mf", "f", "ff")),
+        "tempo": Field(NUMBER, 110.0, "Tempo [beats per minute].", gt=0),
+        "subdivision": Field((int,), 2, "Notes per beat (1 quarters, 2 eighths, 4 sixteenths).", ge=1),
+        "strokes": Field((int,), None, "Number of notes (default: as many as fit in the reference).", ge=1,
+                         nullable=True),
+        "lead_in": Field(NUMBER, 0.4, "Time before the first note [s].", ge=0),
+        "location": Field((str,), "normal", "Impact location: center, normal (off centre toward the player), rim, "
+                          "or point (x, y).", choices=("center", "normal", "rim", "point")),
+        "x": Field(NUMBER, None, "Head coordinate x [m] of location = \"point\" (or the rim's direction).",
+                   nullable=True),
+        "y": Field(NUMBER, None, "Head coordinate y [m] of location = \"point\" (or the rim's direction).",
+                   nullable=True),
+        "accents": Field((str,), None, "Accent pattern, repeated: x = accented, . = not (default: the "
+                         "articulation's).", nullable=True),
+        "jitter": Field(NUMBER, 0.0, "Timing jitter, standard deviation [s] (seeded by the scenario's seed).", ge=0),
+        "scatter": Field(NUMBER, 0.0, "Impact point scatter in the head plane, standard deviation [m].", ge=0),
+        "pattern": Field((str,), "R", "Sticking: R, L, RLRL, RRLL, ... or single, double, paradiddle, flam."),
+        "seed_offset": Field((int,), 0, "Added to the scenario's seed for the performer's jitter and scatter.", ge=0),
+    },
+    "edit": {
+        "impact_x": Field(NUMBER, None, "Move every strike to this head coordinate x [m] (with impact_y).",
+                          nullable=True),
+        "impact_y": Field(NUMBER, None, "Move every strike to this head coordinate y [m].", nullable=True),
+        "offset_x": Field(NUMBER, 0.0, "Shift every strike along the head's x axis [m]."),
+        "offset_y": Field(NUMBER, 0.0, "Shift every strike along the head's y axis [m]."),
+        "height_scale": Field(NUMBER, 1.0, "Factor on the stroke height (and with it the striking speed).", gt=0,
+                              le=4),
+        "speed_scale": Field(NUMBER, 1.0, "Factor on the striking speed at each impact (heights kept).", ge=0.25,
+                             le=3),
+        "tempo_scale": Field(NUMBER, 1.0, "Factor on the tempo, keeping each stroke's phases (2 = twice as fast).",
+                             ge=0.25, le=4),
+        "retarget": Field((bool,), False, "Re-solve the reference's joint angles for the simulated character (so "
+                          "the joint mode plays the tip path at its size)."),
     },
     "control": {
         "mode": Field((str,), "hybrid", "joint (track reference angles, ID) or hybrid (DLS IK to reference tips).",
