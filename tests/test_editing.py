@@ -78,7 +78,7 @@ def test_height_and_speed_scale_the_strokes(original, performer, snare):
     faster = edit_reference(original, snare, performer, Edit(speed_scale=1.5))
     assert np.array_equal(faster.strikes.time, original.strikes.time)
     fast = heights(faster, snare)
-    approach = lambda h: (h[k - 1] - h[k]) * original.rate  # noqa: E731 - speed over the last frame
+    approach = lambda h: (h[k - 1] - h[k]) * original.rate
     assert np.allclose(approach(fast), 1.5 * approach(base), rtol=0.12)
     assert abs(fast.max() - base.max()) < 0.01  # heights kept
     assert np.allclose(faster.strikes.velocity, 1.5 * original.strikes.velocity)

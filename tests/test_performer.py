@@ -100,7 +100,7 @@ def test_speed_and_height_grow_with_dynamics(german, snare):
 
 
 def test_staccato_stops_low_and_accents_come_from_full_height(german, snare):
-    kw = dict(tempo=90, subdivision=2, strokes=4, dynamics="f")
+    kw = {"tempo": 90, "subdivision": 2, "strokes": 4, "dynamics": "f"}
     legato = perform(german, snare, articulation="legato", **kw)
     staccato = perform(german, snare, articulation="staccato", **kw)
     accent = perform(german, snare, articulation="accent", accents="x...", **kw)
@@ -116,7 +116,7 @@ def test_staccato_stops_low_and_accents_come_from_full_height(german, snare):
 
 
 def test_jitter_is_seeded_and_deterministic(german, snare):
-    kw = dict(tempo=120, subdivision=2, strokes=6, jitter=0.01, scatter=0.003)
+    kw = {"tempo": 120, "subdivision": 2, "strokes": 6, "jitter": 0.01, "scatter": 0.003}
     a = perform(german, snare, seed=3, **kw)
     b = perform(german, snare, seed=3, **kw)
     c = perform(german, snare, seed=4, **kw)

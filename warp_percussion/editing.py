@@ -35,7 +35,13 @@ import numpy as np
 from .character import Character
 from .drum import Drum
 from .errors import UserError
-from .performer import ARTICULATIONS, GRIPS, grip_weights_and_posture, rest_between, solve_joint_angles
+from .performer import (
+    ARTICULATIONS,
+    GRIPS,
+    grip_weights_and_posture,
+    rest_between,
+    solve_joint_angles,
+)
 from .reference import IntendedStrikes, Reference
 
 SPEED_WARP_WIDTH = 1.0 / 6.0
@@ -137,7 +143,7 @@ def edit_reference(reference: Reference, drum: Drum, character: Character, edit:
     anchors_new, keep = np.unique(anchors_new, return_index=True)
     anchors_old = anchors_old[keep]
     duration = max(old_end, anchors_new[-1])
-    frames = int(math.ceil(duration * rate - 1e-9)) + 1
+    frames = math.ceil(duration * rate - 1e-9) + 1
     t_new = np.arange(frames) / rate
     t_old = np.interp(t_new, anchors_new, anchors_old)
     tip = np.zeros((frames, character.hand_count, 3))

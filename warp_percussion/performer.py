@@ -319,7 +319,7 @@ def make_score(params: PerformerParams, character: Character) -> Score:
     if params.strokes is not None:
         count = params.strokes
     else:
-        count = int(math.floor((params.duration - TAIL - params.lead_in) / interval + 1e-9)) + 1
+        count = math.floor((params.duration - TAIL - params.lead_in) / interval + 1e-9) + 1
         if count < 1:
             raise UserError(f"performer: duration {params.duration} s holds no stroke after a lead-in of "
                             f"{params.lead_in} s; lengthen it")
@@ -585,7 +585,7 @@ def perform(character: Character, drum: Drum, params: PerformerParams | None = N
     rng = np.random.default_rng([params.seed, 1])
     surface, centre = contact_points(params, drum, character, score.hand, rng)
     height, speed = level_height_speed(score.level)
-    frames = int(round(score.duration * params.rate)) + 1
+    frames = round(score.duration * params.rate) + 1
     t = np.arange(frames) / params.rate
     style = GRIPS[grip]
     pivot = style.pivot + art.arm_drive * (PISTON_PIVOT - style.pivot)
