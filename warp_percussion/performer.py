@@ -16,10 +16,11 @@ At each intended strike the tip centre sits exactly at the surface point plus on
 the head normal (for the rim: on top of the hoop). Strike times lie on the capture's frame grid,
 so a frame holds each contact instant, as in a 250 Hz capture.
 
-The stick's orientation comes from a butt path: at impact the stick points forward-down (a grip's
-pitch and inward yaw) and, as the tip rises, the butt rises by a fraction ``pivot`` of it (0: the
-stick turns about its butt, as in wrist and finger strokes; near 1: it translates, as in piston
-strokes). Joint angles for all frames are then solved at once by the prioritised IK of
+The stick's pitch comes from a butt-height path: at impact the butt is ``L·sin(pitch)`` above
+the tip (the stick points down at the head at the grip's angle) and, as the tip rises, the butt
+rises by a fraction ``pivot`` of it (0: the stick turns about its butt, as in wrist and finger
+strokes; near 1: it translates, as in piston strokes). Its heading and roll are left to the grip's
+posture, which keeps them on the arm's natural, reachable side. Joint angles for all frames are then solved at once by the prioritised IK of
 :mod:`~warp_percussion.stick_pose` with grip-dependent joint weights and a grip posture in the
 null space, so each grip moves the joints its own way: German (palms down) with wrist flexion and
 elbow, American with wrist and forearm, French (thumbs up) mostly with forearm rotation.
