@@ -23,6 +23,7 @@ import warp as wp
 from .articulation import Topology, articulation_funcs
 from .contact import drum_force, drum_gap, moving_head_drum_force
 from .control import limit_torque, make_dls_step, pd_torque, reference_frame
+from .math import rotation_about_axis
 from .events import StrikeEvent, StrikeTracker, track_strike
 from .modal import membrane_add_load, membrane_motion, membrane_step
 
@@ -69,6 +70,7 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
     in_hand_chain = tuple(any(topology.hand_dofs(h)[i] for h in range(hands)) for i in range(n))
     track_angle = tuple(topology.actuated[i] and not (hybrid and in_hand_chain[i]) for i in range(n))
     dls_steps = tuple(make_dls_step(topology, funcs, h) for h in range(hands))
+    passive_grip = tuple(not topology.actuated[b] for b in stick_bodies)
     vec_n = funcs.vec_n
     mat_h3 = wp.types.matrix(shape=(hands, 3), dtype=float)
     vec_h = wp.types.vector(length=hands, dtype=int)
@@ -217,8 +219,19 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
                     tips[hand] = tip
                     tip_refs[hand] = (1.0 - blend) * ref_tip[r, i0, hand] + blend * ref_tip[r, i0 + 1, hand]
                     if wp.static(hybrid):
+                        held_tip = tip
+                        if wp.static(passive_grip[hand]):
+                            # steer the stick as held: its passive grip joint at rest (DESIGN: the
+                            # fulcrum's own fast swing is the stick's, not something the arm chases)
+                            b = wp.static(stick_bodies[hand])
+                            turn = rotation_about_axis(
+                                wp.static(topology.axes[stick_bodies[hand]][0]),
+                                wp.static(float(topology.axes[stick_bodies[hand]][1])),
+                                q_rest[b] - q[b],
+                            )
+                            held_tip = pos[b] + funcs.body_rotation(rot_rows, b) * turn * stick_tip[v, hand]
                         delta = wp.static(dls_steps[hand])(
-                            pos, axis, tip, tip_refs[hand], q, posture, ik_gain[v], ik_damping[v],
+                            pos, axis, held_tip, tip_refs[hand], q, posture, ik_gain[v], ik_damping[v],
                             ik_nullspace_gain[v],
                         )
                         for i in range(wp.static(n)):
