@@ -81,11 +81,15 @@ def test_stick_collisions_are_found_at_the_frames_where_the_sticks_cross():
     assert (found.events["variant"] == 1).sum() == 0
 
 
+TRAINED_KS = [2400.0, 2400.0, 1280.0, 1600.0, 320.0, 320.0, 240.0]  # as scenarios/french-legato.toml
+TRAINED_KD = [20.0, 20.0, 10.0, 12.0, 1.6, 1.2, 1.0]
+
+
 @pytest.mark.parametrize("mode", ["hybrid", "joint"])
 def test_paradiddle_strikes_come_from_the_assigned_hands(mode, tmp_path):
-    """A paradiddle (RLRR LRLL) at 120 bpm in sixteenths: every stroke is struck once, on the head, by
-    the stick of the hand the pattern assigns, within 30 ms of its time (measured: 14–25 ms late, the
-    springs' tracking lag), and the sticks never pass through each other."""
+    """A paradiddle (RLRR LRLL) at 120 bpm in sixteenths, played with french-legato's springs: every
+    stroke is struck once, on the head, by the stick of the hand the pattern assigns, within 20 ms
+    of its time, and the sticks never pass through each other."""
     performer = pytest.importorskip("warp_percussion.performer")
     c, drum = wpc.load_character("adult_two_hands"), wpc.drum.load_drum("snare")
     ref = performer.perform(c, drum, pattern="paradiddle", tempo=120.0, subdivision=4, strokes=16)
@@ -93,12 +97,13 @@ def test_paradiddle_strikes_come_from_the_assigned_hands(mode, tmp_path):
     wpc.save_reference(ref, tmp_path / "paradiddle.npz")
     (tmp_path / "run.toml").write_text(
         f'name = "paradiddle"\n[character]\npreset = "adult_two_hands"\n[reference]\nkind = "file"\n'
-        f'file = "paradiddle.npz"\n[control]\nmode = "{mode}"\n[sim]\nduration = {ref.duration:.3f}\n'
+        f'file = "paradiddle.npz"\n[control]\nmode = "{mode}"\nks = {TRAINED_KS}\nkd = {TRAINED_KD}\nik_gain = 2.0\n'
+        f'[sim]\nduration = {ref.duration:.3f}\n'
     )
     result = wpc.run_scenario(tmp_path / "run.toml")
     strikes = result.strikes.sort_values("time")
     assert list(strikes["intended"]) == list(range(16))
     assert list(strikes["surface"]) == ["head"] * 16
     assert list(strikes["hand"]) == list(ref.strikes.hand)
-    assert np.abs(strikes["time_error"]).max() < 0.030
+    assert np.abs(strikes["time_error"]).max() < 0.020
     assert result.metrics["stick_collisions"].tolist() == [0]
