@@ -35,12 +35,12 @@ import numpy as np
 from .character import Character
 from .drum import Drum
 from .errors import UserError
+from .ik import solve_ik_path
 from .performer import (
     ARTICULATIONS,
     GRIPS,
     grip_weights_and_posture,
     rest_between,
-    solve_joint_angles,
 )
 from .reference import IntendedStrikes, Reference
 
@@ -187,7 +187,8 @@ def edit_reference(reference: Reference, drum: Drum, character: Character, edit:
         weights, posture = np.ones(character.dof_count), character.q_rest
     if reference.q.shape[1] == character.dof_count:  # keep the gesture's own joint style
         posture = np.where(character.actuated, _sample(reference.q, rate, t_old), character.q_rest)
-    poses = solve_joint_angles(character, tip, butt, weights, posture, butt_axes=n[None], what="edit")
+    poses = solve_ik_path(character, tip, butt_targets=butt, butt_axes=n[None], posture=posture, weights=weights,
+                          what="edit")
     speed = edit.height_scale * edit.speed_scale * f
     edited = IntendedStrikes(time=new_times, position=surface, hand=strikes.hand.copy(),
                              velocity=strikes.velocity * speed)

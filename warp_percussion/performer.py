@@ -21,7 +21,7 @@ the tip (the stick points down at the head at the grip's angle) and, as the tip 
 rises by a fraction ``pivot`` of it (0: the stick turns about its butt, as in wrist and finger
 strokes; near 1: it translates, as in piston strokes). Its heading and roll are left to the grip's
 posture, which keeps them on the arm's natural, reachable side. Joint angles for all frames are then solved at once by the prioritised IK of
-:mod:`~warp_percussion.stick_pose` with grip-dependent joint weights and a grip posture in the
+:func:`~warp_percussion.ik.solve_ik_path` with grip-dependent joint weights and a grip posture in the
 null space, so each grip moves the joints its own way: German (palms down) with wrist flexion and
 elbow, American with wrist and forearm, French (thumbs up) mostly with forearm rotation.
 """
@@ -36,8 +36,8 @@ import numpy as np
 from .character import GRIP_FOREARM_ROTATION, Character
 from .drum import Drum
 from .errors import UserError
+from .ik import solve_ik_path
 from .reference import IntendedStrikes, Reference
-from .stick_pose import solve_stick_poses
 
 # --- dynamics -------------------------------------------------------------------------------
 
@@ -526,34 +526,6 @@ def grip_weights_and_posture(character: Character, grip: str, arm_drive: float =
     return weights, posture
 
 
-def solve_joint_angles(character: Character, tip, butt, weights, posture, *, butt_axes=None,
-                       coarse_stride: int = 5, what: str = "performer"):
-    """Joint angles [rad] (frame_count, dof_count) whose FK puts the tips on ``tip`` within 0.1 mm.
-
-    Solves every ``coarse_stride``-th frame from the posture first, interpolates, then refines all
-    frames (a few iterations each, since neighbouring frames are close).
-
-    Raises:
-        UserError: Some tip target is out of the character's reach.
-    """
-    frames = tip.shape[0]
-    coarse = np.unique(np.r_[np.arange(0, frames, coarse_stride), frames - 1])
-    posture = np.broadcast_to(posture, (frames, character.dof_count))
-    first = solve_stick_poses(character, tip[coarse], butt_targets=None if butt is None else butt[coarse],
-                              butt_axes=butt_axes, posture=posture[coarse], weights=weights, iterations=60,
-                              smoothing=0.5)
-    q0 = np.stack([np.interp(np.arange(frames), coarse, first.q[:, i]) for i in range(character.dof_count)], 1)
-    poses = solve_stick_poses(character, tip, butt_targets=butt, butt_axes=butt_axes, posture=posture,
-                              weights=weights, q_init=q0, iterations=30, smoothing=0.5)
-    worst = poses.tip_error.max()
-    if worst > 1.0e-4:
-        f = int(np.unravel_index(poses.tip_error.argmax(), poses.tip_error.shape)[0])
-        raise UserError(f"{what}: character {character.name!r} (stature {character.params.get('stature')} m) cannot "
-                        f"reach the stick-tip path: {worst * 1e3:.1f} mm off at frame {f}, tip target "
-                        f"{np.round(tip[f], 3).tolist()} m; move the drum closer or change the stature")
-    return poses
-
-
 # --- the performance --------------------------------------------------------------------------------
 
 
@@ -610,7 +582,8 @@ def perform(character: Character, drum: Drum, params: PerformerParams | None = N
         length = float(np.linalg.norm(character.sticks[h].tip - character.sticks[h].butt))
         butt[:, h] = tip[:, h] + (length * math.sin(style.pitch) - (1.0 - pivot) * lift)[:, None] * n
     weights, posture = grip_weights_and_posture(character, grip, art.arm_drive)
-    poses = solve_joint_angles(character, tip, butt, weights, posture, butt_axes=n[None])
+    poses = solve_ik_path(character, tip, butt_targets=butt, butt_axes=n[None], posture=posture, weights=weights,
+                          what="performer")
     strikes = IntendedStrikes(time=score.time, position=surface, hand=score.hand.astype(np.int32), velocity=speed)
     meta = {
         "source": "performer",

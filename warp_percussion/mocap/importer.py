@@ -187,13 +187,13 @@ def import_mocap_report(
     )
     world_tips = report.apply(tips)
     ik = solve_ik(character, world_tips, iterations=ik_iterations)
-    worst = float(ik.error.max())
+    worst = float(ik.tip_error.max())
     if worst > IK_TOLERANCE:
         import warnings
 
         from .cleaning import MocapWarning
 
-        frame, hand = np.unravel_index(int(np.argmax(ik.error)), ik.error.shape)
+        frame, hand = np.unravel_index(int(np.argmax(ik.tip_error)), ik.tip_error.shape)
         warnings.warn(f"{source}: the aligned tip path leaves the reach of character {character.name!r}: the joint "
                       f"angles miss it by up to {1e3 * worst:.1f} mm (hand {hand}, frame {frame}, "
                       f"t = {frame / capture.rate:.3f} s); the hybrid mode still follows the tip path", MocapWarning,
