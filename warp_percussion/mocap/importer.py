@@ -4,7 +4,7 @@
 hand's stick-tip track (the tracked point moved by ``tip_offset`` to the tip sphere's centre) and
 stick-butt track; filters them without rounding off the impacts; aligns the capture to the
 simulated character and drum (:func:`~.alignment.align_capture`); and solves the simulated
-character's joint angles for the aligned tip paths (:func:`~warp_percussion.ik.solve_ik`). The
+character's joint angles for the aligned tip paths (:func:`~warp_percussion.ik.solve_ik_path`). The
 strikes found in the capture become the reference's intended strikes.
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 from ..character import Character, load_character
 from ..drum import Drum, load_drum
 from ..errors import UserError
-from ..ik import solve_ik
+from ..ik import solve_ik_path
 from ..reference import IntendedStrikes, Reference
 from .alignment import AlignmentReport, align_capture
 from .cleaning import smooth_preserving_impacts
@@ -186,7 +186,7 @@ def import_mocap_report(
         strike_options=strike_options, source=source,
     )
     world_tips = report.apply(tips)
-    ik = solve_ik(character, world_tips, iterations=ik_iterations)
+    ik = solve_ik_path(character, world_tips, iterations=ik_iterations, max_tip_error=None)
     worst = float(ik.tip_error.max())
     if worst > IK_TOLERANCE:
         import warnings
@@ -230,7 +230,7 @@ def import_mocap(path, **options) -> Reference:
 
     Returns:
         The :class:`Reference` at the capture rate: joint angles of the simulated character
-        (batched DLS IK), the aligned tip paths, the stick butts, and the captured strikes as
+        (batched DLS IK along the path), the aligned tip paths, the stick butts, and the captured strikes as
         intended strikes; ``meta["alignment"]`` holds the :class:`~.alignment.AlignmentReport`.
     """
     return import_mocap_report(path, **options)[0]
