@@ -102,60 +102,28 @@ def drum_force(
     rim_damping: float,
     friction: float,
     friction_velocity: float,
-):
-    """Contact of the tip (centre ``tip`` [m], ``velocity`` [m/s]) with the drum.
-
-    Returns the head's force and the rim's force on the tip [N] (world frame), each zero when
-    that surface is not touched. ``frame`` has the head axes ``u, v, n`` as rows.
-    """
-    local = frame * (tip - center)
-    f_head = wp.vec3(0.0)
-    f_rim = wp.vec3(0.0)
-    head = head_gap(local, radius, tip_radius)
-    if head < 0.0:
-        normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
-        f_head = surface_force(normal, -head, velocity, head_stiffness, head_damping, friction, friction_velocity)
-    rim = rim_offset(local, radius, rim_radius, rim_height)
-    rim_distance = wp.length(rim)
-    rim_depth = rim_radius + tip_radius - rim_distance
-    if rim_depth > 0.0 and rim_distance > 1.0e-9:
-        normal = wp.transpose(frame) * (rim / rim_distance)
-        f_rim = surface_force(normal, rim_depth, velocity, rim_stiffness, rim_damping, friction, friction_velocity)
-    return f_head, f_rim
-
-
-@wp.func
-def moving_head_drum_force(
-    tip: wp.vec3,
-    velocity: wp.vec3,
-    tip_radius: float,
-    center: wp.vec3,
-    frame: wp.mat33,
-    radius: float,
-    rim_radius: float,
-    rim_height: float,
-    head_stiffness: float,
-    head_damping: float,
-    rim_stiffness: float,
-    rim_damping: float,
-    friction: float,
-    friction_velocity: float,
     head_shift: float,
     head_speed: float,
 ):
-    """:func:`drum_force` against a head that vibrates (two-way coupling with the membrane).
+    """Contact of the tip (centre ``tip`` [m], ``velocity`` [m/s]) with the drum.
 
-    Under the tip, the head is displaced by ``head_shift`` [m] along its normal and moves at
-    ``head_speed`` [m/s]: penetration and its rate (and the slip) are measured against the moving
-    head. The rim stays put. Returns the head's and the rim's force on the tip [N].
+    The head under the tip is displaced by ``head_shift`` [m] along its normal and moves at
+    ``head_speed`` [m/s] (both 0 for a still head; the membrane's motion under two-way coupling):
+    its penetration, rate and slip are measured against the moving head. The rim stays put.
+    Returns the head's and the rim's force on the tip [N] (world frame), each zero when that
+    surface is not touched. ``frame`` has the head axes ``u, v, n`` as rows.
     """
     normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
-    f_head, f_moved_rim = drum_force(
-        tip - head_shift * normal, velocity - head_speed * normal, tip_radius, center, frame, radius, rim_radius,
-        rim_height, head_stiffness, head_damping, rim_stiffness, rim_damping, friction, friction_velocity,
-    )
-    f_still_head, f_rim = drum_force(
-        tip, velocity, tip_radius, center, frame, radius, rim_radius, rim_height, head_stiffness, head_damping,
-        rim_stiffness, rim_damping, friction, friction_velocity,
-    )
+    f_head = wp.vec3(0.0)
+    f_rim = wp.vec3(0.0)
+    head = head_gap(frame * (tip - head_shift * normal - center), radius, tip_radius)
+    if head < 0.0:
+        f_head = surface_force(normal, -head, velocity - head_speed * normal, head_stiffness, head_damping, friction,
+                               friction_velocity)
+    rim = rim_offset(frame * (tip - center), radius, rim_radius, rim_height)
+    rim_distance = wp.length(rim)
+    rim_depth = rim_radius + tip_radius - rim_distance
+    if rim_depth > 0.0 and rim_distance > 1.0e-9:
+        f_rim = surface_force(wp.transpose(frame) * (rim / rim_distance), rim_depth, velocity, rim_stiffness,
+                              rim_damping, friction, friction_velocity)
     return f_head, f_rim

@@ -21,7 +21,7 @@ kept, and it no longer advances.
 import warp as wp
 
 from .articulation import Topology, articulation_funcs
-from .contact import drum_force, drum_gap, moving_head_drum_force
+from .contact import drum_force, drum_gap
 from .control import limit_torque, make_dls_step, pd_torque, reference_frame
 from .math import rotation_about_axis
 from .events import StrikeEvent, StrikeTracker, track_strike
@@ -261,19 +261,12 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
                         if gap < 2.0 * dt * wp.length(tip_velocity) + NEAR_CONTACT:
                             near = 1
                         if gap < 0.0:
-                            if wp.static(coupled):
-                                f_head, f_rim = moving_head_drum_force(
-                                    tip, tip_velocity, tip_radius[v, hand], center, frame, drum_radius[v],
-                                    rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
-                                    rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
-                                    head_motion[0], head_motion[1],
-                                )
-                            else:
-                                f_head, f_rim = drum_force(
-                                    tip, tip_velocity, tip_radius[v, hand], center, frame, drum_radius[v],
-                                    rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
-                                    rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
-                                )
+                            f_head, f_rim = drum_force(
+                                tip, tip_velocity, tip_radius[v, hand], center, frame, drum_radius[v],
+                                rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
+                                rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
+                                head_motion[0], head_motion[1],
+                            )
                             f = f_head + f_rim
                             forces[hand] = f
                             rim_forces[hand] = f_rim
