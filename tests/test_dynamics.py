@@ -16,6 +16,7 @@ ANTHROPOMETRIES = [
     {},
     {"stature": 1.52, "body_mass": 50.0},
     {"stature": 1.95, "body_mass": 100.0, "grip": "french", "forearm_scale": 1.1},
+    {"name": "adult_two_hands", "stature": 1.62, "body_mass": 58.0, "grip": "american"},  # two chains, 16 DOF
 ]
 
 
@@ -27,12 +28,13 @@ def _write_mjcf(character, tmp_path, dt=1e-3):
 
 @pytest.mark.parametrize("params", ANTHROPOMETRIES)
 def test_forward_dynamics_matches_pinocchio_aba(device, params, tmp_path):
-    """q̈ from the kernels equals Pinocchio's ABA on the exported MJCF, for random states and several bodies."""
+    """q̈ from the kernels equals Pinocchio's ABA on the exported MJCF, for random states and several
+    bodies (the two-handed tree included: Pinocchio must see both arms)."""
     pin = pytest.importorskip("pinocchio")
     c = wpc.load_character(**params)
     model = pin.buildModelFromMJCF(_write_mjcf(c, tmp_path))
     data = model.createData()
-    assert np.allclose(model.armature, c.joint_values("armature"))
+    assert model.nq == c.dof_count and np.allclose(model.armature, c.joint_values("armature"))
     rng = np.random.default_rng(2)
     q = c.q_rest + rng.uniform(-0.6, 0.6, size=(64, c.dof_count))
     qd = rng.normal(0.0, 2.0, size=q.shape)

@@ -31,24 +31,10 @@ def test_left_arm_is_the_mirror_image_of_the_right():
     assert rest.tip[0, 1] < y0 < rest.tip[1, 1]
 
 
-def test_two_handed_forward_dynamics_matches_pinocchio_aba(device, tmp_path):
-    """q̈ of the 16-DOF two-chain tree equals Pinocchio's ABA on the exported MJCF (both arms in it)."""
-    pin = pytest.importorskip("pinocchio")
+def test_the_two_arms_are_independent_chains(device):
+    """A torque on the right arm does not accelerate the left one (the tree has two chains; its
+    dynamics against Pinocchio are in tests/test_dynamics.py)."""
     c = wpc.load_character("adult_two_hands", stature=1.62, body_mass=58.0, grip="american")
-    path = tmp_path / "two_hands.xml"
-    path.write_text(c.to_mjcf())
-    model = pin.buildModelFromMJCF(str(path))
-    assert model.nq == 16 and [model.names[i] for i in (1, 9)] == ["right_shoulder_flexion", "left_shoulder_flexion"]
-    data = model.createData()
-    rng = np.random.default_rng(3)
-    q = c.q_rest + rng.uniform(-0.6, 0.6, size=(48, c.dof_count))
-    qd = rng.normal(0.0, 2.0, size=q.shape)
-    tau = rng.normal(0.0, 5.0, size=q.shape)
-    ours = wpc.forward_dynamics(c, q, qd, tau, device=device)
-    ref = np.stack([pin.aba(model, data, *x) for x in zip(q, qd, tau)])
-    rel = np.linalg.norm(ours - ref, axis=1) / np.linalg.norm(ref, axis=1)
-    assert rel.max() < ABA_TOL
-    # the arms are independent chains: a torque on the right arm does not accelerate the left one
     zero = np.zeros((1, 16))
     push = zero.copy()
     push[0, 3] = 2.0
