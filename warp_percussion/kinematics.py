@@ -34,6 +34,22 @@ class Kinematics:
     tip_jacobian: np.ndarray
 
 
+_MODEL_CACHE: dict = {}
+_MODEL_CACHE_SIZE = 8
+
+
+def _model(character: Character, variant_count: int):
+    """A :class:`~warp_percussion.types.Model` of ``variant_count`` copies of ``character`` on the
+    current device, kept for the next calls (iterative IK queries the same character many times)."""
+    key = (id(character), variant_count, str(wp.get_device()))
+    entry = _MODEL_CACHE.get(key)
+    if entry is None or entry[0] is not character:
+        if len(_MODEL_CACHE) >= _MODEL_CACHE_SIZE:
+            _MODEL_CACHE.pop(next(iter(_MODEL_CACHE)))
+        entry = _MODEL_CACHE[key] = (character, build_model([character] * variant_count))
+    return entry[1]
+
+
 def _batch(character: Character, name: str, x) -> np.ndarray:
     x = np.asarray(x, dtype=np.float64)
     if x.shape[-1:] != (character.dof_count,):
@@ -47,7 +63,7 @@ def forward_kinematics(character: Character, q, *, device=None) -> Kinematics:
     q2 = _batch(character, "q", q)
     v, n, h = q2.shape[0], character.dof_count, character.hand_count
     with wp.ScopedDevice(device):
-        model = build_model([character] * v)
+        model = _model(character, v)
         kinematics, _ = query_kernels(model.topology)
         out = {
             "body_pos": wp.zeros((v, n), dtype=wp.vec3),
@@ -88,7 +104,7 @@ def forward_dynamics(character: Character, q, qd, tau, *, device=None) -> np.nda
         raise UserError(f"q, qd and tau must have the same shape, got {q2.shape}, {qd2.shape}, {tau2.shape}")
     v = q2.shape[0]
     with wp.ScopedDevice(device):
-        model = build_model([character] * v)
+        model = _model(character, v)
         _, dynamics = query_kernels(model.topology)
         qdd = wp.zeros((v, character.dof_count), dtype=float)
         wp.launch(

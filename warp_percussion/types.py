@@ -221,21 +221,24 @@ class Recording:
         return {name: getattr(self, name).numpy().astype(np.float64) for name in self.__dataclass_fields__}
 
 
-def _distinct(items: list) -> tuple[list, np.ndarray]:
-    """The distinct objects of ``items`` (by identity) and each item's index among them."""
-    first: dict[int, int] = {}
-    index = np.array([first.setdefault(id(x), len(first)) for x in items], dtype=np.int64)
-    unique = [None] * len(first)
-    for x, k in zip(items, index):
-        unique[k] = x
-    return unique, index
+class _Distinct:
+    """The distinct objects (by identity) of a per-variant list, and each variant's index among them,
+    so that per-variant parameters are computed once per distinct character or drum."""
 
+    def __init__(self, items: list):
+        if all(x is items[0] for x in items):  # the common case: one object for every variant
+            self.unique, self.index = [items[0]], np.zeros(len(items), dtype=np.int64)
+            return
+        first: dict[int, int] = {}
+        self.index = np.array([first.setdefault(id(x), len(first)) for x in items], dtype=np.int64)
+        self.unique = [None] * len(first)
+        for x, k in zip(items, self.index):
+            self.unique[k] = x
 
-def _stack(items: list, getter) -> np.ndarray:
-    """``getter(x)`` for every variant's ``x`` (a character or a drum), evaluated once per distinct object."""
-    unique, index = _distinct(items)
-    values = np.stack([np.asarray(getter(x), dtype=np.float32) for x in unique])
-    return np.ascontiguousarray(values[index])
+    def stack(self, getter) -> np.ndarray:
+        """``getter(x)`` for every variant's object, float32, shape (variant_count, ...)."""
+        values = np.stack([np.asarray(getter(x), dtype=np.float32) for x in self.unique])
+        return np.ascontiguousarray(values[self.index])
 
 
 def build_model(
@@ -262,10 +265,10 @@ def build_model(
         device: Warp device.
     """
     topology = characters[0].topology
-    distinct, index = _distinct(characters)
-    for k, c in enumerate(distinct):
+    character_values = _Distinct(characters)
+    for k, c in enumerate(character_values.unique):
         if c.topology != topology:
-            i = int(np.flatnonzero(index == k)[0])
+            i = int(np.flatnonzero(character_values.index == k)[0])
             raise UserError(f"variant {i}: character {c.name!r} has a different joint tree than variant 0")
     v = len(characters)
     device = wp.get_device(device)
@@ -273,17 +276,18 @@ def build_model(
     drums = drums if drums is not None else [out_of_reach()] * v
     if len(drums) != v:
         raise ValueError(f"expected one drum per variant ({v}), got {len(drums)}")
+    drum_values = _Distinct(drums)
 
     def arr(values, dtype):
         return wp.array(values, dtype=dtype, device=device)
 
     def per_drum(getter, dtype=float):
-        return arr(_stack(drums, getter), dtype)
+        return arr(drum_values.stack(getter), dtype)
 
     def in_series(surface: str):
         """Surface stiffness in series with each stick's tip, shape (variant_count, hand_count)."""
-        tips = _stack(characters, lambda c: [s.tip_stiffness for s in c.sticks])
-        values = effective_stiffness(_stack(drums, lambda d: getattr(d, surface))[:, None], tips)
+        tips = character_values.stack(lambda c: [s.tip_stiffness for s in c.sticks])
+        values = effective_stiffness(drum_values.stack(lambda d: getattr(d, surface))[:, None], tips)
         return arr(np.ascontiguousarray(values, dtype=np.float32), float)
 
     def per_variant(value, name):
@@ -294,17 +298,17 @@ def build_model(
 
     fields = {}
     for name in ("armature", "damping", "lower", "upper", "limit_stiffness", "rest", "ks", "kd"):
-        fields[name] = arr(_stack(characters, lambda c, n=name: c.joint_values(n)), float)
+        fields[name] = arr(character_values.stack(lambda c, n=name: c.joint_values(n)), float)
     return Model(
         topology=topology,
         variant_count=v,
         gravity=wp.vec3(*GRAVITY),
-        root_position=arr(_stack(characters, lambda c: c.root_position), wp.vec3),
-        joint_offset=arr(_stack(characters, lambda c: [j.offset for j in c.joints]), wp.vec3),
-        joint_frame=arr(_stack(characters, lambda c: [j.frame for j in c.joints]), wp.mat33),
-        body_mass=arr(_stack(characters, lambda c: c.joint_values("mass")), float),
-        body_com=arr(_stack(characters, lambda c: [j.com for j in c.joints]), wp.vec3),
-        body_inertia=arr(_stack(characters, lambda c: [j.inertia for j in c.joints]), wp.mat33),
+        root_position=arr(character_values.stack(lambda c: c.root_position), wp.vec3),
+        joint_offset=arr(character_values.stack(lambda c: [j.offset for j in c.joints]), wp.vec3),
+        joint_frame=arr(character_values.stack(lambda c: [j.frame for j in c.joints]), wp.mat33),
+        body_mass=arr(character_values.stack(lambda c: c.joint_values("mass")), float),
+        body_com=arr(character_values.stack(lambda c: [j.com for j in c.joints]), wp.vec3),
+        body_inertia=arr(character_values.stack(lambda c: [j.inertia for j in c.joints]), wp.mat33),
         joint_armature=fields["armature"],
         joint_damping=fields["damping"],
         joint_lower=fields["lower"],
@@ -313,9 +317,9 @@ def build_model(
         joint_rest=fields["rest"],
         joint_ks=fields["ks"],
         joint_kd=fields["kd"],
-        stick_tip=arr(_stack(characters, lambda c: [s.tip for s in c.sticks]), wp.vec3),
-        stick_butt=arr(_stack(characters, lambda c: [s.butt for s in c.sticks]), wp.vec3),
-        tip_radius=arr(_stack(characters, lambda c: [s.tip_radius for s in c.sticks]), float),
+        stick_tip=arr(character_values.stack(lambda c: [s.tip for s in c.sticks]), wp.vec3),
+        stick_butt=arr(character_values.stack(lambda c: [s.butt for s in c.sticks]), wp.vec3),
+        tip_radius=arr(character_values.stack(lambda c: [s.tip_radius for s in c.sticks]), float),
         drum_center=per_drum(lambda d: d.center, wp.vec3),
         drum_frame=per_drum(lambda d: d.frame(), wp.mat33),
         drum_radius=per_drum(lambda d: d.radius),
