@@ -126,9 +126,12 @@ def format_table(table) -> str:
     """The comparison table as aligned text."""
     lines = [f"{'case':28s}{'mode':>8s}{'tip RMS':>10s}{'timing RMS':>12s}{'position RMS':>14s}{'strikes':>10s}",
              f"{'':28s}{'':>8s}{'[mm]':>10s}{'[ms]':>12s}{'[mm]':>14s}{'':>10s}"]
+    def number(value: float, width: int) -> str:
+        return f"{'-':>{width}s}" if np.isnan(value) else f"{value:{width}.2f}"  # '-': no strike to measure
+
     for row in table.itertuples():
-        lines.append(f"{row.case:28s}{row.mode:>8s}{row.tip_rms_mm:10.2f}{row.strike_time_rms_ms:12.2f}"
-                     f"{row.strike_position_rms_mm:14.2f}{f'{row.strikes_matched}/{row.strikes_intended}':>10s}")
+        lines.append(f"{row.case:28s}{row.mode:>8s}{number(row.tip_rms_mm, 10)}{number(row.strike_time_rms_ms, 12)}"
+                     f"{number(row.strike_position_rms_mm, 14)}{f'{row.strikes_matched}/{row.strikes_intended}':>10s}")
     return "\n".join(lines)
 
 
