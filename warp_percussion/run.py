@@ -127,13 +127,19 @@ def scenario_character(scenario: Scenario) -> Character:
         value = scenario[f"control.{key}"]
         if value is not None:
             params[key] = value
-    return load_character(c["preset"], stature=c["stature"], body_mass=c["body_mass"], **params)
+    try:
+        return load_character(c["preset"], stature=c["stature"], body_mass=c["body_mass"], **params)
+    except UserError as exc:
+        raise UserError(f"{scenario.source}: [character]: {exc}") from None
 
 
 def scenario_drum(scenario: Scenario) -> Drum:
     """The drum a scenario describes."""
     d = scenario["drum"]
-    return load_drum(d["preset"], center=d["center"], tilt=d["tilt"], **d["params"])
+    try:
+        return load_drum(d["preset"], center=d["center"], tilt=d["tilt"], **d["params"])
+    except UserError as exc:
+        raise UserError(f"{scenario.source}: [drum]: {exc}") from None
 
 
 def scenario_membrane(scenario: Scenario, drum: Drum, **overrides) -> Membrane:
