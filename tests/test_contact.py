@@ -27,14 +27,15 @@ TOLERANCE = 0.01
 """Relative agreement with the 1-D integration (sub-step quantisation and the swing's curvature)."""
 
 
-def pendulum() -> Character:
+def pendulum(tip_stiffness: float = 1.0e9) -> Character:
     inertia_c = np.diag([MASS * 0.3**2 / 12.0, MASS * 0.3**2 / 12.0, 1.0e-6])
     joint = Joint(
         name="pivot", parent=-1, offset=np.zeros(3), frame=np.eye(3), axis=(1, 1), actuated=True, ks=0.0, kd=0.0,
         armature=0.0, damping=0.0, lower=-10.0, upper=10.0, limit_stiffness=0.0, rest=0.0, mass=MASS,
         com=np.array([0.0, 0.0, -COM]), inertia=inertia_c, length=LENGTH, radius=0.007,
     )
-    stick = Stick(body=0, tip=np.array([0.0, 0.0, -LENGTH]), butt=np.zeros(3), tip_radius=TIP_RADIUS, radius=0.007)
+    stick = Stick(body=0, tip=np.array([0.0, 0.0, -LENGTH]), butt=np.zeros(3), tip_radius=TIP_RADIUS, radius=0.007,
+                  tip_stiffness=tip_stiffness)
     return Character(name="pendulum", joints=(joint,), sticks=(stick,), root_position=PIVOT)
 
 
@@ -48,11 +49,11 @@ def vertical_head(damping: float, **params):
                      head_damping=damping, friction=0.0, **params)
 
 
-def swing(drum, *, duration=0.6, substeps=50, capacity=64):
+def swing(drum, *, duration=0.6, substeps=50, capacity=64, character=None):
     ref = Reference(rate=250.0, q=np.full((int(duration * 250) + 2, 1), -THETA0), tip=np.zeros((int(duration * 250) + 2, 1, 3)))
     options = SimOptions(mode="joint", dt=1.0e-3, duration=duration, record_rate=1000.0, contact_substeps=substeps,
                          strike_capacity=capacity)
-    out = simulate([pendulum()], [ref], np.zeros(1, np.int32), options, drums=[drum])
+    out = simulate([character or pendulum()], [ref], np.zeros(1, np.int32), options, drums=[drum])
     return out, options
 
 
@@ -99,6 +100,23 @@ def test_strike_matches_point_mass_hunt_crossley(device, damping):
     t = np.arange(out.recording["qd"].shape[1]) / 1000.0
     after = np.searchsorted(t, first["time"] + first["duration"] + 2e-3)
     assert -out.recording["qd"][0, after, 0] * LENGTH == pytest.approx(rebound, rel=TOLERANCE)
+
+
+def test_a_felt_mallet_is_a_softer_spring_in_series(device):
+    """A felt head (the mallet preset's tip stiffness) in series with the head: a longer, softer
+    contact, as the 1-D law with the series stiffness (k₁^-2/3 + k₂^-2/3)^-3/2 predicts."""
+    from warp_percussion.character import STICK_PRESETS
+
+    felt = STICK_PRESETS["mallet"]["tip_stiffness"]
+    drum = vertical_head(0.0)
+    wood, _ = swing(drum)
+    soft, _ = swing(drum, character=pendulum(tip_stiffness=felt))
+    hard_row, soft_row = strike_table(wood, [drum])[0].iloc[0], strike_table(soft, [drum])[0].iloc[0]
+    k = float(effective_stiffness(drum.head_stiffness, felt))
+    duration, peak, _ = hunt_crossley_1d(pivot_inertia() / LENGTH**2, k, 0.0, soft_row["velocity"])
+    assert soft_row["duration"] == pytest.approx(duration, rel=TOLERANCE)
+    assert soft_row["peak_force"] == pytest.approx(peak, rel=TOLERANCE)
+    assert soft_row["duration"] > 1.2 * hard_row["duration"] and soft_row["peak_force"] < hard_row["peak_force"]
 
 
 def test_full_buffer_counts_overflow(device):
