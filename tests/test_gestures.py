@@ -161,3 +161,22 @@ def test_a_tempo_edit_keeps_the_strikes_and_moves_them_to_the_new_times(gestures
     np.testing.assert_allclose(intended, original_intended / TEMPO_SCALE, atol=2.1e-3)  # on the 250 Hz grid
     assert len(faster) == len(original)
     assert np.abs(faster["time"].to_numpy() - intended[faster["intended"].to_numpy()]).max() <= STRIKE_TIME_TOLERANCE
+
+
+def test_strikes_do_not_depend_on_how_the_batch_is_split():
+    """Same scenario and seed, same strikes and forces bit for bit: one thread or two, one launch or
+    eight chunks (the detector's state carries over), all variants in one batch or in two."""
+    from warp_percussion.run import variant_scenarios
+
+    whole = run_scenario("french-legato", overrides={"sim.threads": 1})
+    chunked = run_scenario("french-legato", overrides={"sim.threads": 2}, progress=lambda steps: None)
+    copies = variant_scenarios(load_scenario("french-legato"))
+    halves = [run_scenarios(copies[:1]), run_scenarios(copies[1:])]
+    assert whole.strikes.equals(chunked.strikes)
+    np.testing.assert_array_equal(whole.strike_forces, chunked.strike_forces)
+    np.testing.assert_array_equal(whole.trajectories["contact_force"], chunked.trajectories["contact_force"])
+    split = [h.strikes.drop(columns="variant") for h in halves]
+    joined = whole.strikes.drop(columns="variant")
+    assert joined.iloc[: len(split[0])].reset_index(drop=True).equals(split[0])
+    assert joined.iloc[len(split[0]):].reset_index(drop=True).equals(split[1])
+    np.testing.assert_array_equal(whole.trajectories["q"][1:], halves[1].trajectories["q"])
