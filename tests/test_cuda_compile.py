@@ -11,7 +11,8 @@ from pathlib import Path
 
 import warp as wp
 
-MODULES = ("step:joint", "step:hybrid", "queries:kinematics", "queries:dynamics")
+MODULES = ("step:hybrid:coupled", "step:joint", "step:hybrid", "queries:kinematics", "queries:dynamics")
+"""The longest first (the two-way membrane coupled step takes ~2 min of NVRTC here)."""
 
 
 def _compile(name: str) -> int:
@@ -22,9 +23,9 @@ def _compile(name: str) -> int:
 
     wp.config.quiet = True
     topology = wpc.load_character().topology
-    kind, which = name.split(":")
+    kind, which, *options = name.split(":")
     if kind == "step":
-        kernel = step_kernel(topology, which)
+        kernel = step_kernel(topology, which, coupled="coupled" in options)
     else:
         kernel = query_kernels(topology)[0 if which == "kinematics" else 1]
     out = tempfile.mkdtemp()
@@ -33,7 +34,8 @@ def _compile(name: str) -> int:
 
 
 def test_simulator_kernel_modules_compile_to_ptx():
-    """NVRTC turns the step modules (both modes) and the query modules into PTX for arch 90."""
+    """NVRTC turns the step modules (both modes, and the membrane-coupled one) and the query modules
+    into PTX for arch 90."""
     with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         written = dict(zip(MODULES, pool.map(_compile, MODULES)))
     assert all(count >= 1 for count in written.values()), written
