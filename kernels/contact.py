@@ -71,27 +71,18 @@ def rim_offset(local: wp.vec3, radius: float, rim_radius: float, rim_height: flo
 
 
 @wp.func
-def drum_gap(
-    tip: wp.vec3,
-    tip_radius: float,
-    center: wp.vec3,
-    frame: wp.mat33,
-    radius: float,
-    rim_radius: float,
-    rim_height: float,
-) -> float:
-    """Smallest distance [m] between the tip sphere and the head or rim (negative in contact)."""
-    local = frame * (tip - center)
+def drum_gap(local: wp.vec3, tip_radius: float, radius: float, rim_radius: float, rim_height: float) -> float:
+    """Smallest distance [m] between the tip sphere (centre at head coordinates ``local``) and the
+    head or rim (negative in contact)."""
     rim = rim_offset(local, radius, rim_radius, rim_height)
     return wp.min(head_gap(local, radius, tip_radius), wp.length(rim) - rim_radius - tip_radius)
 
 
 @wp.func
 def drum_force(
-    tip: wp.vec3,
+    local: wp.vec3,
     velocity: wp.vec3,
     tip_radius: float,
-    center: wp.vec3,
     frame: wp.mat33,
     radius: float,
     rim_radius: float,
@@ -105,22 +96,23 @@ def drum_force(
     head_shift: float,
     head_speed: float,
 ):
-    """Contact of the tip (centre ``tip`` [m], ``velocity`` [m/s]) with the drum.
+    """Contact of the tip (centre at head coordinates ``local`` [m], world ``velocity`` [m/s]) with
+    the drum whose head axes ``u, v, n`` are the rows of ``frame``.
 
     The head under the tip is displaced by ``head_shift`` [m] along its normal and moves at
     ``head_speed`` [m/s] (both 0 for a still head; the membrane's motion under two-way coupling):
     its penetration, rate and slip are measured against the moving head. The rim stays put.
     Returns the head's and the rim's force on the tip [N] (world frame), each zero when that
-    surface is not touched. ``frame`` has the head axes ``u, v, n`` as rows.
+    surface is not touched.
     """
     normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
     f_head = wp.vec3(0.0)
     f_rim = wp.vec3(0.0)
-    head = head_gap(frame * (tip - head_shift * normal - center), radius, tip_radius)
+    head = head_gap(local - wp.vec3(0.0, 0.0, head_shift), radius, tip_radius)
     if head < 0.0:
         f_head = surface_force(normal, -head, velocity - head_speed * normal, head_stiffness, head_damping, friction,
                                friction_velocity)
-    rim = rim_offset(frame * (tip - center), radius, rim_radius, rim_height)
+    rim = rim_offset(local, radius, rim_radius, rim_height)
     rim_distance = wp.length(rim)
     rim_depth = rim_radius + tip_radius - rim_distance
     if rim_depth > 0.0 and rim_distance > 1.0e-9:

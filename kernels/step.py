@@ -209,6 +209,7 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
                 forces = mat_h3()
                 rim_forces = mat_h3()
                 tip_velocities = mat_h3()
+                tips_on_head = mat_h3()  # each tip centre in head coordinates
                 tau_contact = vec_n()
                 close = vec_h()  # 1 where the tip might reach the drum within two steps
                 contact_polar = mat_h2()  # (r, θ) on the head under each tip (coupled)
@@ -239,8 +240,9 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
                                 target[i] = q[i] + delta[i]
                     # contact: only a tip that could reach the drum within two steps needs its
                     # velocity (Jacobian), the drum's force and the torques Jᵀ f
-                    gap = drum_gap(tip, tip_radius[v, hand], center, frame, drum_radius[v], rim_radius[v],
-                                   rim_height[v])
+                    local = frame * (tip - center)  # the tip centre in head coordinates
+                    tips_on_head[hand] = local
+                    gap = drum_gap(local, tip_radius[v, hand], drum_radius[v], rim_radius[v], rim_height[v])
                     if gap < 2.0 * dt * MAX_TIP_SPEED + NEAR_CONTACT + wp.static(head_travel):
                         close[hand] = 1
                         jac_t = wp.static(stick_jacobians[hand])(pos, axis, tip)
@@ -250,7 +252,6 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
                         tip_velocities[hand] = tip_velocity
                         head_motion = wp.vec2(0.0)
                         if wp.static(coupled):
-                            local = frame * (tip - center)
                             rho = wp.sqrt(local[0] * local[0] + local[1] * local[1])
                             if rho < drum_radius[v]:
                                 theta = wp.atan2(local[1], local[0])
@@ -262,7 +263,7 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
                             near = 1
                         if gap < 0.0:
                             f_head, f_rim = drum_force(
-                                tip, tip_velocity, tip_radius[v, hand], center, frame, drum_radius[v],
+                                local, tip_velocity, tip_radius[v, hand], frame, drum_radius[v],
                                 rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
                                 rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
                                 head_motion[0], head_motion[1],
@@ -342,7 +343,7 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
                             track_strike(
                                 event_io, event_count_io, event_overflow_io, tracker_io, force_window_io, v, hand,
                                 time, sub_dt, force_rate, merge_gap, wp.dot(f, head_normal), rim_touched,
-                                frame * (tip - center), tip - tip_radius[v, hand] * head_normal,
+                                tips_on_head[hand], tip - tip_radius[v, hand] * head_normal,
                                 -wp.dot(tip_velocities[hand], head_normal),
                             )
                 sub += 1

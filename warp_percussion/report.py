@@ -11,7 +11,7 @@ table of tip RMS error, strike timing error and strike position error per mode.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -44,25 +44,14 @@ class Comparison:
     table: object
 
 
-def _with(scenario: Scenario, changes: dict) -> Scenario:
-    data = json.loads(json.dumps(scenario.data))
-    for key, value in changes.items():
-        node = data
-        *parents, last = key.split(".")
-        for part in parents:
-            node = node[part]
-        node[last] = value
-    return replace(scenario, data=data)
-
-
 def _sized_scenarios(scenario: Scenario, mode: str, factors) -> list[Scenario]:
     """Copies whose simulated character is ``factor`` × the performer's stature (the performer kept)."""
     performer_stature = scenario["character.stature"]
     changes = {"control.mode": mode, "variants": 1}
     if "performer" in scenario.data and scenario.data["performer"].get("stature") is None:
         changes["performer.stature"] = performer_stature  # pin the performer before scaling the character
-    base = _with(scenario, changes)
-    return [_with(base, {"character.stature": performer_stature * f}) for f in factors]
+    base = scenario.with_overrides(changes)
+    return [base.with_overrides({"character.stature": performer_stature * f}) for f in factors]
 
 
 def compare_modes(scenario: Scenario, *, size_factors=SIZE_FACTORS, given: RunResult | None = None,
@@ -82,7 +71,7 @@ def compare_modes(scenario: Scenario, *, size_factors=SIZE_FACTORS, given: RunRe
         if given is not None and given.info.get("mode") == mode:
             runs[mode] = given
             continue
-        runs[mode] = run_scenarios(variant_scenarios(_with(scenario, {"control.mode": mode})), device=device,
+        runs[mode] = run_scenarios(variant_scenarios(scenario.with_overrides({"control.mode": mode})), device=device,
                                    progress=progress)
     sized = {}
     factors = tuple(size_factors) if scenario["reference.kind"] in SIZED_REFERENCES else ()
@@ -94,20 +83,21 @@ def compare_modes(scenario: Scenario, *, size_factors=SIZE_FACTORS, given: RunRe
 
 def _row(case: str, mode: str, result: RunResult, variants) -> dict:
     m = result.metrics
-    table = result.strikes
-    matched = table[(table["intended"] >= 0) & table["variant"].isin(list(variants))]
-    intended = int(sum(result.references[result.reference_index[v]].strikes.count for v in variants)) \
-        if result.references else int(len(matched) + m["missed_strikes"][list(variants)].sum())
+    variants = list(variants)
+    matched = result.strikes[(result.strikes["intended"] >= 0) & result.strikes["variant"].isin(variants)]
+
+    def rms(column: str) -> float:
+        return float(np.sqrt(np.mean(matched[column] ** 2))) if len(matched) else np.nan
+
     return {
         "case": case,
         "mode": mode,
-        "tip_rms_mm": 1e3 * float(np.sqrt(np.mean(m["tip_rms_error"][list(variants)] ** 2))),
-        "strike_time_rms_ms": 1e3 * float(np.sqrt(np.mean(matched["time_error"] ** 2))) if len(matched) else np.nan,
-        "strike_position_rms_mm": 1e3 * float(np.sqrt(np.mean(matched["position_error"] ** 2)))
-        if len(matched) else np.nan,
+        "tip_rms_mm": 1e3 * float(np.sqrt(np.mean(m["tip_rms_error"][variants] ** 2))),
+        "strike_time_rms_ms": 1e3 * rms("time_error"),
+        "strike_position_rms_mm": 1e3 * rms("position_error"),
         "strikes_matched": int(len(matched)),
-        "strikes_intended": intended,
-        "strikes_extra": int(m["extra_strikes"][list(variants)].sum()),
+        "strikes_intended": int(len(matched) + m["missed_strikes"][variants].sum()),  # missed = intended − matched
+        "strikes_extra": int(m["extra_strikes"][variants].sum()),
     }
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -19,6 +20,8 @@ from .scenario import Scenario, load_scenario
 from .simulator import SimOptions, SimOutput, Simulator
 from .strikes import match_strikes, strike_table
 from .types import build_model, build_reference_bank
+
+log = logging.getLogger("warp_percussion")
 
 TRAJECTORY_KEYS = (
     "time", "q", "qd", "tau", "q_ref", "tip", "tip_ref", "butt", "contact_force", "body_pos", "body_rot",
@@ -85,7 +88,6 @@ class RunResult:
             **({"variant_settings": [v.data for v in self.scenarios]} if self._variants_differ() else {}),
             "wall_time_s": self.wall_time,
             "info": self.info,
-            **self.info,
         }
 
     def _variants_differ(self) -> bool:
@@ -158,8 +160,11 @@ def scenario_membrane(scenario: Scenario, drum: Drum, **overrides) -> Membrane:
     return drum_membrane(drum.membrane, drum.radius, **keys)
 
 
-def scenario_reference(scenario: Scenario, character: Character) -> Reference:
-    """The reference a scenario describes, checked against the character and the run's length."""
+def scenario_reference(scenario: Scenario, character: Character, drum: Drum | None = None) -> Reference:
+    """The reference a scenario describes, checked against the character and the run's length.
+
+    ``drum``: the scenario's drum, when the caller has built it already."""
+    drum = drum or scenario_drum(scenario)
     r = scenario["reference"]
     duration = scenario["sim.duration"]
     if r["kind"] == "file":
@@ -167,12 +172,12 @@ def scenario_reference(scenario: Scenario, character: Character) -> Reference:
             raise UserError(f"{scenario.source}: 'reference.file' is required when reference.kind = \"file\"")
         ref = load_reference(scenario.base_dir / r["file"])
     elif r["kind"] == "mocap":
-        ref = scenario_mocap_reference(scenario, character)
+        ref = scenario_mocap_reference(scenario, character, drum)
     elif r["kind"] == "performer":
-        ref = scenario_performer_reference(scenario, character)
+        ref = scenario_performer_reference(scenario, character, drum)
     else:
         ref = smooth_stroke(character, rate=r["rate"], duration=r["duration"] or duration, period=r["period"])
-    ref = scenario_edited_reference(scenario, ref, character)
+    ref = scenario_edited_reference(scenario, ref, character, drum)
     ref.validate(dof_count=character.dof_count, duration=duration, source=f"{scenario.source}: reference")
     return ref
 
@@ -188,7 +193,7 @@ def scenario_performer(scenario: Scenario, character: Character) -> Character:
                           **params)
 
 
-def scenario_performer_reference(scenario: Scenario, character: Character) -> Reference:
+def scenario_performer_reference(scenario: Scenario, character: Character, drum: Drum) -> Reference:
     """The synthetic performer's reference of the scenario's ``[performer]`` section, as long as the
     reference (``reference.duration``, default ``sim.duration``); jitter seeded by ``seed``."""
     from .performer import PerformerParams, perform
@@ -199,12 +204,12 @@ def scenario_performer_reference(scenario: Scenario, character: Character) -> Re
     try:
         params = PerformerParams(**values, seed=scenario["seed"] + p["seed_offset"], rate=scenario["reference.rate"],
                                  duration=scenario["reference.duration"] or scenario["sim.duration"])
-        return perform(scenario_performer(scenario, character), scenario_drum(scenario), params)
+        return perform(scenario_performer(scenario, character), drum, params)
     except UserError as exc:
         raise UserError(f"{scenario.source}: [performer]: {exc}") from None
 
 
-def scenario_edited_reference(scenario: Scenario, reference: Reference, character: Character) -> Reference:
+def scenario_edited_reference(scenario: Scenario, reference: Reference, character: Character, drum: Drum) -> Reference:
     """``reference`` with the scenario's ``[edit]`` applied (unchanged when the edit is the identity).
 
     The edited joint angles are solved for the performer (``reference.kind = "performer"`` without
@@ -222,12 +227,12 @@ def scenario_edited_reference(scenario: Scenario, reference: Reference, characte
         player = character
         if scenario["reference.kind"] == "performer" and not e["retarget"]:
             player = scenario_performer(scenario, character)
-        return edit_reference(reference, scenario_drum(scenario), player, edit)
+        return edit_reference(reference, drum, player, edit)
     except UserError as exc:
         raise UserError(f"{scenario.source}: [edit]: {exc}") from None
 
 
-def scenario_mocap_reference(scenario: Scenario, character: Character) -> Reference:
+def scenario_mocap_reference(scenario: Scenario, character: Character, drum: Drum) -> Reference:
     """The reference imported from the scenario's ``[mocap]`` capture, aligned to its character and drum."""
     from .mocap.importer import import_mocap
 
@@ -236,7 +241,7 @@ def scenario_mocap_reference(scenario: Scenario, character: Character) -> Refere
         raise UserError(f"{scenario.source}: 'mocap.file' and 'mocap.tip' are required when reference.kind = \"mocap\"")
     options = {k: v for k, v in m.items() if k not in ("file", "options") and v is not None}
     return import_mocap(scenario.base_dir / m["file"], **options, **m["options"], character=character,
-                        drum=scenario_drum(scenario))
+                        drum=drum)
 
 
 SHARED_KEYS = ("control.mode", "sim.dt", "sim.duration", "sim.record_rate", "sim.threads",
@@ -253,6 +258,37 @@ def _reference_key(scenario: Scenario) -> str:
     """Equal for scenarios that describe the same reference (so it is built once per batch)."""
     exclude = _NOT_IN_REFERENCE + (() if scenario["reference.kind"] in SEEDED_REFERENCES else ("seed",))
     return json.dumps({k: v for k, v in scenario.data.items() if k not in exclude}, sort_keys=True, default=str)
+
+
+def build_variants(scenarios: list[Scenario], *, with_references: bool = True):
+    """Each scenario's character, drum and (optionally) reference, each distinct one built once.
+
+    Returns ``(characters, drums, references, reference_index)``: one character and drum per
+    scenario, the distinct references (empty without ``with_references``) and the reference of
+    each scenario, shape (variants,).
+    """
+    built: dict[str, object] = {}
+
+    def once(key, make):
+        key = json.dumps(key, sort_keys=True, default=str)
+        if key not in built:
+            built[key] = make()
+        return built[key]
+
+    characters = [once(["character", s["character"], s["control.ks"], s["control.kd"]],
+                       lambda s=s: scenario_character(s)) for s in scenarios]
+    drums = [once(["drum", s["drum"]], lambda s=s: scenario_drum(s)) for s in scenarios]
+    references: list[Reference] = []
+    index: dict[str, int] = {}
+    reference_index = np.zeros(len(scenarios), dtype=np.int32)
+    if with_references:
+        for v, (s, character, drum) in enumerate(zip(scenarios, characters, drums)):
+            key = _reference_key(s)
+            if key not in index:
+                index[key] = len(references)
+                references.append(scenario_reference(s, character, drum))
+            reference_index[v] = index[key]
+    return characters, drums, references, reference_index
 
 
 def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> RunResult:
@@ -278,26 +314,7 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
                     f"{s.source}: {key!r} = {s[key]!r} differs from {base[key]!r} of {base.source}; "
                     "variants of one batch must share it (run them as separate batches)"
                 )
-    characters_by_key: dict[str, Character] = {}
-    drums_by_key: dict[str, Drum] = {}
-    references_by_key: dict[str, int] = {}
-    characters, drums, references, reference_index = [], [], [], []
-    for s in scenarios:
-        key = json.dumps([s["character"], s["control.ks"], s["control.kd"]], sort_keys=True, default=str)
-        if key not in characters_by_key:
-            characters_by_key[key] = scenario_character(s)
-        character = characters_by_key[key]
-        key = json.dumps(s["drum"], sort_keys=True, default=str)
-        if key not in drums_by_key:
-            drums_by_key[key] = scenario_drum(s)
-        key = _reference_key(s)
-        if key not in references_by_key:
-            references_by_key[key] = len(references)
-            references.append(scenario_reference(s, character))
-        characters.append(character)
-        drums.append(drums_by_key[json.dumps(s["drum"], sort_keys=True, default=str)])
-        reference_index.append(references_by_key[key])
-    reference_index = np.asarray(reference_index, dtype=np.int32)
+    characters, drums, references, reference_index = build_variants(scenarios)
     sim = base["sim"]
     intended = max((int(np.bincount(r.strikes.hand, minlength=1).max()) if r.strikes.count else 0)
                    for r in references)
@@ -340,15 +357,13 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
 
 def _stick_collision_count(trajectories: dict, characters: list[Character]) -> np.ndarray:
     """Stick–stick collision episodes per variant (see :mod:`.collisions`), with a warning naming them."""
-    import logging
-
     from .collisions import find_stick_collisions
 
     radius = np.array([[s.radius for s in c.sticks] for c in characters])
     found = find_stick_collisions(trajectories["time"], trajectories["tip"], trajectories["butt"], radius)
     if len(found.events):
         first = found.events.iloc[0]
-        logging.getLogger("warp_percussion").warning(
+        log.warning(
             "sticks pass through each other (not simulated): %d episode(s) in %d variant(s), the first in variant %d "
             "at t = %.3f–%.3f s", len(found.events), int((found.count > 0).sum()), first["variant"],
             first["start_time"], first["end_time"])
@@ -390,8 +405,8 @@ def simulate(
 ) -> SimOutput:
     """Run a batch: one character and drum per variant, each tracking ``references[reference_index[v]]``.
 
-    ``drums`` default to none within reach (no contact). ``control`` holds the per-variant (or scalar) IK and feed-forward settings of
-    :func:`~warp_percussion.types.build_model`. ``membranes`` (one per variant) switch on the
+    ``drums`` default to none within reach (no contact). ``control`` holds the per-variant (or
+    scalar) IK and feed-forward settings of :func:`~warp_percussion.types.build_model`. ``membranes`` (one per variant) switch on the
     two-way coupling of the contact with the drum heads' membranes.
     """
     control = control or {}

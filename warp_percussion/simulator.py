@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import time as _time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -95,10 +95,6 @@ class SimOutput:
     """Frame times [s], shape (frame_count,)."""
     recording: dict[str, np.ndarray]
     """Recorded arrays (see :class:`~warp_percussion.types.Recording`), variant-major."""
-    q_final: np.ndarray
-    """Joint angles at the end [rad], shape (variant_count, dof_count)."""
-    qd_final: np.ndarray
-    """Joint velocities at the end [rad/s], shape (variant_count, dof_count)."""
     diverged: np.ndarray
     """Whether each variant diverged (and was frozen), shape (variant_count,) bool."""
     events: np.ndarray
@@ -112,7 +108,6 @@ class SimOutput:
     """Normal force [N] of each event from its onset, shape (variant_count, strike_capacity, window_length)."""
     wall_time: float = 0.0
     """Seconds spent stepping."""
-    info: dict = field(default_factory=dict)
 
 
 def _shards(variant_count: int, thread_count: int) -> list[tuple[int, int]]:
@@ -272,8 +267,6 @@ class Simulator:
         return SimOutput(
             time=np.arange(o.frame_count) * o.record_every * o.dt,
             recording=self.recording.numpy(),
-            q_final=self.state.q.numpy().astype(np.float64),
-            qd_final=self.state.qd.numpy().astype(np.float64),
             diverged=self.state.diverged.numpy().astype(bool),
             events=self.strikes.events.numpy(),
             event_count=self.strikes.count.numpy().astype(np.int64),

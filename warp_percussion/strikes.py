@@ -34,7 +34,8 @@ def strike_table(out, drums: list[Drum]):
     import pandas as pd
 
     variant = np.repeat(np.arange(out.event_count.size), out.event_count)
-    slot = np.concatenate([np.arange(c) for c in out.event_count]) if variant.size else np.zeros(0, int)
+    first = np.cumsum(out.event_count) - out.event_count  # each variant's first row
+    slot = np.arange(variant.size) - first[variant]
     e = out.events[variant, slot]
     forces = out.force_window[variant, slot].astype(np.float32)
     point = np.asarray(e["point"], dtype=np.float64).reshape(-1, 3)
