@@ -432,6 +432,11 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
                         help="no progress bars, logs or Warp messages; only the summary and errors")
 
+    def add_run_folder(p, variants_default: str) -> None:
+        """The RUN_DIR argument and its --variants selection, shared by the commands that read a run folder."""
+        p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `run --out`")
+        p.add_argument("--variants", metavar="SEL", help=f"e.g. 0,3,5-9 or first:8 (default: {variants_default})")
+
     def add_command(name: str, help: str):
         return sub.add_parser(name, help=help, description=help, parents=[common],
                               epilog="examples:\n" + EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -517,9 +522,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_report)
 
     p = add_command("export-usd", "write a run folder as a time-sampled USD stage (arm, stick, drum, strikes)")
-    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `run --out`")
+    add_run_folder(p, variants_default="all")
     p.add_argument("--out", required=True, help="the stage: .usda (text), .usdc or .usd (binary)")
-    p.add_argument("--variants", metavar="SEL", help="e.g. 0,3,5-9 or first:8 (default: all)")
     p.add_argument("--fps", type=float, help="time codes per second (default: the recording rate)")
     p.add_argument("--layout", choices=("grid", "per-variant"), default="grid",
                    help="grid: all variants side by side in one stage; per-variant: one stage each")
@@ -527,9 +531,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_export_usd)
 
     p = add_command("audio", "render the sound of a run folder's strikes (modal drum head): one WAV per variant")
-    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `run --out`")
+    add_run_folder(p, variants_default="all")
     p.add_argument("--out", required=True, help="folder for variant-NNNNN.wav and audio.json")
-    p.add_argument("--variants", metavar="SEL", help="e.g. 0,3,5-9 or first:8 (default: all)")
     p.add_argument("--rate", type=int, help="audio rate [Hz] (default: the scenario's audio.sample_rate, 48000)")
     p.add_argument("--modes", type=int, help="membrane modes (default: the scenario's drum.modes or the preset's)")
     p.add_argument("--gain", type=float, help="fixed gain instead of the batch's own (e.g. another run's, from its "
@@ -539,9 +542,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_audio)
 
     p = add_command("render", "render a run folder with pyvista: a frame (.png) or an animation (.mp4, .gif)")
-    p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `run --out`")
+    add_run_folder(p, variants_default="0; several are drawn side by side")
     p.add_argument("--out", help="the image or animation (default: an interactive window)")
-    p.add_argument("--variants", metavar="SEL", help="e.g. 0,3 or first:4, side by side (default: 0)")
     p.add_argument("--time", type=float, help="time of a frame [s] (default: the first strike, else 0)")
     p.add_argument("--fps", type=float, help="frames per second of an animation (default 30)")
     p.add_argument("--width", type=int, default=960, help="width of each view [px] (default 960)")
