@@ -42,7 +42,7 @@ from .performer import (
     grip_weights_and_posture,
     rest_between,
 )
-from .reference import IntendedStrikes, Reference
+from .reference import IntendedStrikes, Reference, sample_frames
 
 SPEED_WARP_WIDTH = 1.0 / 6.0
 """Width σ of the speed warp around a strike, as a fraction of the gap to the nearest strike of the
@@ -88,15 +88,6 @@ class Edit:
     @property
     def moves_impacts(self) -> bool:
         return self.impact_x is not None or self.offset_x != 0.0 or self.offset_y != 0.0
-
-
-def _sample(values: np.ndarray, rate: float, times: np.ndarray) -> np.ndarray:
-    """``values`` (frames, ...) sampled at ``rate`` [Hz], linearly interpolated at ``times`` [s]
-    (clamped to the ends), shape (len(times), ...)."""
-    u = np.clip(times * rate, 0.0, values.shape[0] - 1)
-    i0 = np.minimum(np.floor(u).astype(int), values.shape[0] - 2)
-    blend = (u - i0).reshape((-1,) + (1,) * (values.ndim - 1))
-    return (1.0 - blend) * values[i0] + blend * values[i0 + 1]
 
 
 def _speed_warp(t: np.ndarray, strikes: np.ndarray, scale: float, end: float) -> np.ndarray:
@@ -154,9 +145,9 @@ def edit_reference(reference: Reference, drum: Drum, character: Character, edit:
         times = strikes.time[mine]
         source = _speed_warp(t_old, times, edit.speed_scale, old_end)
         paths = [reference.tip[:, h]] + ([] if butt is None else [reference.butt[:, h]])
-        sampled = [_sample(p, rate, source) for p in paths]
+        sampled = [sample_frames(p, rate, source) for p in paths]
         if times.size:
-            at_strike = [_sample(p, rate, times) for p in paths]
+            at_strike = [sample_frames(p, rate, times) for p in paths]
             for path, contact in zip(sampled, at_strike):  # stroke height above the blended contact height
                 base = rest_between(contact @ n, times, source)
                 path += ((edit.height_scale - 1.0) * (path @ n - base))[:, None] * n
@@ -186,7 +177,7 @@ def edit_reference(reference: Reference, drum: Drum, character: Character, edit:
     else:
         weights, posture = np.ones(character.dof_count), character.q_rest
     if reference.q.shape[1] == character.dof_count:  # keep the gesture's own joint style
-        posture = np.where(character.actuated, _sample(reference.q, rate, t_old), character.q_rest)
+        posture = np.where(character.actuated, sample_frames(reference.q, rate, t_old), character.q_rest)
     poses = solve_ik_path(character, tip, butt_targets=butt, butt_axes=n[None], posture=posture, weights=weights,
                           what="edit")
     speed = edit.height_scale * edit.speed_scale * f

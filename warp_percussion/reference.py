@@ -8,11 +8,23 @@ this field uses); the simulator interpolates linearly to its own time step.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
 from .errors import UserError
+from .files import atomic_write
+
+
+def sample_frames(values: np.ndarray, rate: float, time) -> np.ndarray:
+    """Frames ``values`` (frame_count, ...) sampled at ``rate`` [Hz], linearly interpolated at ``time``
+    [s] (scalar or (k,)) and clamped to the first and last frame. Shape ``time.shape + values.shape[1:]``."""
+    u = np.asarray(time, dtype=np.float64) * rate
+    i0 = np.clip(np.floor(u).astype(int), 0, values.shape[0] - 2)
+    blend = np.clip(u - i0, 0.0, 1.0).reshape(u.shape + (1,) * (values.ndim - 1))
+    return (1.0 - blend) * values[i0] + blend * values[i0 + 1]
 
 
 @dataclass(frozen=True)
@@ -84,12 +96,9 @@ class Reference:
         return np.arange(self.frame_count) / self.rate
 
     def q_at(self, time) -> np.ndarray:
-        """Joint angles [rad] linearly interpolated at ``time`` [s] (scalar or (k,)), clamped to the
-        last frame: the same rule the step kernel uses. Shape (..., dof_count)."""
-        u = np.asarray(time, dtype=np.float64) * self.rate
-        i0 = np.clip(np.floor(u).astype(int), 0, self.frame_count - 2)
-        blend = np.clip(u - i0, 0.0, 1.0)[..., None]
-        return (1.0 - blend) * self.q[i0] + blend * self.q[i0 + 1]
+        """Joint angles [rad] at ``time`` [s] (scalar or (k,)) by :func:`sample_frames`: the same rule
+        the step kernel uses. Shape (..., dof_count)."""
+        return sample_frames(self.q, self.rate, time)
 
     def with_(self, **changes) -> Reference:
         """A copy with some fields replaced."""
@@ -165,9 +174,8 @@ def smooth_stroke(
 
 
 def save_reference(reference: Reference, path) -> None:
-    """Write ``reference`` as an ``.npz`` that :func:`load_reference` reads back."""
-    import json
-
+    """Write ``reference`` as an ``.npz`` that :func:`load_reference` reads back (whole or not at all;
+    like :func:`numpy.savez`, ``.npz`` is appended to a path without it)."""
     s = reference.strikes
     arrays = {
         "rate": np.array(reference.rate),
@@ -182,14 +190,14 @@ def save_reference(reference: Reference, path) -> None:
     }
     if reference.butt is not None:
         arrays["butt"] = reference.butt
-    np.savez_compressed(path, **arrays)
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
 
 
 def load_reference(path) -> Reference:
     """Read a reference written by :func:`save_reference` (or ``warp-percussion import-mocap``)."""
-    import json
-    from pathlib import Path
-
     path = Path(path)
     if not path.is_file():
         raise UserError(f"reference file {str(path)!r} does not exist")

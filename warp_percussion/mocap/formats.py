@@ -4,7 +4,8 @@ Every reader returns tracks sampled uniformly at the capture rate, in metres, in
 convention (z up, right-handed; see :func:`~warp_percussion.mocap.cleaning.axes_matrix`), with
 short gaps filled and the units sanity-checked. Frame numbers in messages count from 0 at the
 first frame read; ``frames=(start, stop)`` uses the same numbering (``stop`` excluded).
-Writers take the same ``units``, ``up_axis`` and ``handedness`` options and invert them.
+Writers take the same ``units``, ``up_axis`` and ``handedness`` options and invert them; a file
+appears under its name only once it is complete (:func:`~warp_percussion.files.atomic_write`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import UserError
+from ..files import atomic_write, atomic_write_path
 from .cleaning import axes_matrix, check_units, fill_gaps, unit_scale
 
 Frames = tuple[int, int | None]
@@ -503,7 +505,7 @@ def write_c3d(
     struct.pack_into("<f", header, 12, scale)
     struct.pack_into("<f", header, 20, capture.rate)
     body = record.astype("<f4" if integer_scale is None else "<i2").tobytes()
-    Path(path).write_bytes(bytes(header) + params.ljust(blocks * 512, b"\x00") + body)
+    atomic_write(path, lambda f: f.write(bytes(header) + params.ljust(blocks * 512, b"\x00") + body))
 
 
 # --------------------------------------------------------------------------------------------
@@ -678,7 +680,8 @@ def write_csv(
             block.append(np.rad2deg(angles) if degrees else angles)
         frame.update(zip(cols, np.concatenate(block, axis=1).T))
         columns[name] = tuple(cols)
-    pd.DataFrame(frame).to_csv(path, index=False, float_format="%.9g")
+    table = pd.DataFrame(frame)
+    atomic_write_path(path, lambda tmp: table.to_csv(tmp, index=False, float_format="%.9g"))
     return columns
 
 
@@ -869,4 +872,5 @@ def write_bvh(
     motion = np.concatenate((root, np.rad2deg(angles[:, order])), axis=1)
     lines += ["MOTION", f"Frames: {capture.frame_count}", f"Frame Time: {1.0 / capture.rate:.9f}"]
     lines += [" ".join(f"{x:.6f}" for x in row) for row in motion]
-    Path(path).write_text("\n".join(lines) + "\n")
+    text = "\n".join(lines) + "\n"
+    atomic_write(path, lambda f: f.write(text.encode()))
