@@ -481,9 +481,7 @@ def _adult_two_hands(params: dict) -> Character:
     p = {**TWO_HANDS_DEFAULTS, **params}
     arm_params = {k: v for k, v in p.items() if k not in ("shoulder_half_width", "sternum_position")}
     right = _adult(arm_params)
-    if not (isinstance(p["shoulder_half_width"], (int, float)) and p["shoulder_half_width"] > 0):
-        raise UserError(f"character parameter 'shoulder_half_width' must be a positive number [m], "
-                        f"got {p['shoulder_half_width']!r}")
+    _check_positive(p, ("shoulder_half_width",))
     half_width = p["shoulder_half_width"] * p["stature"] / REFERENCE_STATURE
     shoulder = np.array([0.0, -half_width, 0.0])
     n = right.dof_count

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from .mocap.cleaning import true_runs
+
 
 @dataclass(frozen=True)
 class StickCollisions:
@@ -73,8 +75,7 @@ def find_stick_collisions(time: np.ndarray, tip: np.ndarray, butt: np.ndarray, r
             distance = segment_distance(butt[:, :, a], tip[:, :, a], butt[:, :, b], tip[:, :, b])  # (V, F)
             touching = distance < (radius[:, a] + radius[:, b])[:, None]
             for v in np.flatnonzero(touching.any(axis=1)):
-                edges = np.diff(np.concatenate(([0], touching[v].astype(np.int8), [0])))
-                for first, last in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1):
+                for first, last in true_runs(touching[v]):
                     k = first + int(np.argmin(distance[v, first : last + 1]))
                     rows.append((int(v), a, b, int(first), int(last), float(time[first]), float(time[last]),
                                  float(distance[v, k]), float(time[k])))

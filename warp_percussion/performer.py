@@ -380,6 +380,7 @@ def contact_points(params: PerformerParams, drum: Drum, character: Character, ha
     """
     n = drum.normal
     side = np.array([1.0 if character.sticks[h].hand == 0 else -1.0 for h in hands])
+    tip_radius = np.array([character.sticks[h].tip_radius for h in hands])
     count = hands.size
     if params.location == "rim":
         if params.x is not None:
@@ -388,7 +389,6 @@ def contact_points(params: PerformerParams, drum: Drum, character: Character, ha
             azimuth = -RIM_AZIMUTH * side
         ring = drum.radius + drum.rim_radius
         hoop = drum.head_point(ring * np.cos(azimuth), ring * np.sin(azimuth)) + drum.rim_height * n
-        tip_radius = np.array([character.sticks[h].tip_radius for h in hands])
         return hoop + drum.rim_radius * n, hoop + (drum.rim_radius + tip_radius)[:, None] * n
     if params.location == "center":
         xy = np.zeros((count, 2))
@@ -397,7 +397,6 @@ def contact_points(params: PerformerParams, drum: Drum, character: Character, ha
     else:
         xy = np.tile([params.x, params.y], (count, 1))
     xy = xy + rng.normal(0.0, 1.0, xy.shape) * params.scatter
-    tip_radius = np.array([character.sticks[h].tip_radius for h in hands])
     reach = np.linalg.norm(xy, axis=1) + tip_radius
     if reach.max() > drum.radius - drum.rim_radius:
         raise UserError(f"performer: impact point at r = {np.linalg.norm(xy, axis=1).max():.3f} m does not fit on "

@@ -153,6 +153,11 @@ def fit_sphere(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     return centre + mean, radius, residual
 
 
+def _skew(v: np.ndarray) -> np.ndarray:
+    """The cross-product matrix ``[v]×`` (``[v]× x = v × x``), shape (3, 3)."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
 def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest rotation taking unit vector ``a`` to unit vector ``b``, shape (3, 3)."""
     v, c = np.cross(a, b), float(a @ b)
@@ -160,12 +165,12 @@ def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         axis = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
         axis /= np.linalg.norm(axis)
         return 2.0 * np.outer(axis, axis) - np.eye(3)
-    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    k = _skew(v)
     return np.eye(3) + k + k @ k / (1.0 + c)
 
 
 def _rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    k = _skew(axis)
     return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * k @ k
 
 
@@ -219,7 +224,7 @@ def align_capture(
         source: Name for messages.
     """
     tips = np.asarray(tips, dtype=np.float64)
-    frames, hands, _ = tips.shape
+    _, hands, _ = tips.shape
     if hands != character.hand_count:
         raise UserError(f"{source}: the capture has {hands} tracked stick(s) but character {character.name!r} has "
                         f"{character.hand_count} hand(s); pick another character or track")

@@ -89,7 +89,7 @@ def check_units(positions: np.ndarray, rate: float, *, source: str, units_hint: 
     )
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Inclusive (start, stop) of each run of True in a 1-D boolean array."""
     edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
@@ -158,7 +158,7 @@ def fill_gaps(
     filled, refused = [], []
     for track, name in enumerate(names):
         valid = np.isfinite(out[:, track]).all(axis=1)
-        for start, stop in _runs(~valid):
+        for start, stop in true_runs(~valid):
             length = stop - start + 1
             where = f"{name}: {length} frame(s), {frame_span(start, stop, rate)}"
             if start == 0 or stop == frames - 1:

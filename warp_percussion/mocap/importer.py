@@ -10,6 +10,7 @@ strikes found in the capture become the reference's intended strikes.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -21,7 +22,7 @@ from ..errors import UserError
 from ..ik import solve_ik_path
 from ..reference import IntendedStrikes, Reference
 from .alignment import AlignmentReport, align_capture
-from .cleaning import smooth_preserving_impacts
+from .cleaning import MocapWarning, smooth_preserving_impacts
 from .formats import RigidBodyCapture, read_bvh, read_c3d, read_csv
 
 FORMATS = ("c3d", "csv", "bvh")
@@ -189,10 +190,6 @@ def import_mocap_report(
     ik = solve_ik_path(character, world_tips, iterations=ik_iterations, max_tip_error=None)
     worst = float(ik.tip_error.max())
     if worst > IK_TOLERANCE:
-        import warnings
-
-        from .cleaning import MocapWarning
-
         frame, hand = np.unravel_index(int(np.argmax(ik.tip_error)), ik.tip_error.shape)
         warnings.warn(f"{source}: the aligned tip path leaves the reach of character {character.name!r}: the joint "
                       f"angles miss it by up to {1e3 * worst:.1f} mm (hand {hand}, frame {frame}, "

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import UserError
-from ..reference import IntendedStrikes
 
 #: Half-width of the window fitted around each candidate minimum [s].
 FIT_WINDOW = 0.012
@@ -45,12 +44,6 @@ class Strikes:
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return iter((self.times, self.positions, self.indices))
-
-    def intended(self, hand: int = 0) -> IntendedStrikes:
-        """These strikes as a reference's :class:`IntendedStrikes`, all played by ``hand``."""
-        return IntendedStrikes(
-            time=self.times, position=self.positions, hand=np.full(self.times.shape, hand, np.int32), velocity=self.speeds
-        )
 
 
 def _fit_v(heights: np.ndarray, rate: float) -> tuple[np.ndarray, ...]:
