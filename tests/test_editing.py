@@ -4,16 +4,10 @@ import numpy as np
 import pytest
 
 from warp_percussion.character import load_character
-from warp_percussion.drum import load_drum
 from warp_percussion.editing import Edit, edit_reference
 from warp_percussion.errors import UserError
 from warp_percussion.kinematics import forward_kinematics
 from warp_percussion.performer import perform
-
-
-@pytest.fixture(scope="module")
-def snare():
-    return load_drum("snare")
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +109,7 @@ def test_impacts_moved_off_the_head_are_refused(original, performer, snare):
         edit_reference(original, snare, performer, Edit(offset_x=0.3))
 
 
-def test_scenario_builds_and_edits_the_performer_reference():
+def test_scenario_builds_and_edits_the_performer_reference(snare):
     from warp_percussion.run import scenario_character, scenario_reference
     from warp_percussion.scenario import load_scenario
 
@@ -130,8 +124,7 @@ def test_scenario_builds_and_edits_the_performer_reference():
     assert not np.array_equal(other_seed.strikes.time, ref.strikes.time)  # the scenario's seed drives the jitter
     moved = scenario_reference(load_scenario("french-legato", ["edit.offset_x=0.02", "edit.tempo_scale=1.1"]),
                                character)
-    shift = load_drum("snare").head_coordinates(moved.strikes.position) - load_drum("snare").head_coordinates(
-        ref.strikes.position)
+    shift = snare.head_coordinates(moved.strikes.position) - snare.head_coordinates(ref.strikes.position)
     assert np.allclose(shift[:, 0], 0.02) and moved.strikes.count == 8
     with pytest.raises(UserError, match=r"french-legato.toml: \[performer\]:.*'pattern'"):
         scenario_reference(load_scenario("french-legato", ["performer.pattern=RXL"]), character)

@@ -3,16 +3,10 @@
 import numpy as np
 import pytest
 
-from warp_percussion.character import PRESETS, load_character
-from warp_percussion.drum import load_drum
+from warp_percussion.character import load_character
 from warp_percussion.errors import UserError
 from warp_percussion.kinematics import forward_kinematics
 from warp_percussion.performer import DYNAMICS, PerformerParams, perform
-
-
-@pytest.fixture(scope="module")
-def snare():
-    return load_drum("snare")
 
 
 @pytest.fixture(scope="module")
@@ -172,7 +166,6 @@ def test_one_handed_character_refuses_left_hand_patterns(german, snare):
         perform(german, snare, tempo=240, subdivision=8, strokes=4)
 
 
-@pytest.mark.skipif("adult_two_hands" not in PRESETS, reason="two-handed preset not available yet")
 def test_two_hand_patterns_assign_strikes_to_the_right_hands(snare):
     character = load_character("adult_two_hands")
     ref = perform(character, snare, tempo=100, subdivision=2, strokes=8, pattern="paradiddle")

@@ -6,6 +6,7 @@ import pytest
 
 import warp_percussion as wpc
 from warp_percussion.collisions import find_stick_collisions
+from warp_percussion.performer import perform
 
 ABA_TOL = 1e-4  # relative error of q̈ against Pinocchio (as tests/test_dynamics.py)
 MIRROR_TOL = 1e-5  # [m] float32 forward kinematics
@@ -76,9 +77,8 @@ def test_paradiddle_strikes_come_from_the_assigned_hands(mode, tmp_path):
     """A paradiddle (RLRR LRLL) at 120 bpm in sixteenths, played with french-legato's springs: every
     stroke is struck once, on the head, by the stick of the hand the pattern assigns, within 20 ms
     of its time, and the sticks never pass through each other."""
-    performer = pytest.importorskip("warp_percussion.performer")
     c, drum = wpc.load_character("adult_two_hands"), wpc.drum.load_drum("snare")
-    ref = performer.perform(c, drum, pattern="paradiddle", tempo=120.0, subdivision=4, strokes=16)
+    ref = perform(c, drum, pattern="paradiddle", tempo=120.0, subdivision=4, strokes=16)
     assert "".join("RL"[h] for h in ref.strikes.hand) == "RLRRLRLL" * 2
     wpc.save_reference(ref, tmp_path / "paradiddle.npz")
     (tmp_path / "run.toml").write_text(
