@@ -342,19 +342,6 @@ def membrane_motion(
 
 
 @wp.func
-def membrane_displacement(
-    state: wp.array2d[wp.vec4],
-    mode_order: wp.array2d[int],
-    mode_wavenumber: wp.array2d[float],
-    variant: int,
-    r: float,
-    theta: float,
-) -> float:
-    """Displacement of the head along +z [m] at the polar point ``(r, θ)`` (see :func:`membrane_motion`)."""
-    return membrane_motion(state, mode_order, mode_wavenumber, variant, r, theta)[0]
-
-
-@wp.func
 def _point_load(order: int, wavenumber: float, force: float, r: float, theta: float) -> wp.vec2:
     """Generalised forces on a mode's ``cos mθ`` and ``sin mθ`` partners of a normal force [N]
     pressing the head (along −z) at ``(r, θ)``: ``−F J_m(κ r) (cos mθ, sin mθ)``."""
@@ -421,7 +408,7 @@ def membrane_add_load(
 
 
 @wp.kernel
-def _step_membrane(
+def step_membrane(
     # Model:
     mode_transition: wp.array2d[wp.vec4],
     mode_input: wp.array2d[wp.vec2],
@@ -434,6 +421,8 @@ def _step_membrane(
     # Out:
     state_out: wp.array2d[wp.vec4],
 ):
+    """:func:`membrane_step` in a launch of its own, one thread per variant (launched by
+    :meth:`warp_percussion.membrane.MembraneModel.step`); per-variant inputs have shape (variant_count,)."""
     variant = wp.tid()
     membrane_step(
         mode_transition,
@@ -448,42 +437,8 @@ def _step_membrane(
     )
 
 
-def step_membrane(
-    mode_transition: wp.array2d[wp.vec4],
-    mode_input: wp.array2d[wp.vec2],
-    mode_order: wp.array2d[int],
-    mode_wavenumber: wp.array2d[float],
-    contact_force: wp.array[float],
-    contact_r: wp.array[float],
-    contact_theta: wp.array[float],
-    state: wp.array2d[wp.vec4],
-) -> None:
-    """Advance every variant's head by one simulation step (one thread per variant), in place.
-
-    The standalone form of :func:`membrane_step`, for tests and for simulators that step the head
-    in their own launch.
-
-    Args:
-        mode_transition: ``A`` at the simulation step, shape (variant_count, mode_count).
-        mode_input: ``B`` at the simulation step [m/N, m/(N·s)], shape (variant_count, mode_count).
-        mode_order: Azimuthal order ``m``, shape (variant_count, mode_count).
-        mode_wavenumber: Radial wavenumber ``κ`` [1/m], shape (variant_count, mode_count).
-        contact_force: Normal force pressing each head [N] over the step, shape (variant_count,).
-        contact_r: Radial contact position [m], shape (variant_count,).
-        contact_theta: Contact azimuth [rad], shape (variant_count,).
-        state: Head state, shape (variant_count, mode_count), updated in place.
-    """
-    wp.launch(
-        _step_membrane,
-        dim=state.shape[0],
-        inputs=[mode_transition, mode_input, mode_order, mode_wavenumber, contact_force, contact_r, contact_theta],
-        outputs=[state],
-        device=state.device,
-    )
-
-
 @wp.kernel
-def _evaluate_displacement(
+def evaluate_displacement(
     # Model:
     mode_order: wp.array2d[int],
     mode_wavenumber: wp.array2d[float],
@@ -494,34 +449,9 @@ def _evaluate_displacement(
     # Out:
     displacement_out: wp.array[float],
 ):
+    """Head displacement along +z [m] at one polar point per variant (:func:`membrane_motion`), one
+    thread per variant (launched by :meth:`warp_percussion.membrane.MembraneModel.displacement`)."""
     variant = wp.tid()
-    displacement_out[variant] = membrane_displacement(
+    displacement_out[variant] = membrane_motion(
         state_in, mode_order, mode_wavenumber, variant, point_r_in[variant], point_theta_in[variant]
-    )
-
-
-def evaluate_displacement(
-    mode_order: wp.array2d[int],
-    mode_wavenumber: wp.array2d[float],
-    state: wp.array2d[wp.vec4],
-    point_r: wp.array[float],
-    point_theta: wp.array[float],
-    displacement: wp.array[float],
-) -> None:
-    """Displacement along +z [m] of each variant's head at one polar point per variant.
-
-    Args:
-        mode_order: Azimuthal order ``m``, shape (variant_count, mode_count).
-        mode_wavenumber: Radial wavenumber ``κ`` [1/m], shape (variant_count, mode_count).
-        state: Head state, shape (variant_count, mode_count).
-        point_r: Radial position [m], shape (variant_count,).
-        point_theta: Azimuth [rad], shape (variant_count,).
-        displacement: Output [m], shape (variant_count,).
-    """
-    wp.launch(
-        _evaluate_displacement,
-        dim=state.shape[0],
-        inputs=[mode_order, mode_wavenumber, state, point_r, point_theta],
-        outputs=[displacement],
-        device=state.device,
-    )
+    )[0]

@@ -75,6 +75,12 @@ def lowest_modes(count: int) -> tuple[tuple[int, int], ...]:
 _SWEPT_FIELDS = ("fundamental", "decay_time", "areal_density")
 """Membrane fields that may be arrays over variants."""
 
+_PER_MODE_FIELDS = ("frequency_ratios", "decay_scale", "radiation")
+"""Membrane fields with one value per mode (or None)."""
+
+TUNING_KEYS = ("fundamental", "tension", "decay_time", "modes")
+"""The retuning keywords of :func:`drum_membrane` (a scenario's ``[drum]`` keys and the audio overrides)."""
+
 
 def _per_variant(value, label: str) -> np.ndarray:
     array = np.atleast_1d(np.asarray(value, dtype=np.float64))
@@ -132,7 +138,7 @@ class Membrane:
         swept = {size for size in counts.values() if size > 1}
         if len(swept) > 1:
             raise UserError(f"membrane {self.name}: per-variant arrays differ in length: {counts}")
-        for label in ("frequency_ratios", "decay_scale", "radiation"):
+        for label in _PER_MODE_FIELDS:
             values = getattr(self, label)
             if values is None:
                 continue
@@ -162,9 +168,7 @@ class Membrane:
             areal_density: ``σ`` [kg/m²], a number or shape (variant_count,).
             **fields: The other :class:`Membrane` fields.
         """
-        tension = _per_variant(tension, "tension")
-        density = _per_variant(areal_density, "areal_density")
-        fundamental = J01 / (2.0 * math.pi * radius) * np.sqrt(tension / density)
+        fundamental = _fundamental_from_tension(radius, tension, areal_density)
         if fundamental.size == 1:
             fundamental = float(fundamental[0])
         return cls(radius=radius, fundamental=fundamental, areal_density=areal_density, **fields)
@@ -223,6 +227,14 @@ class Membrane:
         return np.broadcast_to(_per_variant(getattr(self, label), label), (self.variant_count,))
 
 
+def _fundamental_from_tension(radius: float, tension, areal_density) -> np.ndarray:
+    """``f₀₁ = j₀₁ / (2πR) · sqrt(T / σ)`` [Hz] for tension ``T`` [N/m] and areal density ``σ``
+    [kg/m²], each a number or shape (variant_count,); shape (variant_count,)."""
+    tension = _per_variant(tension, "tension")
+    density = _per_variant(areal_density, "areal_density")
+    return J01 / (2.0 * math.pi * radius) * np.sqrt(tension / density)
+
+
 def snare(*, fundamental: float | np.ndarray = 330.0, decay_time: float | np.ndarray = 0.3, **fields) -> Membrane:
     """A 14-inch snare batter head (R = 0.1778 m), tuned medium-tight, short decay (no snare wires).
 
@@ -272,8 +284,6 @@ def timpano(*, principal: float | np.ndarray = 146.8, decay_time: float | np.nda
 PRESETS = {"snare": snare, "tom": tom, "timpano": timpano}
 """Membrane presets by name."""
 
-_PER_MODE_FIELDS = ("frequency_ratios", "decay_scale", "radiation")
-
 
 def drum_membrane(
     preset: str,
@@ -306,8 +316,7 @@ def drum_membrane(
         raise UserError("give the membrane's fundamental or its tension, not both")
     head = replace(PRESETS[preset](), radius=float(radius))
     if tension is not None:
-        density = float(_per_variant(head.areal_density, "areal_density")[0])
-        fundamental = J01 / (2.0 * math.pi * radius) * math.sqrt(float(_per_variant(tension, "tension")[0]) / density)
+        fundamental = _fundamental_from_tension(radius, tension, head.areal_density)[0]
     changes = {k: float(v) for k, v in (("fundamental", fundamental), ("decay_time", decay_time)) if v is not None}
     if modes is not None:
         if modes < 1:
@@ -386,8 +395,7 @@ def mode_table(membrane_or_list: Membrane | Sequence[Membrane], variant_count: i
         if len(rows) != variant_count or any(row.variant_count != 1 for row in rows):
             raise UserError(f"a list of membranes needs {variant_count} single-variant membranes, one per variant")
     mode_count = max(row.mode_count for row in rows)
-    names = ("order", "wavenumber", "frequency", "decay_time", "modal_mass", "readout")
-    table = {name: np.zeros((variant_count, mode_count)) for name in names}
+    table = {name: np.zeros((variant_count, mode_count)) for name in ModeTable.__dataclass_fields__}
     start = 0
     for row in rows:
         stop = start + row.variant_count
@@ -473,17 +481,27 @@ class MembraneModel:
         step_size: int = 0,
     ) -> None:
         """One step of ``time_steps[step_size]`` with a normal force [N] pressing each head at
-        ``(r [m], θ [rad])``, shapes (variant_count,)."""
-        modal.step_membrane(
-            self.mode_transition[step_size], self.mode_input[step_size], self.mode_order, self.mode_wavenumber,
-            force, r, theta, state,
+        ``(r [m], θ [rad])``, shapes (variant_count,); ``state`` is updated in place."""
+        wp.launch(
+            modal.step_membrane,
+            dim=state.shape[0],
+            inputs=[self.mode_transition[step_size], self.mode_input[step_size], self.mode_order,
+                    self.mode_wavenumber, force, r, theta],
+            outputs=[state],
+            device=state.device,
         )
 
     def displacement(
         self, state: wp.array2d[wp.vec4], r: wp.array[float], theta: wp.array[float], out: wp.array[float]
     ) -> None:
         """Head displacement along +z [m] at one point ``(r, θ)`` per variant into ``out``, shape (variant_count,)."""
-        modal.evaluate_displacement(self.mode_order, self.mode_wavenumber, state, r, theta, out)
+        wp.launch(
+            modal.evaluate_displacement,
+            dim=state.shape[0],
+            inputs=[self.mode_order, self.mode_wavenumber, state, r, theta],
+            outputs=[out],
+            device=state.device,
+        )
 
 
 def membrane_model(
