@@ -56,7 +56,7 @@ def _synthesize(head, strikes, duration=2.0, **options):
     return audio.synthesize(head, strikes, sample_rate=FS, duration=duration, **options)
 
 
-def _spectrum(signal):
+def amplitude_spectrum(signal):
     """Amplitude spectrum (Hann window, 4× zero padding) and its frequencies [Hz]."""
     size = 4 * signal.size
     return np.fft.rfftfreq(size, 1.0 / FS), np.abs(np.fft.rfft(signal * np.hanning(signal.size), size))
@@ -108,7 +108,7 @@ def test_spectrum_peaks_at_mode_frequencies(device):
     find_peaks = pytest.importorskip("scipy.signal").find_peaks
     head = membrane.Membrane(radius=0.1778, fundamental=200.0, modes=10, decay_time=0.5)
     signal = _synthesize(head, _strikes(40.0, r=EVEN_RADIUS * head.radius))[0]
-    frequency, spectrum = _spectrum(signal)
+    frequency, spectrum = amplitude_spectrum(signal)
     peaks, _ = find_peaks(spectrum)
     strongest = np.sort(frequency[peaks[np.argsort(spectrum[peaks])[-10:]]])
     model = np.sort(head.mode_frequencies()[0])
@@ -124,7 +124,7 @@ def test_timpano_principal_modes_are_nearly_harmonic(device):
     np.testing.assert_allclose(ratios, [1.0, 1.5, 2.0], rtol=FREQUENCY_TOLERANCE)
     assert head.radius == pytest.approx(0.3302)
     signal = _synthesize(head, _strikes(40.0, r=0.25 * head.radius))[0]
-    frequency, spectrum = _spectrum(signal)
+    frequency, spectrum = amplitude_spectrum(signal)
     peak = frequency[np.argmax(spectrum)]
     assert min(abs(peak - f) / f for f in principal.values()) < FREQUENCY_TOLERANCE
 
@@ -141,8 +141,8 @@ def test_centre_strike_excites_no_asymmetric_mode(device):
     only_m0 = _synthesize(axisymmetric, strikes)
     np.testing.assert_allclose(full[0], only_m0[0], rtol=0, atol=1e-6 * np.abs(full[0]).max())
     assert np.abs(full[1] - only_m0[1]).max() > 0.1 * np.abs(full[1]).max()
-    frequency, centre = _spectrum(full[0])
-    _, off_centre = _spectrum(full[1])
+    frequency, centre = amplitude_spectrum(full[0])
+    _, off_centre = amplitude_spectrum(full[1])
     for (m, _), f in zip(head.modes, head.mode_frequencies()[0]):
         if m >= 1:
             assert _amplitude_at(frequency, off_centre, f) > 10.0 * _amplitude_at(frequency, centre, f), (m, f)
@@ -166,8 +166,8 @@ def test_shorter_contact_is_brighter(device):
     impulse = strikes.force_window.sum(axis=1) / FORCE_RATE
     assert impulse[0] == pytest.approx(impulse[1], rel=0.01)
     signal = _synthesize(head, strikes)
-    frequency, short = _spectrum(signal[0])
-    _, long = _spectrum(signal[1])
+    frequency, short = amplitude_spectrum(signal[0])
+    _, long = amplitude_spectrum(signal[1])
     high = frequency > 2.0 * 100.0
 
     def share(spectrum):
@@ -210,7 +210,7 @@ def test_per_variant_sweep_and_membrane_list(device):
         table = membrane.mode_table(heads, 2)
         signal = _synthesize(heads, strikes)
         for v in range(2):
-            frequency, spectrum = _spectrum(signal[v])
+            frequency, spectrum = amplitude_spectrum(signal[v])
             peak = frequency[np.argmax(spectrum)]
             model = table.frequency[v][table.readout[v] > 0]
             assert np.min(np.abs(model - peak) / model) < FREQUENCY_TOLERANCE

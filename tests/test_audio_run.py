@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from test_audio import DECAY_TOLERANCE, FREQUENCY_TOLERANCE, FS, IDEAL_RATIOS, measured_decay_times
+from test_audio import DECAY_TOLERANCE, FREQUENCY_TOLERANCE, FS, IDEAL_RATIOS, amplitude_spectrum, measured_decay_times
 from test_contact import THETA0, pendulum, vertical_head
 from warp_percussion import audio
 from warp_percussion.cli import main
@@ -83,11 +83,6 @@ def struck():
     return result, signal.astype(np.float64)
 
 
-def _spectrum(signal):
-    size = 4 * signal.size
-    return np.fft.rfftfreq(size, 1.0 / FS), np.abs(np.fft.rfft(signal * np.hanning(signal.size), size))
-
-
 def _head():
     return drum_membrane("snare", vertical_head(0.0).radius, **HEAD)
 
@@ -113,7 +108,7 @@ def test_spectrum_peaks_at_mode_frequencies(struck):
     """The ten strongest peaks of an off-centre simulated strike are the modes, the ideal ratios, within 1 %."""
     find_peaks = pytest.importorskip("scipy.signal").find_peaks
     result, signal = struck
-    frequency, spectrum = _spectrum(_after_contact(result, signal, 3))
+    frequency, spectrum = amplitude_spectrum(_after_contact(result, signal, 3))
     peaks, _ = find_peaks(spectrum)
     strongest = np.sort(frequency[peaks[np.argsort(spectrum[peaks])[-10:]]])
     model = np.sort(_head().mode_frequencies()[0])
@@ -152,8 +147,8 @@ def test_stiffer_head_shorter_contact_is_brighter(struck):
     result, signal = struck
     soft, stiff = result.strikes.iloc[1], result.strikes.iloc[3]
     assert stiff["duration"] < 0.6 * soft["duration"]
-    frequency, soft_spectrum = _spectrum(signal[1])
-    _, stiff_spectrum = _spectrum(signal[3])
+    frequency, soft_spectrum = amplitude_spectrum(signal[1])
+    _, stiff_spectrum = amplitude_spectrum(signal[3])
     high = frequency > 2.0 * HEAD["fundamental"]
 
     def share(spectrum):
@@ -210,7 +205,8 @@ def test_cli_run_and_audio_write_wavs(tmp_path, capsys):
     assert main(["--quiet", "run", "basic-stroke", "--out", str(run_dir)]
                 + [x for o in overrides for x in ("-o", o)]) == 0
     first = json.loads((run_dir / "audio" / audio.AUDIO_SUMMARY).read_text())
-    assert first["variants"][0]["strike_count"] >= 1 and first["peak"] <= 1.0
+    assert first["variants"][0]["strike_count"] >= 1
+    assert first["peak"] == pytest.approx(audio.DEFAULT_PEAK, abs=0.5 / 32767.0)  # the batch's own gain
     assert main(["--quiet", "audio", str(run_dir), "--out", str(tmp_path / "a"), "--rate", "32000", "--modes", "4",
                  "--gain", str(first["gain"])]) == 0
     again = json.loads((tmp_path / "a" / audio.AUDIO_SUMMARY).read_text())

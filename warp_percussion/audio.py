@@ -31,7 +31,7 @@ import warp as wp
 from .errors import UserError
 from .files import temporary_sibling
 from .kernels import modal
-from .membrane import Membrane, ModeTable, mode_table, step_coefficients
+from .membrane import TUNING_KEYS, Membrane, ModeTable, mode_table, step_coefficients
 
 SAMPLE_RATE = 48000
 """Default audio rate [Hz]."""
@@ -377,23 +377,12 @@ def render_run(
         Unnormalised signals (:data:`SIGNAL_UNITS`), shape (len(variants), sample_count) with
         ``sample_count = round((sim.duration + tail) · sample_rate)``, float32.
     """
-    settings = result.scenario["audio"]
     variants = _variant_list(result, variants)
-    strikes, _ = run_strikes(result, variants)
-    if membranes is None:
-        membranes = run_membranes(result, variants, **membrane_overrides)
-    elif membrane_overrides:
-        raise UserError("give membranes or membrane overrides, not both")
-    tail = settings["tail"] if tail is None else tail
-    return synthesize(
-        list(membranes),
-        strikes,
-        sample_rate=sample_rate or settings["sample_rate"],
-        duration=float(result.scenario["sim.duration"]) + tail,
-        listener_azimuth=settings["listener_azimuth"] if listener_azimuth is None else listener_azimuth,
-        device=device or result.scenario["sim.device"],
-        thread_count=thread_count,
+    signals, _ = _render_variants(
+        result, variants, _chosen_membranes(result, variants, membranes, membrane_overrides), tail=tail,
+        **_synthesis_options(result, sample_rate, listener_azimuth, device, thread_count),
     )
+    return signals
 
 
 def run_strike_clips(
@@ -413,24 +402,20 @@ def run_strike_clips(
 
     Clips are unnormalised (:data:`SIGNAL_UNITS`, float32), so clips of different batches of a
     sweep compare directly; rim-shot rows are silent. Defaults come from the scenario's
-    ``[audio]`` section (``clip_duration``, ``sample_rate``, ``listener_azimuth``).
+    ``[audio]`` section (``clip_duration``, ``sample_rate``, ``listener_azimuth``); the other
+    arguments are as for :func:`render_run`.
 
     Returns:
         Shape (len(result.strikes), round(clip_duration · sample_rate)), float32.
     """
-    settings = result.scenario["audio"]
     strikes, rows = run_strikes(result)
-    if membranes is None:
-        membranes = run_membranes(result, **membrane_overrides)
-    sample_rate = sample_rate or settings["sample_rate"]
-    clip_duration = clip_duration or settings["clip_duration"]
-    clips = np.zeros((len(result.strikes), _sample_count(clip_duration, sample_rate)), dtype=np.float32)
+    membranes = _chosen_membranes(result, None, membranes, membrane_overrides)
+    options = _synthesis_options(result, sample_rate, listener_azimuth, device, thread_count)
+    clip_duration = clip_duration or result.scenario["audio.clip_duration"]
+    clips = np.zeros((len(result.strikes), _sample_count(clip_duration, options["sample_rate"])), dtype=np.float32)
     if strikes.count:
         clips[rows] = strike_clips(
-            list(membranes), strikes, clip_duration=clip_duration, pre_roll=pre_roll, isolated=isolated,
-            sample_rate=sample_rate,
-            listener_azimuth=settings["listener_azimuth"] if listener_azimuth is None else listener_azimuth,
-            device=device or result.scenario["sim.device"], thread_count=thread_count,
+            membranes, strikes, clip_duration=clip_duration, pre_roll=pre_roll, isolated=isolated, **options
         )
     return clips
 
@@ -466,13 +451,13 @@ def write_run_audio(
         ``strike_count`` and mode table (``modes`` [(m, n)], ``frequency`` [Hz], ``decay_time`` [s]).
     """
     variants = _variant_list(result, variants)
-    overrides = {k: render_options.pop(k) for k in ("fundamental", "tension", "decay_time", "modes")
-                 if k in render_options}
-    membranes = render_options.pop("membranes", None) or run_membranes(result, variants, **overrides)
-    sample_rate = int(render_options.pop("sample_rate", None) or result.scenario["audio.sample_rate"])
-    signals = render_run(result, variants=variants, membranes=membranes, sample_rate=sample_rate, **render_options)
+    overrides = {k: render_options.pop(k) for k in TUNING_KEYS if k in render_options}
+    membranes = _chosen_membranes(result, variants, render_options.pop("membranes", None), overrides)
+    tail = render_options.pop("tail", None)
+    options = _synthesis_options(result, **render_options)
+    sample_rate = int(options["sample_rate"])
+    signals, strikes = _render_variants(result, variants, membranes, tail=tail, **options)
     scaled, gain = normalize(signals, peak=peak, gain=gain)
-    strikes, _ = run_strikes(result, variants)
     counts = np.bincount(strikes.variant, minlength=len(variants))
     entries = []
     for i, (v, head) in enumerate(zip(variants, membranes)):
@@ -513,6 +498,37 @@ def write_run_audio(
     for tmp, final in written:
         os.replace(tmp, final)
     return summary
+
+
+def _synthesis_options(result, sample_rate=None, listener_azimuth=None, device=None, thread_count=None) -> dict:
+    """Keywords of :func:`synthesize` / :func:`strike_clips` for a run's sound: None takes the
+    scenario's ``audio.sample_rate``, ``audio.listener_azimuth`` and ``sim.device``."""
+    settings = result.scenario["audio"]
+    return {
+        "sample_rate": sample_rate or settings["sample_rate"],
+        "listener_azimuth": settings["listener_azimuth"] if listener_azimuth is None else listener_azimuth,
+        "device": device or result.scenario["sim.device"],
+        "thread_count": thread_count,
+    }
+
+
+def _chosen_membranes(result, variants, membranes, overrides: dict) -> list[Membrane]:
+    """The given ``membranes``, or the scenario's heads of ``variants`` retuned by ``overrides``
+    (:data:`~warp_percussion.membrane.TUNING_KEYS`; None keeps the scenario's value)."""
+    if membranes is None:
+        return run_membranes(result, variants, **overrides)
+    if any(value is not None for value in overrides.values()):
+        raise UserError("give membranes or membrane overrides, not both")
+    return list(membranes)
+
+
+def _render_variants(result, variants: list[int], membranes: list[Membrane], *, tail: float | None,
+                     **options) -> tuple[np.ndarray, Strikes]:
+    """:func:`render_run` for resolved variants, membranes and synthesis options; also returns the strikes."""
+    strikes, _ = run_strikes(result, variants)
+    tail = result.scenario["audio.tail"] if tail is None else tail
+    duration = float(result.scenario["sim.duration"]) + tail
+    return synthesize(membranes, strikes, duration=duration, **options), strikes
 
 
 def _variant_list(result, variants: Sequence[int] | None) -> list[int]:
