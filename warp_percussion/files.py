@@ -8,23 +8,23 @@ end; an error or an interrupt leaves the final name untouched and no temporary b
 from __future__ import annotations
 
 import os
-import tempfile
+import secrets
 from pathlib import Path
 
 import numpy as np
 
-_UMASK = os.umask(0)
-os.umask(_UMASK)
-
 
 def temporary_sibling(path) -> Path:
-    """A new empty file next to ``path`` with its suffix, with the usual permissions (mkstemp's
-    are owner-only); the caller renames it over ``path`` or deletes it."""
+    """A new empty file next to ``path`` with its suffix and the usual permissions (0o666 less the
+    umask, unlike mkstemp's owner-only ones); the caller renames it over ``path`` or deletes it."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_UMASK)
-    return Path(tmp)
+    while True:
+        tmp = path.with_name(f".{path.stem}.{secrets.token_hex(6)}{path.suffix}")
+        try:
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:
+            continue
+        return tmp
 
 
 def atomic_write_path(path, write) -> Path:
