@@ -25,8 +25,8 @@ from .errors import UserError
 from .files import atomic_write_path
 from .rundir import select_variants
 from .shapes import (
-    COLORS, body_matrices, character_shapes, marker_radius, playback, playback_at, quat_to_matrix, rotation_to_axis,
-    torus_mesh,
+    COLORS, HEAD_THICKNESS, SHELL_RADIUS_SCALE, body_matrices, character_shapes, marker_radius, playback,
+    playback_at, rim_mesh,
 )
 
 STILL_SUFFIXES = (".png",)
@@ -87,11 +87,7 @@ def render(result, path=None, *, variants=None, time: float | None = None, fps: 
     Raises:
         UserError: Bad suffix, time, fps or selection; no display for a window; no way to render.
     """
-    chosen = variants if isinstance(variants, (list, tuple, range)) else (
-        [0] if variants is None else select_variants(variants, result.variant_count))
-    chosen = [int(v) for v in chosen]
-    if not chosen:
-        raise UserError("no variants selected")
+    chosen = [0] if variants is None else select_variants(variants, result.variant_count)
     suffix = None if path is None else Path(path).suffix.lower()
     if path is not None:
         path = Path(path)
@@ -111,29 +107,32 @@ def render(result, path=None, *, variants=None, time: float | None = None, fps: 
             onsets = result.strikes["time"][result.strikes["variant"].isin(chosen)]
             time = float(onsets.min()) if len(onsets) else float(time_axis[0])
         frames = playback_at(time_axis, [time])
-    scene = _Scene(result, chosen, size, offscreen=path is not None)
+    scene = _Scene(result, chosen, frames, size, offscreen=path is not None)
     if path is None:
-        scene.pose(0, frames)
+        scene.pose(0)
         scene.plotter.show()
         return None
-    if suffix in STILL_SUFFIXES:
-        scene.pose(0, frames)
-        atomic_write_path(path, lambda tmp: scene.plotter.screenshot(tmp))
-    else:
-        atomic_write_path(path, lambda tmp: _write_animation(scene, frames, tmp, suffix))
-    scene.plotter.close()
+    try:
+        if suffix in STILL_SUFFIXES:
+            scene.pose(0)
+            atomic_write_path(path, lambda tmp: scene.plotter.screenshot(tmp))
+        else:
+            atomic_write_path(path, lambda tmp: _write_animation(scene, tmp, suffix))
+    finally:
+        scene.plotter.close()
     return path
 
 
-def _write_animation(scene, frames, tmp: str, suffix: str) -> None:
+def _write_animation(scene, tmp: str, suffix: str) -> None:
     import imageio.v2 as imageio
 
+    frames = scene.frames
     if suffix == ".gif":
         from PIL import Image
 
         images = []
         for k in range(frames.frame_count):
-            scene.pose(k, frames, accumulate_markers=True)
+            scene.pose(k, accumulate_markers=True)
             images.append(Image.fromarray(scene.plotter.screenshot(return_img=True)))
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], loop=0,
                        duration=int(round(1000 / frames.fps)), optimize=False, disposal=1)
@@ -141,7 +140,7 @@ def _write_animation(scene, frames, tmp: str, suffix: str) -> None:
     with imageio.get_writer(tmp, format="FFMPEG", fps=frames.fps, codec="libx264", quality=7,
                             macro_block_size=16, ffmpeg_log_level="error") as writer:
         for k in range(frames.frame_count):
-            scene.pose(k, frames, accumulate_markers=True)
+            scene.pose(k, accumulate_markers=True)
             writer.append_data(scene.plotter.screenshot(return_img=True))
 
 
@@ -157,9 +156,10 @@ def _pyvista(offscreen: bool):
 
 
 class _Scene:
-    """A plotter with one view per variant; :meth:`pose` moves the bodies to a playback frame."""
+    """A plotter with one view per variant; :meth:`pose` moves the bodies to a frame of the
+    :class:`~warp_percussion.shapes.Playback` ``frames``."""
 
-    def __init__(self, result, variants: list[int], size, offscreen: bool):
+    def __init__(self, result, variants: list[int], frames, size, offscreen: bool):
         pv = _pyvista(offscreen)
         columns = max(1, math.ceil(math.sqrt(len(variants))))
         rows = math.ceil(len(variants) / columns)
@@ -172,6 +172,8 @@ class _Scene:
         self.plotter.set_background(BACKGROUND)
         self.result = result
         self.variants = variants
+        self.frames = frames
+        self.poses = []  # per view: body poses at every playback frame, (frame_count, n, 4, 4)
         self.bodies = []  # per view: [(actor, body index)]
         self.markers = []  # per view: [(actor, onset [s])]
         self.labels = []
@@ -183,17 +185,19 @@ class _Scene:
         result, plotter = self.result, self.plotter
         drum = result.drums[v]
         style = {"smooth_shading": True, "ambient": 0.35, "diffuse": 0.65, "specular": 0.1}
-        plotter.add_mesh(pv.Cylinder(center=drum.center - 0.5 * 0.002 * drum.normal, direction=drum.normal,
-                                     radius=drum.radius, height=0.002, resolution=96), color=COLORS["head"], **style)
-        plotter.add_mesh(pv.Cylinder(center=drum.center - (0.002 + 0.5 * drum.shell_depth) * drum.normal,
-                                     direction=drum.normal, radius=0.995 * drum.radius, height=drum.shell_depth,
-                                     resolution=96, capping=False), color=COLORS["shell"], **style)
-        points, quads = torus_mesh(drum.radius + drum.rim_radius, drum.rim_radius)
-        points[:, 2] += drum.rim_height
-        world = points @ drum.frame() + drum.center
+        plotter.add_mesh(pv.Cylinder(center=drum.center - 0.5 * HEAD_THICKNESS * drum.normal, direction=drum.normal,
+                                     radius=drum.radius, height=HEAD_THICKNESS, resolution=96),
+                         color=COLORS["head"], **style)
+        plotter.add_mesh(pv.Cylinder(center=drum.center - (HEAD_THICKNESS + 0.5 * drum.shell_depth) * drum.normal,
+                                     direction=drum.normal, radius=SHELL_RADIUS_SCALE * drum.radius,
+                                     height=drum.shell_depth, resolution=96, capping=False),
+                         color=COLORS["shell"], **style)
+        points, quads = rim_mesh(drum)
         faces = np.hstack([np.full((len(quads), 1), 4), quads]).ravel()
-        plotter.add_mesh(pv.PolyData(world, faces), color=COLORS["rim"], **style)
+        plotter.add_mesh(pv.PolyData(points @ drum.frame() + drum.center, faces), color=COLORS["rim"], **style)
         traj = result.trajectories
+        self.poses.append(body_matrices(self.frames.positions(traj["body_pos"][v], axis=0),
+                                        self.frames.rotations(traj["body_rot"][v], axis=0)))
         bodies = []
         for shape in character_shapes(result.characters[v]):
             mesh = _shape_mesh(pv, shape)
@@ -217,19 +221,15 @@ class _Scene:
         plotter.camera.view_angle = camera.view_angle
         plotter.camera.clipping_range = (0.05, 20.0)
 
-    def pose(self, k: int, frames, *, accumulate_markers: bool = False) -> None:
-        """Move every view to frame ``k`` of the :class:`~warp_percussion.shapes.Playback` ``frames``;
-        with ``accumulate_markers`` only the strikes begun by then (within half a frame) are shown."""
-        traj = self.result.trajectories
-        t = frames.time[k]
+    def pose(self, k: int, *, accumulate_markers: bool = False) -> None:
+        """Move every view to playback frame ``k``; with ``accumulate_markers`` only the strikes
+        begun by then (within half a frame) are shown."""
+        t = self.frames.time[k]
         for view, v in enumerate(self.variants):
-            pos = frames.positions(traj["body_pos"][v], axis=0)[k]
-            rot = frames.rotations(traj["body_rot"][v], axis=0)[k]
-            poses = body_matrices(pos, rot)
             for actor, body in self.bodies[view]:
-                actor.user_matrix = poses[body]
+                actor.user_matrix = self.poses[view][k, body]
             for actor, onset in self.markers[view]:
-                actor.SetVisibility(bool(not accumulate_markers or onset <= t + 0.5 / frames.fps))
+                actor.SetVisibility(bool(not accumulate_markers or onset <= t + 0.5 / self.frames.fps))
             self.labels[view].SetText(2, f"variant {v}   t = {t:.3f} s")
         self.plotter.render()
 
@@ -238,11 +238,10 @@ def _shape_mesh(pv, shape):
     """A pyvista mesh of a :class:`~warp_percussion.shapes.Shape`, in its body frame."""
     if shape.kind == "sphere":
         return pv.Sphere(radius=shape.radius, center=tuple(shape.center), theta_resolution=24, phi_resolution=16)
-    axis = quat_to_matrix(rotation_to_axis(shape.axis)) @ np.array([0.0, 0.0, 1.0])
-    mesh = pv.Cylinder(center=tuple(shape.center), direction=tuple(axis), radius=shape.radius,
+    mesh = pv.Cylinder(center=tuple(shape.center), direction=tuple(shape.axis), radius=shape.radius,
                        height=shape.length, resolution=24)
     if shape.kind == "capsule":
         for end in (-0.5, 0.5):
-            mesh = mesh.merge(pv.Sphere(radius=shape.radius, center=tuple(shape.center + end * shape.length * axis),
+            mesh = mesh.merge(pv.Sphere(radius=shape.radius, center=tuple(shape.center + end * shape.length * shape.axis),
                                         theta_resolution=24, phi_resolution=16))
     return mesh

@@ -58,7 +58,7 @@ def load_run(run_dir):
     Raises:
         UserError: The folder or a file is missing, unreadable or not what a run writes.
     """
-    from .run import RunResult, scenario_character, scenario_drum, variant_scenarios
+    from .run import RunResult, build_variants, variant_scenarios
     from .scenario import scenario_from_settings
 
     folder = Path(run_dir)
@@ -69,10 +69,6 @@ def load_run(run_dir):
     trajectories = _read_trajectories(folder / "trajectories.npz", summary["variants"])
     scenario = scenario_from_settings(summary["settings"], source=str(summary_path),
                                       base_dir=Path(summary.get("source") or folder).parent)
-    character = scenario_character(scenario)
-    if character.dof_count != trajectories["body_pos"].shape[2]:
-        raise UserError(f"{folder / 'trajectories.npz'}: body_pos has {trajectories['body_pos'].shape[2]} bodies but "
-                        f"the saved settings build a character with {character.dof_count}")
     variants = int(summary["variants"])
     metrics = {k: np.asarray(v) for k, v in summary["metrics"].items()}
     strikes = _read_strikes(folder / "strikes.parquet", variants)
@@ -86,17 +82,10 @@ def load_run(run_dir):
                      for v, d in enumerate(summary["variant_settings"])]
     else:
         scenarios = variant_scenarios(scenario) if scenario["variants"] == variants else [scenario] * variants
-    built: dict[str, object] = {}
-
-    def once(key, make):
-        key = json.dumps(key, sort_keys=True, default=str)
-        if key not in built:
-            built[key] = make()
-        return built[key]
-
-    characters = [once(["character", s["character"], s["control.ks"], s["control.kd"]], lambda s=s: scenario_character(s))
-                  for s in scenarios]
-    drums = [once(["drum", s["drum"]], lambda s=s: scenario_drum(s)) for s in scenarios]
+    characters, drums, _, _ = build_variants(scenarios, with_references=False)
+    if characters[0].dof_count != trajectories["body_pos"].shape[2]:
+        raise UserError(f"{folder / 'trajectories.npz'}: body_pos has {trajectories['body_pos'].shape[2]} bodies but "
+                        f"the saved settings build a character with {characters[0].dof_count}")
     return RunResult(
         trajectories=trajectories,
         metrics=metrics,
@@ -182,20 +171,25 @@ def _read_array(path: Path, ndim: int) -> np.ndarray:
 _RANGE = re.compile(r"^(\d+)(?:-(\d+))?$")
 
 
-def select_variants(spec: str | None, count: int) -> list[int]:
+def select_variants(spec, count: int) -> list[int]:
     """Parse a variant selection such as ``"0,3,5-9"``, ``"all"`` or ``"first:8"``.
 
     Args:
-        spec: Comma-separated indices and inclusive ranges ``a-b``, ``all`` or ``first:N``;
-            ``None`` means all.
+        spec: Comma-separated indices and inclusive ranges ``a-b``, ``all`` or ``first:N``, or a
+            sequence of indices; ``None`` means all.
         count: Number of variants in the run.
 
     Returns:
         Variant indices, in the order given, without repeats.
 
     Raises:
-        UserError: Bad syntax, or an index outside ``0 .. count-1``.
+        UserError: Bad syntax, an empty selection, or an index outside ``0 .. count-1``.
     """
+    if spec is not None and not isinstance(spec, str):
+        chosen = list(dict.fromkeys(int(v) for v in spec))
+        if not chosen or not all(0 <= v < count for v in chosen):
+            raise UserError(f"variants {chosen}: expected one or more indices in 0-{count - 1}")
+        return chosen
     if spec is None or spec.strip() == "all":
         return list(range(count))
     text = spec.strip()

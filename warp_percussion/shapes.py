@@ -206,6 +206,20 @@ def torus_mesh(major: float, minor: float, segments: int = 48, sides: int = 8):
     return points, np.stack([a, b, c, d], -1).reshape(-1, 4)
 
 
+HEAD_THICKNESS = 0.002
+"""Thickness [m] of the drawn head disk (just below the head plane)."""
+SHELL_RADIUS_SCALE = 0.995
+"""Radius of the drawn shell over the head's (a little inside it, so the two do not z-fight)."""
+
+
+def rim_mesh(drum):
+    """The drum's rim as a torus mesh in the head frame (see :func:`drum_pose`): points
+    (segments·sides, 3) [m] and quad indices (segments·sides, 4)."""
+    points, quads = torus_mesh(drum.radius + drum.rim_radius, drum.rim_radius)
+    points[:, 2] += drum.rim_height
+    return points, quads
+
+
 def drum_pose(drum) -> np.ndarray:
     """4×4 pose of the drum's head frame (axes u, v, normal; origin the head centre)."""
     out = np.eye(4)

@@ -39,15 +39,14 @@ from .errors import UserError
 from .files import atomic_write_path
 from .rundir import select_variants, variant_parameters
 from .shapes import (
-    COLORS, HAND_NAMES, Playback, body_matrices, character_shapes, drum_pose, marker_radius, playback,
-    quat_conjugate, quat_multiply, quat_to_matrix, rotation_to_axis, strike_frames, torus_mesh,
+    COLORS, HAND_NAMES, HEAD_THICKNESS, SHELL_RADIUS_SCALE, Playback, body_matrices, character_shapes, drum_pose,
+    marker_radius, playback, quat_conjugate, quat_multiply, quat_to_matrix, rim_mesh, rotation_to_axis,
+    strike_frames,
 )
 
 USD_SUFFIXES = (".usda", ".usdc", ".usd")
 GRID_SPACING = 1.5
 """Distance [m] between neighbouring variants of a grid layout."""
-HEAD_THICKNESS = 0.002
-"""Thickness [m] of the head disk (drawn just below the head plane)."""
 PATH_WIDTH = 0.002
 """Width [m] of the tip-path curves."""
 
@@ -104,10 +103,7 @@ def export_usd(result, path, *, variants=None, fps: float | None = None, layout:
         raise UserError(f"layout: expected 'grid' or 'per-variant', got {layout!r}")
     if not path.parent.is_dir():
         raise UserError(f"{str(path)!r}: folder {str(path.parent)!r} does not exist")
-    chosen = variants if isinstance(variants, (list, tuple, range)) else select_variants(variants, result.variant_count)
-    chosen = [int(v) for v in chosen]
-    if not chosen:
-        raise UserError("no variants selected")
+    chosen = select_variants(variants, result.variant_count)
     frames = playback(result.trajectories["time"], fps)
     params = variant_parameters(result)
     names = variant_names(result, params)
@@ -138,9 +134,9 @@ def variant_names(result, params: list[dict] | None = None) -> list[str]:
     ``v0003_stature_1p8_ks_600``."""
     width = max(4, len(str(result.variant_count - 1)))
     names = []
-    for v, params in enumerate(variant_parameters(result) if params is None else params):
+    for v, varying in enumerate(variant_parameters(result) if params is None else params):
         parts = [f"v{v:0{width}d}"]
-        for key, value in list(params.items())[:3]:
+        for key, value in list(varying.items())[:3]:
             text = json.dumps(value) if isinstance(value, (list, dict)) else f"{value:g}" if isinstance(
                 value, float) else str(value)
             parts.append(f"{key.split('.')[-1]}_{text}")
@@ -269,10 +265,11 @@ def _author_drum(stage, prim_path: str, drum) -> None:
     prim = xform.GetPrim()
     prim.SetCustomDataByKey("warp_percussion:preset", drum.name)
     prim.SetCustomDataByKey("warp_percussion:radius", float(drum.radius))
-    for key, thickness, z, role in (("Head", HEAD_THICKNESS, -0.5 * HEAD_THICKNESS, "head"),
-                                    ("Shell", drum.shell_depth, -HEAD_THICKNESS - 0.5 * drum.shell_depth, "shell")):
+    for key, radius, thickness, z, role in (
+            ("Head", drum.radius, HEAD_THICKNESS, -0.5 * HEAD_THICKNESS, "head"),
+            ("Shell", SHELL_RADIUS_SCALE * drum.radius, drum.shell_depth, -HEAD_THICKNESS - 0.5 * drum.shell_depth,
+             "shell")):
         cylinder = UsdGeom.Cylinder.Define(stage, f"{prim_path}/{key}")
-        radius = drum.radius * (1.0 if key == "Head" else 0.995)
         cylinder.CreateRadiusAttr(radius)
         cylinder.CreateHeightAttr(float(thickness))
         cylinder.CreateAxisAttr(UsdGeom.Tokens.z)
@@ -280,8 +277,7 @@ def _author_drum(stage, prim_path: str, drum) -> None:
         cylinder.CreateExtentAttr([-half, half])
         cylinder.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, float(z)))
         _color(cylinder, COLORS[role])
-    points, quads = torus_mesh(drum.radius + drum.rim_radius, drum.rim_radius)
-    points[:, 2] += drum.rim_height
+    points, quads = rim_mesh(drum)
     rim = UsdGeom.Mesh.Define(stage, f"{prim_path}/Rim")
     rim.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
     rim.CreateFaceVertexCountsAttr(Vt.IntArray([4] * len(quads)))
