@@ -1,7 +1,8 @@
 """Time the USD export of a batch: 256 variants × 2 s at 60 fps (issue 4).
 
-Run: ``python benchmarks/bench_usd.py [--variants 256] [--duration 2] [--fps 60] [--skeleton]``.
-Simulates the ``basic-stroke`` scenario once (not timed), then prints, for ``.usdc`` and ``.usda``,
+Run: ``python benchmarks/bench_usd.py [--variants 256] [--duration 2] [--strokes 6] [--fps 60] [--skeleton]``.
+Simulates the ``french-legato`` scenario once (not timed; it strikes the drum, so the strike markers
+are part of the export), then prints, for ``.usdc`` and ``.usda``,
 the best of ``--repeat`` exports in seconds, the number of time samples written and the file size.
 """
 
@@ -24,11 +25,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variants", type=int, default=256)
     parser.add_argument("--duration", type=float, default=2.0, help="simulated time [s]")
+    parser.add_argument("--strokes", type=int, default=6, help="strokes of the performer (6 fit in 2 s)")
     parser.add_argument("--fps", type=float, default=60.0, help="time codes per second")
     parser.add_argument("--skeleton", action="store_true", help="also write the UsdSkel animation")
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    result = run_scenario("basic-stroke", overrides={"variants": args.variants, "sim.duration": args.duration})
+    result = run_scenario("french-legato", overrides={
+        "variants": args.variants, "sim.duration": args.duration, "performer.strokes": args.strokes})
     print(f"{args.variants} variants x {args.duration:g} s at {args.fps:g} fps, {len(result.strikes)} strikes, "
           f"skeleton {args.skeleton}")
     with tempfile.TemporaryDirectory() as folder:

@@ -48,7 +48,8 @@ def forearm_middle(result, v: int, k: int) -> np.ndarray:
 
 def test_still_shows_the_drum_and_the_arm_where_they_are(struck_run, tmp_path):
     """A PNG at t = 0: the head's centre is light (the head), the shell's front is red, the middle
-    of the forearm is blue, a corner is the background, and the image has many colours."""
+    of the forearm is blue, the first strike's marker is yellow, a corner is the background, and
+    the image has many colours."""
     path = render(struck_run, tmp_path / "frame.png", time=0.0, size=(WIDTH, HEIGHT))
     image = np.asarray(Image.open(path).convert("RGB")).astype(float)
     assert image.shape == (HEIGHT, WIDTH, 3)
@@ -65,6 +66,9 @@ def test_still_shows_the_drum_and_the_arm_where_they_are(struck_run, tmp_path):
     assert shell[0] > 1.8 * shell[1] and shell[0] > 1.8 * shell[2], shell
     arm = pixel(image, project(camera, forearm_middle(struck_run, 0, 0)))
     assert arm[2] > 1.4 * arm[0] and arm[2] > 60, arm
+    strike = struck_run.strikes[struck_run.strikes["variant"] == 0].iloc[0]
+    marker = pixel(image, project(camera, strike[["world_x", "world_y", "world_z"]].to_numpy(float)))
+    assert marker[0] > 150 and marker[1] > 0.6 * marker[0] and marker[2] < 0.4 * marker[0], marker
     assert np.allclose(image[2, WIDTH - 3], 255 * np.array(BACKGROUND), atol=3)
 
 
@@ -82,15 +86,20 @@ def test_grid_view_shows_each_variant(struck_run, tmp_path):
 
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
 def test_animation_has_the_expected_frames(struck_run, tmp_path, suffix):
-    """At 10 fps a 0.5 s run gives 6 frames; the arm moves between the first and the middle one."""
+    """At 10 fps a 1 s run gives 11 frames; the picture changes between the first frame (stick
+    raised) and the frame where the recorded tip is lowest (at a strike)."""
     import imageio.v3 as iio
 
     path = render(struck_run, tmp_path / f"stroke{suffix}", fps=10.0, size=(320, 240))
     frames = [np.asarray(f)[..., :3].astype(float) for f in iio.imiter(path)]
     duration = struck_run.trajectories["time"][-1]
-    assert len(frames) == int(np.floor(duration * 10.0 + 1e-6)) + 1 == 6
+    assert len(frames) == int(np.floor(duration * 10.0 + 1e-6)) + 1 == 11
     assert frames[0].shape[:2] == (240, 320)
-    assert np.abs(frames[3] - frames[0]).mean() > 0.5
+    step = int(round(struck_run.info["record_rate"] / 10.0))
+    tip_height = struck_run.trajectories["tip"][0, ::step, 0, 2]  # at the 10 fps frames
+    low = int(np.argmin(tip_height))
+    assert tip_height[0] - tip_height[low] > 0.1
+    assert np.abs(frames[low] - frames[0]).mean() > 0.5
 
 
 def test_cli_render_errors_exit_2(struck_run, tmp_path, capsys):

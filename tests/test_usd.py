@@ -179,8 +179,13 @@ def test_run_folder_round_trip_and_errors(struck_run, tmp_path):
 
 
 def test_select_variants():
-    """Selections: lists and ranges in the order given, all, first:N; bad ones say what is expected."""
+    """Selections: lists and ranges in the order given, all, first:N, sequences of indices; bad ones
+    say what is expected."""
     assert select_variants("0,3,5-7,3", 10) == [0, 3, 5, 6, 7]
+    assert select_variants((4, 1, 4), 10) == [4, 1]
+    for bad in ([], [10], [-1]):
+        with pytest.raises(UserError, match=r"variants \[.*expected one or more indices in 0-9"):
+            select_variants(bad, 10)
     assert select_variants("all", 3) == [0, 1, 2]
     assert select_variants("first:8", 3) == [0, 1, 2]
     assert select_variants(None, 2) == [0, 1]

@@ -411,23 +411,34 @@ class Scenario:
 
     def with_overrides(self, overrides: dict) -> Scenario:
         """A copy with ``{"key.path": value}`` applied and validated again (the file is not re-read)."""
-        data = copy.deepcopy(self.data)
-        for key, value in overrides.items():
-            _set_path(data, key, value, self.source)
-        where = _namer(self.source, "", set(overrides))
-        data = _validate(data, SCHEMA, where)
-        _check_files(data, SCHEMA, self.base_dir, where)
-        return Scenario(data=data, source=self.source, base_dir=self.base_dir, text=self.text)
+        return _overridden(copy.deepcopy(self.data), list(overrides.items()), self.source, self.text, self.base_dir)
 
     @property
     def name(self) -> str:
         return self.data["name"] or Path(self.source).stem
 
 
+def _overridden(data: dict, overrides: list[tuple[str, object]], source: str, text: str, base_dir: Path) -> Scenario:
+    """The scenario of parsed ``data`` (changed in place) with ``overrides`` applied, validated and
+    its files checked; errors name ``source`` (with ``text``'s line numbers) or the override."""
+    for key, value in overrides:
+        _set_path(data, key, value, source)
+    where = _namer(source, text, {key for key, _ in overrides})
+    data = _validate(data, SCHEMA, where)
+    _check_files(data, SCHEMA, base_dir, where)
+    return Scenario(data=data, source=source, base_dir=base_dir, text=text)
+
+
+def bundled_files(folder: str = "") -> dict[str, Path]:
+    """Bundled names → TOML files of the package's ``scenarios/`` (or its sub-``folder``)."""
+    root = resources.files("warp_percussion.scenarios")
+    root = root / folder if folder else root
+    return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
+
+
 def bundled_scenarios() -> dict[str, Path]:
     """Bundled scenario names → files."""
-    root = resources.files("warp_percussion.scenarios")
-    return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
+    return bundled_files()
 
 
 def find_bundled_or_file(name_or_path, bundled: dict[str, Path], what: str) -> Path:
@@ -453,19 +464,12 @@ def load_scenario(name_or_path, overrides: dict | list | None = None) -> Scenari
         overrides: ``{"sim.dt": 5e-4}`` or a list of ``"key.path=value"`` strings.
     """
     path = find_bundled_or_file(name_or_path, bundled_scenarios(), "scenario")
-    source = str(path)
-    text = path.read_text()
-    data = parse_toml(text, source)
+    source, text = str(path), path.read_text()
     if isinstance(overrides, dict):
-        overrides = [(k, v) for k, v in overrides.items()]
+        overrides = list(overrides.items())
     else:
         overrides = [parse_override(o) if isinstance(o, str) else o for o in (overrides or [])]
-    for key, value in overrides:
-        _set_path(data, key, value, source)
-    where = _namer(source, text, {key for key, _ in overrides})
-    data = _validate(data, SCHEMA, where)
-    _check_files(data, SCHEMA, path.parent, where)
-    return Scenario(data=data, source=source, base_dir=path.parent, text=text)
+    return _overridden(parse_toml(text, source), overrides, source, text, path.parent)
 
 
 def parse_toml(text: str, source: str) -> dict:

@@ -29,14 +29,23 @@ from __future__ import annotations
 
 import difflib
 import math
-from dataclasses import dataclass, field
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
 from .errors import UserError
-from .scenario import Scenario, bundled_scenarios, find_bundled_or_file, load_scenario, lookup_field, parse_toml
+from .scenario import (
+    Scenario,
+    bundled_files,
+    bundled_scenarios,
+    find_bundled_or_file,
+    load_scenario,
+    lookup_field,
+    parse_toml,
+)
 
 METHODS = ("grid", "zip", "random", "latin")
 SPEC_KEYS = ("values", "choices", "low", "high", "log", "count")
@@ -64,10 +73,6 @@ class Axis:
     low: float | None = None
     high: float | None = None
     log: bool = False
-
-    @property
-    def is_range(self) -> bool:
-        return self.values is None
 
     def at(self, unit: float):
         """The axis value at ``unit`` ∈ [0, 1): a point of the range, or a choice."""
@@ -103,8 +108,6 @@ class Sweep:
     variant_count: int
     batch_size: int | None = None
     fixed: dict = field(default_factory=dict)
-    _strata: np.ndarray | None = field(default=None, repr=False)
-    """Latin hypercube: stratum of each variant on each axis, int32 (axis_count, variant_count)."""
 
     @property
     def parameter_names(self) -> list[str]:
@@ -113,8 +116,14 @@ class Sweep:
 
     def with_seed(self, seed: int) -> Sweep:
         """The same sweep with another seed (``--seed`` on the command line)."""
-        return _finish(Sweep(self.source, self.text, self.base, self.method, self.axes, seed, self.variant_count,
-                             self.batch_size, self.fixed))
+        return replace(self, seed=seed)
+
+    @cached_property
+    def _strata(self) -> np.ndarray:
+        """Latin hypercube: stratum of each variant on each axis, int32 (axis_count, variant_count);
+        one seeded permutation per axis."""
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(2**32 - 1,)))
+        return np.stack([rng.permutation(self.variant_count).astype(np.int32) for _ in self.axes])
 
     def variant(self, index: int) -> dict:
         """Overrides of variant ``index``: ``{axis path: value, ..., "seed": derived seed}``."""
@@ -156,10 +165,7 @@ def expand(sweep: Sweep, start: int = 0, stop: int | None = None) -> Iterator[tu
 
 def bundled_sweeps() -> dict[str, Path]:
     """Bundled sweep names → files (``scenarios/sweeps/*.toml``)."""
-    from importlib import resources
-
-    root = resources.files("warp_percussion.scenarios") / "sweeps"
-    return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
+    return bundled_files("sweeps")
 
 
 def sweep_description(path) -> str:
@@ -193,7 +199,7 @@ def load_sweep(name_or_path, *, seed: int | None = None) -> Sweep:
         raise UserError(f"{source}: 'sweep.scenario': expected a bundled scenario name or a path, found nothing")
     base_name = _get(head, "scenario", str, None, source)
     base_path = path.parent / base_name
-    fixed = {k: v for k, v in _flatten(data.get("set", {})).items()}
+    fixed = _flatten(data.get("set", {}))
     try:
         base = load_scenario(base_path if base_path.is_file() or base_name not in bundled_scenarios() else base_name,
                              fixed)
@@ -223,16 +229,8 @@ def load_sweep(name_or_path, *, seed: int | None = None) -> Sweep:
     batch_size = _get(head, "batch_size", int, None, source)
     if batch_size is not None and batch_size < 1:
         raise UserError(f"{source}: 'sweep.batch_size': expected an integer >= 1, found {batch_size}")
-    sweep = _finish(Sweep(source, text, base, method, axes, sweep_seed, count, batch_size, fixed))
+    sweep = Sweep(source, text, base, method, axes, sweep_seed, count, batch_size, fixed)
     _check_params(sweep)
-    return sweep
-
-
-def _finish(sweep: Sweep) -> Sweep:
-    """Draw the Latin hypercube strata (one permutation per axis, int32), which depend on the seed."""
-    if sweep.method == "latin":
-        rng = np.random.default_rng(np.random.SeedSequence(sweep.seed, spawn_key=(2**32 - 1,)))
-        sweep._strata = np.stack([rng.permutation(sweep.variant_count).astype(np.int32) for _ in sweep.axes])
     return sweep
 
 
