@@ -75,9 +75,9 @@ def build_manifest(sweep: Sweep, batch_size: int) -> dict:
     base = sweep.base
     shard_count = -(-sweep.variant_count // batch_size)
     outputs = base["outputs"]
-    kinds = ["strikes", "variants"] * 1 + (["trajectories"] if outputs["trajectories"] else []) + (
-        ["forces"] if outputs["force_windows"] else []) + (["audio"] if outputs["strike_audio"] else [])
-    kinds = [k for k in kinds if k != "strikes" or outputs["strikes"]]
+    written = {"strikes": outputs["strikes"], "variants": True, "trajectories": outputs["trajectories"],
+               "forces": outputs["force_windows"], "audio": outputs["strike_audio"]}
+    kinds = [kind for kind, on in written.items() if on]
     parameters = {a.path: _dtype_name(a) for a in sweep.axes} | {"seed": "int64"}
     versions = {name: _version(name) for name in ("warp-percussion", "warp-lang", "numpy", "pandas", "pyarrow")}
     return {
@@ -170,19 +170,19 @@ def run_sweep(
     _preflight(sweep)
     manifest_path = out / MANIFEST
     old_manifest = None
+    if batch_size is not None and batch_size < 1:
+        raise UserError(f"--batch-size: expected an integer >= 1, found {batch_size}")
     if resume and manifest_path.is_file():
-        old = old_manifest = json.loads(manifest_path.read_text())
-        batch_size = batch_size or old.get("batch_size")
-        _check_same_dataset(old, build_manifest(sweep, batch_size), out)
-        manifest = old  # kept as the first run wrote it
+        old_manifest = json.loads(manifest_path.read_text())
+        batch_size = batch_size or old_manifest.get("batch_size")
+        _check_same_dataset(old_manifest, build_manifest(sweep, batch_size), out)
+        manifest = old_manifest  # kept as the first run wrote it
     else:
         if out.exists() and (not out.is_dir() or any(out.iterdir())):
             raise UserError(f"{out}: exists and is not an empty folder; pass --resume to finish an interrupted "
                             "run of this sweep there, or choose a new folder")
         batch_size = batch_size or sweep.batch_size or default_batch_size(sweep, local_device)
         manifest = build_manifest(sweep, batch_size)
-    if batch_size < 1:
-        raise UserError(f"--batch-size: expected an integer >= 1, found {batch_size}")
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     for stale in out.glob(".*.tmp"):  # temporary files of a killed run
@@ -225,8 +225,7 @@ def _preflight(sweep: Sweep) -> None:
     from .run import scenario_character, scenario_drum, scenario_reference
 
     scenario = sweep.scenario(0)
-    scenario_reference(scenario, scenario_character(scenario))
-    scenario_drum(scenario)
+    scenario_reference(scenario, scenario_character(scenario), scenario_drum(scenario))
     outputs = sweep.base["outputs"]
     if outputs["trajectories"] and any(a.path == "sim.duration" for a in sweep.axes):
         raise UserError(f"{sweep.source}: 'axes.sim.duration': trajectories need one time grid; set "
@@ -313,25 +312,27 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple
     if outputs["strikes"]:
         files["strikes"] = _parquet_bytes(_typed(strike_table.iloc[strike_order], sweep))
     if outputs["force_windows"]:
-        width = max((f.shape[1] for f in forces), default=0)
-        stacked = np.concatenate([np.pad(f, ((0, 0), (0, width - f.shape[1]))) for f in forces])
-        files["forces"] = _npy_bytes(stacked[strike_order])
+        files["forces"] = _npy_bytes(_pad_concat(forces)[strike_order])
     if outputs["trajectories"]:
         files["trajectories"] = _npz_bytes(_merge_trajectories(trajectories, sweep))
     if outputs["strike_audio"]:
-        width = max(c.shape[1] for c in clips)
-        files["audio"] = _npy_bytes(np.concatenate([np.pad(c, ((0, 0), (0, width - c.shape[1]))) for c in clips])
-                                    [strike_order])
+        files["audio"] = _npy_bytes(_pad_concat(clips)[strike_order])
     files["_strike_count"] = len(strike_table)
     return index, files
+
+
+def _pad_concat(parts: list[np.ndarray]) -> np.ndarray:
+    """Row blocks (rows, width_k) stacked into (sum of rows, max width), each zero-padded on the right."""
+    width = max(p.shape[1] for p in parts)
+    return np.concatenate([np.pad(p, ((0, 0), (0, width - p.shape[1]))) for p in parts])
 
 
 def _typed(table, sweep: Sweep):
     """Parameter columns with the dtype the manifest names, whatever values this shard happened to hold."""
     table = table.reset_index(drop=True)
     for axis in sweep.axes:
-        table[axis.path] = table[axis.path].astype({"float64": "float64", "int64": "int64", "bool": "bool",
-                                                    "string": "str"}[_dtype_name(axis)])
+        dtype = _dtype_name(axis)
+        table[axis.path] = table[axis.path].astype("str" if dtype == "string" else dtype)
     table["seed"] = table["seed"].astype("int64")
     return table
 
@@ -476,14 +477,9 @@ def load_dataset(path, arrays: bool = False):
     if not arrays:
         return table
     out = {}
-    if manifest["schema"]["forces"] is not None:
-        parts = [np.load(path / shard_files(s["index"])["forces"]) for s in shards]
-        width = max(p.shape[1] for p in parts)
-        out["forces"] = np.concatenate([np.pad(p, ((0, 0), (0, width - p.shape[1]))) for p in parts])
-    if manifest["schema"].get("audio") is not None:
-        parts = [np.load(path / shard_files(s["index"])["audio"]) for s in shards]
-        width = max(p.shape[1] for p in parts)
-        out["audio"] = np.concatenate([np.pad(p, ((0, 0), (0, width - p.shape[1]))) for p in parts])
+    for kind in ("forces", "audio"):
+        if manifest["schema"].get(kind) is not None:
+            out[kind] = _pad_concat([np.load(path / shard_files(s["index"])[kind]) for s in shards])
     if manifest["schema"]["trajectories"] is not None:
         parts = [np.load(path / shard_files(s["index"])["trajectories"]) for s in shards]
         out["time"] = parts[0]["time"]
