@@ -1,7 +1,9 @@
 """Peak memory of a sweep for N and 10·N variants: it must stay flat, since shards stream to disk.
 
-Each size runs in its own process (``ru_maxrss`` is a process high-water mark), with one fixed
-batch size, so both runs hold one shard at a time and only the number of shards differs.
+The bundled ``gains`` sweep (Latin hypercube), resized to N variants, shortened to ``--duration`` and
+writing trajectories at 50 Hz. Each size runs in its own process (``ru_maxrss`` is a process
+high-water mark), with one fixed batch size, so both runs hold one shard at a time and only the
+number of shards differs.
 
     .venv/bin/python benchmarks/bench_sweep_memory.py [--variants 200] [--batch-size 100] [--duration 0.3]
 """
@@ -15,31 +17,19 @@ import sys
 import tempfile
 from pathlib import Path
 
-SWEEP = """[sweep]
-scenario = "basic-stroke"
-method = "latin"
-samples = {samples}
-seed = 3
-
-[set]
-"sim.duration" = {duration}
-"drum.center" = [0.66, 0.03, 1.27]
-"outputs.trajectory_rate" = 50.0
-
-[axes]
-"control.ks" = {{ low = 20.0, high = 200.0, log = true }}
-"control.ik_gain" = {{ low = 0.5, high = 1.0 }}
-"drum.params.head_stiffness" = {{ low = 5e4, high = 5e5, log = true }}
-"""
-
 CHILD = """
 import json, resource, sys, time
+from dataclasses import replace
 import warp as wp
 wp.config.quiet = True
 from warp_percussion.dataset import run_sweep
 from warp_percussion.sweep import load_sweep
+samples, out, batch_size, duration = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
+sweep = load_sweep("gains")
+sweep = replace(sweep, variant_count=samples, base=sweep.base.with_overrides(
+    {"sim.duration": duration, "outputs.trajectories": True, "outputs.trajectory_rate": 50.0}))
 start = time.perf_counter()
-summary = run_sweep(load_sweep(sys.argv[1]), sys.argv[2], batch_size=int(sys.argv[3]))
+summary = run_sweep(sweep, out, batch_size=batch_size)
 print(json.dumps({"peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "wall_s": time.perf_counter() - start, "strikes": summary["strike_count"],
                   "shards": summary["shard_count"]}))
@@ -47,10 +37,8 @@ print(json.dumps({"peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_ma
 
 
 def measure(samples: int, batch_size: int, duration: float, folder: Path) -> dict:
-    sweep = folder / f"sweep-{samples}.toml"
-    sweep.write_text(SWEEP.format(samples=samples, duration=duration))
-    out = subprocess.run([sys.executable, "-c", CHILD, str(sweep), str(folder / f"data-{samples}"), str(batch_size)],
-                         check=True, capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-c", CHILD, str(samples), str(folder / f"data-{samples}"), str(batch_size),
+                          str(duration)], check=True, capture_output=True, text=True)
     return {"variants": samples, **json.loads(out.stdout.strip().splitlines()[-1])}
 
 

@@ -89,8 +89,11 @@ def test_a_hundred_thousand_variants_expand_lazily(tmp_path):
     assert peak < 8 * 2**20, f"expansion held {peak / 2**20:.1f} MiB"
 
 
-@pytest.mark.parametrize("bundled", ["gains"])
-def test_bundled_sweep_loads_by_name(bundled):
-    """The bundled sweeps load by name (package data) and validate."""
+@pytest.mark.parametrize("bundled, base, method", [("gains", "basic-stroke", "latin"),
+                                                   ("strikes", "french-legato", "random")])
+def test_bundled_sweep_loads_by_name(bundled, base, method):
+    """Each bundled sweep loads by name (package data), on its base scenario, with its [set] applied."""
     s = load_sweep(bundled)
-    assert s.variant_count == 256 and s.base["outputs.trajectories"] is False
+    assert (s.base.name, s.method, s.variant_count) == (base, method, 256)
+    assert s.base["outputs.trajectories"] is False and s.base["sim.duration"] == s.fixed["sim.duration"]
+    assert set(s.variant(255)) == set(s.parameter_names) == {a.path for a in s.axes} | {"seed"}
