@@ -245,14 +245,7 @@ def cmd_import_mocap(args) -> int:
           f"{reference.hand_count} hand(s), retargeted to {character.name!r}; joint angles miss the tip path by "
           f"at most {1e3 * reference.meta['ik_max_error']:.2f} mm")
     print(report.describe())
-    out = Path(args.out)
-    tmp = out.with_name(f".{out.name}.tmp.npz")
-    try:
-        save_reference(reference, tmp)
-        tmp.replace(out)
-    finally:
-        tmp.unlink(missing_ok=True)
-    print(f"wrote {out}")
+    print(f"wrote {save_reference(reference, args.out)}")
     return 0
 
 

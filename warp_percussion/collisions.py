@@ -9,11 +9,14 @@ radii. Consecutive colliding frames of one pair form one episode.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from .mocap.cleaning import true_runs
+
+if TYPE_CHECKING:  # pandas is imported where a table is built (it is slow to import)
+    import pandas as pd
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,8 @@ def find_stick_collisions(time: np.ndarray, tip: np.ndarray, butt: np.ndarray, r
                                  float(distance[v, k]), float(time[k])))
     columns = ["variant", "hand_a", "hand_b", "first_frame", "last_frame", "start_time", "end_time",
                "min_distance", "time_of_min"]
+    import pandas as pd
+
     events = pd.DataFrame(rows, columns=columns).sort_values(["variant", "start_time"], ignore_index=True)
     count = np.bincount(events["variant"].to_numpy(dtype=np.int64), minlength=variants)
     return StickCollisions(events=events, count=count)

@@ -173,9 +173,9 @@ def smooth_stroke(
     )
 
 
-def save_reference(reference: Reference, path) -> None:
+def save_reference(reference: Reference, path) -> Path:
     """Write ``reference`` as an ``.npz`` that :func:`load_reference` reads back (whole or not at all;
-    like :func:`numpy.savez`, ``.npz`` is appended to a path without it)."""
+    like :func:`numpy.savez`, ``.npz`` is appended to a path without it); returns the path written."""
     s = reference.strikes
     arrays = {
         "rate": np.array(reference.rate),
@@ -193,7 +193,7 @@ def save_reference(reference: Reference, path) -> None:
     path = Path(path)
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
-    atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
+    return atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
 
 
 def load_reference(path) -> Reference:

@@ -14,7 +14,7 @@ from .character import Character, load_character
 from .drum import Drum, load_drum
 from .errors import UserError
 from .files import atomic_write, json_default
-from .membrane import Membrane, drum_membrane, membrane_model
+from .membrane import TUNING_KEYS, Membrane, drum_membrane, membrane_model
 from .reference import Reference, load_reference, smooth_stroke
 from .scenario import Scenario, load_scenario
 from .simulator import SimOptions, SimOutput, Simulator
@@ -149,7 +149,7 @@ def scenario_membrane(scenario: Scenario, drum: Drum, **overrides) -> Membrane:
     at its radius, tuned by ``[drum]`` ``fundamental`` | ``tension``, ``decay_time``, ``modes``;
     ``overrides`` (same names, None = keep) take precedence."""
     d = scenario["drum"]
-    keys = {k: d[k] for k in ("fundamental", "tension", "decay_time", "modes")}
+    keys = {k: d[k] for k in TUNING_KEYS}
     for key, value in overrides.items():
         if value is not None:
             if key in ("fundamental", "tension"):

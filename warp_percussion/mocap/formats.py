@@ -16,13 +16,16 @@ import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from ..errors import UserError
 from ..files import atomic_write, atomic_write_path
 from .cleaning import axes_matrix, check_units, fill_gaps, unit_scale
+
+if TYPE_CHECKING:  # pandas is imported where a table is built (it is slow to import)
+    import pandas as pd
 
 Frames = tuple[int, int | None]
 
@@ -514,6 +517,8 @@ def write_c3d(
 
 def _numeric_columns(table: pd.DataFrame, names: Sequence[str], first_line: int, source: str) -> np.ndarray:
     """The named columns as floats, shape (rows, len(names)); empty cells are NaN, text is an error."""
+    import pandas as pd
+
     out = np.empty((len(table), len(names)))
     for k, name in enumerate(names):
         _lookup(source, "column", name, [str(c) for c in table.columns])
@@ -600,6 +605,8 @@ def read_csv(
             f"angles) or 7 (a rigid body with a quaternion x, y, z, w), all of one kind; got widths {sorted(widths)}"
         )
     (width,) = widths
+    import pandas as pd
+
     try:
         table = pd.read_csv(path, skiprows=skip_rows, sep=delimiter, dtype=str)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
@@ -680,6 +687,8 @@ def write_csv(
             block.append(np.rad2deg(angles) if degrees else angles)
         frame.update(zip(cols, np.concatenate(block, axis=1).T))
         columns[name] = tuple(cols)
+    import pandas as pd
+
     table = pd.DataFrame(frame)
     atomic_write_path(path, lambda tmp: table.to_csv(tmp, index=False, float_format="%.9g"))
     return columns
