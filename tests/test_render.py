@@ -8,7 +8,7 @@ import pytest
 from warp_percussion import plots
 from warp_percussion.cli import main
 from warp_percussion.render import BACKGROUND, camera_for, render
-from warp_percussion.shapes import quat_to_matrix
+from warp_percussion.rotations import quat_to_matrix
 
 pytest.importorskip("pyvista")
 Image = pytest.importorskip("PIL.Image")

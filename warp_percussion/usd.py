@@ -37,10 +37,21 @@ import numpy as np
 
 from .errors import UserError
 from .files import atomic_write_path
+from .rotations import quat_conjugate, quat_multiply, quat_to_matrix
 from .rundir import select_variants, variant_parameters
 from .shapes import (
-    COLORS, HAND_NAMES, HEAD_THICKNESS, SHELL_RADIUS_SCALE, Playback, body_matrices, character_shapes, drum_pose,
-    marker_radius, playback, quat_conjugate, quat_multiply, quat_to_matrix, rim_mesh, rotation_to_axis,
+    COLORS,
+    HAND_NAMES,
+    HEAD_THICKNESS,
+    SHELL_RADIUS_SCALE,
+    Playback,
+    body_matrices,
+    character_shapes,
+    drum_pose,
+    marker_radius,
+    playback,
+    rim_mesh,
+    rotation_to_axis,
     strike_frames,
 )
 

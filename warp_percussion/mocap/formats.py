@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import UserError
 from ..files import atomic_write, atomic_write_path
+from ..rotations import quat_to_matrix
 from .cleaning import axes_matrix, check_units, fill_gaps, unit_scale
 
 if TYPE_CHECKING:  # pandas is imported where a table is built (it is slow to import)
@@ -224,20 +225,6 @@ def matrix_to_euler(rotation: np.ndarray, order: str = "XYZ") -> np.ndarray:
     first = np.arctan2(-sign * r[..., j, k], r[..., k, k])
     last = np.arctan2(-sign * r[..., i, j], r[..., i, i])
     return np.stack((first, middle, last), axis=-1)
-
-
-def _quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices from quaternions (x, y, z, w), shape (..., 4) -> (..., 3, 3); normalises them."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.stack(
-        (
-            np.stack((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)), axis=-1),
-            np.stack((2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)), axis=-1),
-            np.stack((2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)), axis=-1),
-        ),
-        axis=-2,
-    )
 
 
 def _nearest_rotation(m: np.ndarray) -> np.ndarray:
@@ -636,7 +623,7 @@ def read_csv(
         if width == 6:
             rotation = euler_to_matrix(np.deg2rad(angles) if degrees else angles, rotation_order)
         else:
-            rotation = _quaternion_to_matrix(angles)
+            rotation = quat_to_matrix(angles)
         tracks = np.concatenate((translation, (c @ rotation @ c.T).reshape(grid.shape[:2] + (9,))), axis=2)
     if max_gap is not None:
         labels = [f"{name!r} (columns {', '.join(columns[name])})" for name in names]
