@@ -119,7 +119,7 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
         ik_nullspace_reference: wp.array[float],
         gravity_compensation: wp.array[float],
         # Reference:
-        ref_rate: float,
+        ref_rate: wp.array[float],
         ref_frame_count: wp.array[int],
         ref_index: wp.array[int],
         ref_q: wp.array3d[float],
@@ -164,6 +164,7 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
         v = wp.tid() + variant_offset
         r = ref_index[v]
         frame_count = ref_frame_count[r]
+        rate = ref_rate[r]
         q = vec_n()
         qd = vec_n()
         q_rest = vec_n()
@@ -185,7 +186,7 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
             sub = int(0)
             while sub < sub_count:
                 time = float(step) * dt + float(sub) * sub_dt
-                i0, blend = reference_frame(time, ref_rate, frame_count)
+                i0, blend = reference_frame(time, rate, frame_count)
                 q_ref = vec_n()
                 for i in range(wp.static(n)):
                     q_ref[i] = (1.0 - blend) * ref_q[r, i0, i] + blend * ref_q[r, i0 + 1, i]

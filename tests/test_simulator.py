@@ -74,3 +74,31 @@ def test_diverged_variant_is_flagged_frozen_and_others_unchanged():
         assert np.array_equal(mixed.recording[key][[0, 2]], clean.recording[key][[0, 2]])
     frozen = mixed.recording["q"][1]
     assert np.array_equal(frozen[-1], frozen[-2])
+
+
+def test_references_at_different_capture_rates_share_a_batch():
+    """A 200 Hz and a 250 Hz performer reference run in one batch exactly as each does alone (the
+    reference bank keeps one rate per reference)."""
+    from warp_percussion.run import run_scenarios
+    from warp_percussion.scenario import load_scenario
+
+    short = {"variants": 1, "sim.duration": 1.0, "performer.strokes": 2}
+    scenarios = [load_scenario("french-legato", {**short, "reference.rate": rate}) for rate in (250.0, 200.0)]
+    together = run_scenarios(scenarios)
+    assert [r.rate for r in together.references] == [250.0, 200.0]
+    for v, s in enumerate(scenarios):
+        alone = run_scenarios([s])
+        np.testing.assert_array_equal(together.trajectories["tip"][v], alone.trajectories["tip"][0])
+        assert len(alone.strikes) == 2
+
+
+def test_batch_groups_split_only_what_cannot_share_a_kernel():
+    """Scenarios split by joint tree (a character without the grip fulcrum) and by SHARED_KEYS
+    (the control mode), and stay together otherwise, in order."""
+    from warp_percussion.run import batch_groups
+    from warp_percussion.scenario import load_scenario
+
+    base = load_scenario("basic-stroke")
+    scenarios = [base, base.with_overrides({"character.params": {"fulcrum": False}}),
+                 base.with_overrides({"character.stature": 1.6}), base.with_overrides({"control.mode": "joint"})]
+    assert batch_groups(scenarios) == [[0, 2], [1], [3]]

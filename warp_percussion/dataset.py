@@ -38,9 +38,6 @@ log = logging.getLogger("warp_percussion")
 FORMAT = "warp-percussion-dataset"
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
-GROUP_KEYS = ("character.preset", "reference.kind", "reference.rate")
-"""Scenario keys, beyond :data:`warp_percussion.run.SHARED_KEYS`, that split a shard into separate
-batches (they change the kernel's topology or the reference bank's clock)."""
 CPU_BATCH_BYTES = 256 * 2**20
 """Host memory one CPU batch's recording may take [bytes]; sizes the default batch."""
 CUDA_BATCH_BYTES = 2 * 2**30
@@ -268,24 +265,20 @@ def _write_shard(out: Path, index: int, files: dict) -> None:
 def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple[int, dict]:
     """Run shard ``index`` and serialise it: ``(index, {kind: bytes, "_strike_count": n})``.
 
-    Variants that must share a kernel (:data:`warp_percussion.run.SHARED_KEYS`,
-    :data:`GROUP_KEYS`) run as one batch each; the tables come out ordered by variant index.
+    Variants that can share a kernel (:func:`warp_percussion.run.batch_groups`) run as one batch
+    each; the tables come out ordered by variant index.
     """
     import pandas as pd
 
     from .audio import run_strike_clips
-    from .run import SHARED_KEYS, run_scenarios
+    from .run import batch_groups, run_scenarios
 
     lo, hi = index * batch_size, min((index + 1) * batch_size, sweep.variant_count)
     params = [sweep.variant(i) for i in range(lo, hi)]
     scenarios = [sweep.base.with_overrides(p) for p in params]
-    groups: dict[str, list[int]] = {}
-    for local, s in enumerate(scenarios):
-        key = json.dumps([s[k] for k in SHARED_KEYS + GROUP_KEYS], default=str)
-        groups.setdefault(key, []).append(local)
     outputs = sweep.base["outputs"]
     strikes, forces, variants, trajectories, clips = [], [], [], [], []
-    for members in groups.values():
+    for members in batch_groups(scenarios):
         result = run_scenarios([scenarios[i] for i in members], device=device)
         global_index = np.asarray(members, np.int64) + lo
         table = result.strikes.copy()

@@ -260,12 +260,12 @@ def _reference_key(scenario: Scenario) -> str:
     return json.dumps({k: v for k, v in scenario.data.items() if k not in exclude}, sort_keys=True, default=str)
 
 
-def build_variants(scenarios: list[Scenario], *, with_references: bool = True):
-    """Each scenario's character, drum and (optionally) reference, each distinct one built once.
+def build_variants(scenarios: list[Scenario], *, with_references: bool = True, with_drums: bool = True):
+    """Each scenario's character, drum and reference, each distinct one built once.
 
     Returns ``(characters, drums, references, reference_index)``: one character and drum per
-    scenario, the distinct references (empty without ``with_references``) and the reference of
-    each scenario, shape (variants,).
+    scenario (drums empty without ``with_drums``), the distinct references (empty without
+    ``with_references``, which needs the drums) and the reference of each scenario, shape (variants,).
     """
     built: dict[str, object] = {}
 
@@ -277,7 +277,7 @@ def build_variants(scenarios: list[Scenario], *, with_references: bool = True):
 
     characters = [once(["character", s["character"], s["control.ks"], s["control.kd"]],
                        lambda s=s: scenario_character(s)) for s in scenarios]
-    drums = [once(["drum", s["drum"]], lambda s=s: scenario_drum(s)) for s in scenarios]
+    drums = [once(["drum", s["drum"]], lambda s=s: scenario_drum(s)) for s in scenarios] if with_drums else []
     references: list[Reference] = []
     index: dict[str, int] = {}
     reference_index = np.zeros(len(scenarios), dtype=np.int32)
@@ -291,12 +291,24 @@ def build_variants(scenarios: list[Scenario], *, with_references: bool = True):
     return characters, drums, references, reference_index
 
 
+def batch_groups(scenarios: list[Scenario]) -> list[list[int]]:
+    """Split scenarios into the batches :func:`run_scenarios` can run: indices of the scenarios
+    that agree on :data:`SHARED_KEYS` and whose characters have the same joint tree, in order."""
+    characters, _, _, _ = build_variants(scenarios, with_references=False, with_drums=False)
+    groups: dict[tuple, list[int]] = {}
+    for i, (s, character) in enumerate(zip(scenarios, characters)):
+        key = (json.dumps([s[k] for k in SHARED_KEYS], default=str), character.topology)
+        groups.setdefault(key, []).append(i)
+    return list(groups.values())
+
+
 def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> RunResult:
     """Run one variant per scenario, all in one batch.
 
-    Each scenario brings its own character, drum, reference and control gains; they must agree on
-    :data:`SHARED_KEYS` and on the reference's capture rate. Characters and references that several
-    scenarios describe identically are built once.
+    Each scenario brings its own character, drum, reference (at any capture rate) and control
+    gains; they must agree on :data:`SHARED_KEYS` and have characters of one joint tree (split a
+    mixed list with :func:`batch_groups`). Characters and references that several scenarios
+    describe identically are built once.
 
     Args:
         scenarios: Validated scenarios, one per variant (their ``variants`` key is ignored).

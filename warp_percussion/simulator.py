@@ -198,7 +198,7 @@ class Simulator:
                 m.ik_nullspace_gain,
                 m.ik_nullspace_reference,
                 m.gravity_compensation,
-                float(b.rate),
+                b.rate,
                 b.frame_count,
                 b.index,
                 b.q,

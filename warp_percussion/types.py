@@ -162,8 +162,8 @@ class StrikeBuffers:
 class ReferenceBank:
     """The references of a batch, padded to a common length; variants index into it."""
 
-    rate: float
-    """Capture rate [Hz], shared by every reference of the bank."""
+    rate: wp.array
+    """Capture rate of each reference [Hz], shape (reference_count,)."""
     frame_count: wp.array
     """Frames of each reference, shape (reference_count,), int32."""
     index: wp.array
@@ -340,11 +340,8 @@ def build_model(
 
 
 def build_reference_bank(references: list[Reference], index: np.ndarray, device=None) -> ReferenceBank:
-    """Pad ``references`` (same rate, DOF and hand count) to one bank; ``index`` maps variants to them."""
-    rate = references[0].rate
-    for r in references:
-        if abs(r.rate - rate) > 1e-9:
-            raise UserError(f"references of one batch must share a capture rate: {r.rate} Hz vs {rate} Hz")
+    """Pad ``references`` (same DOF and hand count, any capture rates) to one bank; ``index`` maps
+    variants to them."""
     frames = max(r.frame_count for r in references)
     q = np.zeros((len(references), frames, references[0].q.shape[1]), np.float32)
     tip = np.zeros((len(references), frames, references[0].hand_count, 3), np.float32)
@@ -355,7 +352,7 @@ def build_reference_bank(references: list[Reference], index: np.ndarray, device=
         tip[k, r.frame_count :] = r.tip[-1]
     device = wp.get_device(device)
     return ReferenceBank(
-        rate=float(rate),
+        rate=wp.array(np.array([r.rate for r in references], np.float32), dtype=float, device=device),
         frame_count=wp.array(np.array([r.frame_count for r in references], np.int32), dtype=int, device=device),
         index=wp.array(np.ascontiguousarray(index, dtype=np.int32), dtype=int, device=device),
         q=wp.array(q, dtype=float, device=device),
