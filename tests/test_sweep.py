@@ -89,7 +89,7 @@ def test_a_hundred_thousand_variants_expand_lazily(tmp_path):
     assert peak < 8 * 2**20, f"expansion held {peak / 2**20:.1f} MiB"
 
 
-@pytest.mark.parametrize("bundled, base, method", [("gains", "basic-stroke", "latin"),
+@pytest.mark.parametrize("bundled, base, method", [("gains", "french-legato", "latin"),
                                                    ("strikes", "french-legato", "random")])
 def test_bundled_sweep_loads_by_name(bundled, base, method):
     """Each bundled sweep loads by name (package data), on its base scenario, with its [set] applied."""

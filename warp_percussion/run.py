@@ -250,13 +250,16 @@ SHARED_KEYS = ("control.mode", "sim.dt", "sim.duration", "sim.record_rate", "sim
 
 _NOT_IN_REFERENCE = ("name", "description", "variants", "control", "sim", "outputs", "audio")
 """Scenario sections a reference never depends on."""
-SEEDED_REFERENCES = ("performer",)
-"""Reference kinds that draw random numbers (timing jitter) from the scenario's seed."""
+def _reference_is_seeded(scenario: Scenario) -> bool:
+    """Whether the reference draws random numbers from the scenario's seed (the performer's timing
+    jitter and spatial scatter)."""
+    p = scenario["performer"]
+    return scenario["reference.kind"] == "performer" and (p["jitter"] > 0 or p["scatter"] > 0)
 
 
 def _reference_key(scenario: Scenario) -> str:
     """Equal for scenarios that describe the same reference (so it is built once per batch)."""
-    exclude = _NOT_IN_REFERENCE + (() if scenario["reference.kind"] in SEEDED_REFERENCES else ("seed",))
+    exclude = _NOT_IN_REFERENCE + (() if _reference_is_seeded(scenario) else ("seed",))
     return json.dumps({k: v for k, v in scenario.data.items() if k not in exclude}, sort_keys=True, default=str)
 
 
