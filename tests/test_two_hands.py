@@ -93,3 +93,10 @@ def test_paradiddle_strikes_come_from_the_assigned_hands(mode, tmp_path):
     assert list(strikes["hand"]) == list(ref.strikes.hand)
     assert np.abs(strikes["time_error"]).max() < 0.020
     assert result.metrics["stick_collisions"].tolist() == [0]
+
+
+def test_two_hands_refuses_the_one_armed_shoulder_position():
+    """The two-handed preset places its shoulders from the sternum; a one-armed shoulder_position is
+    an error naming both keys, not silently ignored."""
+    with pytest.raises(wpc.UserError, match="sternum_position.*shoulder_position"):
+        wpc.load_character("adult_two_hands", shoulder_position=(0.0, 0.0, 1.4))

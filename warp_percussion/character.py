@@ -26,6 +26,9 @@ GRAVITY = np.array([0.0, 0.0, -9.81])
 
 REFERENCE_STATURE = 1.74
 """Stature [m] of the de Leva reference subject; segment lengths scale with ``stature / 1.74``."""
+SHOULDER_HEIGHT = 0.818
+"""Shoulder (and sternum) height over stature [-] (de Leva's acromion height), where a preset's
+position leaves z unset."""
 
 # de Leva (1996), adult male: mass fraction, CoM fraction from proximal, radii of gyration
 # (sagittal, transverse, longitudinal) as fractions of length, length [m] at 1.74 m stature.
@@ -285,7 +288,9 @@ def _check_positive(params: dict, keys: tuple[str, ...]) -> None:
             raise UserError(f"character parameter {key!r} must be a positive number, got {value!r}")
 
 
-def _adult(params: dict) -> Character:
+def _adult(params: dict, preset: str = "adult", own_keys: tuple[str, ...] = ()) -> Character:
+    """The one-armed adult; ``preset`` and its ``own_keys`` (parameters a preset built on it handles
+    itself) name the preset asked for in error messages."""
     p = dict(ADULT_DEFAULTS)
     unknown = sorted(set(params) - set(p))
     if unknown:
@@ -293,7 +298,8 @@ def _adult(params: dict) -> Character:
 
         hints = [difflib.get_close_matches(k, list(p), n=1) for k in unknown]
         detail = ", ".join(f"{k!r}" + (f" (did you mean {h[0]!r}?)" if h else "") for k, h in zip(unknown, hints))
-        raise UserError(f"unknown parameter(s) for character 'adult': {detail}; known: {', '.join(sorted(p))}")
+        known = sorted(set(p) - {"shoulder_position"} | set(own_keys)) if own_keys else sorted(p)
+        raise UserError(f"unknown parameter(s) for character {preset!r}: {detail}; known: {', '.join(known)}")
     stick_preset = params.get("stick", p["stick"])
     if stick_preset not in STICK_PRESETS:
         raise UserError(f"character parameter 'stick' must be one of {sorted(STICK_PRESETS)}, got {stick_preset!r}")
@@ -429,7 +435,7 @@ def _adult(params: dict) -> Character:
                       tip_stiffness=p["tip_stiffness"])
     shoulder = list(p["shoulder_position"])
     if shoulder[2] is None:
-        shoulder[2] = 0.818 * p["stature"]
+        shoulder[2] = SHOULDER_HEIGHT * p["stature"]
     return Character(
         name="adult",
         joints=tuple(joints),
@@ -478,9 +484,12 @@ def _adult_two_hands(params: dict) -> Character:
     The right arm (hand 0) comes first (DOF 0..n−1), then its mirror image, the left arm (hand 1),
     with the left shoulder at +y. Joint names carry a ``right_`` / ``left_`` prefix.
     """
+    if "shoulder_position" in params:
+        raise UserError("character 'adult_two_hands' places its shoulders from 'sternum_position' and "
+                        "'shoulder_half_width'; 'shoulder_position' is the one-armed preset's")
     p = {**TWO_HANDS_DEFAULTS, **params}
     arm_params = {k: v for k, v in p.items() if k not in ("shoulder_half_width", "sternum_position")}
-    right = _adult(arm_params)
+    right = _adult(arm_params, preset="adult_two_hands", own_keys=tuple(TWO_HANDS_DEFAULTS))
     _check_positive(p, ("shoulder_half_width",))
     half_width = p["shoulder_half_width"] * p["stature"] / REFERENCE_STATURE
     shoulder = np.array([0.0, -half_width, 0.0])
@@ -492,14 +501,14 @@ def _adult_two_hands(params: dict) -> Character:
     left_stick = replace(stick, body=stick.body + n, tip=_MIRROR @ stick.tip, butt=_MIRROR @ stick.butt, hand=1)
     sternum = list(p["sternum_position"])
     if sternum[2] is None:
-        sternum[2] = 0.818 * p["stature"]
+        sternum[2] = SHOULDER_HEIGHT * p["stature"]
     return Character(
         name="adult_two_hands",
         joints=tuple(right_joints + left_joints),
         sticks=(stick, left_stick),
         root_position=np.asarray(sternum, dtype=np.float64),
-        params={**right.params, "shoulder_half_width": p["shoulder_half_width"],
-                "sternum_position": sternum},
+        params={**{k: v for k, v in right.params.items() if k != "shoulder_position"},
+                "shoulder_half_width": p["shoulder_half_width"], "sternum_position": sternum},
     )
 
 
