@@ -1,5 +1,16 @@
 """warp-percussion: batched physics simulation of virtual percussionists in NVIDIA Warp."""
 
+import os as _os
+
+# ``kernels/`` and ``scenarios/`` sit at the repository's top level (the project's mandated shape).
+# An installed copy has them inside the package; a source checkout finds them beside it, so the
+# tree imports as it stands (``python -c "import warp_percussion.kernels"`` from the root, Ray
+# workers started there).
+_ROOT = _os.path.dirname(_os.path.dirname(_os.path.abspath(__file__)))
+if not _os.path.isdir(_os.path.join(__path__[0], "kernels")) and _os.path.isfile(
+        _os.path.join(_ROOT, "kernels", "__init__.py")):
+    __path__.append(_ROOT)
+
 from .character import Character, load_character
 from .dataset import load_dataset
 from .drum import Drum, load_drum
