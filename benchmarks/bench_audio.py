@@ -17,7 +17,9 @@ import warp as wp
 
 wp.config.quiet = True
 
-from warp_percussion import audio, membrane  # noqa: E402  (after silencing Warp's start-up banner)
+from warp_percussion.bodies import membrane  # noqa: E402  (after silencing Warp's start-up banner)
+from warp_percussion.outputs import audiofiles
+from warp_percussion.sound import synthesis
 
 
 def make_strikes(variant_count: int, *, strikes_per_variant: int, duration: float, force_rate: float, seed: int = 0):
@@ -28,11 +30,11 @@ def make_strikes(variant_count: int, *, strikes_per_variant: int, duration: floa
     window = int(np.ceil(0.008 * force_rate)) + 1
     force = np.stack(
         [
-            audio.half_sine_pulse(peak, length, force_rate=force_rate, window_length=window)
+            synthesis.half_sine_pulse(peak, length, force_rate=force_rate, window_length=window)
             for peak, length in zip(rng.uniform(10.0, 200.0, count), contact)
         ]
     )
-    return audio.Strikes(
+    return synthesis.HeadStrikes(
         variant=np.repeat(np.arange(variant_count), strikes_per_variant),
         time=rng.uniform(0.0, 0.8 * duration, count),
         r=rng.uniform(0.0, 0.9 * membrane.snare().radius, count),
@@ -45,15 +47,15 @@ def make_strikes(variant_count: int, *, strikes_per_variant: int, duration: floa
 
 def run_strikes(run_dir: str, variant_count: int):
     """The head strikes (simulated force windows and positions) of a run folder, cycled over ``variant_count``."""
-    from warp_percussion.rundir import load_run
+    from warp_percussion.outputs.rundir import load_run
 
-    strikes, _ = audio.run_strikes(load_run(run_dir))
+    strikes, _ = audiofiles.run_strikes(load_run(run_dir))
     if strikes.count == 0:
         raise SystemExit(f"{run_dir}: the run has no head strikes")
     source = np.arange(variant_count) % strikes.variant_count
     picks = [np.flatnonzero(strikes.variant == s) for s in source]
     rows = np.concatenate(picks)
-    return audio.Strikes(
+    return synthesis.HeadStrikes(
         variant=np.repeat(np.arange(variant_count), [len(p) for p in picks]), time=strikes.time[rows],
         r=strikes.r[rows], theta=strikes.theta[rows], force_window=strikes.force_window[rows],
         force_rate=strikes.force_rate, variant_count=variant_count,
@@ -85,15 +87,15 @@ def main() -> None:
         sample_rate=args.sample_rate, duration=args.duration, device=args.device, thread_count=args.threads
     )
     start = time.perf_counter()
-    audio.synthesize(head, strikes, **options)
+    synthesis.synthesize(head, strikes, **options)
     warmup = time.perf_counter() - start
     best = float("inf")
     for _ in range(args.repeat):
         start = time.perf_counter()
-        signal = audio.synthesize(head, strikes, **options)
+        signal = synthesis.synthesize(head, strikes, **options)
         best = min(best, time.perf_counter() - start)
     samples = signal.size
-    _, gain = audio.normalize(signal)
+    _, gain = synthesis.normalize(signal)
     print(
         f"modal synthesis on {wp.get_device(args.device).alias}: {args.variants} variants x {args.duration:g} s at "
         f"{args.sample_rate:g} Hz, {args.modes} modes, {strikes.count / args.variants:g} strikes each "

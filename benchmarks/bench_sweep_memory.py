@@ -22,8 +22,8 @@ import json, resource, sys, time
 from dataclasses import replace
 import warp as wp
 wp.config.quiet = True
-from warp_percussion.dataset import run_sweep
-from warp_percussion.sweep import load_sweep
+from warp_percussion.outputs.dataset import run_sweep
+from warp_percussion.pipeline.sweep import load_sweep
 samples, out, batch_size = int(sys.argv[1]), sys.argv[2], int(sys.argv[3])
 sweep = load_sweep("gains")
 sweep = replace(sweep, variant_count=samples, base=sweep.base.with_overrides(

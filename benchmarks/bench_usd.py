@@ -17,8 +17,8 @@ import warp as wp
 
 wp.config.quiet = True
 
-from warp_percussion.run import run_scenario  # noqa: E402  (after silencing Warp's start-up banner)
-from warp_percussion.usd import export_usd  # noqa: E402
+from warp_percussion.outputs.usd import export_usd  # noqa: E402
+from warp_percussion.pipeline.run import run_scenario  # noqa: E402  (after silencing Warp's start-up banner)
 
 
 def main() -> None:

@@ -19,7 +19,7 @@ with ``A = exp(h · [[0, 1], [−ω², −2σ]])`` stored row-major as ``(a00, a
 ``B = (∫₀ʰ e^{At} dt) · (0, 1/M)`` stored as ``(b0, b1)`` [m/N, m/(N·s)]. The poles of ``A`` are
 exactly ``exp((−σ ± iω_d) h)``, so mode frequencies and decay times carry no discretisation error
 at any rate. The host computes ``A`` and ``B`` in double precision
-(:func:`warp_percussion.membrane.step_coefficients`).
+(:func:`warp_percussion.bodies.membrane.step_coefficients`).
 
 Padded modes (where variants have fewer modes than the table width) have ``A = B = 0`` and a zero
 readout weight; they stay at rest and contribute nothing.
@@ -109,7 +109,7 @@ def _held_force_average(
 
 
 @wp.kernel
-def _evaluate_strike_gains(
+def evaluate_strike_gains(
     # Model:
     mode_order: wp.array2d[int],
     mode_wavenumber: wp.array2d[wp.float64],
@@ -127,42 +127,6 @@ def _evaluate_strike_gains(
     radial = bessel_j(order, mode_wavenumber[variant, mode] * strike_r_in[strike])
     angular = wp.cos(wp.float64(order) * (strike_theta_in[strike] - listener_azimuth))
     strike_gain_out[strike, mode] = -radial * angular
-
-
-def strike_gains(
-    mode_order: wp.array2d[int],
-    mode_wavenumber: wp.array2d[wp.float64],
-    strike_variant: wp.array[int],
-    strike_r: wp.array[wp.float64],
-    strike_theta: wp.array[wp.float64],
-    strike_gain: wp.array2d[wp.float64],
-    *,
-    listener_azimuth: float = 0.0,
-) -> None:
-    """How strongly each strike drives each mode, as heard from the listener's azimuth.
-
-    A force pressing the head at ``(r, θ)`` drives the ``cos mθ'`` and ``sin mθ'`` partners of mode
-    ``(m, n)`` with ``−J_m(κ r)·(cos mθ, sin mθ)``; a listener (a far-field microphone) at azimuth
-    ``φ`` hears ``cos mφ · x_cos + sin mφ · x_sin``. Both partners share frequency and decay, so by
-    linearity the audio needs one oscillator per mode driven with gain
-    ``−J_m(κ r) cos m(θ − φ)``. A centre strike (``r = 0``) gives 0 for every ``m ≥ 1``.
-
-    Args:
-        mode_order: Azimuthal order ``m`` of each mode, shape (variant_count, mode_count).
-        mode_wavenumber: Radial wavenumber ``κ = j_mn / R`` [1/m], shape (variant_count, mode_count).
-        strike_variant: Variant of each strike, shape (strike_count,).
-        strike_r: Radial strike position [m], shape (strike_count,), within [0, R].
-        strike_theta: Strike azimuth [rad] from the world +x axis, shape (strike_count,).
-        strike_gain: Output, dimensionless gain, shape (strike_count, mode_count).
-        listener_azimuth: Azimuth of the listener around the drum axis [rad].
-    """
-    wp.launch(
-        _evaluate_strike_gains,
-        dim=strike_gain.shape,
-        inputs=[mode_order, mode_wavenumber, wp.float64(listener_azimuth), strike_variant, strike_r, strike_theta],
-        outputs=[strike_gain],
-        device=strike_gain.device,
-    )
 
 
 MODE_LANES = 5
@@ -191,7 +155,7 @@ def _gather_component(values: wp.array2d[Any], row: int, first: int, component: 
 
 
 @wp.kernel
-def _synthesize_modes(
+def synthesize_mode_lanes(
     # Model:
     mode_transition: wp.array2d[wp.vec4d],
     mode_input: wp.array2d[wp.vec2d],
@@ -238,78 +202,6 @@ def _synthesize_modes(
         x_next = wp.cw_mul(a00, x) + wp.cw_mul(a01, v) + wp.cw_mul(b0, load)
         v = wp.cw_mul(a10, x) + wp.cw_mul(a11, v) + wp.cw_mul(b1, load)
         x = x_next
-
-
-def synthesize_modes(
-    mode_transition: wp.array2d[wp.vec4d],
-    mode_input: wp.array2d[wp.vec2d],
-    mode_readout: wp.array2d[wp.float64],
-    variant_strike_start: wp.array[int],
-    strike_sample: wp.array[int],
-    strike_offset: wp.array[wp.float64],
-    strike_gain: wp.array2d[wp.float64],
-    force_window: wp.array2d[float],
-    signal: wp.array2d[float],
-    *,
-    sample_rate: float,
-    force_rate: float,
-) -> None:
-    """Add the modal sound of a batch of strikes to ``signal``.
-
-    One thread per variant and group of :data:`MODE_LANES` modes runs those modes through every
-    audio sample with the exact zero-order-hold step (see the module docstring); the load at
-    sample ``n`` is the sum over the variant's strikes whose force window covers it of
-    ``gain · ⟨F⟩_n``, where ``⟨F⟩_n`` is the exact mean of the sample-and-hold contact force over
-    ``[n, n + 1) / sample_rate`` (so strike impulses are kept exactly whatever the two rates).
-    Sample ``n`` of the output is ``Σ_modes readout · v(n / sample_rate)``.
-
-    Strikes must be sorted by variant, then by onset sample; all windows have the same length, so
-    the strikes sounding at any sample form one contiguous range.
-
-    Args:
-        mode_transition: ``A`` of each mode at the audio rate, shape (variant_count, mode_count),
-            ``mode_count`` a multiple of :data:`MODE_LANES`.
-        mode_input: ``B`` of each mode at the audio rate [m/N, m/(N·s)], shape (variant_count,
-            mode_count).
-        mode_readout: Weight of each mode's velocity in the output, shape (variant_count,
-            mode_count); 0 (with ``A = B = 0``) marks a padded mode.
-        variant_strike_start: First strike of each variant, shape (variant_count + 1,); strikes
-            ``[start[v], start[v + 1])`` belong to variant ``v``. Absolute indices into the strike
-            arrays, so a slice of the variant axis (a shard) needs no renumbering.
-        strike_sample: Audio sample at or just before each onset, ``floor(t · sample_rate)``,
-            shape (strike_count,).
-        strike_offset: Onset time minus ``strike_sample / sample_rate`` [s], in
-            ``[0, 1 / sample_rate)``, shape (strike_count,).
-        strike_gain: From :func:`strike_gains`, shape (strike_count, mode_count).
-        force_window: Normal contact force [N] from each onset, sample ``i`` held over
-            ``[i, i + 1) / force_rate``, shape (strike_count, window_length).
-        signal: Output, accumulated into, shape (variant_count, sample_count).
-        sample_rate: Audio rate [Hz].
-        force_rate: Rate of the force windows [Hz].
-    """
-    if mode_readout.shape[1] % MODE_LANES:
-        raise ValueError(f"the mode axis ({mode_readout.shape[1]}) must be a multiple of MODE_LANES = {MODE_LANES}")
-    window_length = force_window.shape[1]
-    span = int(window_length * sample_rate // force_rate) + 2
-    wp.launch(
-        _synthesize_modes,
-        dim=(mode_readout.shape[1] // MODE_LANES, mode_readout.shape[0]),
-        inputs=[
-            mode_transition,
-            mode_input,
-            mode_readout,
-            wp.float64(1.0 / sample_rate),
-            variant_strike_start,
-            strike_sample,
-            strike_offset,
-            strike_gain,
-            force_window,
-            wp.float64(force_rate),
-            span,
-        ],
-        outputs=[signal],
-        device=signal.device,
-    )
 
 
 @wp.func
@@ -422,7 +314,7 @@ def step_membrane(
     state_out: wp.array2d[wp.vec4],
 ):
     """:func:`membrane_step` in a launch of its own, one thread per variant (launched by
-    :meth:`warp_percussion.membrane.MembraneModel.step`); per-variant inputs have shape (variant_count,)."""
+    :meth:`warp_percussion.bodies.membrane.MembraneModel.step`); per-variant inputs have shape (variant_count,)."""
     variant = wp.tid()
     membrane_step(
         mode_transition,
@@ -450,7 +342,7 @@ def evaluate_displacement(
     displacement_out: wp.array[float],
 ):
     """Head displacement along +z [m] at one polar point per variant (:func:`membrane_motion`), one
-    thread per variant (launched by :meth:`warp_percussion.membrane.MembraneModel.displacement`)."""
+    thread per variant (launched by :meth:`warp_percussion.bodies.membrane.MembraneModel.displacement`)."""
     variant = wp.tid()
     displacement_out[variant] = membrane_motion(
         state_in, mode_order, mode_wavenumber, variant, point_r_in[variant], point_theta_in[variant]

@@ -20,7 +20,7 @@ def device(request):
 @pytest.fixture(scope="session")
 def snare():
     """The default snare drum (a frozen ``Drum``, safe to share)."""
-    from warp_percussion.drum import load_drum
+    from warp_percussion.bodies.drum import load_drum
 
     return load_drum("snare")
 
@@ -30,7 +30,7 @@ def struck_run():
     """A short real run that strikes the drum, shared by the output tests: ``french-legato``
     (hybrid mode, a snare), 1 s, 3 strokes, 2 variants, on the CPU. Each variant strikes the head
     once for each of its three intended strikes (checked here)."""
-    from warp_percussion.run import run_scenario
+    from warp_percussion.pipeline.run import run_scenario
 
     result = run_scenario("french-legato", overrides={"variants": 2, "sim.duration": 1.0, "performer.strokes": 3},
                           device="cpu")

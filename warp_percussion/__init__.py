@@ -11,18 +11,18 @@ if not _os.path.isdir(_os.path.join(__path__[0], "kernels")) and _os.path.isfile
         _os.path.join(_ROOT, "kernels", "__init__.py")):
     __path__.append(_ROOT)
 
-from .character import Character, load_character
-from .dataset import load_dataset
-from .drum import Drum, load_drum
-from .editing import Edit, edit_reference
-from .errors import UserError
-from .kinematics import forward_dynamics, forward_kinematics
+from .bodies.character import Character, load_character
+from .bodies.drum import Drum, load_drum
+from .bodies.reference import IntendedStrikes, Reference, load_reference, save_reference
+from .core.errors import UserError
+from .gestures.editing import Edit, edit_reference
+from .gestures.performer import perform
 from .mocap.importer import import_mocap
-from .performer import perform
-from .reference import IntendedStrikes, Reference, load_reference, save_reference
-from .report import compare_modes
-from .rundir import load_run
-from .run import RunResult, run_scenario, run_scenarios
+from .outputs.dataset import load_dataset
+from .outputs.report import compare_modes
+from .outputs.rundir import load_run
+from .pipeline.run import RunResult, run_scenario, run_scenarios
+from .sim.kinematics import forward_dynamics, forward_kinematics
 
 __all__ = [
     "Character",

@@ -30,10 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..character import Character
-from ..drum import Drum
-from ..errors import UserError
-from ..kinematics import forward_kinematics
+from ..bodies.character import Character
+from ..bodies.drum import Drum
+from ..core.errors import UserError
+from ..sim.kinematics import forward_kinematics
 from .strikes import Strikes, find_strikes
 
 #: Strike points must spread this far [m] (RMS along their second principal axis) for a plane fit.

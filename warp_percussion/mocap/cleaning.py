@@ -12,7 +12,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..errors import UserError
+from ..core.errors import UserError
+from ..core.masks import true_runs
+from .strikes import find_strikes
 
 #: Length units a capture may be written in, as metres per unit.
 UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
@@ -87,12 +89,6 @@ def check_units(positions: np.ndarray, rate: float, *, source: str, units_hint: 
         f"(95th percentile), which no performer does (limits {MAX_PLAUSIBLE_SPAN:g} m, "
         f"{MAX_PLAUSIBLE_SPEED:g} m/s); values look like {name}: pass units={likely!r}"
     )
-
-
-def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Inclusive (start, stop) of each run of True in a 1-D boolean array."""
-    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
-    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
 
 
 def _contiguous(valid: np.ndarray, first: int, step: int, most: int = 4) -> list[int]:
@@ -251,7 +247,6 @@ def smooth_preserving_impacts(
     Returns:
         The filtered positions, same shape.
     """
-    from .strikes import find_strikes
 
     x = np.asarray(positions, dtype=np.float64)
     tracks = x.reshape(x.shape[0], -1, 3)

@@ -5,7 +5,7 @@ convention (z up, right-handed; see :func:`~warp_percussion.mocap.cleaning.axes_
 short gaps filled and the units sanity-checked. Frame numbers in messages count from 0 at the
 first frame read; ``frames=(start, stop)`` uses the same numbering (``stop`` excluded).
 Writers take the same ``units``, ``up_axis`` and ``handedness`` options and invert them; a file
-appears under its name only once it is complete (:func:`~warp_percussion.files.atomic_write`).
+appears under its name only once it is complete (:func:`~warp_percussion.core.files.atomic_write`).
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import UserError
-from ..files import atomic_write, atomic_write_path
-from ..rotations import quat_to_matrix
+from ..core.errors import UserError
+from ..core.files import atomic_write, atomic_write_path
+from ..core.rotations import quat_to_matrix
 from .cleaning import axes_matrix, check_units, fill_gaps, unit_scale
 
 if TYPE_CHECKING:  # pandas is imported where a table is built (it is slow to import)

@@ -1,10 +1,10 @@
-"""From a capture file to a :class:`~warp_percussion.reference.Reference`: read, clean, align, retarget.
+"""From a capture file to a :class:`~warp_percussion.bodies.reference.Reference`: read, clean, align, retarget.
 
 :func:`import_mocap` reads a C3D, CSV or BVH file with explicit units, axes and rate; takes each
 hand's stick-tip track (the tracked point moved by ``tip_offset`` to the tip sphere's centre) and
 stick-butt track; filters them without rounding off the impacts; aligns the capture to the
 simulated character and drum (:func:`~.alignment.align_capture`); and solves the simulated
-character's joint angles for the aligned tip paths (:func:`~warp_percussion.ik.solve_ik_path`). The
+character's joint angles for the aligned tip paths (:func:`~warp_percussion.gestures.ik.solve_ik_path`). The
 strikes found in the capture become the reference's intended strikes.
 """
 
@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..character import Character, load_character
-from ..drum import Drum, load_drum
-from ..errors import UserError
-from ..ik import solve_ik_path
-from ..reference import IntendedStrikes, Reference
+from ..bodies.character import Character, load_character
+from ..bodies.drum import Drum, load_drum
+from ..bodies.reference import IntendedStrikes, Reference
+from ..core.errors import UserError
+from ..gestures.ik import solve_ik_path
 from .alignment import AlignmentReport, align_capture
 from .cleaning import MocapWarning, smooth_preserving_impacts
 from .formats import RigidBodyCapture, read_bvh, read_c3d, read_csv

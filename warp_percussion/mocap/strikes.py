@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import UserError
+from ..core.errors import UserError
 
 #: Half-width of the window fitted around each candidate minimum [s].
 FIT_WINDOW = 0.012

@@ -1,0 +1,123 @@
+"""Strike datasets: a sweep of a few hundred variants writes one strike row per event with its
+variant's parameters; a run killed by SIGKILL and resumed, and a run on a local Ray instance, equal
+the uninterrupted run byte for byte."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from warp_percussion import load_dataset
+from warp_percussion.cli.main import main
+from warp_percussion.outputs.dataset import load_variants, run_sweep
+from warp_percussion.pipeline.sweep import load_sweep
+
+FORCE_RTOL = 1e-5
+"""Peak force of a strike row against the maximum of its float32 force window."""
+
+SWEEP = """[sweep]
+scenario = "basic-stroke"
+method = "random"
+samples = {samples}
+seed = 11
+
+[set]
+"sim.duration" = 0.6
+"drum.center" = [0.66, 0.03, 1.27]     # under the stroke's lowest point: one strike per stroke
+"outputs.trajectory_rate" = 50.0
+
+[axes]
+"control.ik_gain" = {{ low = 0.6, high = 1.0 }}
+"drum.params.head_stiffness" = {{ low = 5e4, high = 5e5, log = true }}
+"control.mode" = {{ choices = ["joint", "hybrid"] }}
+"""
+
+
+def _write_sweep(folder, samples):
+    path = folder / f"sweep-{samples}.toml"
+    path.write_text(SWEEP.format(samples=samples))
+    return path
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+@pytest.fixture(scope="module")
+def big(tmp_path_factory):
+    """240 variants in 4 shards (both modes, so each shard runs as two batches)."""
+    folder = tmp_path_factory.mktemp("big")
+    sweep = load_sweep(_write_sweep(folder, 240))
+    summary = run_sweep(sweep, folder / "data", batch_size=64)
+    return sweep, folder / "data", summary
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """48 variants in 6 shards of 8, run without interruption: the reference for resume and Ray."""
+    folder = tmp_path_factory.mktemp("small")
+    path = _write_sweep(folder, 48)
+    run_sweep(load_sweep(path), folder / "data", batch_size=8)
+    return path, folder / "data"
+
+
+def test_strike_table_has_one_row_per_strike_with_its_variants_parameters(big):
+    """Every variant's strikes are rows carrying that variant's parameters; counts match the per-variant table."""
+    sweep, data, summary = big
+    table, arrays = load_dataset(data, arrays=True)
+    variants = load_variants(data)
+    assert summary["shard_count"] == 4 and len(variants) == 240
+    assert variants["variant"].tolist() == list(range(240))
+    assert len(table) == summary["strike_count"] == variants["strike_count"].sum() > 240  # ≥ 1 real strike each
+    counts = np.bincount(table["variant"], minlength=240)
+    assert np.array_equal(counts, variants["strike_count"].to_numpy())
+    for name in sweep.parameter_names:
+        expected = [sweep.variant(v)[name] for v in table["variant"]]
+        assert table[name].tolist() == expected
+        assert variants[name].tolist() == [sweep.variant(v)[name] for v in range(240)]
+    assert set(table["control.mode"]) == {"joint", "hybrid"}
+    assert table["variant"].is_monotonic_increasing
+    # the arrays line up with the rows: a row's peak force is the maximum of its force window
+    assert arrays["forces"].shape[0] == len(table)
+    assert np.allclose(arrays["forces"].max(axis=1), table["peak_force"], rtol=FORCE_RTOL)
+    # real strikes hit the head moving toward it
+    moving = table[table["time"] > 0.2]
+    assert (moving["velocity"] > 0.3).all() and (moving["surface"] == "head").all()
+    assert arrays["q"].shape == (240, 31, 8) and np.allclose(arrays["time"], np.arange(31) * 0.02)
+    assert arrays["q"].dtype == np.float32 and arrays["variant"].tolist() == list(range(240))
+
+
+def test_a_sweep_killed_by_sigkill_and_resumed_equals_the_uninterrupted_one(small, tmp_path):
+    """SIGKILL after the first shard's marker, then --resume: every file equals the uninterrupted run's bytes."""
+    path, reference = small
+    out = tmp_path / "data"
+    proc = subprocess.Popen([sys.executable, "-m", "warp_percussion.cli", "--quiet", "sweep", str(path), "--out",
+                             str(out), "--batch-size", "8"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not (out / "shard-00000.done").exists():
+        assert proc.poll() is None and time.monotonic() < deadline, "the sweep ended before its first shard"
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = sorted(p.name for p in out.glob("shard-*.done"))
+    assert 1 <= len(done) < 6, done
+    assert main(["--quiet", "sweep", str(path), "--out", str(out), "--resume"]) == 0
+    assert _files(out) == _files(reference)
+
+
+def test_a_sweep_on_a_local_ray_instance_equals_the_local_run(small, tmp_path):
+    """--executor ray (two worker processes on loopback) writes the same bytes as the local executor."""
+    import ray
+
+    path, reference = small
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        summary = run_sweep(load_sweep(path), tmp_path / "data", batch_size=8, executor="ray")
+    finally:
+        ray.shutdown()
+    assert summary["shards_run"] == 6
+    assert _files(tmp_path / "data") == _files(reference)

@@ -1,0 +1,177 @@
+"""Time-indexed reference gestures: what the character is asked to perform.
+
+A :class:`Reference` is what a motion capture (or the synthetic performer) provides: joint angles
+for the joint ("ID") mode, stick-tip positions for the hybrid ("IK + ID") mode, and the list of
+strikes the performer intended. Frames are uniformly sampled at ``rate`` (250 Hz for the captures
+this field uses); the simulator interpolates linearly to its own time step.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..core.errors import UserError
+from ..core.files import atomic_write
+
+
+def sample_frames(values: np.ndarray, rate: float, time) -> np.ndarray:
+    """Frames ``values`` (frame_count, ...) sampled at ``rate`` [Hz], linearly interpolated at ``time``
+    [s] (scalar or (k,)) and clamped to the first and last frame. Shape ``time.shape + values.shape[1:]``."""
+    u = np.asarray(time, dtype=np.float64) * rate
+    i0 = np.clip(np.floor(u).astype(int), 0, values.shape[0] - 2)
+    blend = np.clip(u - i0, 0.0, 1.0).reshape(u.shape + (1,) * (values.ndim - 1))
+    return (1.0 - blend) * values[i0] + blend * values[i0 + 1]
+
+
+@dataclass(frozen=True)
+class IntendedStrikes:
+    """The strikes a reference means to play.
+
+    Attributes:
+        time: Intended impact times [s], shape (strike_count,), ascending per hand.
+        position: Intended impact points in the world frame [m], shape (strike_count, 3).
+        hand: Hand index of each strike (0 = right, 1 = left), shape (strike_count,).
+        velocity: Intended normal striking speed [m/s] (positive toward the head), shape
+            (strike_count,); NaN where unknown.
+    """
+
+    time: np.ndarray
+    position: np.ndarray
+    hand: np.ndarray
+    velocity: np.ndarray
+
+    @staticmethod
+    def empty() -> IntendedStrikes:
+        return IntendedStrikes(
+            time=np.zeros(0), position=np.zeros((0, 3)), hand=np.zeros(0, np.int32), velocity=np.zeros(0)
+        )
+
+    @property
+    def count(self) -> int:
+        return int(self.time.shape[0])
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A uniformly sampled gesture.
+
+    Attributes:
+        rate: Capture rate [Hz].
+        q: Joint angles [rad], shape (frame_count, dof_count); passive DOF hold their rest value.
+        tip: Stick-tip positions in the world frame [m], shape (frame_count, hand_count, 3).
+        butt: Stick-butt positions [m], shape (frame_count, hand_count, 3), or None.
+        strikes: The intended strikes.
+        name: A label for reports.
+        meta: Free-form provenance (performer parameters, importer options, ...).
+    """
+
+    rate: float
+    q: np.ndarray
+    tip: np.ndarray
+    butt: np.ndarray | None = None
+    strikes: IntendedStrikes = field(default_factory=IntendedStrikes.empty)
+    name: str = "reference"
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def frame_count(self) -> int:
+        return int(self.q.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Time of the last frame [s]."""
+        return (self.frame_count - 1) / self.rate
+
+    @property
+    def hand_count(self) -> int:
+        return int(self.tip.shape[1])
+
+    @property
+    def time(self) -> np.ndarray:
+        """Frame times [s], shape (frame_count,)."""
+        return np.arange(self.frame_count) / self.rate
+
+    def q_at(self, time) -> np.ndarray:
+        """Joint angles [rad] at ``time`` [s] (scalar or (k,)) by :func:`sample_frames`: the same rule
+        the step kernel uses. Shape (..., dof_count)."""
+        return sample_frames(self.q, self.rate, time)
+
+    def with_(self, **changes) -> Reference:
+        """A copy with some fields replaced."""
+        return replace(self, **changes)
+
+    def validate(self, *, dof_count: int, duration: float, source: str = "reference") -> None:
+        """Raise :class:`UserError` unless this reference can drive a run of ``duration`` seconds."""
+        if not np.isfinite(self.rate) or self.rate <= 0:
+            raise UserError(f"{source}: capture rate must be a positive number of Hz, got {self.rate}")
+        if self.q.ndim != 2 or self.q.shape[1] != dof_count:
+            raise UserError(
+                f"{source}: joint angles must have shape (frames, {dof_count}), got {tuple(self.q.shape)}"
+            )
+        if self.tip.ndim != 3 or self.tip.shape[0] != self.frame_count or self.tip.shape[2] != 3:
+            raise UserError(
+                f"{source}: tip positions must have shape ({self.frame_count}, hands, 3), got {tuple(self.tip.shape)}"
+            )
+        for label, values in (("joint angles", self.q), ("tip positions", self.tip)):
+            bad = ~np.isfinite(values.reshape(self.frame_count, -1)).all(axis=1)
+            if bad.any():
+                frames = np.flatnonzero(bad)
+                raise UserError(
+                    f"{source}: {label} contain NaN or infinite values at {frames.size} frame(s), "
+                    f"first at frame {frames[0]} (t = {frames[0] / self.rate:.4f} s)"
+                )
+        if self.frame_count < 2 or self.duration + 1e-9 < duration:
+            raise UserError(
+                f"{source}: reference lasts {max(self.duration, 0.0):.4f} s ({self.frame_count} frames at "
+                f"{self.rate:g} Hz) but the run needs {duration:.4f} s; shorten sim.duration or extend the reference"
+            )
+
+
+def save_reference(reference: Reference, path) -> Path:
+    """Write ``reference`` as an ``.npz`` that :func:`load_reference` reads back (whole or not at all;
+    like :func:`numpy.savez`, ``.npz`` is appended to a path without it); returns the path written."""
+    s = reference.strikes
+    arrays = {
+        "rate": np.array(reference.rate),
+        "q": reference.q,
+        "tip": reference.tip,
+        "strike_time": s.time,
+        "strike_position": s.position,
+        "strike_hand": s.hand,
+        "strike_velocity": s.velocity,
+        "name": np.array(reference.name),
+        "meta": np.array(json.dumps(reference.meta)),
+    }
+    if reference.butt is not None:
+        arrays["butt"] = reference.butt
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    return atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
+
+
+def load_reference(path) -> Reference:
+    """Read a reference written by :func:`save_reference` (or ``warp-percussion import-mocap``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"reference file {str(path)!r} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return Reference(
+                rate=float(z["rate"]),
+                q=z["q"],
+                tip=z["tip"],
+                butt=z["butt"] if "butt" in z else None,
+                strikes=IntendedStrikes(
+                    time=z["strike_time"], position=z["strike_position"], hand=z["strike_hand"],
+                    velocity=z["strike_velocity"],
+                ),
+                name=str(z["name"]),
+                meta=json.loads(str(z["meta"])),
+            )
+    except (KeyError, ValueError, OSError) as exc:
+        raise UserError(f"reference file {str(path)!r} is not a warp-percussion reference: {exc}") from None

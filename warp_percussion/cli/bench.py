@@ -1,0 +1,101 @@
+"""``warp-percussion bench``: variant-steps per second of the fused step, optionally against MuJoCo.
+
+Both sides run the same exported model, variants, steps, time step and reference in one process:
+our simulator sharded across all cores, and ``mujoco.rollout`` multithreaded on all cores with
+the reference angles as position-actuator controls (MuJoCo's joint mode).
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import tempfile
+import time
+
+import numpy as np
+import warp as wp
+
+from ..bodies.character import load_character
+from ..gestures.stroke import smooth_stroke
+from ..outputs.mjcf import character_to_mjcf
+from ..sim.io import build_model, build_reference_bank
+from ..sim.simulator import SimOptions, Simulator
+
+
+def _peak_rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _model_bytes_per_variant(model, state) -> float:
+    arrays = [getattr(model, f) for f in model.__dataclass_fields__ if isinstance(getattr(model, f), wp.array)]
+    arrays += [state.q, state.qd, state.diverged]
+    return sum(a.capacity for a in arrays) / model.variant_count
+
+
+def run_mujoco(character, reference, variants: int, steps: int, dt: float) -> float:
+    """Seconds that ``mujoco.rollout`` takes for ``variants`` × ``steps`` on all cores."""
+    import mujoco
+    from mujoco import rollout
+
+    with tempfile.NamedTemporaryFile("w", suffix=".xml", delete=False) as f:
+        f.write(character_to_mjcf(character, timestep=dt))
+    try:
+        m = mujoco.MjModel.from_xml_path(f.name)
+    finally:
+        os.unlink(f.name)
+    threads = os.cpu_count() or 1
+    datas = [mujoco.MjData(m) for _ in range(threads)]
+    d = mujoco.MjData(m)
+    d.qpos[:] = reference.q[0]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.zeros(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state0, spec)
+    ctrl = reference.q_at(np.arange(steps) * dt)[:, character.actuated]
+    initial = np.tile(state0, (variants, 1))
+    control = np.broadcast_to(ctrl, (variants, steps, ctrl.shape[1])).copy()
+    rollout.rollout(m, datas, initial[:1], control[:1, :10])  # warm the pool
+    start = time.perf_counter()
+    rollout.rollout(m, datas, initial, control)
+    return time.perf_counter() - start
+
+
+def bench(
+    *, mode: str = "joint", variants: int = 512, steps: int = 2000, dt: float = 1.0e-3, device=None,
+    against: str | None = None, threads: int | None = None,
+) -> dict:
+    """Measure the fused step. Returns a JSON-ready dict (see ``warp-percussion bench --help``)."""
+    t0 = time.perf_counter()
+    character = load_character()
+    duration = steps * dt
+    ref = smooth_stroke(character, duration=duration + 0.01)
+    device = wp.get_device(device)
+    with wp.ScopedDevice(device):
+        model = build_model([character] * variants)
+        bank = build_reference_bank([ref], np.zeros(variants, np.int32))
+        options = SimOptions(mode=mode, dt=dt, duration=duration, record_rate=100.0, thread_count=threads)
+        q0 = np.tile(ref.q[0], (variants, 1))
+        sim = Simulator(model, bank, options, q0)  # compiles or loads the kernel
+        t_loaded = time.perf_counter()
+        out = sim.run()
+    result = {
+        "mode": mode,
+        "variants": variants,
+        "steps": steps,
+        "dt": dt,
+        "device": str(device),
+        "threads": threads or (os.cpu_count() if device.is_cpu else 1),
+        "seconds": out.wall_time,
+        "variant_steps_per_s": variants * steps / out.wall_time,
+        "us_per_variant_step": 1e6 * out.wall_time / (variants * steps),
+        "startup_to_first_step_s": t_loaded - t0,
+        "state_and_parameters_bytes_per_variant": _model_bytes_per_variant(model, sim.state),
+        "recording_bytes": sum(getattr(sim.recording, f).capacity for f in sim.recording.__dataclass_fields__),
+        "peak_rss_mib": _peak_rss_mib(),
+        "diverged": int(out.diverged.sum()),
+    }
+    if against == "mujoco":
+        seconds = run_mujoco(character, ref, variants, steps, dt)
+        result["mujoco_seconds"] = seconds
+        result["mujoco_variant_steps_per_s"] = variants * steps / seconds
+        result["ratio"] = result["variant_steps_per_s"] / result["mujoco_variant_steps_per_s"]
+    return result

@@ -1,0 +1,580 @@
+"""The ``warp-percussion`` command. Exit status: 0 success, 2 bad input, 1 internal error."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+from pathlib import Path
+
+from ..bodies.character import load_character
+from ..bodies.drum import load_drum
+from ..bodies.reference import save_reference
+from ..core.errors import UserError
+from ..mocap.importer import import_mocap_report
+from ..outputs.audiofiles import write_run_audio
+from ..outputs.dataset import load_variants, run_sweep
+from ..outputs.mjcf import character_to_mjcf
+from ..outputs.render import ANIMATION_SUFFIXES, STILL_SUFFIXES, render
+from ..outputs.report import (
+    SIZE_FACTORS,
+    SIZED_REFERENCES,
+    compare_modes,
+    format_table,
+    report_target,
+    verdict,
+    write_report,
+)
+from ..outputs.rundir import load_run, select_variants
+from ..outputs.usd import USD_SUFFIXES, export_usd
+from ..pipeline.run import run_scenario
+from ..pipeline.scenario import bundled_scenarios, json_schema, load_scenario, parse_override
+from ..pipeline.sweep import bundled_sweeps, load_sweep, sweep_description
+from .bench import bench
+
+log = logging.getLogger("warp_percussion")
+
+EPILOG = """examples:
+  warp-percussion list
+  warp-percussion run basic-stroke --out runs/basic
+  warp-percussion run basic-stroke -o control.mode=joint -o sim.dt=5e-4
+  warp-percussion export-model --character adult --format mjcf --out adult.xml
+  warp-percussion bench --mode hybrid --variants 512 --steps 2000 --against mujoco
+  warp-percussion sweep gains --out data/gains
+  warp-percussion export-usd runs/basic --out basic.usda --fps 60
+  warp-percussion render runs/basic --out stroke.mp4
+  warp-percussion report french-legato --out reports/french-legato
+"""
+
+EXAMPLES = {
+    "list": "  warp-percussion list",
+    "schema": "  warp-percussion schema --out scenario.schema.json",
+    "run": "  warp-percussion run basic-stroke --out runs/basic\n"
+           "  warp-percussion run basic-stroke -o control.mode=joint -o sim.dt=5e-4 --seed 3\n"
+           "  warp-percussion run my-scenario.toml --device cuda:0 --quiet",
+    "export-model": "  warp-percussion export-model --character adult --format mjcf --out adult.xml\n"
+                    "  warp-percussion export-model --param stature=1.6 --drum none",
+    "import-mocap": "  warp-percussion import-mocap take.c3d --tip STICK_TIP --butt STICK_BUTT --out take.npz\n"
+                    "  warp-percussion import-mocap take.csv --units mm --rate 250 --tip RT --tip LT --butt RB --butt LB \\\n"
+                    "      --tip-offset 0.01 --drum tom --out rudiment.npz\n"
+                    "  warp-percussion import-mocap take.bvh --units cm --tip stick:end --butt stick --shoulder 0,-0.2,1.4 \\\n"
+                    "      --out take.npz",
+    "export-usd": "  warp-percussion export-usd runs/basic --out basic.usda            # every variant, recording rate\n"
+                  "  warp-percussion export-usd runs/basic --out basic.usdc --variants 0,3,5-9 --fps 60 --skeleton\n"
+                  "  warp-percussion export-usd runs/basic --out take.usd --variants first:8 --layout per-variant",
+    "render": "  warp-percussion render runs/basic --out frame.png --time 0.25\n"
+              "  warp-percussion render runs/basic --out grid.png --variants first:4\n"
+              "  warp-percussion render runs/basic --out stroke.mp4 --fps 30      # or .gif\n"
+              "  warp-percussion render runs/basic                               # a window (needs a display)",
+    "audio": "  warp-percussion audio runs/basic --out runs/basic/audio          # one WAV per variant + audio.json\n"
+             "  warp-percussion audio runs/basic --out a --variants 0,3 --rate 44100 --modes 16\n"
+             "  warp-percussion audio runs/b --out b --gain 123.4     # the gain of a's audio.json: comparable loudness",
+    "report": "  warp-percussion report french-legato --out reports/french-legato   # the paper's comparison\n"
+              "  warp-percussion report runs/legato --out reports/legato     # reuse a run, simulate the other mode\n"
+              "  warp-percussion report french-legato -o control.ks=300 --no-sizes",
+    "bench": "  warp-percussion bench --mode hybrid --variants 512 --steps 2000 --against mujoco\n"
+             "  warp-percussion bench --device cuda:0 --variants 65536 --format json",
+    "sweep": "  warp-percussion sweep gains --out data/gains          # a bundled sweep (see `list`)\n"
+             "  warp-percussion sweep my-sweep.toml --out data/a --seed 7 --batch-size 512\n"
+             "  warp-percussion sweep my-sweep.toml --out data/a --resume     # finish an interrupted run\n"
+             "  warp-percussion sweep my-sweep.toml --out data/a --executor ray --address 10.0.0.1:6379\n"
+             "then, in Python:  table = warp_percussion.load_dataset(\"data/a\")",
+}
+
+
+def _setup_warp(quiet: bool) -> None:
+    import warp as wp
+
+    wp.config.quiet = True  # no start-up banner
+    wp.config.log_level = wp.LOG_ERROR if quiet else wp.LOG_WARNING  # no per-module load lines
+
+
+def cmd_list(args) -> int:
+
+    print("scenarios (warp-percussion run NAME):")
+    for name, path in sorted(bundled_scenarios().items()):
+        print(f"  {name:24s} {load_scenario(path).data['description']}")
+    print("sweeps (warp-percussion sweep NAME --out DIR):")
+    for name, path in sorted(bundled_sweeps().items()):
+        print(f"  {name:24s} {sweep_description(path)}")
+    return 0
+
+
+def cmd_schema(args) -> int:
+
+    text = json.dumps(json_schema(), indent=2)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+    else:
+        print(text)
+    return 0
+
+
+def _progress_bar(total: int, quiet: bool):
+    if quiet:
+        return None, None
+    from tqdm import tqdm
+
+    log.info("preparing kernels (compiled on first use, then loaded from Warp's cache)")
+    bar = tqdm(total=total, unit="variant-step", unit_scale=True, file=sys.stderr, leave=False)
+    started = []
+
+    def progress(done: int) -> None:
+        if done == 0:  # stepping starts: restart the clock once, so compile time does not skew the ETA
+            if not started:
+                bar.reset(total)
+                started.append(True)
+        else:
+            bar.update(done)
+
+    return bar, progress
+
+
+def cmd_run(args) -> int:
+    import numpy as np
+
+
+    overrides = list(args.override) + ([("seed", args.seed)] if args.seed is not None else [])
+    scenario = load_scenario(args.scenario, overrides)  # validate before any work
+    _check_output_files(scenario)
+    total = scenario["variants"] * int(round(scenario["sim.duration"] / scenario["sim.dt"]))
+    bar, progress = _progress_bar(total, args.quiet)
+    try:
+        result = run_scenario(scenario, device=args.device, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    m = result.metrics
+    print(f"scenario {result.scenario.name}: {result.variant_count} variant(s), mode {result.info['mode']}, "
+          f"dt {result.info['dt']:g} s, {result.trajectories['time'][-1]:.3f} s simulated in {result.wall_time:.3f} s")
+    print(f"{'':10s}{'tip RMS [mm]':>14s}{'tip max [mm]':>14s}{'joint RMS [deg]':>17s}{'diverged':>10s}")
+    for label, sel in (("mean", slice(None)),) + tuple((f"variant {i}", i) for i in range(min(4, result.variant_count))):
+        print(f"{label:10s}{1e3 * np.mean(m['tip_rms_error'][sel]):14.2f}{1e3 * np.mean(m['tip_max_error'][sel]):14.2f}"
+              f"{np.degrees(np.mean(m['joint_rms_error'][sel])):17.2f}{int(np.sum(m['diverged'][sel])):10d}")
+    _print_strike_summary(result)
+    if m["diverged"].any():
+        log.warning("%d variant(s) diverged and were frozen: %s", int(m["diverged"].sum()),
+                    np.flatnonzero(m["diverged"])[:20].tolist())
+    if args.out:
+        out = result.save(args.out)
+        print(f"wrote {out}/: summary.json, trajectories.npz, strikes.parquet, strike_forces.npy")
+        if result.scenario["outputs.audio"]:
+
+            sound = write_run_audio(result, out / "audio")
+            print(f"wrote {out / 'audio'}/: {len(sound['variants'])} WAV file(s) at {sound['sample_rate']} Hz, "
+                  f"gain {sound['gain']:.6g} (audio.json)")
+        if result.scenario["outputs.usd"]:
+
+            written = export_usd(result, out / result.scenario["outputs.usd"])
+            print(f"wrote {written.paths[0]} ({len(written.variants)} variant(s), {written.frame_count} time codes)")
+        if result.scenario["outputs.render"]:
+
+            print(f"wrote {render(result, out / result.scenario['outputs.render'])}")
+    return 0
+
+
+def _check_output_files(scenario) -> None:
+    """The ``[outputs]`` file names have suffixes their writers know (checked before the run)."""
+
+    for key, suffixes in (("outputs.usd", USD_SUFFIXES), ("outputs.render", STILL_SUFFIXES + ANIMATION_SUFFIXES)):
+        name = scenario[key]
+        if name and Path(name).suffix.lower() not in suffixes:
+            raise UserError(f"{scenario.source}: {key!r}: expected a file name ending in {', '.join(suffixes)}, "
+                            f"found {name!r}")
+
+
+def _print_strike_summary(result) -> None:
+    """Strikes found against intended, their timing/position errors and contact figures."""
+    import numpy as np
+
+    m, table = result.metrics, result.strikes
+    intended = int(sum(result.references[k].strikes.count for k in result.reference_index))
+    matched = table[table["intended"] >= 0]
+    print(f"strikes: {len(table)} detected, {intended} intended, {len(matched)} matched, "
+          f"{int(m['missed_strikes'].sum())} missed, {int(m['extra_strikes'].sum())} extra"
+          + (f", {int(m['strike_overflow'].sum())} lost to full buffers (raise sim.strike_capacity)"
+             if m["strike_overflow"].any() else ""))
+    if len(table):
+        surfaces = ", ".join(f"{n} {k}" for k, n in table["surface"].value_counts().sort_index().items())
+        print(f"  impact speed {table['velocity'].mean():.2f} m/s (max {table['velocity'].max():.2f}), "
+              f"contact {1e3 * table['duration'].mean():.2f} ms, peak force {table['peak_force'].mean():.1f} N; "
+              f"{surfaces}")
+    if len(matched):
+        print(f"  timing error RMS {1e3 * np.sqrt(np.mean(matched['time_error'] ** 2)):.2f} ms, "
+              f"position error RMS {1e3 * np.sqrt(np.mean(matched['position_error'] ** 2)):.2f} mm")
+
+
+def _numbers(text: str, count: int, what: str) -> list[float]:
+    """``"x,y,z"`` -> floats, or a UserError naming the option."""
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != count:
+        raise UserError(f"{what}: expected {count} comma-separated numbers, got {text!r}")
+    return values
+
+
+def cmd_import_mocap(args) -> int:
+
+    options = dict(parse_override(text) for text in args.option)
+    if args.columns:
+        options["columns"] = {}
+        for text in args.columns:
+            track, _, names = text.partition("=")
+            if not names:
+                raise UserError(f"--columns: expected TRACK=COL1,COL2,COL3, got {text!r}")
+            options["columns"][track] = tuple(names.split(","))
+    for key in ("format", "units", "up_axis", "rate", "time_column", "max_gap", "scale"):
+        if getattr(args, key) is not None:
+            options[key] = getattr(args, key)
+    if args.tip_offset is not None:
+        options["tip_offset"] = (float(args.tip_offset) if "," not in args.tip_offset
+                                 else _numbers(args.tip_offset, 3, "--tip-offset"))
+    if args.cutoff is not None:
+        options["cutoff"] = None if args.cutoff == "none" else float(args.cutoff)
+    for key, count in (("head_normal", 3), ("head_center", 3), ("target", 2)):
+        if getattr(args, key) is not None:
+            options[key] = _numbers(getattr(args, key), count, "--" + key.replace("_", "-"))
+    if args.shoulder:
+        options["shoulder"] = [_numbers(text, 3, "--shoulder") for text in args.shoulder]
+    hands = len(args.tip)
+    params = dict(parse_override(text) for text in args.param)
+    character = load_character(args.character or ("adult" if hands == 1 else "adult_two_hands"), **params)
+    reference, report = import_mocap_report(
+        args.file, tip=args.tip if hands > 1 else args.tip[0], butt=(args.butt or None) if hands > 1 else
+        (args.butt[0] if args.butt else None), shoulder_marker=(args.shoulder_marker or None) if hands > 1 else
+        (args.shoulder_marker[0] if args.shoulder_marker else None), handedness=args.handedness,
+        character=character, drum=load_drum(args.drum), **options,
+    )
+    print(f"{args.file}: {reference.frame_count} frames at {reference.rate:g} Hz ({reference.duration:.3f} s), "
+          f"{reference.hand_count} hand(s), retargeted to {character.name!r}; joint angles miss the tip path by "
+          f"at most {1e3 * reference.meta['ik_max_error']:.2f} mm")
+    print(report.describe())
+    print(f"wrote {save_reference(reference, args.out)}")
+    return 0
+
+
+def cmd_report(args) -> int:
+
+    scenario, given = report_target(args.target, args.override)
+    sizes = () if args.no_sizes or scenario["reference.kind"] not in SIZED_REFERENCES else SIZE_FACTORS
+    steps = int(round(scenario["sim.duration"] / scenario["sim.dt"]))
+    runs = 2 * scenario["variants"] + 2 * len(sizes) - (scenario["variants"] if given is not None else 0)
+    bar, progress = _progress_bar(runs * steps, args.quiet)
+    try:
+        comparison = compare_modes(scenario, size_factors=sizes, given=given,
+                                   device=args.device, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(f"scenario {scenario.name}: joint (ID) vs hybrid (IK + ID), same springs")
+    print(format_table(comparison.table))
+    print(verdict(comparison.table))
+    if args.out:
+        paths = write_report(comparison, args.out)
+        print(f"wrote {len(paths)} files to {args.out}/: " + ", ".join(p.name for p in paths))
+    return 0
+
+
+def cmd_export_model(args) -> int:
+
+
+    params = dict(parse_override(text) for text in args.param)
+    character = load_character(args.character, **params)
+    if args.format != "mjcf":
+        raise UserError(f"--format: expected 'mjcf', got {args.format!r}")
+    drum = None
+    if args.drum != "none":
+
+        drum = load_drum(args.drum)
+    text = character_to_mjcf(character, drum=drum)
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out} ({character.dof_count} DOF)")
+    else:
+        print(text)
+    return 0
+
+
+def cmd_bench(args) -> int:
+
+    for key in ("variants", "steps"):
+        if getattr(args, key) < 1:
+            raise UserError(f"--{key} must be at least 1, got {getattr(args, key)}")
+    if not args.dt > 0:
+        raise UserError(f"--dt must be positive, got {args.dt}")
+    result = bench(mode=args.mode, variants=args.variants, steps=args.steps, dt=args.dt, device=args.device,
+                   against=args.against, threads=args.threads)
+    if args.format == "json":
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"mode {result['mode']}: {result['variants']} variants x {result['steps']} steps at dt {result['dt']:g} s "
+          f"on {result['device']} ({result['threads']} thread(s))")
+    print(f"  {result['variant_steps_per_s'] / 1e6:.3f} M variant-steps/s ({result['us_per_variant_step']:.3f} us "
+          f"per variant-step), startup to first step {result['startup_to_first_step_s']:.2f} s")
+    print(f"  state + parameters {result['state_and_parameters_bytes_per_variant']:.0f} B/variant, "
+          f"peak RSS {result['peak_rss_mib']:.0f} MiB")
+    if "ratio" in result:
+        print(f"  mujoco.rollout: {result['mujoco_variant_steps_per_s'] / 1e6:.3f} M variant-steps/s; "
+              f"ratio {result['ratio']:.1f}x")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    import numpy as np
+
+
+    sweep = load_sweep(args.sweep, seed=args.seed)  # validate before any work
+    bar = None
+
+    def progress(done: int) -> None:
+        nonlocal bar
+        if args.quiet:
+            return
+        if bar is None:  # the first call reports the variants an earlier run already did
+            from tqdm import tqdm
+
+            bar = tqdm(total=sweep.variant_count, initial=done, unit="variant", file=sys.stderr, leave=False,
+                       smoothing=0.1)
+        else:
+            bar.update(done)
+
+    if not args.quiet:
+        log.info("sweep %s: %d variants (%s); kernels compile on first use, then load from Warp's cache",
+                 sweep.source, sweep.variant_count, sweep.method)
+    try:
+        summary = run_sweep(sweep, args.out, batch_size=args.batch_size, resume=args.resume,
+                            executor=args.executor, address=args.address, device=args.device, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    ran = summary["variant_count"] * summary["shards_run"] / max(summary["shard_count"], 1)
+    print(f"sweep {Path(sweep.source).stem} ({sweep.method}, seed {sweep.seed}): {summary['variant_count']} variants "
+          f"in {summary['shard_count']} shard(s) of {summary['batch_size']} -> {summary['out_dir']}")
+    print(f"  ran {summary['shards_run']} shard(s) ({summary['shards_skipped']} already done) in "
+          f"{summary['wall_time_s']:.1f} s, {ran / max(summary['wall_time_s'], 1e-9):.1f} variants/s, "
+          f"{summary['strike_count']} strike(s), executor {args.executor}")
+    columns = ["tip_rms_error", "joint_rms_error", "diverged", "strike_count"]
+    table = load_variants(args.out, columns=columns)
+    print(f"  mean over variants: tip RMS {1e3 * table['tip_rms_error'].mean():.2f} mm, joint RMS "
+          f"{np.degrees(table['joint_rms_error'].mean()):.2f} deg, {table['strike_count'].mean():.2f} strike(s); "
+          f"{int(table['diverged'].sum())} diverged")
+    print(f"  load it: warp_percussion.load_dataset({summary['out_dir']!r})")
+    return 0
+
+
+def cmd_export_usd(args) -> int:
+
+    result = load_run(args.run_dir)
+    chosen = select_variants(args.variants, result.variant_count)
+    written = export_usd(result, args.out, variants=chosen, fps=args.fps, layout=args.layout, skeleton=args.skeleton)
+    strikes = int(result.strikes["variant"].isin(chosen).sum())
+    print(f"{args.run_dir}: {len(chosen)} of {result.variant_count} variant(s), {written.frame_count} time codes at "
+          f"{written.fps:g} fps ({(written.frame_count - 1) / written.fps:.3f} s), {strikes} strike marker(s)"
+          + (", skeleton" if args.skeleton else ""))
+    for path in written.paths[:4]:
+        print(f"wrote {path}")
+    if len(written.paths) > 4:
+        print(f"... and {len(written.paths) - 4} more")
+    return 0
+
+
+def cmd_render(args) -> int:
+
+    result = load_run(args.run_dir)
+    out = render(result, args.out, variants=args.variants, time=args.time, fps=args.fps,
+                 size=(args.width, args.height))
+    if out is not None:
+        print(f"wrote {out} ({args.variants or 'variant 0'} of {result.variant_count} variant(s))")
+    return 0
+
+
+def cmd_audio(args) -> int:
+
+    result = load_run(args.run_dir)
+    chosen = select_variants(args.variants, result.variant_count)
+    sound = write_run_audio(result, args.out, variants=chosen, sample_rate=args.rate, modes=args.modes,
+                            gain=args.gain, tail=args.tail, sample_format=args.format)
+    strikes = sum(entry["strike_count"] for entry in sound["variants"])
+    print(f"{args.run_dir}: {len(chosen)} of {result.variant_count} variant(s), {strikes} head strike(s), "
+          f"{sound['sample_count'] / sound['sample_rate']:.3f} s at {sound['sample_rate']} Hz")
+    print(f"wrote {args.out}/: {len(chosen)} WAV file(s) and audio.json; batch gain {sound['gain']:.6g}, "
+          f"peak {sound['peak']:.3f} of full scale")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="warp-percussion",
+        description="Batched physics simulation of virtual percussionists (NVIDIA Warp): an arm with joint springs "
+        "tracks percussion gestures in joint space (ID) or Cartesian space (hybrid IK + ID).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bars or Warp messages")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="no progress bars, logs or Warp messages; only the summary and errors")
+
+    def add_run_folder(p, variants_default: str) -> None:
+        """The RUN_DIR argument and its --variants selection, shared by the commands that read a run folder."""
+        p.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `run --out`")
+        p.add_argument("--variants", metavar="SEL", help=f"e.g. 0,3,5-9 or first:8 (default: {variants_default})")
+
+    def add_command(name: str, help: str):
+        return sub.add_parser(name, help=help, description=help, parents=[common],
+                              epilog="examples:\n" + EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    p = add_command("list", "list the bundled scenarios and sweeps")
+    p.set_defaults(func=cmd_list)
+
+    p = add_command("schema", "print the scenario format as a JSON Schema")
+    p.add_argument("--out", help="write to this file instead of standard output")
+    p.set_defaults(func=cmd_schema)
+
+    p = add_command("run", "run a scenario and print a summary")
+    p.add_argument("scenario", help="bundled scenario name (see `list`) or a TOML file")
+    p.add_argument("--out", help="folder for summary.json and trajectories.npz")
+    p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0 (default: the scenario's sim.device)")
+    p.add_argument("-o", "--override", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. -o control.mode=joint (repeatable)")
+    p.add_argument("--seed", type=int, help="the scenario's seed (same scenario + seed -> same numbers)")
+    p.set_defaults(func=cmd_run)
+
+    p = add_command("sweep", "run a sweep's variants in batches and write a strike dataset")
+    p.add_argument("sweep", metavar="FILE", help="bundled sweep name (see `list`) or a sweep TOML file")
+    p.add_argument("--out", required=True, help="dataset folder (new or empty; with --resume, the interrupted one)")
+    p.add_argument("--resume", action="store_true", help="finish the missing shards of an interrupted run")
+    p.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local: this process; ray: one task per shard on a Ray cluster (default: local)")
+    p.add_argument("--address", help="Ray cluster address (default: RAY_ADDRESS, else a new local instance)")
+    p.add_argument("--batch-size", type=int, help="variants per shard (default: the sweep's, else sized to the device)")
+    p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0 (default: the scenario's sim.device; Ray "
+                   "workers use their GPU when they have one)")
+    p.add_argument("--seed", type=int, help="the sweep's seed (default: sweep.seed of the file)")
+    p.set_defaults(func=cmd_sweep)
+
+    p = add_command("import-mocap", "import a motion capture (C3D, CSV, BVH) as a reference, aligned to the "
+                    "character and drum, and print what was estimated and the strikes found")
+    p.add_argument("file", metavar="FILE", help="the capture (.c3d, .csv or .bvh)")
+    p.add_argument("--out", required=True, help="the reference to write (.npz; use with reference.kind = \"file\")")
+    p.add_argument("--tip", action="append", required=True, metavar="NAME",
+                   help="stick-tip marker, rigid body or BVH point (repeat per hand: right first)")
+    p.add_argument("--butt", action="append", default=[], metavar="NAME", help="stick-butt marker (per hand)")
+    p.add_argument("--shoulder-marker", action="append", default=[], metavar="NAME", help="shoulder marker (per hand)")
+    p.add_argument("--tip-offset", metavar="D|X,Y,Z",
+                   help="tracked point to tip centre [m]: along the stick, or a vector (rigid-body frame)")
+    p.add_argument("--format", choices=("c3d", "csv", "bvh"), help="default: from the suffix")
+    p.add_argument("--units", choices=("m", "cm", "mm", "in"), help="length units (required for CSV and BVH)")
+    p.add_argument("--up-axis", dest="up_axis", choices=("z", "y"), help="the file's up axis (default z; BVH y)")
+    p.add_argument("--handedness", choices=("right", "left"), default="right")
+    p.add_argument("--rate", type=float, help="capture rate [Hz] where the file has none")
+    p.add_argument("--columns", action="append", default=[], metavar="TRACK=C1,C2,C3",
+                   help="CSV columns of a track (default <name>_x, <name>_y, <name>_z)")
+    p.add_argument("--time-column", dest="time_column", help="CSV column of frame times [s]")
+    p.add_argument("--max-gap", dest="max_gap", type=int, help="longest gap interpolated [frames] (default 10)")
+    p.add_argument("--cutoff", help="impact-preserving filter cutoff [Hz], or 'none' (default 12)")
+    p.add_argument("--character", help="character preset (default: adult, or adult_two_hands for two tips)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="character parameter")
+    p.add_argument("--drum", default="snare", help="drum preset (default: snare)")
+    p.add_argument("--head-normal", dest="head_normal", metavar="X,Y,Z", help="captured head normal (default: estimated)")
+    p.add_argument("--head-center", dest="head_center", metavar="X,Y,Z", help="captured head centre [m]")
+    p.add_argument("--shoulder", action="append", metavar="X,Y,Z", help="captured shoulder [m] (per hand)")
+    p.add_argument("--scale", type=float, help="size ratio simulated / captured (default: ratio of reach)")
+    p.add_argument("--target", metavar="X,Y", help="head coordinates [m] where the played spot lands (default 0,0)")
+    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="any other import_mocap option, e.g. --option min_speed=0.5 (repeatable)")
+    p.set_defaults(func=cmd_import_mocap)
+
+    p = add_command("export-model", "write a character as MJCF (for MuJoCo and Pinocchio)")
+    p.add_argument("--character", default="adult", help="character preset (default: adult)")
+    p.add_argument("--format", default="mjcf", help="output format (mjcf)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="character parameter, e.g. --param stature=1.6 (repeatable)")
+    p.add_argument("--drum", default="snare", help="drum preset placed in the model, or 'none' (default: snare)")
+    p.add_argument("--out", help="output file (default: standard output)")
+    p.set_defaults(func=cmd_export_model)
+
+    p = add_command("report", "the paper's comparison: joint vs hybrid tracking (and a smaller/larger character), "
+                    "figures and a table")
+    p.add_argument("target", metavar="RUN_DIR|SCENARIO", help="a run folder (its run reused) or a scenario")
+    p.add_argument("--out", help="folder for the figures and comparison.csv/json")
+    p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0")
+    p.add_argument("-o", "--override", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key (scenarios only; repeatable)")
+    p.add_argument("--no-sizes", action="store_true", help="skip the smaller/larger character case")
+    p.set_defaults(func=cmd_report)
+
+    p = add_command("export-usd", "write a run folder as a time-sampled USD stage (arm, stick, drum, strikes)")
+    add_run_folder(p, variants_default="all")
+    p.add_argument("--out", required=True, help="the stage: .usda (text), .usdc or .usd (binary)")
+    p.add_argument("--fps", type=float, help="time codes per second (default: the recording rate)")
+    p.add_argument("--layout", choices=("grid", "per-variant"), default="grid",
+                   help="grid: all variants side by side in one stage; per-variant: one stage each")
+    p.add_argument("--skeleton", action="store_true", help="also write a UsdSkel skeleton and its animation")
+    p.set_defaults(func=cmd_export_usd)
+
+    p = add_command("audio", "render the sound of a run folder's strikes (modal drum head): one WAV per variant")
+    add_run_folder(p, variants_default="all")
+    p.add_argument("--out", required=True, help="folder for variant-NNNNN.wav and audio.json")
+    p.add_argument("--rate", type=int, help="audio rate [Hz] (default: the scenario's audio.sample_rate, 48000)")
+    p.add_argument("--modes", type=int, help="membrane modes (default: the scenario's drum.modes or the preset's)")
+    p.add_argument("--gain", type=float, help="fixed gain instead of the batch's own (e.g. another run's, from its "
+                   "audio.json), refused if it would clip")
+    p.add_argument("--tail", type=float, help="seconds rendered after the run's end (default: audio.tail)")
+    p.add_argument("--format", choices=("int16", "float32"), default="int16", help="WAV sample format")
+    p.set_defaults(func=cmd_audio)
+
+    p = add_command("render", "render a run folder with pyvista: a frame (.png) or an animation (.mp4, .gif)")
+    add_run_folder(p, variants_default="0; several are drawn side by side")
+    p.add_argument("--out", help="the image or animation (default: an interactive window)")
+    p.add_argument("--time", type=float, help="time of a frame [s] (default: the first strike, else 0)")
+    p.add_argument("--fps", type=float, help="frames per second of an animation (default 30)")
+    p.add_argument("--width", type=int, default=960, help="width of each view [px] (default 960)")
+    p.add_argument("--height", type=int, default=720, help="height of each view [px] (default 720)")
+    p.set_defaults(func=cmd_render)
+
+    p = add_command("bench", "measure variant-steps per second (optionally against MuJoCo)")
+    p.add_argument("--mode", choices=("joint", "hybrid"), default="joint")
+    p.add_argument("--variants", type=int, default=512)
+    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--dt", type=float, default=1.0e-3, help="time step [s]")
+    p.add_argument("--device", default=None, help="Warp device (default: cpu)")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads (default: one per core)")
+    p.add_argument("--against", choices=("mujoco",), default=None, help="also time mujoco.rollout in this run")
+    p.add_argument("--format", choices=("text", "json"), default="text")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s: %(message)s")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    quiet = getattr(args, "quiet", False)
+    if quiet:
+        logging.getLogger().setLevel(logging.WARNING)
+    try:
+        _setup_warp(quiet)
+        return args.func(args)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError, FileExistsError) as exc:
+        # a file or folder the user named cannot be read or written
+        print(f"error: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the reader went away (`... | head`): stop quietly, as other commands do
+        sys.stdout = open(os.devnull, "w")
+        return 0
+    except Exception as exc:  # an internal error: say so, with the details for a bug report
+        log.exception("internal error: %s", exc)
+        return 1
+

@@ -1,0 +1,600 @@
+"""The synthetic performer: mocap-like references of strokes designed in Cartesian space.
+
+A performer (a :class:`~warp_percussion.bodies.character.Character`, whose size may differ from the
+simulated one) plays a score of strokes on a drum. Each stroke has four phases — preparation (the
+stick waits or lifts at its stroke height), down-stroke (it accelerates onto the head), impact and
+rebound — and is designed as a stick-tip path in the drum's head frame:
+
+* in the plane of the head the tip glides smoothly (quintic, at rest at every impact) from one
+  impact point to the next;
+* along the head normal its height ``h`` above the contact position is a chain of quintic Hermite
+  segments: at an impact ``h = 0`` and the tip arrives at the striking speed ``v`` of the note's
+  dynamics, leaves at ``rebound · v``, rises to where the articulation lets it stop, holds, lifts
+  to the next note's stroke height and falls onto the head again (a throw of duration ``2H/v``).
+
+At each intended strike the tip centre sits exactly at the surface point plus one tip radius along
+the head normal (for the rim: on top of the hoop). Strike times lie on the capture's frame grid,
+so a frame holds each contact instant, as in a 250 Hz capture.
+
+The stick's pitch comes from a butt-height path: at impact the butt is ``L·sin(pitch)`` above
+the tip (the stick points down at the head at the grip's angle) and, as the tip rises, the butt
+rises by a fraction ``pivot`` of it (0: the stick turns about its butt, as in wrist and finger
+strokes; near 1: it translates, as in piston strokes). Its heading and roll are left to the grip's
+posture, which keeps them on the arm's natural, reachable side. Joint angles for all frames are then solved at once by the prioritised IK of
+:func:`~warp_percussion.gestures.ik.solve_ik_path` with grip-dependent joint weights and a grip posture in the
+null space, so each grip moves the joints its own way: German (palms down) with wrist flexion and
+elbow, American with wrist and forearm, French (thumbs up) mostly with forearm rotation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from ..bodies.character import GRIP_FOREARM_ROTATION, Character
+from ..bodies.drum import Drum
+from ..bodies.reference import IntendedStrikes, Reference
+from ..core.errors import UserError
+from .ik import solve_ik_path
+
+# --- dynamics -------------------------------------------------------------------------------
+
+DYNAMICS = {"pp": 0, "p": 1, "mp": 2, "mf": 3, "f": 4, "ff": 5}
+"""Dynamic markings and their level index."""
+
+LEVEL_HEIGHT = np.array([0.008, 0.012, 0.02, 0.03, 0.05, 0.09, 0.15, 0.24, 0.38])
+"""Stroke height [m] (tip above its contact position at the start of the down-stroke) for levels
+−3 … 5 (pp = 0, ff = 5; levels below pp are taps and grace notes)."""
+LEVEL_SPEED = np.array([0.5, 0.7, 1.0, 1.5, 2.4, 3.4, 4.6, 6.2, 8.2])
+"""Normal striking speed [m/s] for levels −3 … 5 (DESIGN §4: about 1–2 m/s at pp, 7–10 at ff)."""
+LOWEST_LEVEL = -3
+
+
+def level_height_speed(level) -> tuple[np.ndarray, np.ndarray]:
+    """Stroke height [m] and striking speed [m/s] at a (fractional) dynamic level, clamped to −3 … 5."""
+    u = np.clip(np.asarray(level, dtype=np.float64) - LOWEST_LEVEL, 0, LEVEL_HEIGHT.size - 1)
+    grid = np.arange(LEVEL_HEIGHT.size)
+    return np.interp(u, grid, LEVEL_HEIGHT), np.interp(u, grid, LEVEL_SPEED)
+
+
+# --- articulations ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Articulation:
+    """The shape of a stroke.
+
+    Attributes:
+        rebound: Upward tip speed after impact as a fraction of the striking speed [-].
+        stop: Height at which the rebound is stopped, as a fraction of the note's own stroke
+            height [-] (1: full rebound; a lower next note stops it lower still: a down-stroke).
+        late_lift: Lift to the next stroke height just in time (True: the stick waits low) or
+            spread over the whole gap (False: one continuous motion).
+        accent_level: Dynamic levels added to accented notes.
+        tap_level: Dynamic levels added to unaccented notes.
+        accents: Accent pattern used when none is given.
+        arm_drive: 0 for wrist/forearm strokes, 1 for piston strokes driven by shoulder and elbow.
+    """
+
+    rebound: float
+    stop: float
+    late_lift: bool
+    accent_level: float
+    tap_level: float
+    accents: str
+    arm_drive: float = 0.0
+
+
+ARTICULATIONS = {
+    "legato": Articulation(rebound=0.9, stop=1.0, late_lift=False, accent_level=1.0, tap_level=0.0, accents=""),
+    "staccato": Articulation(rebound=0.5, stop=0.2, late_lift=True, accent_level=1.0, tap_level=0.0, accents=""),
+    "tenuto": Articulation(rebound=0.35, stop=0.35, late_lift=False, accent_level=1.0, tap_level=0.0, accents=""),
+    "accent": Articulation(rebound=0.85, stop=1.0, late_lift=True, accent_level=0.0, tap_level=-2.0,
+                           accents="x..."),
+    "marcato": Articulation(rebound=0.5, stop=0.25, late_lift=True, accent_level=0.5, tap_level=-2.0,
+                            accents="x..."),
+    "piston": Articulation(rebound=0.7, stop=1.0, late_lift=False, accent_level=1.0, tap_level=0.0, accents="",
+                           arm_drive=1.0),
+}
+"""Articulations: legato (full, free rebound), staccato (stopped low after the rebound), tenuto
+(pressed: little rebound, slow release), accent (accented notes from full height, the others low
+taps), marcato (accent played heavily and stopped low), piston (legato driven by the arm)."""
+
+
+# --- grips -----------------------------------------------------------------------------------
+
+JOINT_ROLES = ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "elbow_flexion",
+               "forearm_rotation", "wrist_flexion", "wrist_deviation")
+"""Joint roles the grips know, matched as the end of a joint's name (``r_wrist_flexion`` too)."""
+
+
+@dataclass(frozen=True)
+class Grip:
+    """How a grip holds and moves the stick.
+
+    Attributes:
+        weights: Cost of moving each joint role [-] (IK joint weights; heavy = held still).
+        posture: Null-space posture offsets from the character's rest per role [rad]; the forearm
+            rotation is set to :data:`~warp_percussion.bodies.character.GRIP_FOREARM_ROTATION`.
+        pitch: Stick angle below the horizontal at impact [rad].
+        pivot: Butt rise per tip rise [-] (0: the stick turns about its butt).
+    """
+
+    weights: dict
+    posture: dict
+    pitch: float
+    pivot: float
+
+
+GRIPS = {
+    "german": Grip(weights={"shoulder_flexion": 6.0, "shoulder_abduction": 8.0, "shoulder_rotation": 8.0,
+                            "elbow_flexion": 1.5, "forearm_rotation": 12.0, "wrist_flexion": 0.4,
+                            "wrist_deviation": 4.0},
+                   posture={}, pitch=math.radians(12.0), pivot=0.15),
+    "american": Grip(weights={"shoulder_flexion": 4.0, "shoulder_abduction": 6.0, "shoulder_rotation": 6.0,
+                              "elbow_flexion": 1.5, "forearm_rotation": 1.0, "wrist_flexion": 0.8,
+                              "wrist_deviation": 2.0},
+                     posture={}, pitch=math.radians(12.0), pivot=0.15),
+    "french": Grip(weights={"shoulder_flexion": 3.0, "shoulder_abduction": 5.0, "shoulder_rotation": 5.0,
+                            "elbow_flexion": 2.0, "forearm_rotation": 0.25, "wrist_flexion": 3.0,
+                            "wrist_deviation": 3.0},
+                   posture={"wrist_flexion": 0.4}, pitch=math.radians(20.0), pivot=0.05),
+}
+"""Grips (DESIGN §4): German (palms down; wrist flexion and elbow, shoulder nearly locked),
+American (forearm ≈ 35°; wrist and forearm), French (thumbs up, ≈ 85°; forearm rotation)."""
+
+PISTON_WEIGHTS = {"shoulder_flexion": 0.1, "shoulder_abduction": 0.5, "shoulder_rotation": 0.5,
+                  "elbow_flexion": 0.2, "forearm_rotation": 8.0, "wrist_flexion": 8.0, "wrist_deviation": 8.0}
+"""Joint-weight factors of arm-driven (piston) strokes, applied fully at ``arm_drive = 1``."""
+PISTON_PIVOT = 0.85
+"""Butt rise per tip rise of a piston stroke."""
+
+# --- scores ----------------------------------------------------------------------------------
+
+PATTERNS = {"single": "RL", "double": "RRLL", "paradiddle": "RLRRLRLL", "flam": "RL"}
+"""Named sticking patterns; ``flam`` plays alternating flams (a grace note of the other hand
+:data:`FLAM_SPACING` before each main note). Any other string of R and L is used as given."""
+FLAM_SPACING = 0.032
+"""Grace note to main note of a flam [s]."""
+GRACE_LEVEL = -3.0
+"""Dynamic levels of a flam's grace note relative to the main note."""
+LOCATIONS = ("center", "normal", "rim", "point")
+"""Impact locations: the head centre, the usual playing spot (off centre toward the player), the
+rim (hoop), or the head point ``(x, y)``."""
+NORMAL_SPOT = (-0.3, 0.1)
+"""The usual playing spot as fractions of the head radius: toward the player, and to the hand's
+own side."""
+RIM_AZIMUTH = 2.2
+"""Rim strikes: azimuth [rad] of the hoop point, from the far side (+u) toward the hand's side: the
+hoop in front of the hand, between the player's side and the hand's side."""
+MIN_STROKE_INTERVAL = 0.06
+"""Shortest time between two strikes of one hand [s]."""
+TAIL = 0.25
+"""Time after the last strike [s] when the length is set by the number of strokes."""
+
+
+@dataclass(frozen=True)
+class PerformerParams:
+    """Everything a synthetic performance depends on (plain values, so a sweep can vary them).
+
+    Attributes:
+        tempo: Beats per minute [bpm].
+        subdivision: Notes per beat (1: quarters, 2: eighths, 4: sixteenths).
+        strokes: Number of notes; None: as many as fit in ``duration``.
+        duration: Length of the reference [s]; None: last strike + :data:`TAIL`.
+        grip: german, american or french; None: the character's own grip.
+        articulation: One of :data:`ARTICULATIONS`.
+        dynamics: pp, p, mp, mf, f or ff.
+        location: One of :data:`LOCATIONS`.
+        x: Head coordinate x [m] of ``location = "point"`` (or the rim azimuth's direction).
+        y: Head coordinate y [m], as ``x``.
+        accents: Accent pattern, repeated: a string of ``x`` (accented) and ``.``, or a list of
+            bools; None: the articulation's default.
+        jitter: Standard deviation of human timing jitter [s] (clipped to ±30 % of a note).
+        scatter: Standard deviation of impact points in the head plane [m].
+        pattern: Sticking: R, L, a string of R/L (RLRL, RRLL, …) or a name of :data:`PATTERNS`.
+        seed: Seed of jitter and scatter.
+        rate: Capture rate [Hz].
+        lead_in: Time before the first note [s].
+    """
+
+    tempo: float = 110.0
+    subdivision: int = 2
+    strokes: int | None = 8
+    duration: float | None = None
+    grip: str | None = None
+    articulation: str = "legato"
+    dynamics: str = "mf"
+    location: str = "normal"
+    x: float | None = None
+    y: float | None = None
+    accents: str | tuple | None = None
+    jitter: float = 0.0
+    scatter: float = 0.0
+    pattern: str = "R"
+    seed: int = 0
+    rate: float = 250.0
+    lead_in: float = 0.4
+
+    def __post_init__(self):
+        def number(name, low=None, *, positive=False, optional=False):
+            value = getattr(self, name)
+            if value is None and optional:
+                return
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise UserError(f"performer parameter {name!r} must be a finite number, got {value!r}")
+            if positive and value <= 0 or low is not None and value < low:
+                raise UserError(f"performer parameter {name!r} must be {'> 0' if positive else f'>= {low}'}, "
+                                f"got {value!r}")
+
+        def choice(name, options):
+            value = getattr(self, name)
+            if value not in options:
+                import difflib
+
+                hint = difflib.get_close_matches(str(value), list(options), n=1)
+                raise UserError(f"performer parameter {name!r} must be one of {list(options)}, got {value!r}"
+                                + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+
+        for name in ("tempo", "rate"):
+            number(name, positive=True)
+        for name in ("jitter", "scatter", "lead_in"):
+            number(name, 0.0)
+        number("duration", positive=True, optional=True)
+        for name in ("x", "y"):
+            number(name, optional=True)
+        for name in ("subdivision", "seed") + (("strokes",) if self.strokes is not None else ()):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < (0 if name == "seed" else 1):
+                raise UserError(f"performer parameter {name!r} must be an integer >= "
+                                f"{0 if name == 'seed' else 1}, got {value!r}")
+        if self.strokes is None and self.duration is None:
+            raise UserError("performer: give 'strokes' or 'duration'")
+        choice("articulation", ARTICULATIONS)
+        choice("dynamics", DYNAMICS)
+        choice("location", LOCATIONS)
+        if self.grip is not None:
+            choice("grip", GRIPS)
+        if (self.x is None) != (self.y is None):
+            raise UserError("performer: give both 'x' and 'y' (head coordinates [m]) or neither")
+        if self.location == "point" and self.x is None:
+            raise UserError("performer: location = \"point\" needs 'x' and 'y' (head coordinates [m])")
+        if self.location in ("center", "normal") and self.x is not None:
+            raise UserError(f"performer: 'x', 'y' are only used with location = \"point\" or \"rim\", "
+                            f"not {self.location!r}")
+        self.accent_flags()
+        self.sticking()
+
+    def accent_flags(self) -> tuple[bool, ...]:
+        """The accent pattern as bools (empty: no accents)."""
+        accents = ARTICULATIONS[self.articulation].accents if self.accents is None else self.accents
+        if isinstance(accents, str):
+            if set(accents) - set("xX>.-"):
+                raise UserError(f"performer parameter 'accents' must use 'x' (accented) and '.' only, got {accents!r}")
+            return tuple(ch in "xX>" for ch in accents)
+        if not all(isinstance(a, bool) for a in accents):
+            raise UserError(f"performer parameter 'accents' must be a string or a list of true/false, got {accents!r}")
+        return tuple(accents)
+
+    def sticking(self) -> str:
+        """The sticking pattern as a string of R and L."""
+        text = PATTERNS.get(self.pattern.lower(), self.pattern.upper()) if isinstance(self.pattern, str) else ""
+        if not text or set(text) - set("RL"):
+            raise UserError(f"performer parameter 'pattern' must be R/L letters (e.g. \"RLRL\") or one of "
+                            f"{sorted(PATTERNS)}, got {self.pattern!r}")
+        return text
+
+
+@dataclass(frozen=True)
+class Score:
+    """The notes to play, in time order.
+
+    Attributes:
+        time: Intended strike times [s] (on the frame grid), shape (note_count,).
+        hand: Stick index of each note, shape (note_count,).
+        level: Dynamic level of each note (pp = 0 … ff = 5), shape (note_count,).
+        accented: Whether each note is accented, shape (note_count,).
+        grace: Whether each note is a flam's grace note, shape (note_count,).
+        duration: Length of the performance [s].
+    """
+
+    time: np.ndarray
+    hand: np.ndarray
+    level: np.ndarray
+    accented: np.ndarray
+    grace: np.ndarray
+    duration: float
+
+
+def _hand_of_letter(character: Character) -> dict:
+    side = {"R": 0, "L": 1}
+    return {letter: next((h for h, s in enumerate(character.sticks) if s.hand == index), None)
+            for letter, index in side.items()}
+
+
+def make_score(params: PerformerParams, character: Character) -> Score:
+    """Note times, hands and levels of a performance (jitter included, snapped to the frame grid)."""
+    interval = 60.0 / (params.tempo * params.subdivision)
+    if params.strokes is not None:
+        count = params.strokes
+    else:
+        count = math.floor((params.duration - TAIL - params.lead_in) / interval + 1e-9) + 1
+        if count < 1:
+            raise UserError(f"performer: duration {params.duration} s holds no stroke after a lead-in of "
+                            f"{params.lead_in} s; lengthen it")
+    sticking, accents = params.sticking(), params.accent_flags()
+    hands = _hand_of_letter(character)
+    flam = params.pattern.lower() == "flam"
+    for letter in set(sticking) | ({"R", "L"} if flam else set()):
+        if hands[letter] is None:
+            raise UserError(f"performer: pattern {params.pattern!r} uses the {'right' if letter == 'R' else 'left'} "
+                            f"hand, but character {character.name!r} has no such hand; use pattern \"R\"")
+    rng = np.random.default_rng(params.seed)
+    jitter = np.clip(rng.normal(0.0, 1.0, count) * params.jitter, -0.3 * interval, 0.3 * interval)
+    main = params.lead_in + np.arange(count) * interval + jitter
+    letters = np.array([sticking[k % len(sticking)] for k in range(count)])
+    accented = np.array([bool(accents) and accents[k % len(accents)] for k in range(count)], dtype=bool)
+    art = ARTICULATIONS[params.articulation]
+    level = DYNAMICS[params.dynamics] + np.where(accented, art.accent_level, art.tap_level)
+    time, hand, grace = list(main), [hands[s] for s in letters], [False] * count
+    lv, acc = list(level), list(accented)
+    if flam:
+        other = {"R": "L", "L": "R"}
+        time += list(main - FLAM_SPACING)
+        hand += [hands[other[s]] for s in letters]
+        grace += [True] * count
+        lv += list(level + GRACE_LEVEL)
+        acc += [False] * count
+    order = np.argsort(time, kind="stable")
+    time = np.round(np.asarray(time)[order] * params.rate) / params.rate
+    hand = np.asarray(hand, dtype=np.int32)[order]
+    if time[0] < 0.0:
+        raise UserError(f"performer: the first note comes before t = 0; lengthen 'lead_in' (now {params.lead_in} s)")
+    for h in np.unique(hand):
+        gaps = np.diff(time[hand == h])
+        if gaps.size and gaps.min() < MIN_STROKE_INTERVAL - 1e-9:
+            raise UserError(f"performer: strokes of one hand come {gaps.min() * 1e3:.0f} ms apart (tempo "
+                            f"{params.tempo} bpm × {params.subdivision}, pattern {params.pattern!r}); at least "
+                            f"{MIN_STROKE_INTERVAL * 1e3:.0f} ms are needed: lower the tempo or the subdivision")
+    duration = time[-1] + TAIL if params.duration is None else params.duration
+    if time[-1] > duration - 0.05:
+        raise UserError(f"performer: {count} strokes end at {time[-1]:.3f} s, too close to the duration "
+                        f"{duration} s; give fewer strokes or a longer duration")
+    return Score(time=time, hand=hand, level=np.asarray(lv)[order], accented=np.asarray(acc)[order],
+                 grace=np.asarray(grace)[order], duration=float(duration))
+
+
+# --- where the tip meets the drum -------------------------------------------------------------
+
+
+def contact_points(params: PerformerParams, drum: Drum, character: Character, hands: np.ndarray,
+                   rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Surface points [m] the notes strike, and the tip centres [m] there, shapes (note_count, 3).
+
+    A head strike touches ``head_point(x, y)``; the tip centre is one tip radius above it along the
+    normal. A rim strike touches the top of the hoop (centre circle of radius ``radius +
+    rim_radius``, ``rim_height`` above the head); the tip centre is ``rim_radius + tip_radius``
+    above the hoop's centre circle.
+    """
+    n = drum.normal
+    side = np.array([1.0 if character.sticks[h].hand == 0 else -1.0 for h in hands])
+    tip_radius = np.array([character.sticks[h].tip_radius for h in hands])
+    count = hands.size
+    if params.location == "rim":
+        if params.x is not None:
+            azimuth = np.full(count, math.atan2(params.y, params.x))
+        else:
+            azimuth = -RIM_AZIMUTH * side
+        ring = drum.radius + drum.rim_radius
+        hoop = drum.head_point(ring * np.cos(azimuth), ring * np.sin(azimuth)) + drum.rim_height * n
+        return hoop + drum.rim_radius * n, hoop + (drum.rim_radius + tip_radius)[:, None] * n
+    if params.location == "center":
+        xy = np.zeros((count, 2))
+    elif params.location == "normal":
+        xy = drum.radius * np.stack([np.full(count, NORMAL_SPOT[0]), -NORMAL_SPOT[1] * side], axis=1)
+    else:
+        xy = np.tile([params.x, params.y], (count, 1))
+    xy = xy + rng.normal(0.0, 1.0, xy.shape) * params.scatter
+    reach = np.linalg.norm(xy, axis=1) + tip_radius
+    if reach.max() > drum.radius - drum.rim_radius:
+        raise UserError(f"performer: impact point at r = {np.linalg.norm(xy, axis=1).max():.3f} m does not fit on "
+                        f"the head (radius {drum.radius:.3f} m) with the tip clear of the rim; move 'x', 'y' "
+                        f"inward or lower 'scatter'")
+    surface = drum.head_point(xy[:, 0], xy[:, 1])
+    return surface, surface + tip_radius[:, None] * n
+
+
+# --- the tip path -------------------------------------------------------------------------------
+
+
+def quintic_hermite(s, p0, v0, a0, p1, v1, a1):
+    """Quintic Hermite interpolation at normalised time ``s`` ∈ [0, 1]; velocities and
+    accelerations pre-multiplied by the segment duration (``v·D``, ``a·D²``)."""
+    s2, s3 = s * s, s * s * s
+    s4, s5 = s3 * s, s3 * s2
+    return (p0 * (1 - 10 * s3 + 15 * s4 - 6 * s5) + v0 * (s - 6 * s3 + 8 * s4 - 3 * s5)
+            + a0 * (0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5) + a1 * (0.5 * s3 - s4 + 0.5 * s5)
+            + v1 * (-4 * s3 + 7 * s4 - 3 * s5) + p1 * (10 * s3 - 15 * s4 + 6 * s5))
+
+
+def smootherstep(s):
+    """``6s⁵ − 15s⁴ + 10s³`` on [0, 1]: from 0 to 1 at rest (zero velocity and acceleration) at both ends."""
+    s = np.clip(s, 0.0, 1.0)
+    return s * s * s * (10 - 15 * s + 6 * s * s)
+
+
+def evaluate_segments(segments: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Height [m] at times ``t`` [s] along quintic Hermite segments, rows ``(t₀, t₁, h₀, ḣ₀, ḧ₀, h₁,
+    ḣ₁, ḧ₁)`` of shape (k, 8), contiguous and ascending; held constant outside them. At a time where
+    one segment ends and the next begins (an impact), the later segment applies."""
+    i = np.clip(np.searchsorted(segments[:, 0], t, side="right") - 1, 0, len(segments) - 1)
+    t0, t1, p0, v0, a0, p1, v1, a1 = segments[i].T
+    d = t1 - t0
+    s = np.clip((t - t0) / d, 0.0, 1.0)
+    return quintic_hermite(s, p0, v0 * d, a0 * d * d, p1, v1 * d, a1 * d * d)
+
+
+def height_segments(time, height, speed, articulation: Articulation, duration: float) -> np.ndarray:
+    """One hand's tip height above its contact positions: quintic segments for :func:`evaluate_segments`.
+
+    Args:
+        time: The hand's strike times [s], ascending, shape (k,).
+        height: Stroke height of each note [m], shape (k,).
+        speed: Striking speed of each note [m/s], shape (k,).
+        articulation: The stroke shape.
+        duration: End of the performance [s].
+
+    Each gap between two notes is: rebound (leaving the head at ``rebound · v`` and braking to a
+    stop at ``min(stop · H, H_next)``), a hold, a lift to ``H_next`` (just in time for
+    ``late_lift``, else over the whole gap), and the down-stroke (from rest at ``H_next``, a throw
+    of ``2 H_next / v_next`` s onto the head at ``v_next``). Where a gap is too short for that at
+    these speeds, its heights shrink together (the player plays lower, not slower).
+    Returns shape (segment_count, 8).
+    """
+    segments = []
+    state = (0.0, 0.0, 0.0)  # height, velocity, acceleration at `clock`
+    clock = 0.0
+
+    def to(t1, h1, v1=0.0, a1=0.0):
+        nonlocal state, clock
+        if t1 > clock + 1e-9:
+            segments.append((clock, t1, *state, h1, v1, a1))
+        clock, state = max(clock, t1), (h1, v1, a1)
+
+    def strike(j, h_from):  # down-stroke of note j: from rest at h_from onto the head at speed[j]
+        to(time[j] - 2.0 * h_from / speed[j], h_from)
+        to(time[j], 0.0, -speed[j], -speed[j] ** 2 / (2.0 * h_from))
+
+    h0 = height[0] * min(1.0, time[0] * speed[0] / (2.0 * height[0]))
+    state = (h0, 0.0, 0.0)
+    strike(0, h0)
+    for j in range(len(time)):
+        up = articulation.rebound * speed[j]
+        last = j == len(time) - 1
+        stop = articulation.stop * height[j] if last else min(articulation.stop * height[j], height[j + 1])
+        target = stop if last else height[j + 1]
+        lift = 0.0 if last else 3.0 * (target - stop) / speed[j + 1]
+        need = 2.0 * stop / up + lift + (0.0 if last else 2.0 * target / speed[j + 1])
+        shrink = min(1.0, ((duration if last else time[j + 1]) - time[j]) / need)
+        stop, target, lift = stop * shrink, target * shrink, lift * shrink
+        state = (0.0, up, -up * up / (2.0 * stop))
+        to(time[j] + 2.0 * stop / up, stop)
+        if last:
+            break
+        fall_start = time[j + 1] - 2.0 * target / speed[j + 1]
+        if articulation.late_lift:
+            to(fall_start - lift, stop)
+        to(fall_start, target)
+        strike(j + 1, target)
+    to(max(duration, clock) + 1.0, state[0])
+    return np.array(segments, dtype=np.float64)
+
+
+def rest_between(points: np.ndarray, time: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Positions gliding from ``points[k]`` (at ``time[k]``) to the next, at rest at each, shape
+    (len(t), ...); held before the first and after the last."""
+    if len(time) == 1:
+        return np.broadcast_to(points[0], (len(t),) + points.shape[1:]).copy()
+    i = np.clip(np.searchsorted(time, t, side="right") - 1, 0, len(time) - 2)
+    s = smootherstep((t - time[i]) / (time[i + 1] - time[i]))
+    s = s.reshape((-1,) + (1,) * (points.ndim - 1))
+    return (1.0 - s) * points[i] + s * points[i + 1]
+
+
+# --- joint angles ---------------------------------------------------------------------------------
+
+
+def joint_role(name: str) -> str | None:
+    """The grip role a joint plays (see :data:`JOINT_ROLES`), from the end of its name."""
+    return next((role for role in JOINT_ROLES if name.endswith(role)), None)
+
+
+def grip_weights_and_posture(character: Character, grip: str, arm_drive: float = 0.0):
+    """IK joint weights [-] and null-space posture [rad] of a grip, both shape (dof_count,)."""
+    style = GRIPS[grip]
+    weights, posture = np.ones(character.dof_count), character.q_rest.copy()
+    for i, name in enumerate(character.joint_names):
+        role = joint_role(name)
+        if role is None:
+            continue
+        weights[i] = style.weights[role] * PISTON_WEIGHTS[role] ** arm_drive
+        posture[i] = GRIP_FOREARM_ROTATION[grip] if role == "forearm_rotation" else posture[i]
+        posture[i] += style.posture.get(role, 0.0)
+    return weights, posture
+
+
+# --- the performance --------------------------------------------------------------------------------
+
+
+def perform(character: Character, drum: Drum, params: PerformerParams | None = None, **values) -> Reference:
+    """A synthetic reference: ``character`` plays ``drum`` as ``params`` (or keyword values) say.
+
+    Args:
+        character: The performer (any size; one or two hands).
+        drum: The drum played.
+        params: A :class:`PerformerParams`; or give its fields as keywords.
+
+    Returns:
+        A :class:`~warp_percussion.bodies.reference.Reference` at ``params.rate``: joint angles ``q``
+        (fulcrum at rest), stick tips (designed path; FK of ``q`` within 0.1 mm) and butts (FK),
+        and the intended strikes (surface point, hand, striking speed); ``meta`` holds every
+        parameter.
+
+    Raises:
+        UserError: Invalid parameters, a pattern needing a missing hand, an impact point off the
+            head, a tempo too fast for one hand, or a path out of reach.
+    """
+    if params is not None and values:
+        raise UserError("perform: give either a PerformerParams or keyword parameters, not both")
+    params = params or PerformerParams(**values)
+    grip = params.grip or character.params.get("grip", "german")
+    if grip not in GRIPS:
+        raise UserError(f"performer: character grip {grip!r} is not one of {sorted(GRIPS)}")
+    art = ARTICULATIONS[params.articulation]
+    score = make_score(params, character)
+    rng = np.random.default_rng([params.seed, 1])
+    surface, centre = contact_points(params, drum, character, score.hand, rng)
+    height, speed = level_height_speed(score.level)
+    frames = round(score.duration * params.rate) + 1
+    t = np.arange(frames) / params.rate
+    style = GRIPS[grip]
+    pivot = style.pivot + art.arm_drive * (PISTON_PIVOT - style.pivot)
+    hands = character.hand_count
+    tip = np.zeros((frames, hands, 3))
+    butt = np.zeros((frames, hands, 3))
+    n = drum.normal
+    for h in range(hands):
+        mine = score.hand == h
+        if mine.any():
+            times, points = score.time[mine], centre[mine]
+            lift = evaluate_segments(height_segments(times, height[mine], speed[mine], art, score.duration), t)
+        else:  # an idle hand waits above its usual spot
+            idle = PerformerParams(**{**asdict(params), "location": "normal", "x": None, "y": None, "scatter": 0.0})
+            _, spot = contact_points(idle, drum, character, np.array([h]), rng)
+            times, points = np.zeros(1), spot
+            lift = np.full(frames, level_height_speed(DYNAMICS[params.dynamics])[0])
+        contact = rest_between(points, times, t)
+        tip[:, h] = contact + lift[:, None] * n
+        # the butt's height: L·sin(pitch) above the tip at impact, rising by `pivot` of the tip's rise
+        length = float(np.linalg.norm(character.sticks[h].tip - character.sticks[h].butt))
+        butt[:, h] = tip[:, h] + (length * math.sin(style.pitch) - (1.0 - pivot) * lift)[:, None] * n
+    weights, posture = grip_weights_and_posture(character, grip, art.arm_drive)
+    poses = solve_ik_path(character, tip, butt_targets=butt, butt_axes=n[None], posture=posture, weights=weights,
+                          what="performer")
+    strikes = IntendedStrikes(time=score.time, position=surface, hand=score.hand.astype(np.int32), velocity=speed)
+    meta = {
+        "source": "performer",
+        **{f.name: getattr(params, f.name) for f in fields(params)},
+        "accents": "".join("x" if a else "." for a in params.accent_flags()),
+        "grip": grip,
+        "sticking": params.sticking(),
+        "performer": {"name": character.name, "stature": character.params.get("stature"),
+                      "body_mass": character.params.get("body_mass")},
+        "drum": drum.name,
+        "ik_tip_error_max": float(poses.tip_error.max()),
+        "ik_butt_error_max": float(poses.butt_error.max()),
+    }
+    name = f"performer-{grip}-{params.articulation}-{params.dynamics}"
+    return Reference(rate=params.rate, q=poses.q, tip=tip, butt=poses.butt, strikes=strikes, name=name, meta=meta)

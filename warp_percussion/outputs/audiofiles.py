@@ -1,0 +1,327 @@
+"""Sound files of a run: the strikes and membranes of a :class:`~warp_percussion.pipeline.run.RunResult`
+fed to :mod:`warp_percussion.sound.synthesis`, one WAV per variant with one gain for the batch,
+per-strike clips for datasets, and ``audio.json`` describing what was written."""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import wave
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..bodies.membrane import TUNING_KEYS, Membrane
+from ..core.errors import UserError
+from ..core.files import temporary_sibling
+from ..pipeline.build import scenario_membrane
+from ..sound.synthesis import DEFAULT_PEAK, HeadStrikes, normalize, sample_count, strike_clips, synthesize
+
+
+def write_wav(path: str | os.PathLike, signal: np.ndarray, sample_rate: int, *, sample_format: str = "int16") -> Path:
+    """Write a mono signal in full-scale units (±1) as a WAV file.
+
+    Args:
+        path: Output file.
+        signal: Samples, shape (sample_count,); normalise first (:func:`normalize`).
+        sample_rate: Audio rate [Hz], an integer.
+        sample_format: ``"int16"`` (16-bit PCM, via the stdlib :mod:`wave`; samples beyond ±1
+            are refused) or ``"float32"`` (32-bit IEEE float, WAVE format 3).
+
+    Returns:
+        The path written.
+    """
+    signal = np.asarray(signal)
+    if signal.ndim != 1:
+        raise UserError(f"write_wav takes one mono signal of shape (sample_count,), got {signal.shape}")
+    if not np.all(np.isfinite(signal)):
+        raise UserError("the signal contains NaN or infinite samples")
+    if int(sample_rate) != sample_rate or sample_rate <= 0:
+        raise UserError(f"WAV sample rate must be a positive integer [Hz], got {sample_rate}")
+    path = Path(path)
+    if sample_format == "int16":
+        if np.max(np.abs(signal), initial=0.0) > 1.0:
+            raise UserError(f"{path}: samples exceed full scale (±1); normalise the signal before writing 16-bit PCM")
+        pcm = np.round(signal.astype(np.float64) * 32767.0).astype("<i2")
+        with wave.open(str(path), "wb") as out:
+            out.setnchannels(1)
+            out.setsampwidth(2)
+            out.setframerate(int(sample_rate))
+            out.writeframes(pcm.tobytes())
+    elif sample_format == "float32":
+        data = signal.astype("<f4").tobytes()
+        fmt = struct.pack("<HHIIHHH", 3, 1, int(sample_rate), int(sample_rate) * 4, 4, 32, 0)
+        fact = struct.pack("<I", signal.size)
+        chunks = b"fmt " + struct.pack("<I", len(fmt)) + fmt
+        chunks += b"fact" + struct.pack("<I", len(fact)) + fact
+        chunks += b"data" + struct.pack("<I", len(data)) + data + b"\0" * (len(data) % 2)
+        path.write_bytes(b"RIFF" + struct.pack("<I", 4 + len(chunks)) + b"WAVE" + chunks)
+    else:
+        raise UserError(f"WAV sample format must be 'int16' or 'float32', got {sample_format!r}")
+    return path
+
+
+AUDIO_SUMMARY = "audio.json"
+"""What :func:`write_run_audio` writes next to the WAV files: gain, rate and each variant's mode table."""
+
+
+SIGNAL_UNITS = "modal surface velocity [m/s] (sum over modes of readout x modal velocity), before the gain"
+"""Units of unnormalised signals (:func:`synthesize`, :func:`render_run`, :func:`run_strike_clips`)."""
+
+
+def run_strikes(result, variants: Sequence[int] | None = None) -> tuple[HeadStrikes, np.ndarray]:
+    """The head strikes of a run's variants as a :class:`HeadStrikes` batch.
+
+    Each strike row of ``result.strikes`` on the head (rim shots do not drive the membrane; the
+    hoop's sound is not modelled) becomes one strike at its simulated onset and polar point, with
+    its simulated normal-force window ``result.strike_forces`` at ``result.info["force_rate"]``.
+
+    Args:
+        result: A :class:`~warp_percussion.pipeline.run.RunResult` (fresh, or from
+            :func:`~warp_percussion.outputs.rundir.load_run`).
+        variants: Variant indices to keep (default: all); strike ``variant`` numbers are the
+            positions in this list.
+
+    Returns:
+        ``(strikes, rows)``: the batch (``variant_count = len(variants)``) and, for each of its
+        strikes, the row of ``result.strikes`` it came from, shape (strike_count,).
+    """
+    variants = _variant_list(result, variants)
+    position = np.full(result.variant_count, -1, dtype=np.int64)
+    position[variants] = np.arange(len(variants))
+    table = result.strikes
+    variant = table["variant"].to_numpy().astype(np.int64)
+    rows = np.flatnonzero((position[variant] >= 0) & (table["surface"].to_numpy() == "head"))
+    forces = np.asarray(result.strike_forces, dtype=np.float32)
+    strikes = HeadStrikes(
+        variant=position[variant[rows]],
+        time=table["time"].to_numpy()[rows],
+        r=table["r"].to_numpy()[rows],
+        theta=table["theta"].to_numpy()[rows],
+        force_window=forces[rows].reshape(rows.size, forces.shape[1] if forces.ndim == 2 else 0),
+        force_rate=float(result.info["force_rate"]),
+        variant_count=len(variants),
+    )
+    return strikes, rows
+
+
+def run_membranes(result, variants: Sequence[int] | None = None, **overrides) -> list[Membrane]:
+    """One membrane per chosen variant: its drum's membrane preset at the drum's radius, tuned by
+    the variant's ``[drum]`` keys (see :func:`warp_percussion.pipeline.run.scenario_membrane`).
+
+    Args:
+        result: A run result.
+        variants: Variant indices (default: all).
+        **overrides: ``fundamental`` [Hz], ``tension`` [N/m], ``decay_time`` [s], ``modes``: a
+            value for every variant, or a sequence with one value per chosen variant (None: keep
+            the scenario's).
+    """
+
+    variants = _variant_list(result, variants)
+    scenarios = result.scenarios or [result.scenario] * result.variant_count
+    for key, value in overrides.items():
+        if isinstance(value, (Sequence, np.ndarray)) and len(value) != len(variants):
+            raise UserError(f"membrane {key}: {len(value)} values for {len(variants)} variant(s)")
+
+    def pick(value, i):
+        return value[i] if isinstance(value, (Sequence, np.ndarray)) else value
+
+    return [
+        scenario_membrane(scenarios[v], result.drums[v], **{k: pick(value, i) for k, value in overrides.items()})
+        for i, v in enumerate(variants)
+    ]
+
+
+def render_run(
+    result,
+    *,
+    variants: Sequence[int] | None = None,
+    sample_rate: int | None = None,
+    tail: float | None = None,
+    listener_azimuth: float | None = None,
+    membranes: Sequence[Membrane] | None = None,
+    device=None,
+    thread_count: int | None = None,
+    **membrane_overrides,
+) -> np.ndarray:
+    """The sound of a run: each variant's simulated head strikes through its drum's membrane.
+
+    Args:
+        result: A run result (fresh, or from :func:`~warp_percussion.outputs.rundir.load_run`).
+        variants: Variant indices to render (default: all).
+        sample_rate: Audio rate [Hz] (default: the scenario's ``audio.sample_rate``).
+        tail: Time rendered after the simulation's end [s] (default: ``audio.tail``).
+        listener_azimuth: [rad] (default: ``audio.listener_azimuth``).
+        membranes: One membrane per chosen variant, replacing the scenario's heads.
+        device: Warp device (default: the scenario's ``sim.device``).
+        thread_count: CPU threads (default: all cores).
+        **membrane_overrides: See :func:`run_membranes` (``fundamental``, ``tension``,
+            ``decay_time``, ``modes``), for sweeping the head after the fact.
+
+    Returns:
+        Unnormalised signals (:data:`SIGNAL_UNITS`), shape (len(variants), sample_count) with
+        ``sample_count = round((sim.duration + tail) · sample_rate)``, float32.
+    """
+    variants = _variant_list(result, variants)
+    signals, _ = _render_variants(
+        result, variants, _chosen_membranes(result, variants, membranes, membrane_overrides), tail=tail,
+        **_synthesis_options(result, sample_rate, listener_azimuth, device, thread_count),
+    )
+    return signals
+
+
+def run_strike_clips(
+    result,
+    *,
+    clip_duration: float | None = None,
+    pre_roll: float = 0.0,
+    isolated: bool = True,
+    sample_rate: int | None = None,
+    listener_azimuth: float | None = None,
+    membranes: Sequence[Membrane] | None = None,
+    device=None,
+    thread_count: int | None = None,
+    **membrane_overrides,
+) -> np.ndarray:
+    """An audio clip per row of ``result.strikes`` (see :func:`strike_clips`), for datasets.
+
+    Clips are unnormalised (:data:`SIGNAL_UNITS`, float32), so clips of different batches of a
+    sweep compare directly; rim-shot rows are silent. Defaults come from the scenario's
+    ``[audio]`` section (``clip_duration``, ``sample_rate``, ``listener_azimuth``); the other
+    arguments are as for :func:`render_run`.
+
+    Returns:
+        Shape (len(result.strikes), round(clip_duration · sample_rate)), float32.
+    """
+    strikes, rows = run_strikes(result)
+    membranes = _chosen_membranes(result, None, membranes, membrane_overrides)
+    options = _synthesis_options(result, sample_rate, listener_azimuth, device, thread_count)
+    clip_duration = clip_duration or result.scenario["audio.clip_duration"]
+    clips = np.zeros((len(result.strikes), sample_count(clip_duration, options["sample_rate"])), dtype=np.float32)
+    if strikes.count:
+        clips[rows] = strike_clips(
+            membranes, strikes, clip_duration=clip_duration, pre_roll=pre_roll, isolated=isolated, **options
+        )
+    return clips
+
+
+def write_run_audio(
+    result,
+    out_dir: str | os.PathLike,
+    *,
+    variants: Sequence[int] | None = None,
+    gain: float | None = None,
+    peak: float = DEFAULT_PEAK,
+    sample_format: str = "int16",
+    **render_options,
+) -> dict:
+    """Write one WAV per variant (``variant-NNNNN.wav``) and :data:`AUDIO_SUMMARY` into ``out_dir``.
+
+    All variants share one gain (the batch's loudest sample reaches ``peak``, or the given
+    ``gain``, e.g. another batch's from its ``audio.json``), so loudness stays comparable across a
+    sweep and nothing clips. Every file appears whole (temporary name, then renamed).
+
+    Args:
+        result: A run result.
+        out_dir: Output folder (created).
+        variants: Variant indices (default: all).
+        gain: Fixed gain (refused if it would clip).
+        peak: Target peak of the batch, in (0, 1].
+        sample_format: ``"int16"`` or ``"float32"`` (see :func:`write_wav`).
+        **render_options: Passed to :func:`render_run` (``sample_rate``, ``tail``, ``modes``, ...).
+
+    Returns:
+        The summary written to ``audio.json``: ``sample_rate``, ``sample_count``, ``gain``,
+        ``peak`` (largest |sample| after the gain), ``units``, and per variant its ``file``,
+        ``strike_count`` and mode table (``modes`` [(m, n)], ``frequency`` [Hz], ``decay_time`` [s]).
+    """
+    variants = _variant_list(result, variants)
+    overrides = {k: render_options.pop(k) for k in TUNING_KEYS if k in render_options}
+    membranes = _chosen_membranes(result, variants, render_options.pop("membranes", None), overrides)
+    tail = render_options.pop("tail", None)
+    options = _synthesis_options(result, **render_options)
+    sample_rate = int(options["sample_rate"])
+    signals, strikes = _render_variants(result, variants, membranes, tail=tail, **options)
+    scaled, gain = normalize(signals, peak=peak, gain=gain)
+    counts = np.bincount(strikes.variant, minlength=len(variants))
+    entries = []
+    for i, (v, head) in enumerate(zip(variants, membranes)):
+        entries.append({
+            "variant": int(v),
+            "file": f"variant-{v:05d}.wav",
+            "strike_count": int(counts[i]),
+            "membrane": {"preset": head.name, "radius": head.radius, "fundamental": float(np.ravel(head.fundamental)[0]),
+                         "tension": float(head.tension[0]), "decay_time": float(np.ravel(head.decay_time)[0])},
+            "modes": [list(mode) for mode in head.modes],
+            "frequency": head.mode_frequencies()[0].tolist(),
+            "decay_time": head.mode_decay_times()[0].tolist(),
+        })
+    summary = {
+        "sample_rate": sample_rate,
+        "sample_count": int(scaled.shape[1]),
+        "sample_format": sample_format,
+        "gain": gain,
+        "peak": float(np.max(np.abs(scaled), initial=0.0)),
+        "units": SIGNAL_UNITS + "; file samples = signal x gain (full scale 1)",
+        "variants": entries,
+    }
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[tuple[str, Path]] = []
+    try:
+        for entry, signal in zip(entries, scaled):
+            tmp = temporary_sibling(out / entry["file"])
+            written.append((tmp, out / entry["file"]))
+            write_wav(tmp, signal, sample_rate, sample_format=sample_format)
+        tmp = temporary_sibling(out / AUDIO_SUMMARY)
+        written.append((tmp, out / AUDIO_SUMMARY))
+        tmp.write_text(json.dumps(summary, indent=2))
+    except BaseException:
+        for tmp, _ in written:
+            Path(tmp).unlink(missing_ok=True)
+        raise
+    for tmp, final in written:
+        os.replace(tmp, final)
+    return summary
+
+
+def _synthesis_options(result, sample_rate=None, listener_azimuth=None, device=None, thread_count=None) -> dict:
+    """Keywords of :func:`synthesize` / :func:`strike_clips` for a run's sound: None takes the
+    scenario's ``audio.sample_rate``, ``audio.listener_azimuth`` and ``sim.device``."""
+    settings = result.scenario["audio"]
+    return {
+        "sample_rate": sample_rate or settings["sample_rate"],
+        "listener_azimuth": settings["listener_azimuth"] if listener_azimuth is None else listener_azimuth,
+        "device": device or result.scenario["sim.device"],
+        "thread_count": thread_count,
+    }
+
+
+def _chosen_membranes(result, variants, membranes, overrides: dict) -> list[Membrane]:
+    """The given ``membranes``, or the scenario's heads of ``variants`` retuned by ``overrides``
+    (:data:`~warp_percussion.bodies.membrane.TUNING_KEYS`; None keeps the scenario's value)."""
+    if membranes is None:
+        return run_membranes(result, variants, **overrides)
+    if any(value is not None for value in overrides.values()):
+        raise UserError("give membranes or membrane overrides, not both")
+    return list(membranes)
+
+
+def _render_variants(result, variants: list[int], membranes: list[Membrane], *, tail: float | None,
+                     **options) -> tuple[np.ndarray, HeadStrikes]:
+    """:func:`render_run` for resolved variants, membranes and synthesis options; also returns the strikes."""
+    strikes, _ = run_strikes(result, variants)
+    tail = result.scenario["audio.tail"] if tail is None else tail
+    duration = float(result.scenario["sim.duration"]) + tail
+    return synthesize(membranes, strikes, duration=duration, **options), strikes
+
+
+def _variant_list(result, variants: Sequence[int] | None) -> list[int]:
+    count = result.variant_count
+    chosen = list(range(count)) if variants is None else [int(v) for v in variants]
+    bad = [v for v in chosen if not 0 <= v < count]
+    if bad or not chosen:
+        raise UserError(f"variants {bad or chosen} out of range; the run has {count} variant(s)")
+    return chosen

@@ -1,0 +1,203 @@
+"""From scenarios to the simulator's inputs: each variant's character, drum, membrane and reference,
+built once per distinct value, and the batches of variants that can share one simulation."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ..bodies.character import Character, load_character
+from ..bodies.drum import Drum, load_drum
+from ..bodies.membrane import TUNING_KEYS, Membrane, drum_membrane
+from ..bodies.reference import Reference, load_reference
+from ..core.errors import UserError
+from ..gestures.editing import Edit, edit_reference
+from ..gestures.performer import PerformerParams, perform
+from ..gestures.stroke import smooth_stroke
+from ..mocap.importer import import_mocap
+from .scenario import Scenario
+
+
+def scenario_character(scenario: Scenario) -> Character:
+    """The character a scenario describes."""
+    c = scenario["character"]
+    params = dict(c["params"])
+    for key in ("ks", "kd"):
+        value = scenario[f"control.{key}"]
+        if value is not None:
+            params[key] = value
+    try:
+        return load_character(c["preset"], stature=c["stature"], body_mass=c["body_mass"], **params)
+    except UserError as exc:
+        raise UserError(f"{scenario.source}: [character]: {exc}") from None
+
+
+def scenario_drum(scenario: Scenario) -> Drum:
+    """The drum a scenario describes."""
+    d = scenario["drum"]
+    try:
+        return load_drum(d["preset"], center=d["center"], tilt=d["tilt"], **d["params"])
+    except UserError as exc:
+        raise UserError(f"{scenario.source}: [drum]: {exc}") from None
+
+
+def scenario_membrane(scenario: Scenario, drum: Drum, **overrides) -> Membrane:
+    """The membrane (sound and two-way coupling) of the scenario's drum: the drum's membrane preset
+    at its radius, tuned by ``[drum]`` ``fundamental`` | ``tension``, ``decay_time``, ``modes``;
+    ``overrides`` (same names, None = keep) take precedence."""
+    d = scenario["drum"]
+    keys = {k: d[k] for k in TUNING_KEYS}
+    for key, value in overrides.items():
+        if value is not None:
+            if key in ("fundamental", "tension"):
+                keys["fundamental"] = keys["tension"] = None
+            keys[key] = value
+    if keys["fundamental"] is not None and keys["tension"] is not None:
+        raise UserError(f"{scenario.source}: give 'drum.fundamental' or 'drum.tension', not both")
+    return drum_membrane(drum.membrane, drum.radius, **keys)
+
+
+def scenario_reference(scenario: Scenario, character: Character, drum: Drum | None = None) -> Reference:
+    """The reference a scenario describes, checked against the character and the run's length.
+
+    ``drum``: the scenario's drum, when the caller has built it already."""
+    drum = drum or scenario_drum(scenario)
+    r = scenario["reference"]
+    duration = scenario["sim.duration"]
+    if r["kind"] == "file":
+        if not r["file"]:
+            raise UserError(f"{scenario.source}: 'reference.file' is required when reference.kind = \"file\"")
+        ref = load_reference(scenario.base_dir / r["file"])
+    elif r["kind"] == "mocap":
+        ref = scenario_mocap_reference(scenario, character, drum)
+    elif r["kind"] == "performer":
+        ref = scenario_performer_reference(scenario, character, drum)
+    else:
+        ref = smooth_stroke(character, rate=r["rate"], duration=r["duration"] or duration, period=r["period"])
+    ref = scenario_edited_reference(scenario, ref, character, drum)
+    ref.validate(dof_count=character.dof_count, duration=duration, source=f"{scenario.source}: reference")
+    return ref
+
+
+def scenario_performer(scenario: Scenario, character: Character) -> Character:
+    """The ``[performer]``'s character: the simulated one, unless its stature, mass or grip differ."""
+    p = scenario["performer"]
+    if p["stature"] is None and p["body_mass"] is None and p["grip"] is None:
+        return character
+    c = scenario["character"]
+    params = {**c["params"], **({"grip": p["grip"]} if p["grip"] else {})}
+    return load_character(c["preset"], stature=p["stature"] or c["stature"], body_mass=p["body_mass"] or c["body_mass"],
+                          **params)
+
+
+def scenario_performer_reference(scenario: Scenario, character: Character, drum: Drum) -> Reference:
+    """The synthetic performer's reference of the scenario's ``[performer]`` section, as long as the
+    reference (``reference.duration``, default ``sim.duration``); jitter seeded by ``seed``."""
+
+    p = scenario["performer"]
+    values = {k: p[k] for k in ("articulation", "dynamics", "tempo", "subdivision", "strokes", "lead_in",
+                                "location", "x", "y", "accents", "jitter", "scatter", "pattern", "grip")}
+    try:
+        params = PerformerParams(**values, seed=scenario["seed"] + p["seed_offset"], rate=scenario["reference.rate"],
+                                 duration=scenario["reference.duration"] or scenario["sim.duration"])
+        return perform(scenario_performer(scenario, character), drum, params)
+    except UserError as exc:
+        raise UserError(f"{scenario.source}: [performer]: {exc}") from None
+
+
+def scenario_edited_reference(scenario: Scenario, reference: Reference, character: Character, drum: Drum) -> Reference:
+    """``reference`` with the scenario's ``[edit]`` applied (unchanged when the edit is the identity).
+
+    The edited joint angles are solved for the performer (``reference.kind = "performer"`` without
+    ``edit.retarget``) or else for the simulated ``character``.
+    """
+    from dataclasses import fields
+
+
+    e = scenario["edit"]
+    try:
+        edit = Edit(**{f.name: e[f.name] for f in fields(Edit)})
+        if edit == Edit() and not e["retarget"]:
+            return reference
+        player = character
+        if scenario["reference.kind"] == "performer" and not e["retarget"]:
+            player = scenario_performer(scenario, character)
+        return edit_reference(reference, drum, player, edit)
+    except UserError as exc:
+        raise UserError(f"{scenario.source}: [edit]: {exc}") from None
+
+
+def scenario_mocap_reference(scenario: Scenario, character: Character, drum: Drum) -> Reference:
+    """The reference imported from the scenario's ``[mocap]`` capture, aligned to its character and drum."""
+
+    m = dict(scenario["mocap"])
+    if not m["file"] or not m["tip"]:
+        raise UserError(f"{scenario.source}: 'mocap.file' and 'mocap.tip' are required when reference.kind = \"mocap\"")
+    options = {k: v for k, v in m.items() if k not in ("file", "options") and v is not None}
+    return import_mocap(scenario.base_dir / m["file"], **options, **m["options"], character=character,
+                        drum=drum)
+
+
+SHARED_KEYS = ("control.mode", "sim.dt", "sim.duration", "sim.record_rate", "sim.threads",
+               "sim.contact_substeps", "sim.merge_gap", "sim.force_window", "drum.membrane_coupling")
+"""Scenario keys that every variant of one batch must agree on (they shape the kernel or the schedule)."""
+
+
+_NOT_IN_REFERENCE = ("name", "description", "variants", "control", "sim", "outputs", "audio")
+"""Scenario sections a reference never depends on."""
+
+
+def _reference_is_seeded(scenario: Scenario) -> bool:
+    """Whether the reference draws random numbers from the scenario's seed (the performer's timing
+    jitter and spatial scatter)."""
+    p = scenario["performer"]
+    return scenario["reference.kind"] == "performer" and (p["jitter"] > 0 or p["scatter"] > 0)
+
+
+def _reference_key(scenario: Scenario) -> str:
+    """Equal for scenarios that describe the same reference (so it is built once per batch)."""
+    exclude = _NOT_IN_REFERENCE + (() if _reference_is_seeded(scenario) else ("seed",))
+    return json.dumps({k: v for k, v in scenario.data.items() if k not in exclude}, sort_keys=True, default=str)
+
+
+def build_variants(scenarios: list[Scenario], *, with_references: bool = True, with_drums: bool = True):
+    """Each scenario's character, drum and reference, each distinct one built once.
+
+    Returns ``(characters, drums, references, reference_index)``: one character and drum per
+    scenario (drums empty without ``with_drums``), the distinct references (empty without
+    ``with_references``, which needs the drums) and the reference of each scenario, shape (variants,).
+    """
+    built: dict[str, object] = {}
+
+    def once(key, make):
+        key = json.dumps(key, sort_keys=True, default=str)
+        if key not in built:
+            built[key] = make()
+        return built[key]
+
+    characters = [once(["character", s["character"], s["control.ks"], s["control.kd"]],
+                       lambda s=s: scenario_character(s)) for s in scenarios]
+    drums = [once(["drum", s["drum"]], lambda s=s: scenario_drum(s)) for s in scenarios] if with_drums else []
+    references: list[Reference] = []
+    index: dict[str, int] = {}
+    reference_index = np.zeros(len(scenarios), dtype=np.int32)
+    if with_references:
+        for v, (s, character, drum) in enumerate(zip(scenarios, characters, drums)):
+            key = _reference_key(s)
+            if key not in index:
+                index[key] = len(references)
+                references.append(scenario_reference(s, character, drum))
+            reference_index[v] = index[key]
+    return characters, drums, references, reference_index
+
+
+def batch_groups(scenarios: list[Scenario]) -> list[list[int]]:
+    """Split scenarios into the batches :func:`run_scenarios` can run: indices of the scenarios
+    that agree on :data:`SHARED_KEYS` and whose characters have the same joint tree, in order."""
+    characters, _, _, _ = build_variants(scenarios, with_references=False, with_drums=False)
+    groups: dict[tuple, list[int]] = {}
+    for i, (s, character) in enumerate(zip(scenarios, characters)):
+        key = (json.dumps([s[k] for k in SHARED_KEYS], default=str), character.topology)
+        groups.setdefault(key, []).append(i)
+    return list(groups.values())

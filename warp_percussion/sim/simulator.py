@@ -1,0 +1,276 @@
+"""The batched simulator: allocate once, shard the batch across CPU threads, launch the fused step.
+
+On the CPU one Warp launch runs on one core, and launches from separate Python threads run in
+parallel (Warp releases the GIL), so the variants are split into one contiguous shard per thread.
+Each variant is computed by one kernel thread with the same code whatever the split, so results
+are bitwise independent of the shard layout. On CUDA the whole batch is one launch per chunk, and
+the chunk sequence is captured once in a CUDA graph.
+"""
+
+from __future__ import annotations
+
+import os
+import time as _time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from ..bodies.membrane import MembraneModel
+from ..core.errors import UserError
+from ..kernels.step import MODES, step_kernel
+from .types import Model, Recording, ReferenceBank, StrikeBuffers
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """How to step a batch.
+
+    Attributes:
+        mode: ``"joint"`` (track reference angles) or ``"hybrid"`` (DLS IK toward reference tips).
+        dt: Simulation time step [s].
+        duration: Simulated time [s].
+        record_rate: Recording rate [Hz]; rounded to a whole number of steps per frame.
+        thread_count: CPU threads (shards); default: one per core.
+        chunk_count: Launches per shard (more gives a finer progress bar).
+        contact_substeps: Sub-steps of a step in or near contact (the force-window rate is
+            ``contact_substeps / dt``).
+        merge_gap: Re-contacts of a stick within this time [s] of its last contact belong to the
+            same strike event (chatter).
+        strike_capacity: Strike events kept per variant (more are counted as overflow).
+        force_window: Length of each strike's force window [s].
+    """
+
+    mode: str = "hybrid"
+    dt: float = 1.0e-3
+    duration: float = 2.0
+    record_rate: float = 250.0
+    thread_count: int | None = None
+    chunk_count: int = 1
+    contact_substeps: int = 10
+    merge_gap: float = 0.025
+    strike_capacity: int = 64
+    force_window: float = 0.02
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise UserError(f"control.mode must be one of {list(MODES)}, got {self.mode!r}")
+        for key, value in (("sim.dt", self.dt), ("sim.duration", self.duration), ("sim.record_rate", self.record_rate)):
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise UserError(f"{key} must be a positive number, got {value!r}")
+        for key, value in (("sim.contact_substeps", self.contact_substeps), ("sim.strike_capacity", self.strike_capacity)):
+            if not (isinstance(value, int) and value >= 1):
+                raise UserError(f"{key} must be a positive integer, got {value!r}")
+
+    @property
+    def step_count(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    @property
+    def record_every(self) -> int:
+        """Steps per recorded frame."""
+        return max(1, int(round(1.0 / (self.record_rate * self.dt))))
+
+    @property
+    def frame_count(self) -> int:
+        return self.step_count // self.record_every + 1
+
+    @property
+    def force_rate(self) -> float:
+        """Sample rate of the strike force windows [Hz]."""
+        return self.contact_substeps / self.dt
+
+    @property
+    def window_length(self) -> int:
+        """Samples per strike force window."""
+        return max(1, int(round(self.force_window * self.force_rate)))
+
+
+@dataclass
+class SimOutput:
+    """What a batch produced, on the host."""
+
+    time: np.ndarray
+    """Frame times [s], shape (frame_count,)."""
+    recording: dict[str, np.ndarray]
+    """Recorded arrays (see :class:`~warp_percussion.sim.types.Recording`), variant-major."""
+    diverged: np.ndarray
+    """Whether each variant diverged (and was frozen), shape (variant_count,) bool."""
+    events: np.ndarray
+    """Strike events (structured, fields of :class:`~warp_percussion.kernels.events.StrikeEvent`),
+    shape (variant_count, strike_capacity); the first ``event_count[v]`` of row v are valid."""
+    event_count: np.ndarray
+    """Valid events per variant, shape (variant_count,)."""
+    event_overflow: np.ndarray
+    """Events lost to a full buffer, shape (variant_count,)."""
+    force_window: np.ndarray
+    """Normal force [N] of each event from its onset, shape (variant_count, strike_capacity, window_length)."""
+    wall_time: float = 0.0
+    """Seconds spent stepping."""
+
+
+def _shards(variant_count: int, thread_count: int) -> list[tuple[int, int]]:
+    """Contiguous ``(offset, count)`` shards of nearly equal size."""
+    thread_count = max(1, min(thread_count, variant_count))
+    bounds = np.linspace(0, variant_count, thread_count + 1).round().astype(int)
+    return [(int(a), int(b - a)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
+class Simulator:
+    """Steps one batch: a :class:`Model`, its :class:`ReferenceBank`, and :class:`SimOptions`.
+
+    Everything the step loop touches is allocated in the constructor; :meth:`run` only launches.
+    With a ``head`` (a :class:`~warp_percussion.bodies.membrane.MembraneModel` made for the step sizes
+    ``(dt, dt / contact_substeps)``) the drum heads vibrate and the contact meets the moving head
+    (two-way coupling, the coupled step kernel); its state ``head_state`` persists between launches.
+    """
+
+    def __init__(self, model: Model, bank: ReferenceBank, options: SimOptions, q0: np.ndarray,
+                 head: MembraneModel | None = None):
+        self.model = model
+        self.bank = bank
+        self.options = options
+        self.device = model.root_position.device
+        self.head = head
+        if head is not None:
+            expected = (options.dt, options.dt / options.contact_substeps)
+            if len(head.time_steps) != 2 or not np.allclose(head.time_steps, expected, rtol=1e-12, atol=0.0):
+                raise ValueError(f"the coupled head needs coefficients for steps {expected}, got {head.time_steps}")
+            self.head_state = head.state()
+            self.head_arrays = (head.mode_transition, head.mode_input, head.mode_order, head.mode_wavenumber,
+                                self.head_state)
+        else:  # the uncoupled kernel never reads these
+            self.head_state = None
+            self.head_arrays = (wp.zeros((0, 0, 0), dtype=wp.vec4, device=self.device),
+                                wp.zeros((0, 0, 0), dtype=wp.vec2, device=self.device),
+                                wp.zeros((0, 0), dtype=int, device=self.device),
+                                wp.zeros((0, 0), dtype=float, device=self.device),
+                                wp.zeros((0, 0), dtype=wp.vec4, device=self.device))
+        self.kernel = step_kernel(model.topology, options.mode, coupled=head is not None)
+        wp.load_module(self.kernel.module, device=self.device)  # compile once, before the threads start
+        self.state = model.state(q0)
+        self.recording = Recording.allocate(
+            model.variant_count, options.frame_count, model.dof_count, model.hand_count, self.device
+        )
+        self.strikes = StrikeBuffers.allocate(
+            model.variant_count, model.hand_count, options.strike_capacity, options.window_length, self.device
+        )
+
+    def _launch(self, offset: int, count: int, step_begin: int, step_end: int) -> None:
+        m, b, o, s, r, e = self.model, self.bank, self.options, self.state, self.recording, self.strikes
+        wp.launch(
+            self.kernel,
+            dim=count,
+            inputs=[
+                m.gravity,
+                float(o.dt),
+                m.root_position,
+                m.joint_offset,
+                m.joint_frame,
+                m.body_mass,
+                m.body_com,
+                m.body_inertia,
+                m.joint_armature,
+                m.joint_damping,
+                m.joint_lower,
+                m.joint_upper,
+                m.joint_limit_stiffness,
+                m.joint_rest,
+                m.joint_ks,
+                m.joint_kd,
+                m.stick_tip,
+                m.stick_butt,
+                m.tip_radius,
+                m.drum_center,
+                m.drum_frame,
+                m.drum_radius,
+                m.rim_radius,
+                m.rim_height,
+                m.head_stiffness,
+                m.head_damping,
+                m.rim_stiffness,
+                m.rim_damping,
+                m.friction,
+                m.friction_velocity,
+                m.ik_gain,
+                m.ik_damping,
+                m.ik_nullspace_gain,
+                m.ik_nullspace_reference,
+                m.gravity_compensation,
+                b.rate,
+                b.frame_count,
+                b.index,
+                b.q,
+                b.tip,
+                offset,
+                step_begin,
+                step_end,
+                o.step_count,
+                o.record_every,
+                0,
+                int(o.contact_substeps),
+                float(o.merge_gap),
+                s.q,
+                s.qd,
+                s.diverged,
+                e.trackers,
+                e.events,
+                e.count,
+                e.overflow,
+                e.force_window,
+                *self.head_arrays,
+            ],
+            outputs=[r.q, r.qd, r.tau, r.q_ref, r.tip, r.tip_ref, r.butt, r.contact_force, r.body_pos, r.body_rot],
+            device=self.device,
+        )
+
+    def _chunks(self) -> list[tuple[int, int]]:
+        steps = self.options.step_count
+        bounds = np.linspace(0, steps, max(1, self.options.chunk_count) + 1).round().astype(int)
+        return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a] or [(0, 0)]
+
+    def run(self, progress=None) -> SimOutput:
+        """Step the whole duration. ``progress(0)`` is called when stepping starts, then
+        ``progress(variant_steps)`` after each chunk."""
+        chunks = self._chunks()
+        v = self.model.variant_count
+        if progress:
+            progress(0)
+        start = _time.perf_counter()
+        if self.device.is_cuda:
+            with wp.ScopedCapture(device=self.device) as capture:
+                for a, b in chunks:
+                    self._launch(0, v, a, b)
+            wp.capture_launch(capture.graph)
+            wp.synchronize_device(self.device)
+            if progress:
+                progress(v * self.options.step_count)
+        else:
+            threads = self.options.thread_count or os.cpu_count() or 1
+            shards = _shards(v, threads)
+
+            def run_shard(shard):
+                offset, count = shard
+                for a, b in chunks:
+                    self._launch(offset, count, a, b)
+                    if progress:
+                        progress(count * (b - a))
+
+            if len(shards) == 1:
+                run_shard(shards[0])
+            else:
+                with ThreadPoolExecutor(max_workers=len(shards)) as pool:
+                    list(pool.map(run_shard, shards))
+        wall = _time.perf_counter() - start
+        o = self.options
+        return SimOutput(
+            time=np.arange(o.frame_count) * o.record_every * o.dt,
+            recording=self.recording.numpy(),
+            diverged=self.state.diverged.numpy().astype(bool),
+            events=self.strikes.events.numpy(),
+            event_count=self.strikes.count.numpy().astype(np.int64),
+            event_overflow=self.strikes.overflow.numpy().astype(np.int64),
+            force_window=self.strikes.force_window.numpy(),
+            wall_time=wall,
+        )

@@ -1,0 +1,219 @@
+"""Batched simulation data: Model (static per-variant parameters), State, ReferenceBank, Recording.
+
+Arrays are variant-major: the first axis is the variant. ``dof_count`` is the number of joints
+(= moving bodies), ``hand_count`` the number of sticks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from ..kernels.articulation import Topology
+from ..kernels.events import StrikeEvent, StrikeTracker
+
+
+@dataclass
+class Model:
+    """Static parameters of a batch of variants that share one topology."""
+
+    topology: Topology
+    """Compile-time tree shape the kernels are built for."""
+    variant_count: int
+    """Number of variants."""
+    gravity: wp.vec3
+    """Gravity [m/s²]."""
+    root_position: wp.array
+    """Root (shoulder) position [m], shape (variant_count,), vec3."""
+    joint_offset: wp.array
+    """Joint position in the parent body frame [m], shape (variant_count, dof_count), vec3."""
+    joint_frame: wp.array
+    """Joint frame rotation relative to the parent body, shape (variant_count, dof_count), mat33."""
+    body_mass: wp.array
+    """Body mass [kg], shape (variant_count, dof_count)."""
+    body_com: wp.array
+    """Body centre of mass in the body frame [m], shape (variant_count, dof_count), vec3."""
+    body_inertia: wp.array
+    """Body inertia about its CoM, body axes [kg·m²], shape (variant_count, dof_count), mat33."""
+    joint_armature: wp.array
+    """Armature [kg·m²], shape (variant_count, dof_count)."""
+    joint_damping: wp.array
+    """Passive damping [N·m·s/rad], shape (variant_count, dof_count)."""
+    joint_lower: wp.array
+    """Soft lower limit [rad], shape (variant_count, dof_count)."""
+    joint_upper: wp.array
+    """Soft upper limit [rad], shape (variant_count, dof_count)."""
+    joint_limit_stiffness: wp.array
+    """Soft limit stiffness [N·m/rad], shape (variant_count, dof_count)."""
+    joint_rest: wp.array
+    """Rest posture [rad], shape (variant_count, dof_count)."""
+    joint_ks: wp.array
+    """Joint spring stiffness ks [N·m/rad], shape (variant_count, dof_count)."""
+    joint_kd: wp.array
+    """Joint spring damping kd [N·m·s/rad], shape (variant_count, dof_count)."""
+    stick_tip: wp.array
+    """Stick tip in its body's frame [m], shape (variant_count, hand_count), vec3."""
+    stick_butt: wp.array
+    """Stick butt in its body's frame [m], shape (variant_count, hand_count), vec3."""
+    tip_radius: wp.array
+    """Radius of each stick's tip sphere [m], shape (variant_count, hand_count)."""
+    drum_center: wp.array
+    """Head centre [m], shape (variant_count,), vec3."""
+    drum_frame: wp.array
+    """Head axes u, v, n as rows, shape (variant_count,), mat33."""
+    drum_radius: wp.array
+    """Head radius [m], shape (variant_count,)."""
+    rim_radius: wp.array
+    """Rim tube radius [m], shape (variant_count,)."""
+    rim_height: wp.array
+    """Height of the rim's centre circle above the head [m], shape (variant_count,)."""
+    head_stiffness: wp.array
+    """Hunt–Crossley stiffness of head and tip in series [N/m^1.5], shape (variant_count, hand_count)."""
+    head_damping: wp.array
+    """Hunt–Crossley damping of the head [s/m], shape (variant_count,)."""
+    rim_stiffness: wp.array
+    """Hunt–Crossley stiffness of rim and tip in series [N/m^1.5], shape (variant_count, hand_count)."""
+    rim_damping: wp.array
+    """Hunt–Crossley damping of the rim [s/m], shape (variant_count,)."""
+    friction: wp.array
+    """Coulomb friction coefficient [-], shape (variant_count,)."""
+    friction_velocity: wp.array
+    """Friction regularisation speed [m/s], shape (variant_count,)."""
+    ik_gain: wp.array
+    """DLS IK gain λ [-], shape (variant_count,)."""
+    ik_damping: wp.array
+    """DLS IK damping μ [m], shape (variant_count,)."""
+    ik_nullspace_gain: wp.array
+    """Null-space pull toward the posture [-] per step, shape (variant_count,)."""
+    ik_nullspace_reference: wp.array
+    """Blend of the null-space posture from rest (0) to the reference angles (1), shape (variant_count,)."""
+    gravity_compensation: wp.array
+    """Weight of the gravity feed-forward torque added to eq. 2 (0 = the paper's pure springs, 1 =
+    full compensation), shape (variant_count,)."""
+
+    @property
+    def dof_count(self) -> int:
+        return self.topology.dof_count
+
+    @property
+    def hand_count(self) -> int:
+        return self.topology.hand_count
+
+    def state(self, q0: np.ndarray) -> State:
+        """A state at joint angles ``q0`` [rad], shape (variant_count, dof_count), at rest."""
+        q0 = np.ascontiguousarray(q0, dtype=np.float32)
+        device = self.root_position.device
+        return State(
+            q=wp.array(q0, dtype=float, device=device),
+            qd=wp.zeros(q0.shape, dtype=float, device=device),
+            diverged=wp.zeros(self.variant_count, dtype=int, device=device),
+        )
+
+
+@dataclass
+class State:
+    """Time-varying state of a batch."""
+
+    q: wp.array
+    """Joint angles [rad], shape (variant_count, dof_count)."""
+    qd: wp.array
+    """Joint velocities [rad/s], shape (variant_count, dof_count)."""
+    diverged: wp.array
+    """1 where the variant's state turned non-finite (then frozen), shape (variant_count,), int32."""
+
+
+@dataclass
+class StrikeBuffers:
+    """Strike events detected in the kernel, and the detector's state between launches."""
+
+    events: wp.array
+    """Events in onset order, shape (variant_count, strike_capacity), :class:`StrikeEvent`."""
+    count: wp.array
+    """Events written per variant, shape (variant_count,), int32."""
+    overflow: wp.array
+    """Events that did not fit the buffer, shape (variant_count,), int32."""
+    trackers: wp.array
+    """Detector state per stick, shape (variant_count, hand_count), :class:`StrikeTracker`."""
+    force_window: wp.array
+    """Normal force [N] of each event from its onset at the sub-step rate, shape
+    (variant_count, strike_capacity, window_length)."""
+
+    @staticmethod
+    def allocate(variant_count: int, hand_count: int, capacity: int, window_length: int, device) -> StrikeBuffers:
+        trackers = np.zeros((variant_count, hand_count), dtype=StrikeTracker.numpy_dtype())
+        trackers["slot"] = -1
+        trackers["last_contact"] = -1.0e9
+        return StrikeBuffers(
+            events=wp.zeros((variant_count, capacity), dtype=StrikeEvent, device=device),
+            count=wp.zeros(variant_count, dtype=int, device=device),
+            overflow=wp.zeros(variant_count, dtype=int, device=device),
+            trackers=wp.array(trackers, dtype=StrikeTracker, device=device),
+            force_window=wp.zeros((variant_count, capacity, window_length), dtype=float, device=device),
+        )
+
+
+@dataclass
+class ReferenceBank:
+    """The references of a batch, padded to a common length; variants index into it."""
+
+    rate: wp.array
+    """Capture rate of each reference [Hz], shape (reference_count,)."""
+    frame_count: wp.array
+    """Frames of each reference, shape (reference_count,), int32."""
+    index: wp.array
+    """Reference of each variant, shape (variant_count,), int32."""
+    q: wp.array
+    """Joint angles [rad], shape (reference_count, max_frames, dof_count)."""
+    tip: wp.array
+    """Stick-tip positions [m], shape (reference_count, max_frames, hand_count), vec3."""
+
+
+@dataclass
+class Recording:
+    """Trajectories written by the step kernel at the recording rate."""
+
+    q: wp.array
+    """Joint angles [rad], shape (variant_count, frame_count, dof_count)."""
+    qd: wp.array
+    """Joint velocities [rad/s], shape (variant_count, frame_count, dof_count)."""
+    tau: wp.array
+    """Joint spring torques of eq. 2 [N·m], shape (variant_count, frame_count, dof_count)."""
+    q_ref: wp.array
+    """Reference joint angles [rad], shape (variant_count, frame_count, dof_count)."""
+    tip: wp.array
+    """Stick-tip positions [m], shape (variant_count, frame_count, hand_count), vec3."""
+    tip_ref: wp.array
+    """Reference stick-tip positions [m], shape (variant_count, frame_count, hand_count), vec3."""
+    butt: wp.array
+    """Stick-butt positions [m], shape (variant_count, frame_count, hand_count), vec3."""
+    contact_force: wp.array
+    """Drum's force on each stick tip [N], world frame, shape (variant_count, frame_count, hand_count), vec3."""
+    body_pos: wp.array
+    """Body origins [m], shape (variant_count, frame_count, dof_count), vec3."""
+    body_rot: wp.array
+    """Body orientations (x, y, z, w), shape (variant_count, frame_count, dof_count), quat."""
+
+    @staticmethod
+    def allocate(variant_count: int, frame_count: int, dof_count: int, hand_count: int, device) -> Recording:
+        shape_n = (variant_count, frame_count, dof_count)
+        shape_h = (variant_count, frame_count, hand_count)
+        return Recording(
+            q=wp.zeros(shape_n, dtype=float, device=device),
+            qd=wp.zeros(shape_n, dtype=float, device=device),
+            tau=wp.zeros(shape_n, dtype=float, device=device),
+            q_ref=wp.zeros(shape_n, dtype=float, device=device),
+            tip=wp.zeros(shape_h, dtype=wp.vec3, device=device),
+            tip_ref=wp.zeros(shape_h, dtype=wp.vec3, device=device),
+            butt=wp.zeros(shape_h, dtype=wp.vec3, device=device),
+            contact_force=wp.zeros(shape_h, dtype=wp.vec3, device=device),
+            body_pos=wp.zeros(shape_n, dtype=wp.vec3, device=device),
+            body_rot=wp.zeros(shape_n, dtype=wp.quat, device=device),
+        )
+
+    def numpy(self) -> dict[str, np.ndarray]:
+        """Host copies, float64, keyed by field name."""
+        return {name: getattr(self, name).numpy().astype(np.float64) for name in self.__dataclass_fields__}
+
+
