@@ -6,7 +6,7 @@ The tip is a sphere of radius ``r_t``. The head is the disk ``|(x, y)| ≤ R`` o
 
     f_n = max(0, k δ^1.5 (1 + c δ̇)),      f_t = −μ f_n v_t / sqrt(|v_t|² + v_ε²)
 
-(DESIGN §4). Both surfaces can touch at once (a rim shot); their forces add.
+(docs/physics.md §5). Both surfaces can touch at once (a rim shot); their forces add.
 """
 
 

@@ -20,16 +20,16 @@ kept, and it no longer advances.
 
 import warp as wp
 
+from ..core.enums import Mode
 from .articulation import Topology, articulation_funcs
 from .contact import drum_force, drum_gap
 from .control import limit_torque, make_dls_step, pd_torque, reference_frame
-from .math import rotation_about_axis
 from .events import StrikeEvent, StrikeTracker, track_strike
+from .math import rotation_about_axis
 from .modal import membrane_add_load, membrane_motion, membrane_step
 
 wp.set_module_options({"enable_backward": False})
 
-MODES = ("joint", "hybrid")
 SPEED_LIMIT = 1.0e4
 """Joint speed [rad/s] above which a variant counts as diverged."""
 NEAR_CONTACT = 0.003
@@ -42,7 +42,7 @@ HEAD_TRAVEL = 0.01
 allows for."""
 
 CPU_COMPILER_FLAGS = (wp.config.cpu_compiler_flags or "-march=native") + " -ffp-contract=fast"
-"""Warp's default CPU flags plus fused multiply-add contraction (measured ≈ 18 % faster, DESIGN §6)."""
+"""Warp's default CPU flags plus fused multiply-add contraction (measured ≈ 18 % faster, docs/performance.md)."""
 
 _KERNEL_CACHE: dict = {}
 
@@ -59,8 +59,8 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
     key = (topology, mode, bool(coupled))
     if key in _KERNEL_CACHE:
         return _KERNEL_CACHE[key]
-    if mode not in MODES:
-        raise ValueError(f"unknown control mode {mode!r}; expected one of {MODES}")
+    if mode not in Mode.values():
+        raise ValueError(f"unknown control mode {mode!r}; expected one of {Mode.values()}")
     funcs = articulation_funcs(topology)
     n = topology.dof_count
     hands = topology.hand_count
@@ -223,7 +223,7 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
                     if wp.static(hybrid):
                         held_tip = tip
                         if wp.static(passive_grip[hand]):
-                            # steer the stick as held: its passive grip joint at rest (DESIGN: the
+                            # steer the stick as held: its passive grip joint at rest (docs/physics.md §4: the
                             # fulcrum's own fast swing is the stick's, not something the arm chases)
                             b = wp.static(stick_bodies[hand])
                             turn = rotation_about_axis(

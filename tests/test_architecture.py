@@ -1,6 +1,7 @@
 """The package's layering and lint rules, checked on the source tree (docs/architecture.md)."""
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -85,15 +86,15 @@ def test_no_function_level_imports_of_own_modules():
 
 
 def test_kernels_use_warp_only():
-    """``kernels/`` is device code: it imports Warp, NumPy and the standard library, never the host
-    package (no host launch code lives there)."""
+    """``kernels/`` is device code: it imports Warp, NumPy, the standard library and ``core`` (the
+    closed sets it shares with the host), never the rest of the host package."""
     allowed = {"warp", "numpy", "math", "functools", "typing", "dataclasses", "__future__"}
     wrong = []
     for path, module in _sources():
         if module[1] != "kernels":
             continue
         for target, line, _ in _imports(path, module):
-            if target[0] == PACKAGE and _layer(target) != "kernels" or target[0] not in allowed | {PACKAGE}:
+            if target[0] == PACKAGE and _layer(target) not in ("kernels", "core") or target[0] not in allowed | {PACKAGE}:
                 wrong.append(f"{path.relative_to(ROOT)}:{line}: imports {'.'.join(target)}")
     assert not wrong, "\n".join(wrong)
 
@@ -112,3 +113,15 @@ def test_ruff_is_clean():
     out = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", "."], cwd=ROOT, capture_output=True,
                          text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_code_cites_only_the_projects_own_docs():
+    """Every design document the code cites (``docs/NAME.md``) is in the repository, and nothing
+    cites a document outside it (the old ``DESIGN §`` references)."""
+    cited, outside = set(), []
+    for path, _ in _sources():
+        text = path.read_text()
+        cited.update(re.findall(r"docs/([\w-]+\.md)", text))
+        outside += [f"{path.relative_to(ROOT)}: {m}" for m in re.findall(r"DESIGN ?§?\d*", text)]
+    assert not outside, outside
+    assert cited and all((ROOT / "docs" / name).is_file() for name in cited), cited

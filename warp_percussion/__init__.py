@@ -19,6 +19,7 @@ from .gestures.editing import Edit, edit_reference
 from .gestures.performer import perform
 from .mocap.importer import import_mocap
 from .outputs.dataset import load_dataset
+from .outputs.mjcf import character_to_mjcf
 from .outputs.report import compare_modes
 from .outputs.rundir import load_run
 from .pipeline.run import RunResult, run_scenario, run_scenarios
@@ -32,6 +33,7 @@ __all__ = [
     "Reference",
     "RunResult",
     "UserError",
+    "character_to_mjcf",
     "compare_modes",
     "edit_reference",
     "forward_dynamics",

@@ -6,7 +6,7 @@ the same :class:`~warp_percussion.kernels.articulation.Topology` stack into one 
 holding a drumstick through a passive, spring-loaded grip fulcrum, with segment parameters from
 de Leva (1996) scaled by stature and body mass.
 
-Frames (DESIGN §4): world z up, x from the player toward the drum, y to the player's left. At
+Frames (docs/physics.md §1): world z up, x from the player toward the drum, y to the player's left. At
 ``q = 0`` the arm hangs straight down with the palm facing backward; each body's long axis is its
 local −z.
 """

@@ -3,7 +3,7 @@
 The head is a disk of radius ``radius`` centred at ``center`` with unit ``normal`` (pointing away
 from the shell, toward the player's stick). The rim is a torus of tube radius ``rim_radius`` whose
 centre circle has radius ``radius + rim_radius`` and sits ``rim_height`` above the head plane. Both
-are contact surfaces with a Hunt–Crossley law ``f = k δ^1.5 (1 + c δ̇)`` (DESIGN §4); the stick's
+are contact surfaces with a Hunt–Crossley law ``f = k δ^1.5 (1 + c δ̇)`` (docs/physics.md §5); the stick's
 tip (or a mallet's felt head) is the other body of the contact, and its own compliance enters as a
 Hertzian spring in series (:func:`effective_stiffness`).
 
@@ -20,8 +20,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..core.errors import UserError
-
-INCH = 0.0254
+from ..core.units import INCH
 
 
 @dataclass(frozen=True)

@@ -26,9 +26,9 @@ import numpy as np
 import warp as wp
 
 from ..core.errors import UserError
+from ..core.units import INCH
 from ..kernels import modal
 
-INCH = 0.0254
 """One inch [m]."""
 
 J01 = 2.404825557695773

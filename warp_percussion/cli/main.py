@@ -12,6 +12,7 @@ from pathlib import Path
 from ..bodies.character import load_character
 from ..bodies.drum import load_drum
 from ..bodies.reference import save_reference
+from ..core.enums import CaptureFormat, Mode, SampleFormat
 from ..core.errors import UserError
 from ..mocap.importer import import_mocap_report
 from ..outputs.audiofiles import write_run_audio
@@ -468,7 +469,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shoulder-marker", action="append", default=[], metavar="NAME", help="shoulder marker (per hand)")
     p.add_argument("--tip-offset", metavar="D|X,Y,Z",
                    help="tracked point to tip centre [m]: along the stick, or a vector (rigid-body frame)")
-    p.add_argument("--format", choices=("c3d", "csv", "bvh"), help="default: from the suffix")
+    p.add_argument("--format", choices=CaptureFormat.values(), help="default: from the suffix")
     p.add_argument("--units", choices=("m", "cm", "mm", "in"), help="length units (required for CSV and BVH)")
     p.add_argument("--up-axis", dest="up_axis", choices=("z", "y"), help="the file's up axis (default z; BVH y)")
     p.add_argument("--handedness", choices=("right", "left"), default="right")
@@ -526,7 +527,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gain", type=float, help="fixed gain instead of the batch's own (e.g. another run's, from its "
                    "audio.json), refused if it would clip")
     p.add_argument("--tail", type=float, help="seconds rendered after the run's end (default: audio.tail)")
-    p.add_argument("--format", choices=("int16", "float32"), default="int16", help="WAV sample format")
+    p.add_argument("--format", choices=SampleFormat.values(), default="int16", help="WAV sample format")
     p.set_defaults(func=cmd_audio)
 
     p = add_command("render", "render a run folder with pyvista: a frame (.png) or an animation (.mp4, .gif)")
@@ -539,7 +540,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_render)
 
     p = add_command("bench", "measure variant-steps per second (optionally against MuJoCo)")
-    p.add_argument("--mode", choices=("joint", "hybrid"), default="joint")
+    p.add_argument("--mode", choices=Mode.values(), default="joint")
     p.add_argument("--variants", type=int, default=512)
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--dt", type=float, default=1.0e-3, help="time step [s]")

@@ -36,6 +36,7 @@ import numpy as np
 from ..bodies.character import GRIP_FOREARM_ROTATION, Character
 from ..bodies.drum import Drum
 from ..bodies.reference import IntendedStrikes, Reference
+from ..core.enums import Location
 from ..core.errors import UserError
 from .ik import solve_ik_path
 
@@ -48,7 +49,7 @@ LEVEL_HEIGHT = np.array([0.008, 0.012, 0.02, 0.03, 0.05, 0.09, 0.15, 0.24, 0.38]
 """Stroke height [m] (tip above its contact position at the start of the down-stroke) for levels
 −3 … 5 (pp = 0, ff = 5; levels below pp are taps and grace notes)."""
 LEVEL_SPEED = np.array([0.5, 0.7, 1.0, 1.5, 2.4, 3.4, 4.6, 6.2, 8.2])
-"""Normal striking speed [m/s] for levels −3 … 5 (DESIGN §4: about 1–2 m/s at pp, 7–10 at ff)."""
+"""Normal striking speed [m/s] for levels −3 … 5 (docs/physics.md §8: about 1–2 m/s at pp, 7–10 at ff)."""
 LOWEST_LEVEL = -3
 
 
@@ -142,7 +143,7 @@ GRIPS = {
                             "wrist_deviation": 3.0},
                    posture={"wrist_flexion": 0.4}, pitch=math.radians(20.0), pivot=0.05),
 }
-"""Grips (DESIGN §4): German (palms down; wrist flexion and elbow, shoulder nearly locked),
+"""Grips (docs/physics.md §2): German (palms down; wrist flexion and elbow, shoulder nearly locked),
 American (forearm ≈ 35°; wrist and forearm), French (thumbs up, ≈ 85°; forearm rotation)."""
 
 PISTON_WEIGHTS = {"shoulder_flexion": 0.1, "shoulder_abduction": 0.5, "shoulder_rotation": 0.5,
@@ -160,7 +161,6 @@ FLAM_SPACING = 0.032
 """Grace note to main note of a flam [s]."""
 GRACE_LEVEL = -3.0
 """Dynamic levels of a flam's grace note relative to the main note."""
-LOCATIONS = ("center", "normal", "rim", "point")
 """Impact locations: the head centre, the usual playing spot (off centre toward the player), the
 rim (hoop), or the head point ``(x, y)``."""
 NORMAL_SPOT = (-0.3, 0.1)
@@ -187,7 +187,7 @@ class PerformerParams:
         grip: german, american or french; None: the character's own grip.
         articulation: One of :data:`ARTICULATIONS`.
         dynamics: pp, p, mp, mf, f or ff.
-        location: One of :data:`LOCATIONS`.
+        location: One of :class:`~warp_percussion.core.enums.Location`.
         x: Head coordinate x [m] of ``location = "point"`` (or the rim azimuth's direction).
         y: Head coordinate y [m], as ``x``.
         accents: Accent pattern, repeated: a string of ``x`` (accented) and ``.``, or a list of
@@ -254,7 +254,7 @@ class PerformerParams:
             raise UserError("performer: give 'strokes' or 'duration'")
         choice("articulation", ARTICULATIONS)
         choice("dynamics", DYNAMICS)
-        choice("location", LOCATIONS)
+        choice("location", Location.values())
         if self.grip is not None:
             choice("grip", GRIPS)
         if (self.x is None) != (self.y is None):

@@ -5,7 +5,6 @@ and the character is a later step.
 """
 
 from .cleaning import (
-    UNITS,
     MocapWarning,
     axes_matrix,
     check_units,
@@ -29,7 +28,6 @@ from .formats import (
 from .strikes import Strikes, find_strikes
 
 __all__ = [
-    "UNITS",
     "JointAngleCapture",
     "MarkerCapture",
     "MocapWarning",

@@ -14,10 +14,10 @@ import numpy as np
 
 from ..core.errors import UserError
 from ..core.masks import true_runs
+from ..core.units import LENGTH_UNITS
 from .strikes import find_strikes
 
 #: Length units a capture may be written in, as metres per unit.
-UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 
 #: A capture whose positions (read as metres) span more than this is not a human performance [m].
 MAX_PLAUSIBLE_SPAN = 20.0
@@ -30,12 +30,12 @@ class MocapWarning(UserWarning):
 
 
 def unit_scale(units: str, *, source: str) -> float:
-    """Metres per unit of ``units`` (one of :data:`UNITS`)."""
+    """Metres per unit of ``units`` (one of :data:`~warp_percussion.core.units.LENGTH_UNITS`)."""
     try:
-        return UNITS[units]
+        return LENGTH_UNITS[units]
     except KeyError:
         raise UserError(
-            f"{source}: unknown units {units!r}; expected one of {', '.join(map(repr, UNITS))}"
+            f"{source}: unknown units {units!r}; expected one of {', '.join(map(repr, LENGTH_UNITS))}"
         ) from None
 
 
@@ -82,7 +82,7 @@ def check_units(positions: np.ndarray, rate: float, *, source: str, units_hint: 
     if span <= MAX_PLAUSIBLE_SPAN and speed <= MAX_PLAUSIBLE_SPEED:
         return
     # The unit that brings the span closest to a body's size (about 1 m).
-    likely = min(("mm", "cm"), key=lambda u: abs(math.log10(max(span * UNITS[u], 1e-12))))
+    likely = min(("mm", "cm"), key=lambda u: abs(math.log10(max(span * LENGTH_UNITS[u], 1e-12))))
     name = {"mm": "millimetres", "cm": "centimetres"}[likely]
     raise UserError(
         f"{source}: with {units_hint} the positions span {span:.4g} m and move at {speed:.4g} m/s "

@@ -19,13 +19,13 @@ import numpy as np
 from ..bodies.character import Character, load_character
 from ..bodies.drum import Drum, load_drum
 from ..bodies.reference import IntendedStrikes, Reference
+from ..core.enums import CaptureFormat
 from ..core.errors import UserError
 from ..gestures.ik import solve_ik_path
 from .alignment import AlignmentReport, align_capture
 from .cleaning import MocapWarning, smooth_preserving_impacts
 from .formats import RigidBodyCapture, read_bvh, read_c3d, read_csv
 
-FORMATS = ("c3d", "csv", "bvh")
 #: Largest IK miss [m] accepted without a warning (the target is out of the character's reach).
 IK_TOLERANCE = 1e-3
 
@@ -63,8 +63,8 @@ def read_capture(path, *, format: str | None = None, units: str | None = None, u
     if not path.is_file():
         raise UserError(f"capture file {source!r} does not exist")
     fmt = (format or path.suffix.lstrip(".")).lower()
-    if fmt not in FORMATS:
-        raise UserError(f"{source}: unknown capture format {fmt!r}; pass format= one of {', '.join(FORMATS)}")
+    if fmt not in CaptureFormat.values():
+        raise UserError(f"{source}: unknown capture format {fmt!r}; pass format= one of {', '.join(CaptureFormat.values())}")
     if fmt == "c3d":
         return read_c3d(path, units=units, rate=rate, up_axis=up_axis or "z", handedness=handedness,
                         frames=frames, max_gap=max_gap)

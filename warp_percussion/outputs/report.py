@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.enums import Mode
 from ..core.errors import UserError
 from ..pipeline.run import RunResult, run_scenarios, variant_scenarios
 from ..pipeline.scenario import Scenario, load_scenario
 from . import plots
 from .rundir import load_run
 
-MODES = ("joint", "hybrid")
 SIZE_FACTORS = (0.85, 1.15)
 """Statures of the simulated character in the size case, relative to the performer's."""
 SIZED_REFERENCES = ("performer", "mocap", "file")
@@ -69,7 +69,7 @@ def compare_modes(scenario: Scenario, *, size_factors=SIZE_FACTORS, given: RunRe
         progress: Progress callback (see :func:`~warp_percussion.pipeline.run.run_scenarios`).
     """
     runs = {}
-    for mode in MODES:
+    for mode in Mode.values():
         if given is not None and given.info.get("mode") == mode:
             runs[mode] = given
             continue
@@ -78,7 +78,7 @@ def compare_modes(scenario: Scenario, *, size_factors=SIZE_FACTORS, given: RunRe
     sized = {}
     factors = tuple(size_factors) if scenario["reference.kind"] in SIZED_REFERENCES else ()
     if factors:
-        for mode in MODES:
+        for mode in Mode.values():
             sized[mode] = run_scenarios(_sized_scenarios(scenario, mode, factors), device=device, progress=progress)
     return Comparison(runs=runs, sized=sized, size_factors=factors, table=comparison_table(runs, sized, factors))
 

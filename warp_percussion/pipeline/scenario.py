@@ -12,11 +12,19 @@ import copy
 import difflib
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, is_dataclass, make_dataclass
+from dataclasses import fields as dataclass_fields
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 
+from ..bodies.character import GRIP_FOREARM_ROTATION
+from ..bodies.character import PRESETS as CHARACTER_PRESETS
+from ..bodies.drum import PRESET_NAMES as DRUM_PRESETS
+from ..core.enums import CaptureFormat, Handedness, Location, Mode, ReferenceKind, UpAxis
 from ..core.errors import UserError
+from ..core.units import LENGTH_UNITS
+from ..gestures.performer import ARTICULATIONS, DYNAMICS
 
 try:
     import tomllib
@@ -104,14 +112,14 @@ SCHEMA: dict = {
     "seed": Field((int,), 0, "Seed of every random choice (jitter, sampling).", ge=0),
     "character": {
         "preset": Field((str,), "adult", "Character preset: adult (right arm) or adult_two_hands (both arms).",
-                        choices=("adult", "adult_two_hands")),
+                        choices=tuple(CHARACTER_PRESETS)),
         "stature": Field(NUMBER, 1.74, "Standing height [m].", gt=0),
         "body_mass": Field(NUMBER, 73.0, "Body mass [kg].", gt=0),
         "params": Field((dict,), {}, "Any other preset parameter (see ADULT_DEFAULTS), e.g. grip = \"french\"."),
     },
     "drum": {
         "preset": Field((str,), "snare", "Drum preset: snare (14-inch), tom (12-inch) or timpano (26-inch).",
-                        choices=("snare", "tom", "timpano")),
+                        choices=tuple(DRUM_PRESETS)),
         "center": Field(NUMBER, None, "Head centre [m], [x, y, z] (default: the preset's place).",
                         list_of_numbers=True, nullable=True),
         "tilt": Field(NUMBER, 0.0, "Tilt of the head toward the player [rad].", ge=-1.0, le=1.0),
@@ -140,7 +148,7 @@ SCHEMA: dict = {
         "kind": Field((str,), "stroke", "Where the gesture comes from: the built-in stroke, a saved reference file "
                       "(.npz, e.g. from import-mocap), a raw motion capture ([mocap] section) or the synthetic "
                       "performer ([performer] section).",
-                      choices=("stroke", "file", "mocap", "performer")),
+                      choices=ReferenceKind.values()),
         "rate": Field(NUMBER, 250.0, "Capture rate of a generated reference [Hz].", gt=0),
         "period": Field(NUMBER, 0.5, "Stroke period of the built-in stroke [s].", gt=0),
         "duration": Field(NUMBER, None, "Length of a generated reference [s] (default: sim.duration).", gt=0,
@@ -152,11 +160,11 @@ SCHEMA: dict = {
         "file": Field((str,), None, "Capture file (C3D, CSV or BVH), relative to the scenario file.", nullable=True,
                       path=True),
         "format": Field((str,), None, "c3d, csv or bvh (default: from the file suffix).", nullable=True,
-                        choices=("c3d", "csv", "bvh")),
+                        choices=CaptureFormat.values()),
         "units": Field((str,), None, "Length units of the file (C3D files say theirs).", nullable=True,
-                       choices=("m", "cm", "mm", "in")),
-        "up_axis": Field((str,), None, "The file's up axis (default z; BVH y).", nullable=True, choices=("z", "y")),
-        "handedness": Field((str,), "right", "The file's axes: right- or left-handed.", choices=("right", "left")),
+                       choices=tuple(LENGTH_UNITS)),
+        "up_axis": Field((str,), None, "The file's up axis (default z; BVH y).", nullable=True, choices=UpAxis.values()),
+        "handedness": Field((str,), "right", "The file's axes: right- or left-handed.", choices=Handedness.values()),
         "rate": Field(NUMBER, None, "Capture rate [Hz] where the file gives none.", gt=0, nullable=True),
         "tip": Field((str, list), None, "Tracked stick-tip marker / rigid body / BVH point: a name or one per hand.",
                      nullable=True),
@@ -187,17 +195,17 @@ SCHEMA: dict = {
                          "mismatch).", gt=0, nullable=True),
         "body_mass": Field(NUMBER, None, "Performer's body mass [kg] (default: the character's).", gt=0, nullable=True),
         "grip": Field((str,), None, "german, american or french (default: the character's grip).", nullable=True,
-                      choices=("german", "american", "french")),
+                      choices=tuple(GRIP_FOREARM_ROTATION)),
         "articulation": Field((str,), "legato", "Stroke shape.",
-                              choices=("legato", "staccato", "tenuto", "accent", "marcato", "piston")),
-        "dynamics": Field((str,), "mf", "Stroke height and striking speed.", choices=("pp", "p", "mp", "mf", "f", "ff")),
+                              choices=tuple(ARTICULATIONS)),
+        "dynamics": Field((str,), "mf", "Stroke height and striking speed.", choices=tuple(DYNAMICS)),
         "tempo": Field(NUMBER, 110.0, "Tempo [beats per minute].", gt=0),
         "subdivision": Field((int,), 2, "Notes per beat (1 quarters, 2 eighths, 4 sixteenths).", ge=1),
         "strokes": Field((int,), None, "Number of notes (default: as many as fit in the reference).", ge=1,
                          nullable=True),
         "lead_in": Field(NUMBER, 0.4, "Time before the first note [s].", ge=0),
         "location": Field((str,), "normal", "Impact location: center, normal (off centre toward the player), rim, "
-                          "or point (x, y).", choices=("center", "normal", "rim", "point")),
+                          "or point (x, y).", choices=Location.values()),
         "x": Field(NUMBER, None, "Head coordinate x [m] of location = \"point\" (or the rim's direction).",
                    nullable=True),
         "y": Field(NUMBER, None, "Head coordinate y [m] of location = \"point\" (or the rim's direction).",
@@ -226,7 +234,7 @@ SCHEMA: dict = {
     },
     "control": {
         "mode": Field((str,), "hybrid", "joint (track reference angles, ID) or hybrid (DLS IK to reference tips).",
-                      choices=("joint", "hybrid")),
+                      choices=Mode.values()),
         "ks": Field(NUMBER, None, "Joint stiffness [N·m/rad]: one value or one per actuated DOF (default: preset).",
                     ge=0, list_of_numbers=True, nullable=True),
         "kd": Field(NUMBER, None, "Joint damping [N·m·s/rad]: one value or one per actuated DOF (default: preset).",
@@ -271,6 +279,43 @@ SCHEMA: dict = {
                         nullable=True),
     },
 }
+
+
+def _field_type(spec: Field):
+    kinds = {int: "int", float: "float", str: "str", bool: "bool", dict: "dict", list: "list"}
+    text = " | ".join(kinds[k] for k in spec.kind) + (" | list[float]" if spec.list_of_numbers else "")
+    return text + (" | None" if spec.nullable else "")
+
+
+def _section_class(name: str, schema: dict) -> type:
+    """A frozen dataclass for one schema table, its fields (and nested tables) named and documented
+    as the schema has them, so code reads ``scenario.sim.dt`` instead of spelling keys."""
+    fields_ = []
+    for key, spec in schema.items():
+        if isinstance(spec, dict):
+            fields_.append((key, _section_class(key if name == "scenario" else f"{name}_{key}", spec)))
+        else:
+            fields_.append((key, _field_type(spec)))
+    title = "".join(part.capitalize() for part in name.split("_")) + "Config"
+    cls = make_dataclass(title, fields_, frozen=True)
+    cls.__module__ = __name__
+    globals()[title] = cls  # importable by name, so scenarios pickle (Ray workers)
+    cls.__doc__ = f"The validated ``[{name}]`` table of a scenario: " + "; ".join(
+        f"``{k}``: {v.doc}" for k, v in schema.items() if isinstance(v, Field))
+    return cls
+
+
+def _typed(cls: type, data: dict):
+    """``data`` (validated, defaults filled in) as an instance of ``cls`` (see :func:`_section_class`)."""
+    values = {}
+    for f in dataclass_fields(cls):
+        value = data[f.name]
+        values[f.name] = _typed(f.type, value) if isinstance(f.type, type) and is_dataclass(f.type) else value
+    return cls(**values)
+
+
+ScenarioConfig = _section_class("scenario", SCHEMA)
+"""Every scenario key as a typed, frozen attribute: ``config.sim.dt``, ``config.performer.tempo``."""
 
 
 def _defaults(schema: dict) -> dict:
@@ -396,7 +441,12 @@ def _set_path(data: dict, key: str, value, source: str) -> None:
 
 @dataclass
 class Scenario:
-    """A validated scenario: ``data`` has every key of :data:`SCHEMA`, defaults filled in."""
+    """A validated scenario: ``data`` has every key of :data:`SCHEMA`, defaults filled in.
+
+    Read it typed, as attributes (``scenario.sim.dt``, ``scenario.character.preset``: see
+    :data:`ScenarioConfig`), or by key path (``scenario["sim.dt"]``) where the key is data, as in
+    sweeps and overrides.
+    """
 
     data: dict
     source: str
@@ -408,6 +458,16 @@ class Scenario:
         for part in key.split("."):
             node = node[part]
         return node
+
+    @cached_property
+    def config(self) -> ScenarioConfig:
+        """The whole scenario as typed, frozen sections."""
+        return _typed(ScenarioConfig, self.data)
+
+    def __getattr__(self, name: str):
+        if name in SCHEMA:  # scenario.sim, scenario.variants, ...
+            return getattr(self.config, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def with_overrides(self, overrides: dict) -> Scenario:
         """A copy with ``{"key.path": value}`` applied and validated again (the file is not re-read)."""

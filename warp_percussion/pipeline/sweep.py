@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.enums import SweepMethod
 from ..core.errors import UserError
 from .build import scenario_character, scenario_drum
 from .scenario import (
@@ -48,7 +49,6 @@ from .scenario import (
     parse_toml,
 )
 
-METHODS = ("grid", "zip", "random", "latin")
 SPEC_KEYS = ("values", "choices", "low", "high", "log", "count")
 SWEEP_KEYS = ("scenario", "method", "samples", "seed", "batch_size", "description")
 SECTIONS = ("sweep", "set", "axes")
@@ -92,7 +92,7 @@ class Sweep:
         source: The sweep file.
         text: Its text (kept for the dataset manifest).
         base: The base scenario with ``[set]`` applied.
-        method: One of :data:`METHODS`.
+        method: One of :class:`~warp_percussion.core.enums.SweepMethod`.
         axes: The swept keys, in file order.
         seed: Sweep seed.
         variant_count: Number of variants.
@@ -194,8 +194,8 @@ def load_sweep(name_or_path, *, seed: int | None = None) -> Sweep:
             raise UserError(f"{source}: unknown key 'sweep.{key}'" + (f" (did you mean 'sweep.{hint[0]}'?)" if hint
                             else "") + f"; expected one of: {', '.join('sweep.' + k for k in SWEEP_KEYS)}")
     method = _get(head, "method", str, "grid", source)
-    if method not in METHODS:
-        raise UserError(f"{source}: 'sweep.method': expected one of {list(METHODS)}, found {method!r}")
+    if method not in SweepMethod.values():
+        raise UserError(f"{source}: 'sweep.method': expected one of {list(SweepMethod.values())}, found {method!r}")
     if "scenario" not in head:
         raise UserError(f"{source}: 'sweep.scenario': expected a bundled scenario name or a path, found nothing")
     base_name = _get(head, "scenario", str, None, source)

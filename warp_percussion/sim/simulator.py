@@ -18,8 +18,9 @@ import numpy as np
 import warp as wp
 
 from ..bodies.membrane import MembraneModel
+from ..core.enums import Mode
 from ..core.errors import UserError
-from ..kernels.step import MODES, step_kernel
+from ..kernels.step import step_kernel
 from .types import Model, Recording, ReferenceBank, StrikeBuffers
 
 
@@ -54,8 +55,8 @@ class SimOptions:
     force_window: float = 0.02
 
     def __post_init__(self):
-        if self.mode not in MODES:
-            raise UserError(f"control.mode must be one of {list(MODES)}, got {self.mode!r}")
+        if self.mode not in Mode.values():
+            raise UserError(f"control.mode must be one of {list(Mode.values())}, got {self.mode!r}")
         for key, value in (("sim.dt", self.dt), ("sim.duration", self.duration), ("sim.record_rate", self.record_rate)):
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
                 raise UserError(f"{key} must be a positive number, got {value!r}")

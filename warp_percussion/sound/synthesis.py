@@ -26,7 +26,6 @@ import warp as wp
 
 from ..bodies.membrane import Membrane, ModeTable, mode_table, step_coefficients
 from ..core.errors import UserError
-from ..kernels import modal
 from ..kernels.modal import MODE_LANES, evaluate_strike_gains, synthesize_mode_lanes
 
 SAMPLE_RATE = 48000
@@ -254,7 +253,7 @@ def _synthesize_table(
             f"a mode at {top:.0f} Hz lies above the Nyquist frequency of {sample_rate:g} Hz audio; use fewer modes"
         )
     device = wp.get_device(device)
-    table = table.padded(modal.MODE_LANES)
+    table = table.padded(MODE_LANES)
     variant_count = table.variant_count
     if strikes.count == 0:
         return np.zeros((variant_count, sample_count), dtype=np.float32)
@@ -280,7 +279,7 @@ def _synthesize_table(
     strike_offset = to_device(offset, wp.float64)
     force_window = to_device(strikes.force_window[order], float)
     strike_gain = wp.zeros((strikes.count, table.mode_count), dtype=wp.float64, device=device)
-    modal.strike_gains(
+    strike_gains(
         to_device(table.order, int),
         to_device(table.wavenumber, wp.float64),
         strike_variant,
@@ -293,7 +292,7 @@ def _synthesize_table(
     variant_strike_start = to_device(strike_start, int)
 
     def run(first: int, last: int) -> None:
-        modal.synthesize_modes(
+        synthesize_modes(
             mode_transition[first:last],
             mode_input[first:last],
             mode_readout[first:last],
