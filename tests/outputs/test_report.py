@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from warp_percussion.cli import main as cli
+from warp_percussion.cli.main import main
 from warp_percussion.outputs.rundir import load_run
 from warp_percussion.pipeline.run import run_scenarios
 from warp_percussion.pipeline.scenario import load_scenario
@@ -16,10 +16,10 @@ def test_report_on_a_run_folder_reuses_the_run_and_simulates_the_other_mode(tmp_
     """The saved hybrid run is the report's hybrid row (same tip RMS), the joint mode is simulated,
     and the table, verdict and files come out."""
     run_dir, report_dir = tmp_path / "run", tmp_path / "report"
-    assert cli.main(["run", "french-legato", "-o", "variants=1", "--out", str(run_dir), "--quiet"]) == 0
+    assert main(["run", "french-legato", "-o", "variants=1", "--out", str(run_dir), "--quiet"]) == 0
     saved = json.loads((run_dir / "summary.json").read_text())["metrics"]["tip_rms_error"][0]
     capsys.readouterr()
-    assert cli.main(["report", str(run_dir), "--out", str(report_dir), "--no-sizes", "--quiet"]) == 0
+    assert main(["report", str(run_dir), "--out", str(report_dir), "--no-sizes", "--quiet"]) == 0
     printed = capsys.readouterr().out
     assert "joint" in printed and "hybrid" in printed and "is lower than" in printed
     table = pd.read_csv(report_dir / "comparison.csv").set_index("mode")
@@ -32,7 +32,7 @@ def test_report_refuses_overrides_on_a_run_folder(tmp_path, capsys):
     """-o applies to scenarios; given a run folder it is a user error (exit 2), not ignored."""
     run_dir = tmp_path / "run"
     run_dir.mkdir()
-    assert cli.main(["report", str(run_dir), "-o", "control.ks=100", "--quiet"]) == 2
+    assert main(["report", str(run_dir), "-o", "control.ks=100", "--quiet"]) == 2
     assert "overrides apply to scenarios" in capsys.readouterr().err
 
 

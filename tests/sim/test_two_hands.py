@@ -77,7 +77,7 @@ def test_paradiddle_strikes_come_from_the_assigned_hands(mode, tmp_path):
     """A paradiddle (RLRR LRLL) at 120 bpm in sixteenths, played with french-legato's springs: every
     stroke is struck once, on the head, by the stick of the hand the pattern assigns, within 20 ms
     of its time, and the sticks never pass through each other."""
-    c, drum = wpc.load_character("adult_two_hands"), wpc.drum.load_drum("snare")
+    c, drum = wpc.load_character("adult_two_hands"), wpc.load_drum("snare")
     ref = perform(c, drum, pattern="paradiddle", tempo=120.0, subdivision=4, strokes=16)
     assert "".join("RL"[h] for h in ref.strikes.hand) == "RLRRLRLL" * 2
     wpc.save_reference(ref, tmp_path / "paradiddle.npz")
