@@ -177,31 +177,9 @@ def fill_gaps(
     return out
 
 
-def _butterworth(rate: float, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
-    """Second-order low-pass Butterworth biquad (b, a), with a[0] = 1, by the bilinear transform."""
-    if not 0.0 < cutoff < 0.5 * rate:
-        raise UserError(f"filter cutoff must lie between 0 and half the capture rate ({0.5 * rate:g} Hz), got {cutoff}")
-    k = math.tan(math.pi * cutoff / rate)
-    norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
-    b0 = k * k * norm
-    return np.array([b0, 2.0 * b0, b0]), np.array([1.0, 2.0 * (k * k - 1.0) * norm, (1.0 - math.sqrt(2.0) * k + k * k) * norm])
-
-
-def _biquad(x: np.ndarray, b: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """Run a biquad along axis 0 (direct form II transposed), starting in steady state at x[0]."""
-    gain = b.sum() / a.sum()
-    z2 = (b[2] - a[2] * gain) * x[0]
-    z1 = (b[1] - a[1] * gain) * x[0] + z2
-    y = np.empty_like(x)
-    for n in range(x.shape[0]):
-        y[n] = b[0] * x[n] + z1
-        z1 = b[1] * x[n] - a[1] * y[n] + z2
-        z2 = b[2] * x[n] - a[2] * y[n]
-    return y
-
-
 def lowpass(values: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
-    """Zero-phase low-pass filter along axis 0 (Butterworth, forward and backward: 4th-order roll-off).
+    """Zero-phase low-pass filter along axis 0: a second-order Butterworth run forward and backward
+    (:func:`scipy.signal.filtfilt`, 4th-order roll-off).
 
     The ends are padded by odd reflection, which keeps the first and last samples (and the local
     slope there) in place.
@@ -211,15 +189,16 @@ def lowpass(values: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
         rate: Sampling rate [Hz].
         cutoff: -6 dB frequency of the forward-backward pair [Hz] (-3 dB of each pass).
     """
+    from scipy.signal import butter, filtfilt
+
     x = np.asarray(values, dtype=np.float64)
     frames = x.shape[0]
     if frames < 2:
         return x.copy()
-    b, a = _butterworth(rate, cutoff)
-    pad = min(frames - 1, 3 * math.ceil(rate / cutoff))
-    padded = np.concatenate((2.0 * x[:1] - x[pad:0:-1], x, 2.0 * x[-1:] - x[-2 : -pad - 2 : -1]))
-    y = _biquad(_biquad(padded, b, a)[::-1], b, a)[::-1]
-    return y[pad : pad + frames]
+    if not 0.0 < cutoff < 0.5 * rate:
+        raise UserError(f"filter cutoff must lie between 0 and half the capture rate ({0.5 * rate:g} Hz), got {cutoff}")
+    b, a = butter(2, cutoff, fs=rate)
+    return filtfilt(b, a, x, axis=0, padtype="odd", padlen=min(frames - 1, 3 * math.ceil(rate / cutoff)))
 
 
 def smooth_preserving_impacts(

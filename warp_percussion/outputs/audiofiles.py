@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import struct
-import wave
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -27,8 +25,8 @@ def write_wav(path: str | os.PathLike, signal: np.ndarray, sample_rate: int, *, 
         path: Output file.
         signal: Samples, shape (sample_count,); normalise first (:func:`normalize`).
         sample_rate: Audio rate [Hz], an integer.
-        sample_format: ``"int16"`` (16-bit PCM, via the stdlib :mod:`wave`; samples beyond ±1
-            are refused) or ``"float32"`` (32-bit IEEE float, WAVE format 3).
+        sample_format: ``"int16"`` (16-bit PCM; samples beyond ±1 are refused) or ``"float32"``
+            (32-bit IEEE float, WAVE format 3), written by :func:`scipy.io.wavfile.write`.
 
     Returns:
         The path written.
@@ -44,22 +42,14 @@ def write_wav(path: str | os.PathLike, signal: np.ndarray, sample_rate: int, *, 
     if sample_format == "int16":
         if np.max(np.abs(signal), initial=0.0) > 1.0:
             raise UserError(f"{path}: samples exceed full scale (±1); normalise the signal before writing 16-bit PCM")
-        pcm = np.round(signal.astype(np.float64) * 32767.0).astype("<i2")
-        with wave.open(str(path), "wb") as out:
-            out.setnchannels(1)
-            out.setsampwidth(2)
-            out.setframerate(int(sample_rate))
-            out.writeframes(pcm.tobytes())
+        data = np.round(signal.astype(np.float64) * 32767.0).astype("<i2")
     elif sample_format == "float32":
-        data = signal.astype("<f4").tobytes()
-        fmt = struct.pack("<HHIIHHH", 3, 1, int(sample_rate), int(sample_rate) * 4, 4, 32, 0)
-        fact = struct.pack("<I", signal.size)
-        chunks = b"fmt " + struct.pack("<I", len(fmt)) + fmt
-        chunks += b"fact" + struct.pack("<I", len(fact)) + fact
-        chunks += b"data" + struct.pack("<I", len(data)) + data + b"\0" * (len(data) % 2)
-        path.write_bytes(b"RIFF" + struct.pack("<I", 4 + len(chunks)) + b"WAVE" + chunks)
+        data = signal.astype("<f4")
     else:
         raise UserError(f"WAV sample format must be 'int16' or 'float32', got {sample_format!r}")
+    from scipy.io import wavfile
+
+    wavfile.write(path, int(sample_rate), data)
     return path
 
 
