@@ -44,7 +44,8 @@ def _write_sweep(folder, samples):
 
 
 def _files(folder):
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+    """Every file under ``folder`` (relative path -> bytes)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
 @pytest.fixture(scope="module")
@@ -98,12 +99,12 @@ def test_a_sweep_killed_by_sigkill_and_resumed_equals_the_uninterrupted_one(smal
     proc = subprocess.Popen([sys.executable, "-m", "warp_percussion.cli", "--quiet", "sweep", str(path), "--out",
                              str(out), "--batch-size", "8"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
-    while not (out / "shard-00000.done").exists():
+    while not (out / "shards" / "part-00000.done").exists():
         assert proc.poll() is None and time.monotonic() < deadline, "the sweep ended before its first shard"
         time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    done = sorted(p.name for p in out.glob("shard-*.done"))
+    done = sorted(p.name for p in out.glob("shards/*.done"))
     assert 1 <= len(done) < 6, done
     assert main(["--quiet", "sweep", str(path), "--out", str(out), "--resume"]) == 0
     assert _files(out) == _files(reference)

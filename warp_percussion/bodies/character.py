@@ -26,6 +26,10 @@ GRAVITY = np.array([0.0, 0.0, -9.81])
 
 REFERENCE_STATURE = 1.74
 """Stature [m] of the de Leva reference subject; segment lengths scale with ``stature / 1.74``."""
+MAX_STATURE = 3.0
+"""Largest stature accepted [m] (the tallest person measured was 2.72 m)."""
+MAX_BODY_MASS = 650.0
+"""Largest body mass accepted [kg]."""
 SHOULDER_HEIGHT = 0.818
 """Shoulder (and sternum) height over stature [-] (de Leva's acromion height), where a preset's
 position leaves z unset."""
@@ -308,6 +312,9 @@ def _adult(params: dict, preset: str = "adult", own_keys: tuple[str, ...] = ()) 
             "tip_stiffness",
         ),
     )
+    for key, most in (("stature", MAX_STATURE), ("body_mass", MAX_BODY_MASS)):
+        if p[key] > most:
+            raise UserError(f"character parameter {key!r} must be at most {most:g}, got {p[key]!r}")
     if not 0.0 < p["grip_position"] < 1.0:
         raise UserError(f"character parameter 'grip_position' must be in (0, 1), got {p['grip_position']!r}")
     if p["grip"] not in GRIP_FOREARM_ROTATION:

@@ -9,6 +9,7 @@ this field uses); the simulator interpolates linearly to its own time step.
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -173,5 +174,5 @@ def load_reference(path) -> Reference:
                 name=str(z["name"]),
                 meta=json.loads(str(z["meta"])),
             )
-    except (KeyError, ValueError, OSError) as exc:
+    except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
         raise UserError(f"reference file {str(path)!r} is not a warp-percussion reference: {exc}") from None

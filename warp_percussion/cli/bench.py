@@ -59,6 +59,10 @@ def run_mujoco(character, reference, variants: int, steps: int, dt: float) -> fl
     return time.perf_counter() - start
 
 
+RECORD_RATE = 100.0
+"""Recording rate of the benchmark's runs [Hz]."""
+
+
 def bench(
     *, mode: str = "joint", variants: int = 512, steps: int = 2000, dt: float = 1.0e-3, device=None,
     against: str | None = None, threads: int | None = None,
@@ -72,7 +76,7 @@ def bench(
     with wp.ScopedDevice(device):
         model = build_model([character] * variants)
         bank = build_reference_bank([ref], np.zeros(variants, np.int32))
-        options = SimOptions(mode=mode, dt=dt, duration=duration, record_rate=100.0, thread_count=threads)
+        options = SimOptions(mode=mode, dt=dt, duration=duration, record_rate=RECORD_RATE, thread_count=threads)
         q0 = np.tile(ref.q[0], (variants, 1))
         sim = Simulator(model, bank, options, q0)  # compiles or loads the kernel
         t_loaded = time.perf_counter()

@@ -3,10 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import difflib
+import errno
+import inspect
 import json
 import logging
+import math
 import os
+import re
 import sys
+import zipfile
 from pathlib import Path
 
 from ..bodies.character import load_character
@@ -14,6 +21,16 @@ from ..bodies.drum import load_drum
 from ..bodies.reference import save_reference
 from ..core.enums import CaptureFormat, Mode, SampleFormat
 from ..core.errors import UserError
+from ..core.files import atomic_folder, write_text
+from ..core.memory import (
+    audio_estimate,
+    check_memory,
+    image_estimate,
+    memory_limit,
+    parse_size,
+    simulation_estimate,
+    stage_estimate,
+)
 from ..mocap.importer import import_mocap_report
 from ..outputs.audiofiles import write_run_audio
 from ..outputs.dataset import load_variants, run_sweep
@@ -30,10 +47,10 @@ from ..outputs.report import (
 )
 from ..outputs.rundir import load_run, select_variants
 from ..outputs.usd import USD_SUFFIXES, export_usd
-from ..pipeline.run import run_scenario
-from ..pipeline.scenario import bundled_scenarios, json_schema, load_scenario, parse_override
+from ..pipeline.run import memory_estimate, run_scenario
+from ..pipeline.scenario import bundled_scenarios, json_schema, load_scenario, lookup_field, parse_override
 from ..pipeline.sweep import bundled_sweeps, load_sweep, sweep_description
-from .bench import bench
+from .bench import RECORD_RATE, bench
 
 log = logging.getLogger("warp_percussion")
 
@@ -92,6 +109,66 @@ def _setup_warp(quiet: bool) -> None:
     wp.config.log_level = wp.LOG_ERROR if quiet else wp.LOG_WARNING  # no per-module load lines
 
 
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (and exit status 2), like every other bad input."""
+
+    def error(self, message: str):
+        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+
+def number(kind: type = float, *, gt: float | None = None, ge: float | None = None, le: float | None = None,
+           key: str | None = None, none: str | None = None):
+    """An ``argparse`` type: a finite ``kind`` within bounds; ``key`` takes the bounds of that
+    scenario key (the option and the scenario share one range); ``none`` is a word meaning None."""
+    if key is not None:
+        spec, _ = lookup_field(key)
+        gt, ge, le = spec.gt, spec.ge, spec.le
+
+    def parse(text: str):
+        if none is not None and text == none:
+            return None
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        bounds = " and ".join(b for b in (f"> {gt:g}" if gt is not None else "", f">= {ge:g}" if ge is not None else "",
+                                      f"<= {le:g}" if le is not None else "") if b)
+        expected = ("an integer" if kind is int else "a finite number") + (f" {bounds}" if bounds else "") + (
+            f" (as the scenario's {key})" if key else "") + (f" or {none!r}" if none else "")
+        if value is None or (kind is float and not math.isfinite(value)) or (gt is not None and not value > gt) or (
+                ge is not None and not value >= ge) or (le is not None and not value <= le):
+            raise argparse.ArgumentTypeError(f"expected {expected}, found {text!r}")
+        return value
+
+    parse.__name__ = "integer" if kind is int else "number"
+    return parse
+
+
+DEVICE = re.compile(r"^(cpu|cuda(:\d+)?)$")
+
+
+def device_name(text: str) -> str:
+    """An ``argparse`` type: ``cpu``, ``cuda`` or ``cuda:N`` (whether it exists is checked by :func:`check_device`)."""
+    if not DEVICE.match(text):
+        raise argparse.ArgumentTypeError(f"expected cpu, cuda or cuda:N, found {text!r}")
+    return text
+
+
+def check_device(name: str, where: str) -> str:
+    """``name`` is a Warp device this machine has; ``where`` names the option or key in the error."""
+    import warp as wp
+
+    if not DEVICE.match(str(name)):
+        raise UserError(f"{where}: expected cpu, cuda or cuda:N, found {name!r}")
+    if name.startswith("cuda"):
+        count = wp.get_cuda_device_count()
+        index = int(name.partition(":")[2] or 0)
+        if index >= count:
+            raise UserError(f"{where}: {name!r} does not exist: this machine has "
+                            + (f"{count} CUDA device(s) (cuda:0-{count - 1})" if count else "no CUDA device; use cpu"))
+    return name
+
+
 def cmd_list(args) -> int:
 
     print("scenarios (warp-percussion run NAME):")
@@ -107,7 +184,7 @@ def cmd_schema(args) -> int:
 
     text = json.dumps(json_schema(), indent=2)
     if args.out:
-        Path(args.out).write_text(text + "\n")
+        write_text(args.out, text + "\n")
     else:
         print(text)
     return 0
@@ -134,19 +211,33 @@ def _progress_bar(total: int, quiet: bool):
 
 
 def cmd_run(args) -> int:
-    import numpy as np
-
 
     overrides = list(args.override) + ([("seed", args.seed)] if args.seed is not None else [])
     scenario = load_scenario(args.scenario, overrides)  # validate before any work
     _check_output_files(scenario)
-    total = scenario["variants"] * int(round(scenario["sim.duration"] / scenario["sim.dt"]))
-    bar, progress = _progress_bar(total, args.quiet)
-    try:
-        result = run_scenario(scenario, device=args.device, progress=progress)
-    finally:
-        if bar is not None:
-            bar.close()
+    device = check_device(args.device, "--device") if args.device else check_device(
+        scenario["sim.device"], f"{scenario.source}: 'sim.device'")
+    check_memory(memory_estimate(scenario), memory_limit(args.max_memory), f"run {scenario.name}")
+    with atomic_folder(args.out, marker="summary.json", what="run") if args.out else contextlib.nullcontext() as tmp:
+        total = scenario["variants"] * int(round(scenario["sim.duration"] / scenario["sim.dt"]))
+        bar, progress = _progress_bar(total, args.quiet)
+        try:
+            result = run_scenario(scenario, device=device, progress=progress)
+        finally:
+            if bar is not None:
+                bar.close()
+        _print_run_summary(result)
+        if tmp is not None:
+            written = _write_run_folder(result, tmp)
+    if args.out:
+        print(f"wrote {args.out}/: " + ", ".join(written))
+    return 0
+
+
+def _print_run_summary(result) -> None:
+    """The tracking table of a run, its strikes and any diverged variants."""
+    import numpy as np
+
     m = result.metrics
     print(f"scenario {result.scenario.name}: {result.variant_count} variant(s), mode {result.info['mode']}, "
           f"dt {result.info['dt']:g} s, {result.trajectories['time'][-1]:.3f} s simulated in {result.wall_time:.3f} s")
@@ -158,22 +249,24 @@ def cmd_run(args) -> int:
     if m["diverged"].any():
         log.warning("%d variant(s) diverged and were frozen: %s", int(m["diverged"].sum()),
                     np.flatnonzero(m["diverged"])[:20].tolist())
-    if args.out:
-        out = result.save(args.out)
-        print(f"wrote {out}/: summary.json, trajectories.npz, strikes.parquet, strike_forces.npy")
-        if result.scenario["outputs.audio"]:
 
-            sound = write_run_audio(result, out / "audio")
-            print(f"wrote {out / 'audio'}/: {len(sound['variants'])} WAV file(s) at {sound['sample_rate']} Hz, "
-                  f"gain {sound['gain']:.6g} (audio.json)")
-        if result.scenario["outputs.usd"]:
 
-            written = export_usd(result, out / result.scenario["outputs.usd"])
-            print(f"wrote {written.paths[0]} ({len(written.variants)} variant(s), {written.frame_count} time codes)")
-        if result.scenario["outputs.render"]:
-
-            print(f"wrote {render(result, out / result.scenario['outputs.render'])}")
-    return 0
+def _write_run_folder(result, out: Path) -> list[str]:
+    """Save ``result`` and the ``[outputs]`` it asks for into ``out``; returns what was written."""
+    result.save(out)
+    written = ["summary.json", "trajectories.npz", "strikes.parquet", "strike_forces.npy"]
+    if result.scenario["outputs.audio"]:
+        sound = write_run_audio(result, out / "audio")
+        written.append(f"audio/ ({len(sound['variants'])} WAV file(s) at {sound['sample_rate']} Hz, "
+                       f"gain {sound['gain']:.6g}, audio.json)")
+    if result.scenario["outputs.usd"]:
+        stage = export_usd(result, out / result.scenario["outputs.usd"])
+        written.append(f"{result.scenario['outputs.usd']} ({len(stage.variants)} variant(s), "
+                       f"{stage.frame_count} time codes)")
+    if result.scenario["outputs.render"]:
+        render(result, out / result.scenario["outputs.render"])
+        written.append(result.scenario["outputs.render"])
+    return written
 
 
 def _check_output_files(scenario) -> None:
@@ -213,14 +306,20 @@ def _numbers(text: str, count: int, what: str) -> list[float]:
         values = [float(x) for x in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != count:
-        raise UserError(f"{what}: expected {count} comma-separated numbers, got {text!r}")
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise UserError(f"{what}: expected {count} comma-separated finite numbers, got {text!r}")
     return values
 
 
 def cmd_import_mocap(args) -> int:
-
     options = dict(parse_override(text) for text in args.option)
+    known = [name for name, p in inspect.signature(import_mocap_report).parameters.items()
+             if p.kind == p.KEYWORD_ONLY and name not in ("character", "drum")]
+    for key in options:
+        if key not in known:
+            hint = difflib.get_close_matches(key, known, n=1)
+            raise UserError(f"--option {key}=...: unknown import option" + (f" (did you mean {hint[0]!r}?)" if hint
+                            else "") + f"; expected one of: {', '.join(known)}")
     if args.columns:
         options["columns"] = {}
         for text in args.columns:
@@ -232,13 +331,15 @@ def cmd_import_mocap(args) -> int:
         if getattr(args, key) is not None:
             options[key] = getattr(args, key)
     if args.tip_offset is not None:
-        options["tip_offset"] = (float(args.tip_offset) if "," not in args.tip_offset
+        options["tip_offset"] = (_numbers(args.tip_offset, 1, "--tip-offset")[0] if "," not in args.tip_offset
                                  else _numbers(args.tip_offset, 3, "--tip-offset"))
     if args.cutoff is not None:
-        options["cutoff"] = None if args.cutoff == "none" else float(args.cutoff)
+        options["cutoff"] = args.cutoff
     for key, count in (("head_normal", 3), ("head_center", 3), ("target", 2)):
         if getattr(args, key) is not None:
             options[key] = _numbers(getattr(args, key), count, "--" + key.replace("_", "-"))
+    if options.get("head_normal") is not None and not any(options["head_normal"]):
+        raise UserError(f"--head-normal: expected a non-zero direction X,Y,Z, got {args.head_normal!r}")
     if args.shoulder:
         options["shoulder"] = [_numbers(text, 3, "--shoulder") for text in args.shoulder]
     hands = len(args.tip)
@@ -262,20 +363,25 @@ def cmd_report(args) -> int:
 
     scenario, given = report_target(args.target, args.override)
     sizes = () if args.no_sizes or scenario["reference.kind"] not in SIZED_REFERENCES else SIZE_FACTORS
+    device = check_device(args.device, "--device") if args.device else None
     steps = int(round(scenario["sim.duration"] / scenario["sim.dt"]))
     runs = 2 * scenario["variants"] + 2 * len(sizes) - (scenario["variants"] if given is not None else 0)
-    bar, progress = _progress_bar(runs * steps, args.quiet)
-    try:
-        comparison = compare_modes(scenario, size_factors=sizes, given=given,
-                                   device=args.device, progress=progress)
-    finally:
-        if bar is not None:
-            bar.close()
-    print(f"scenario {scenario.name}: joint (ID) vs hybrid (IK + ID), same springs")
-    print(format_table(comparison.table))
-    print(verdict(comparison.table))
+    check_memory(memory_estimate(scenario, variants=max(scenario["variants"], len(sizes))),
+                 memory_limit(args.max_memory), f"report {scenario.name}")  # one run at a time
+    with atomic_folder(args.out, marker="comparison.json", what="report") if args.out else \
+            contextlib.nullcontext() as tmp:
+        bar, progress = _progress_bar(runs * steps, args.quiet)
+        try:
+            comparison = compare_modes(scenario, size_factors=sizes, given=given, device=device, progress=progress)
+        finally:
+            if bar is not None:
+                bar.close()
+        print(f"scenario {scenario.name}: joint (ID) vs hybrid (IK + ID), same springs")
+        print(format_table(comparison.table))
+        print(verdict(comparison.table))
+        if tmp is not None:
+            paths = write_report(comparison, tmp)
     if args.out:
-        paths = write_report(comparison, args.out)
         print(f"wrote {len(paths)} files to {args.out}/: " + ", ".join(p.name for p in paths))
     return 0
 
@@ -293,7 +399,7 @@ def cmd_export_model(args) -> int:
         drum = load_drum(args.drum)
     text = character_to_mjcf(character, drum=drum)
     if args.out:
-        Path(args.out).write_text(text)
+        write_text(args.out, text)
         print(f"wrote {args.out} ({character.dof_count} DOF)")
     else:
         print(text)
@@ -302,12 +408,11 @@ def cmd_export_model(args) -> int:
 
 def cmd_bench(args) -> int:
 
-    for key in ("variants", "steps"):
-        if getattr(args, key) < 1:
-            raise UserError(f"--{key} must be at least 1, got {getattr(args, key)}")
-    if not args.dt > 0:
-        raise UserError(f"--dt must be positive, got {args.dt}")
-    result = bench(mode=args.mode, variants=args.variants, steps=args.steps, dt=args.dt, device=args.device,
+    device = check_device(args.device or "cpu", "--device")
+    estimate = simulation_estimate(args.variants, args.steps * args.dt, args.dt, RECORD_RATE, 8, 1, 16, 0.02,
+                                   10, drivers="--variants, --steps")
+    check_memory(estimate, memory_limit(args.max_memory), "bench")
+    result = bench(mode=args.mode, variants=args.variants, steps=args.steps, dt=args.dt, device=device,
                    against=args.against, threads=args.threads)
     if args.format == "json":
         print(json.dumps(result, indent=2))
@@ -329,6 +434,9 @@ def cmd_sweep(args) -> int:
 
 
     sweep = load_sweep(args.sweep, seed=args.seed)  # validate before any work
+    if args.device or args.executor == "local":
+        check_device(args.device or sweep.base["sim.device"],
+                     "--device" if args.device else f"{sweep.base.source}: 'sim.device'")
     bar = None
 
     def progress(done: int) -> None:
@@ -347,15 +455,17 @@ def cmd_sweep(args) -> int:
         log.info("sweep %s: %d variants (%s); kernels compile on first use, then load from Warp's cache",
                  sweep.source, sweep.variant_count, sweep.method)
     try:
-        summary = run_sweep(sweep, args.out, batch_size=args.batch_size, resume=args.resume,
-                            executor=args.executor, address=args.address, device=args.device, progress=progress)
+        summary = run_sweep(sweep, args.out, batch_size=args.batch_size, resume=args.resume, executor=args.executor,
+                            address=args.address, device=args.device, progress=progress,
+                            memory_limit=memory_limit(args.max_memory))
     finally:
         if bar is not None:
             bar.close()
     ran = summary["variant_count"] * summary["shards_run"] / max(summary["shard_count"], 1)
     print(f"sweep {Path(sweep.source).stem} ({sweep.method}, seed {sweep.seed}): {summary['variant_count']} variants "
           f"in {summary['shard_count']} shard(s) of {summary['batch_size']} -> {summary['out_dir']}")
-    print(f"  ran {summary['shards_run']} shard(s) ({summary['shards_skipped']} already done) in "
+    repaired = f", {summary['shards_repaired']} damaged and run again" if summary["shards_repaired"] else ""
+    print(f"  ran {summary['shards_run']} shard(s) ({summary['shards_skipped']} already done{repaired}) in "
           f"{summary['wall_time_s']:.1f} s, {ran / max(summary['wall_time_s'], 1e-9):.1f} variants/s, "
           f"{summary['strike_count']} strike(s), executor {args.executor}")
     columns = ["tip_rms_error", "joint_rms_error", "diverged", "strike_count"]
@@ -371,6 +481,10 @@ def cmd_export_usd(args) -> int:
 
     result = load_run(args.run_dir)
     chosen = select_variants(args.variants, result.variant_count)
+    duration = float(result.trajectories["time"][-1])
+    frames = duration * (args.fps or result.info.get("record_rate", 250.0)) + 1
+    check_memory(stage_estimate(len(chosen), frames, result.characters[0].dof_count, result.characters[0].hand_count,
+                                "--variants, --fps"), memory_limit(args.max_memory), "export-usd")
     written = export_usd(result, args.out, variants=chosen, fps=args.fps, layout=args.layout, skeleton=args.skeleton)
     strikes = int(result.strikes["variant"].isin(chosen).sum())
     print(f"{args.run_dir}: {len(chosen)} of {result.variant_count} variant(s), {written.frame_count} time codes at "
@@ -386,6 +500,11 @@ def cmd_export_usd(args) -> int:
 def cmd_render(args) -> int:
 
     result = load_run(args.run_dir)
+    views = len(select_variants(args.variants or "0", result.variant_count))
+    animated = args.out is not None and Path(args.out).suffix.lower() in ANIMATION_SUFFIXES
+    frames = float(result.trajectories["time"][-1]) * (args.fps or 30.0) if animated else 1.0
+    check_memory(image_estimate(args.width, args.height, views, frames, "--width, --height, --variants"),
+                 memory_limit(args.max_memory), "render")
     out = render(result, args.out, variants=args.variants, time=args.time, fps=args.fps,
                  size=(args.width, args.height))
     if out is not None:
@@ -397,8 +516,13 @@ def cmd_audio(args) -> int:
 
     result = load_run(args.run_dir)
     chosen = select_variants(args.variants, result.variant_count)
-    sound = write_run_audio(result, args.out, variants=chosen, sample_rate=args.rate, modes=args.modes,
-                            gain=args.gain, tail=args.tail, sample_format=args.format)
+    seconds = float(result.trajectories["time"][-1]) + (result.scenario["audio.tail"] if args.tail is None else args.tail)
+    estimate = audio_estimate(len(chosen), seconds, args.rate or result.scenario["audio.sample_rate"],
+                              args.modes or 200, "--variants, --rate, --tail")
+    check_memory(estimate, memory_limit(args.max_memory), "audio")
+    with atomic_folder(args.out, marker="audio.json", what="audio") as tmp:
+        sound = write_run_audio(result, tmp, variants=chosen, sample_rate=args.rate, modes=args.modes,
+                                gain=args.gain, tail=args.tail, sample_format=args.format)
     strikes = sum(entry["strike_count"] for entry in sound["variants"])
     print(f"{args.run_dir}: {len(chosen)} of {result.variant_count} variant(s), {strikes} head strike(s), "
           f"{sound['sample_count'] / sound['sample_rate']:.3f} s at {sound['sample_rate']} Hz")
@@ -407,8 +531,14 @@ def cmd_audio(args) -> int:
     return 0
 
 
+MAX_FPS = 1000.0
+"""Most frames (time codes) per second of a render or a stage."""
+MAX_PIXELS = 16384
+"""Largest width or height of a rendered view [px] (the common limit of OpenGL framebuffers)."""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="warp-percussion",
         description="Batched physics simulation of virtual percussionists (NVIDIA Warp): an arm with joint springs "
         "tracks percussion gestures in joint space (ID) or Cartesian space (hybrid IK + ID).",
@@ -420,6 +550,9 @@ def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
                         help="no progress bars, logs or Warp messages; only the summary and errors")
+    common.add_argument("--max-memory", dest="max_memory", type=parse_size, metavar="SIZE",
+                        help="refuse work estimated to need more memory than this, e.g. 8G (default: "
+                        "half the available memory)")
 
     def add_run_folder(p, variants_default: str) -> None:
         """The RUN_DIR argument and its --variants selection, shared by the commands that read a run folder."""
@@ -439,11 +572,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add_command("run", "run a scenario and print a summary")
     p.add_argument("scenario", help="bundled scenario name (see `list`) or a TOML file")
-    p.add_argument("--out", help="folder for summary.json and trajectories.npz")
-    p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0 (default: the scenario's sim.device)")
+    p.add_argument("--out", help="folder for summary.json and trajectories.npz; an earlier run folder there is "
+                   "replaced whole, any other non-empty folder refused")
+    p.add_argument("--device", type=device_name,
+                   help="Warp device, e.g. cpu or cuda:0 (default: the scenario's sim.device)")
     p.add_argument("-o", "--override", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. -o control.mode=joint (repeatable)")
-    p.add_argument("--seed", type=int, help="the scenario's seed (same scenario + seed -> same numbers)")
+    p.add_argument("--seed", type=number(int, key="seed"),
+                   help="the scenario's seed (same scenario + seed -> same numbers)")
     p.set_defaults(func=cmd_run)
 
     p = add_command("sweep", "run a sweep's variants in batches and write a strike dataset")
@@ -453,10 +589,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local: this process; ray: one task per shard on a Ray cluster (default: local)")
     p.add_argument("--address", help="Ray cluster address (default: RAY_ADDRESS, else a new local instance)")
-    p.add_argument("--batch-size", type=int, help="variants per shard (default: the sweep's, else sized to the device)")
-    p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0 (default: the scenario's sim.device; Ray "
+    p.add_argument("--batch-size", type=number(int, ge=1),
+                   help="variants per shard (default: the sweep's, else sized to the device)")
+    p.add_argument("--device", type=device_name, help="Warp device, e.g. cpu or cuda:0 (default: the scenario's sim.device; Ray "
                    "workers use their GPU when they have one)")
-    p.add_argument("--seed", type=int, help="the sweep's seed (default: sweep.seed of the file)")
+    p.add_argument("--seed", type=number(int, ge=0), help="the sweep's seed (default: sweep.seed of the file)")
     p.set_defaults(func=cmd_sweep)
 
     p = add_command("import-mocap", "import a motion capture (C3D, CSV, BVH) as a reference, aligned to the "
@@ -473,19 +610,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--units", choices=("m", "cm", "mm", "in"), help="length units (required for CSV and BVH)")
     p.add_argument("--up-axis", dest="up_axis", choices=("z", "y"), help="the file's up axis (default z; BVH y)")
     p.add_argument("--handedness", choices=("right", "left"), default="right")
-    p.add_argument("--rate", type=float, help="capture rate [Hz] where the file has none")
+    p.add_argument("--rate", type=number(key="mocap.rate"), help="capture rate [Hz] where the file has none")
     p.add_argument("--columns", action="append", default=[], metavar="TRACK=C1,C2,C3",
                    help="CSV columns of a track (default <name>_x, <name>_y, <name>_z)")
     p.add_argument("--time-column", dest="time_column", help="CSV column of frame times [s]")
-    p.add_argument("--max-gap", dest="max_gap", type=int, help="longest gap interpolated [frames] (default 10)")
-    p.add_argument("--cutoff", help="impact-preserving filter cutoff [Hz], or 'none' (default 12)")
+    p.add_argument("--max-gap", dest="max_gap", type=number(int, key="mocap.max_gap"), help="longest gap interpolated [frames] (default 10)")
+    p.add_argument("--cutoff", type=number(key="mocap.cutoff", none="none"), help="impact-preserving filter cutoff [Hz], or 'none' (default 12)")
     p.add_argument("--character", help="character preset (default: adult, or adult_two_hands for two tips)")
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="character parameter")
     p.add_argument("--drum", default="snare", help="drum preset (default: snare)")
     p.add_argument("--head-normal", dest="head_normal", metavar="X,Y,Z", help="captured head normal (default: estimated)")
     p.add_argument("--head-center", dest="head_center", metavar="X,Y,Z", help="captured head centre [m]")
     p.add_argument("--shoulder", action="append", metavar="X,Y,Z", help="captured shoulder [m] (per hand)")
-    p.add_argument("--scale", type=float, help="size ratio simulated / captured (default: ratio of reach)")
+    p.add_argument("--scale", type=number(key="mocap.scale"), help="size ratio simulated / captured (default: ratio of reach)")
     p.add_argument("--target", metavar="X,Y", help="head coordinates [m] where the played spot lands (default 0,0)")
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="any other import_mocap option, e.g. --option min_speed=0.5 (repeatable)")
@@ -504,7 +641,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "figures and a table")
     p.add_argument("target", metavar="RUN_DIR|SCENARIO", help="a run folder (its run reused) or a scenario")
     p.add_argument("--out", help="folder for the figures and comparison.csv/json")
-    p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0")
+    p.add_argument("--device", type=device_name, help="Warp device, e.g. cpu or cuda:0")
     p.add_argument("-o", "--override", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (scenarios only; repeatable)")
     p.add_argument("--no-sizes", action="store_true", help="skip the smaller/larger character case")
@@ -513,7 +650,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = add_command("export-usd", "write a run folder as a time-sampled USD stage (arm, stick, drum, strikes)")
     add_run_folder(p, variants_default="all")
     p.add_argument("--out", required=True, help="the stage: .usda (text), .usdc or .usd (binary)")
-    p.add_argument("--fps", type=float, help="time codes per second (default: the recording rate)")
+    p.add_argument("--fps", type=number(gt=0, le=MAX_FPS),
+                   help=f"time codes per second, at most {MAX_FPS:g} (default: the recording rate)")
     p.add_argument("--layout", choices=("grid", "per-variant"), default="grid",
                    help="grid: all variants side by side in one stage; per-variant: one stage each")
     p.add_argument("--skeleton", action="store_true", help="also write a UsdSkel skeleton and its animation")
@@ -522,30 +660,36 @@ def build_parser() -> argparse.ArgumentParser:
     p = add_command("audio", "render the sound of a run folder's strikes (modal drum head): one WAV per variant")
     add_run_folder(p, variants_default="all")
     p.add_argument("--out", required=True, help="folder for variant-NNNNN.wav and audio.json")
-    p.add_argument("--rate", type=int, help="audio rate [Hz] (default: the scenario's audio.sample_rate, 48000)")
-    p.add_argument("--modes", type=int, help="membrane modes (default: the scenario's drum.modes or the preset's)")
-    p.add_argument("--gain", type=float, help="fixed gain instead of the batch's own (e.g. another run's, from its "
+    p.add_argument("--rate", type=number(int, key="audio.sample_rate"),
+                   help="audio rate [Hz] (default: the scenario's audio.sample_rate, 48000)")
+    p.add_argument("--modes", type=number(int, key="drum.modes"),
+                   help="membrane modes (default: the scenario's drum.modes or the preset's)")
+    p.add_argument("--gain", type=number(gt=0), help="fixed gain instead of the batch's own (e.g. another run's, from its "
                    "audio.json), refused if it would clip")
-    p.add_argument("--tail", type=float, help="seconds rendered after the run's end (default: audio.tail)")
+    p.add_argument("--tail", type=number(key="audio.tail"),
+                   help="seconds rendered after the run's end (default: audio.tail)")
     p.add_argument("--format", choices=SampleFormat.values(), default="int16", help="WAV sample format")
     p.set_defaults(func=cmd_audio)
 
     p = add_command("render", "render a run folder with pyvista: a frame (.png) or an animation (.mp4, .gif)")
     add_run_folder(p, variants_default="0; several are drawn side by side")
     p.add_argument("--out", help="the image or animation (default: an interactive window)")
-    p.add_argument("--time", type=float, help="time of a frame [s] (default: the first strike, else 0)")
-    p.add_argument("--fps", type=float, help="frames per second of an animation (default 30)")
-    p.add_argument("--width", type=int, default=960, help="width of each view [px] (default 960)")
-    p.add_argument("--height", type=int, default=720, help="height of each view [px] (default 720)")
+    p.add_argument("--time", type=number(ge=0), help="time of a frame [s] (default: the first strike, else 0)")
+    p.add_argument("--fps", type=number(gt=0, le=MAX_FPS), help="frames per second of an animation (default 30)")
+    p.add_argument("--width", type=number(int, ge=16, le=MAX_PIXELS), default=960,
+                   help="width of each view [px] (default 960)")
+    p.add_argument("--height", type=number(int, ge=16, le=MAX_PIXELS), default=720,
+                   help="height of each view [px] (default 720)")
     p.set_defaults(func=cmd_render)
 
     p = add_command("bench", "measure variant-steps per second (optionally against MuJoCo)")
     p.add_argument("--mode", choices=Mode.values(), default="joint")
-    p.add_argument("--variants", type=int, default=512)
-    p.add_argument("--steps", type=int, default=2000)
-    p.add_argument("--dt", type=float, default=1.0e-3, help="time step [s]")
-    p.add_argument("--device", default=None, help="Warp device (default: cpu)")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads (default: one per core)")
+    p.add_argument("--variants", type=number(int, key="variants"), default=512)
+    p.add_argument("--steps", type=number(int, ge=1), default=2000)
+    p.add_argument("--dt", type=number(key="sim.dt"), default=1.0e-3, help="time step [s]")
+    p.add_argument("--device", type=device_name, default=None, help="Warp device (default: cpu)")
+    p.add_argument("--threads", type=number(int, key="sim.threads"), default=None,
+                   help="CPU threads (default: one per core)")
     p.add_argument("--against", choices=("mujoco",), default=None, help="also time mujoco.rollout in this run")
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(func=cmd_bench)
@@ -562,20 +706,52 @@ def main(argv: list[str] | None = None) -> int:
     try:
         _setup_warp(quiet)
         return args.func(args)
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError, FileExistsError) as exc:
-        # a file or folder the user named cannot be read or written
-        print(f"error: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # the reader went away (`... | head`): stop quietly, as other commands do
         sys.stdout = open(os.devnull, "w")
         return 0
-    except Exception as exc:  # an internal error: say so, with the details for a bug report
-        log.exception("internal error: %s", exc)
-        return 1
+    except Exception as exc:  # the one boundary: bad input and the environment exit 2, bugs exit 1
+        message = user_error_message(exc)
+        if message is None:
+            log.exception("internal error: %s", exc)
+            return 1
+        print(f"error: {message}", file=sys.stderr)
+        return 2
+
+
+_TEMPORARY = re.compile(r"^\.(.+)\.[0-9a-f]{12}(\.[^./]*)?$")
+"""A temporary sibling of :mod:`warp_percussion.files`: ``.name.<hex>.suffix`` (``.tmp`` for a folder)."""
+
+
+def user_path(path) -> str:
+    """``path`` as the user named it: temporary siblings shown under their final names."""
+    parts = []
+    for part in Path(str(path)).parts:
+        match = _TEMPORARY.match(part)
+        if match:
+            part = match.group(1) + ("" if match.group(2) in (None, ".tmp") else match.group(2))
+        parts.append(part)
+    return str(Path(*parts)) if parts else str(path)
+
+
+def user_error_message(exc: BaseException) -> str | None:
+    """The one-line message of an error that comes from the user's input or the environment, or
+    None for a bug (an internal error)."""
+    if isinstance(exc, UserError):
+        return str(exc)
+    if isinstance(exc, OSError):  # a file or folder that cannot be read or written, a full or read-only disk
+        reason = os.strerror(exc.errno) if exc.errno else str(exc)
+        name = f"{user_path(exc.filename)}: " if exc.filename else ""
+        hint = {errno.ENOSPC: "; free some space or choose another --out", errno.EROFS: "; choose another --out",
+                errno.EACCES: "; check its permissions"}.get(exc.errno, "")
+        return f"{name}{reason}{hint}"
+    if isinstance(exc, (UnicodeDecodeError, zipfile.BadZipFile, json.JSONDecodeError, EOFError)):
+        return f"unreadable input: {type(exc).__name__}: {exc}"
+    if isinstance(exc, MemoryError):
+        return "out of memory; lower the request (variants, duration, rates) or free memory"
+    if isinstance(exc, OverflowError):
+        return f"a value is too large to compute with: {exc}"
+    return None
 

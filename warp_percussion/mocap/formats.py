@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..core.errors import UserError
-from ..core.files import atomic_write, atomic_write_path
+from ..core.files import atomic_write, atomic_write_path, read_text
 from ..core.rotations import quat_to_matrix
 from .cleaning import axes_matrix, check_units, fill_gaps, unit_scale
 
@@ -592,10 +592,13 @@ def read_csv(
             f"angles) or 7 (a rigid body with a quaternion x, y, z, w), all of one kind; got widths {sorted(widths)}"
         )
     (width,) = widths
+    import io
+
     import pandas as pd
 
     try:
-        table = pd.read_csv(path, skiprows=skip_rows, sep=delimiter, dtype=str)
+        text = read_text(path, "CSV file")
+        table = pd.read_csv(io.StringIO(text), skiprows=skip_rows, sep=delimiter, dtype=str)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
         raise UserError(f"{source}: cannot read the CSV file: {error}") from None
     first_line = skip_rows + 2  # file line of the first data row
@@ -753,7 +756,7 @@ def read_bvh(
     """
     source = str(path)
     try:
-        tokens = _Tokens(Path(path).read_text(), source)
+        tokens = _Tokens(read_text(path, "BVH file"), source)
     except OSError as error:
         raise UserError(f"{source}: cannot read the BVH file ({error.strerror})") from None
     metres = unit_scale(units, source=source)

@@ -1,20 +1,25 @@
 """Synthetic strike datasets: a sweep's variants run in shards and written to a folder.
 
-A dataset folder holds::
+A dataset folder keeps one table per subfolder, so pandas, pyarrow, polars and duckdb read a table
+by its folder name (``pd.read_parquet("data/a/strikes")``), and the arrays and markers beside them::
 
-    manifest.json               scenario and sweep text, seeds, versions, variant count, shards, schema
-    strikes-00000.parquet       one row per strike: the strike columns, then the variant's parameters
-    variants-00000.parquet      one row per variant: its parameters, then its summary metrics
-    trajectories-00000.npz      (outputs.trajectories) downsampled trajectories, float32, variant-major
-    forces-00000.npy            (outputs.force_windows) per-strike normal force windows, float32
-    audio-00000.npy             (outputs.strike_audio) per-strike sound clips, float32, unnormalised
-    shard-00000.done            completion marker, written last
+    manifest.json                 scenario and sweep text, seeds, versions, variant count, shards, schema
+    strikes/part-00000.parquet    one row per strike: the strike columns, then the variant's parameters
+    variants/part-00000.parquet   one row per variant: its parameters, then its summary metrics
+    trajectories/part-00000.npz   (outputs.trajectories) downsampled trajectories, float32, variant-major
+    forces/part-00000.npy         (outputs.force_windows) per-strike normal force windows, float32
+    audio/part-00000.npy          (outputs.strike_audio) per-strike sound clips, float32, unnormalised
+    shards/part-00000.done        completion marker with the sha256 of the shard's files, written last
 
-Shard ``k`` holds variants ``k·batch_size`` to ``(k+1)·batch_size − 1``. Every file appears whole
-(temporary name, then ``os.replace``), and a shard counts as done only once its marker exists, so a
+Each Parquet column carries its unit and, for a variant parameter, its scenario key in the field
+metadata of the schema (``unit``, ``scenario_key``). Shard ``k`` holds variants ``k·batch_size``
+to ``(k+1)·batch_size − 1``. Every file appears whole (temporary name, then ``os.replace``), and a
+shard counts as done only once its marker exists and its files match the marker's digests, so a
 run killed at any point (even by SIGKILL) is finished by ``resume=True``, which runs the missing
-shards only. Files are written deterministically (no timestamps inside), so a resumed run, a run
-split differently across threads and a run on a Ray cluster give the same bytes, shard for shard.
+or damaged shards only. One process writes a folder at a time (an exclusive lock on
+``.lock`` for the whole run). Files are written deterministically (no timestamps inside), so a
+resumed run, a run split differently across threads and a run on a Ray cluster give the same
+bytes, shard for shard.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import hashlib
 import io
 import json
 import logging
+import shutil
 import zipfile
 from importlib import metadata
 from pathlib import Path
@@ -30,29 +36,37 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import UserError
-from ..core.files import atomic_write, json_default
+from ..core.files import LOCK_NAME, atomic_write, exclusive_lock, json_default, read_text
+from ..core.memory import Estimate, check_memory
 from ..pipeline.build import batch_groups, scenario_character, scenario_drum, scenario_reference
-from ..pipeline.run import run_scenarios
+from ..pipeline.run import METRIC_UNITS, memory_estimate, run_scenarios
+from ..pipeline.scenario import field_unit
 from ..pipeline.sweep import Sweep
-from ..sim.strikes import STRIKE_COLUMNS
+from ..sim.strikes import STRIKE_COLUMNS, STRIKE_UNITS
 from .audiofiles import SIGNAL_UNITS, run_strike_clips
 
 log = logging.getLogger("warp_percussion")
 
 FORMAT = "warp-percussion-dataset"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2: one subfolder per table (1: every shard's files side by side)."""
 MANIFEST = "manifest.json"
 CPU_BATCH_BYTES = 256 * 2**20
 """Host memory one CPU batch's recording may take [bytes]; sizes the default batch."""
 CUDA_BATCH_BYTES = 2 * 2**30
 """Device memory one CUDA batch's recording may take [bytes]."""
+KINDS = {"strikes": "parquet", "variants": "parquet", "trajectories": "npz", "forces": "npy", "audio": "npy"}
+"""The files of a shard: kind (also its subfolder) -> suffix."""
+MARKERS = "shards"
+"""Subfolder of the completion markers."""
+MANIFEST_BYTES_PER_SHARD = 1200
+"""Memory one shard's entry in the manifest takes while it is built and written [bytes]."""
 
 
 def shard_files(index: int) -> dict[str, str]:
-    """File names of shard ``index`` by kind."""
-    return {kind: f"{kind}-{index:05d}.{ext}" for kind, ext in (
-        ("strikes", "parquet"), ("variants", "parquet"), ("trajectories", "npz"), ("forces", "npy"),
-        ("audio", "npy"), ("shard", "done"))}
+    """Paths (relative to the dataset folder) of shard ``index``'s files by kind, and its marker (``"shard"``)."""
+    files = {kind: f"{kind}/part-{index:05d}.{suffix}" for kind, suffix in KINDS.items()}
+    return files | {"shard": f"{MARKERS}/part-{index:05d}.done"}
 
 
 def default_batch_size(sweep: Sweep, device: str) -> int:
@@ -142,6 +156,7 @@ def run_sweep(
     address: str | None = None,
     device: str | None = None,
     progress=None,
+    memory_limit: int | None = None,
 ) -> dict:
     """Run every variant of ``sweep`` and write the dataset folder ``out_dir``.
 
@@ -149,78 +164,118 @@ def run_sweep(
         sweep: A loaded sweep (:func:`warp_percussion.pipeline.sweep.load_sweep`).
         out_dir: Dataset folder; must be new or empty unless ``resume``.
         batch_size: Variants per shard (default: the sweep's ``batch_size``, else sized to the device).
-        resume: Finish the missing shards of an interrupted run of the same sweep.
+        resume: Finish the missing (or damaged) shards of an interrupted run of the same sweep.
         executor: ``"local"`` (this process) or ``"ray"`` (one task per shard on a Ray cluster).
         address: Ray cluster address (default: ``RAY_ADDRESS`` or a new local instance).
         device: Warp device (default: the scenario's ``sim.device``; Ray workers with a GPU use it).
         progress: Optional callback, ``progress(variants_done)`` after each shard (and once at the
             start with the variants already done by an earlier run).
+        memory_limit: Refuse a sweep whose shards (or expansion) would need more memory [bytes]
+            (see :func:`sweep_memory_estimate`); None: no limit.
 
     Returns:
         A summary: ``variant_count``, ``shard_count``, ``shards_run``, ``shards_skipped``,
-        ``strike_count`` (of the shards run), ``wall_time_s``, ``out_dir``.
-    """
-    import time
+        ``shards_repaired`` (done shards whose files no longer matched their marker, run again),
+        ``strike_count`` (of the shards run), ``wall_time_s``, ``out_dir``, ``batch_size``.
 
+    Raises:
+        UserError: Bad input, a folder that is not this sweep's, or another process writing it.
+    """
     if executor not in ("local", "ray"):
         raise UserError(f"--executor: expected 'local' or 'ray', found {executor!r}")
-    out = Path(out_dir)
-    local_device = device or sweep.base["sim.device"]
-    _preflight(sweep)
-    manifest_path = out / MANIFEST
-    old_manifest = None
     if batch_size is not None and batch_size < 1:
         raise UserError(f"--batch-size: expected an integer >= 1, found {batch_size}")
-    if resume and manifest_path.is_file():
-        old_manifest = json.loads(manifest_path.read_text())
-        batch_size = batch_size or old_manifest.get("batch_size")
-        _check_same_dataset(old_manifest, build_manifest(sweep, batch_size), out)
-        manifest = old_manifest  # kept as the first run wrote it
-    else:
-        if out.exists() and (not out.is_dir() or any(out.iterdir())):
-            raise UserError(f"{out}: exists and is not an empty folder; pass --resume to finish an interrupted "
-                            "run of this sweep there, or choose a new folder")
-        batch_size = batch_size or sweep.batch_size or default_batch_size(sweep, local_device)
-        manifest = build_manifest(sweep, batch_size)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {str(out)!r}: expected a dataset folder, found a file")
     created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in out.glob(".*.tmp"):  # temporary files of a killed run
-        stale.unlink()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {str(out)!r}: cannot create the dataset folder: {exc.strerror}") from None
+    with exclusive_lock(out, "sweep"):
+        try:
+            return _run_locked(sweep, out, batch_size, resume, executor, address, device, progress, memory_limit)
+        except BaseException:
+            if created and not any((out / MARKERS).glob("*.done")):
+                shutil.rmtree(out, ignore_errors=True)  # nothing came of it: leave no folder behind
+            raise
+
+
+def _run_locked(sweep, out: Path, batch_size, resume, executor, address, device, progress, memory_limit) -> dict:
+    """:func:`run_sweep` once the folder is locked."""
+    import time
+
+    local_device = device or sweep.base["sim.device"]
+    old_manifest = _resumable_manifest(out) if resume else None
+    if old_manifest is None and any(p.name != LOCK_NAME for p in out.iterdir()):
+        raise UserError(f"--out {str(out)!r}: exists and is not empty; pass --resume to finish an interrupted run of "
+                        "this sweep there, or choose a new folder" if not resume else
+                        f"--out {str(out)!r}: has no {MANIFEST}, so it is not a dataset folder that --resume can finish")
+    if old_manifest is not None:
+        batch_size = batch_size or old_manifest.get("batch_size")
+    batch_size = batch_size or sweep.batch_size or default_batch_size(sweep, local_device)
+    if memory_limit is not None:
+        check_memory(sweep_memory_estimate(sweep, batch_size), memory_limit, f"sweep {Path(sweep.source).name}")
+    _preflight(sweep)
+    manifest = build_manifest(sweep, batch_size)
+    if old_manifest is not None:
+        _check_same_dataset(old_manifest, manifest, out)
+        manifest = old_manifest  # kept as the first run wrote it
+    _remove_temporaries(out)
     if manifest is not old_manifest:
         text = json.dumps(manifest, indent=2, sort_keys=True, default=json_default)
-        atomic_write(manifest_path, lambda f: f.write(text.encode()))
+        atomic_write(out / MANIFEST, lambda f: f.write(text.encode()))
     shards = manifest["shards"]
-    todo = [s["index"] for s in shards if not _shard_done(out, s)]
+    todo, repaired = [], 0
+    for shard in shards:
+        problem = _shard_problem(out, shard)
+        if problem is not None:
+            if problem != "not written":
+                log.warning("%s: shard %d: %s; running it again", out, shard["index"], problem)
+                (out / shard_files(shard["index"])["shard"]).unlink(missing_ok=True)
+                repaired += 1
+            todo.append(shard["index"])
     done_variants = sum(s["variants"][1] - s["variants"][0] for s in shards if s["index"] not in todo)
     if progress:
         progress(done_variants)
     start = time.perf_counter()
     strike_count = 0
-    try:
-        if executor == "local":
-            results = (build_shard(sweep, k, batch_size, local_device) for k in todo)
-        else:
-            results = _ray_shards(sweep, todo, batch_size, address, device)
-        for k, files in results:
-            _write_shard(out, k, files)
-            strike_count += files.pop("_strike_count")
-            if progress:
-                lo, hi = shards[k]["variants"]
-                progress(hi - lo)
-    except UserError:
-        if created and len(todo) == len(shards) and not any(_shard_done(out, s) for s in shards):
-            import shutil
-
-            shutil.rmtree(out)  # nothing came of it: leave no folder behind
-        raise
+    if executor == "local":
+        results = (build_shard(sweep, k, batch_size, local_device) for k in todo)
+    else:
+        results = _ray_shards(sweep, todo, batch_size, address, device)
+    for k, files in results:
+        _write_shard(out, k, files)
+        strike_count += files.pop("_strike_count")
+        if progress:
+            lo, hi = shards[k]["variants"]
+            progress(hi - lo)
     return {"variant_count": sweep.variant_count, "shard_count": len(shards), "shards_run": len(todo),
-            "shards_skipped": len(shards) - len(todo), "strike_count": strike_count,
+            "shards_skipped": len(shards) - len(todo), "shards_repaired": repaired, "strike_count": strike_count,
             "wall_time_s": time.perf_counter() - start, "out_dir": str(out), "batch_size": batch_size}
+
+
+def sweep_memory_estimate(sweep: Sweep, batch_size: int) -> Estimate:
+    """What a sweep allocates at once: one shard's batch (at the swept extremes of duration, rates
+    and strike capacity), the Latin strata of every variant and the manifest's shard list."""
+    worst = {}
+    for axis in sweep.axes:
+        if axis.path in ("sim.duration", "sim.record_rate", "sim.strike_capacity", "sim.dt"):
+            values = axis.values if axis.values is not None else (axis.low, axis.high)
+            worst[axis.path] = min(values) if axis.path == "sim.dt" else max(values)
+    estimate = memory_estimate(sweep.base.with_overrides(worst), variants=min(batch_size, sweep.variant_count))
+    estimate = Estimate(estimate.parts, "sweep.batch_size (--batch-size), " + estimate.drivers)
+    shards = -(-sweep.variant_count // batch_size)
+    extra = {"manifest": float(shards) * MANIFEST_BYTES_PER_SHARD}
+    if sweep.method == "latin":
+        extra["latin strata"] = float(sweep.variant_count) * len(sweep.axes) * (4 + 8)
+    return estimate + Estimate(extra, "sweep.samples or the axes' lengths")
 
 
 def _preflight(sweep: Sweep) -> None:
     """Build variant 0 completely (character, drum, reference), so bad input stops the run before
-    any file is written."""
+    any file is written (every axis value was checked by :func:`~warp_percussion.pipeline.sweep.load_sweep`)."""
 
     scenario = sweep.scenario(0)
     scenario_reference(scenario, scenario_character(scenario), scenario_drum(scenario))
@@ -230,36 +285,112 @@ def _preflight(sweep: Sweep) -> None:
                         "\"outputs.trajectories\" = false in [set] to sweep the duration")
 
 
+def _resumable_manifest(out: Path) -> dict | None:
+    """The manifest of an interrupted run in ``out``, or None where there is nothing to resume (no
+    manifest, and nothing but temporary files of a run killed while writing it)."""
+    path = out / MANIFEST
+    if not path.is_file():
+        leftovers = [p for p in out.iterdir() if p.name != LOCK_NAME and not p.name.startswith(".")]
+        if leftovers:
+            raise UserError(f"--out {str(out)!r}: has no {MANIFEST} but holds {leftovers[0].name}; not a dataset "
+                            "folder that --resume can finish: choose a new folder")
+        return None  # killed before (or while) its manifest was written: start afresh
+    try:
+        manifest = json.loads(read_text(path, "JSON file"))
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{path}: not a readable JSON file ({exc}); choose a new folder") from None
+    _check_format(manifest, path)
+    return manifest
+
+
+def _check_format(manifest, path: Path) -> None:
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise UserError(f"{path}: not a {FORMAT} manifest")
+    if manifest.get("format_version") != FORMAT_VERSION:
+        raise UserError(f"{path}: format version {manifest.get('format_version')!r}, expected {FORMAT_VERSION} "
+                        "(written by another version of warp-percussion): run the sweep again into a new folder")
+    if not isinstance(manifest.get("shards"), list) or not all(
+            isinstance(s, dict) and {"index", "variants", "files"} <= set(s) for s in manifest["shards"]):
+        raise UserError(f"{path}: 'shards' missing or malformed; not a complete {FORMAT} manifest")
+
+
+def _remove_temporaries(out: Path) -> None:
+    """Delete the temporary files (``.name.<hex>.suffix``) that killed writers left; the caller
+    holds the folder's lock, so no live writer owns them."""
+    for folder in [out, *(out / kind for kind in (*KINDS, MARKERS))]:
+        if folder.is_dir():
+            for stale in folder.glob(".*"):
+                if stale.name != LOCK_NAME and stale.is_file():
+                    stale.unlink()
+
+
 def _check_same_dataset(old: dict, new: dict, out: Path) -> None:
     """The inputs that define a dataset's content must match (the scenario's and the sweep's text, the
     seed, the sharding); defaults a newer package adds to the settings do not count."""
-    def identity(manifest: dict) -> str:
-        return json.dumps([manifest.get("format_version"), manifest["scenario"]["text"], manifest["sweep"]["text"],
-                           manifest["sweep"]["seed"], manifest["variant_count"], manifest["batch_size"]])
-
-    for key, same in (("scenario", old["scenario"]["text"] == new["scenario"]["text"]),
-                      ("sweep", identity(old) == identity(new))):
-        if not same:
-            raise UserError(f"{out / MANIFEST}: {key!r} differs from this sweep's; --resume finishes the same "
-                            "sweep only (same file, seed and batch size): choose a new folder")
+    fields = {
+        "scenario text": (old["scenario"].get("text"), new["scenario"]["text"]),
+        "sweep text": (old["sweep"].get("text"), new["sweep"]["text"]),
+        "sweep seed": (old["sweep"].get("seed"), new["sweep"]["seed"]),
+        "variant count": (old.get("variant_count"), new["variant_count"]),
+        "batch size": (old.get("batch_size"), new["batch_size"]),
+    }
+    for name, (was, now) in fields.items():
+        if was != now:
+            detail = _first_difference(was, now) if isinstance(was, str) and isinstance(now, str) else \
+                f"{was!r} there, {now!r} now"
+            raise UserError(f"{out / MANIFEST}: the {name} differs from this sweep's ({detail}); --resume finishes "
+                            "the same sweep only (same file, seed and batch size): choose a new folder")
     if old.get("versions") != new.get("versions"):
         log.warning("%s was started with other package versions (%s, now %s)", out, old.get("versions"),
                     new.get("versions"))
 
 
-def _shard_done(out: Path, shard: dict) -> bool:
-    return (out / shard_files(shard["index"])["shard"]).is_file() and all(
-        (out / name).is_file() for name in shard["files"])
+def _first_difference(was: str, now: str) -> str:
+    """Where two texts first differ: ``line 3: 'a = 1' there, 'a = 2' now``."""
+    old_lines, new_lines = was.splitlines(), now.splitlines()
+    for number, (a, b) in enumerate(zip(old_lines + [""], new_lines + [""]), start=1):
+        if a != b:
+            return f"line {number}: {a.strip()!r} there, {b.strip()!r} now"
+    return "line endings differ"
+
+
+def _shard_problem(out: Path, shard: dict) -> str | None:
+    """None when ``shard`` is done: its marker exists and each of its files matches the sha256 the
+    marker records; else what is wrong (``"not written"`` when it has no marker)."""
+    marker = out / shard_files(shard["index"])["shard"]
+    if not marker.is_file():
+        return "not written"
+    try:
+        digests = json.loads(marker.read_text())["files"]
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError):
+        return f"its marker {marker.relative_to(out)} is unreadable"
+    for name in shard["files"]:
+        path = out / name
+        if not path.is_file():
+            return f"{name} is missing"
+        if not isinstance(digests, dict) or digests.get(name) != _sha256(path):
+            return f"{name} does not match the sha256 its marker records (damaged or truncated)"
+    return None
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _write_shard(out: Path, index: int, files: dict) -> None:
     names = shard_files(index)
     digests = {}
-    for kind in ("strikes", "variants", "trajectories", "forces", "audio"):
+    for kind in KINDS:
         if kind in files:
+            (out / kind).mkdir(exist_ok=True)
             atomic_write(out / names[kind], lambda f, data=files[kind]: f.write(data))
             digests[names[kind]] = hashlib.sha256(files[kind]).hexdigest()
     marker = json.dumps({"files": digests}, indent=1, sort_keys=True).encode()
+    (out / MARKERS).mkdir(exist_ok=True)
     atomic_write(out / names["shard"], lambda f: f.write(marker))
 
 
@@ -298,11 +429,11 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple
             clips.append(run_strike_clips(result))
     variants_table = pd.concat(variants, ignore_index=True)
     order = np.argsort(variants_table["variant"].to_numpy(), kind="stable")
-    files = {"variants": _parquet_bytes(_typed(variants_table.iloc[order], sweep))}
+    files = {"variants": _parquet_bytes(_typed(variants_table.iloc[order], sweep), sweep)}
     strike_table = pd.concat(strikes, ignore_index=True)
     strike_order = np.argsort(strike_table["variant"].to_numpy(), kind="stable")
     if outputs["strikes"]:
-        files["strikes"] = _parquet_bytes(_typed(strike_table.iloc[strike_order], sweep))
+        files["strikes"] = _parquet_bytes(_typed(strike_table.iloc[strike_order], sweep), sweep)
     if outputs["force_windows"]:
         files["forces"] = _npy_bytes(_pad_concat(forces)[strike_order])
     if outputs["trajectories"]:
@@ -353,12 +484,29 @@ def _merge_trajectories(parts: list, sweep: Sweep) -> dict:
     return merged
 
 
-def _parquet_bytes(table) -> bytes:
+def _parquet_bytes(table, sweep: Sweep) -> bytes:
+    """A Parquet file of ``table`` whose schema carries each column's ``unit`` and, for a variant
+    parameter, its ``scenario_key`` (field metadata); text columns (and columns without rows) are
+    typed ``string``, so every shard of a table has one schema."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    arrow = pa.Table.from_pandas(table, preserve_index=False)
+    units = STRIKE_UNITS | METRIC_UNITS | {"force_rate": "Hz"}
+    fields = []
+    for f in arrow.schema:
+        meta = {}
+        if f.name in sweep.parameter_names:
+            meta["scenario_key"] = f.name
+            unit = field_unit(f.name)
+        else:
+            unit = units.get(f.name)
+        if unit:
+            meta["unit"] = unit
+        fields.append(pa.field(f.name, pa.string() if pa.types.is_null(f.type) or pa.types.is_large_string(f.type) else f.type, metadata=meta or None))
+    arrow = arrow.cast(pa.schema(fields, metadata=arrow.schema.metadata))
     buffer = io.BytesIO()
-    pq.write_table(pa.Table.from_pandas(table, preserve_index=False), buffer, compression="zstd")
+    pq.write_table(arrow, buffer, compression="zstd")
     return buffer.getvalue()
 
 
@@ -421,13 +569,17 @@ def _ray_build_shard(sweep: Sweep, index: int, batch_size: int, device: str | No
 
 
 def _read_manifest(path: Path) -> dict:
+    """The manifest of a finished dataset (every shard's marker and files present)."""
     manifest_path = path / MANIFEST
     if not manifest_path.is_file():
         raise UserError(f"{path}: not a dataset folder (no {MANIFEST})")
-    manifest = json.loads(manifest_path.read_text())
-    if manifest.get("format") != FORMAT:
-        raise UserError(f"{manifest_path}: not a {FORMAT} manifest")
-    missing = [s["index"] for s in manifest["shards"] if not _shard_done(path, s)]
+    try:
+        manifest = json.loads(read_text(manifest_path, "JSON file"))
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{manifest_path}: not a readable JSON file ({exc})") from None
+    _check_format(manifest, manifest_path)
+    missing = [s["index"] for s in manifest["shards"] if not (path / shard_files(s["index"])["shard"]).is_file()
+               or not all((path / name).is_file() for name in s["files"])]
     if missing:
         raise UserError(f"{path}: {len(missing)} of {len(manifest['shards'])} shards are missing (first: {missing[0]});"
                         " finish the run with `warp-percussion sweep ... --resume`")

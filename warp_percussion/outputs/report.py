@@ -18,6 +18,7 @@ import numpy as np
 
 from ..core.enums import Mode
 from ..core.errors import UserError
+from ..core.files import write_text
 from ..pipeline.run import RunResult, run_scenarios, variant_scenarios
 from ..pipeline.scenario import Scenario, load_scenario
 from . import plots
@@ -100,6 +101,7 @@ def _row(case: str, mode: str, result: RunResult, variants) -> dict:
         "strikes_matched": int(len(matched)),
         "strikes_intended": int(len(matched) + m["missed_strikes"][variants].sum()),  # missed = intended − matched
         "strikes_extra": int(m["extra_strikes"][variants].sum()),
+        "diverged": int(np.asarray(m["diverged"])[variants].sum()),
     }
 
 
@@ -132,7 +134,12 @@ def verdict(table) -> str:
     given = table[table["case"] == "as given"].set_index("mode")
     joint, hybrid = given.loc["joint", "tip_rms_mm"], given.loc["hybrid", "tip_rms_mm"]
     word = "lower" if hybrid < joint else "NOT lower"
-    return f"hybrid tip RMS error {hybrid:.2f} mm is {word} than joint mode's {joint:.2f} mm (same ks, kd)"
+    text = f"hybrid tip RMS error {hybrid:.2f} mm is {word} than joint mode's {joint:.2f} mm (same ks, kd)"
+    diverged = {mode: int(given.loc[mode, "diverged"]) for mode in ("joint", "hybrid") if given.loc[mode, "diverged"]}
+    if diverged:
+        text += ("; CAUTION: drawn from diverged runs (" + ", ".join(f"{n} {mode} variant(s)" for mode, n in
+                 diverged.items()) + " frozen where they diverged, so their errors are not comparable)")
+    return text
 
 
 def write_report(comparison: Comparison, out_dir) -> list[Path]:
@@ -151,11 +158,10 @@ def write_report(comparison: Comparison, out_dir) -> list[Path]:
         for v, f in enumerate(comparison.size_factors):
             paths.append(plots.tip_trajectories(comparison.sized, out / f"size_{f:.2f}_tip_trajectories.png",
                                                 variants=(v,)))
-    csv = out / "comparison.csv"
-    comparison.table.to_csv(csv, index=False)
+    csv = write_text(out / "comparison.csv", comparison.table.to_csv(index=False))
     text = json.dumps({"verdict": verdict(comparison.table), "rows": comparison.table.to_dict(orient="records")},
                       indent=2, default=float)
-    (out / "comparison.json").write_text(text + "\n")
+    write_text(out / "comparison.json", text + "\n")
     return paths + [csv, out / "comparison.json"]
 
 

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import json
 import re
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from ..core.errors import UserError
+from ..core.files import read_text
 from ..pipeline.build import build_variants
 from ..pipeline.run import RunResult, variant_scenarios
 from ..pipeline.scenario import scenario_from_settings
@@ -23,6 +25,8 @@ from ..sim.strikes import STRIKE_COLUMNS
 
 REQUIRED_TRAJECTORIES = ("time", "tip", "tip_ref", "body_pos", "body_rot")
 """Arrays the outputs need from ``trajectories.npz``."""
+REQUIRED_METRICS = ("tip_rms_error", "tip_max_error", "joint_rms_error", "diverged")
+"""Metrics the outputs and the report need from ``summary.json``."""
 
 
 def variant_parameters(result) -> list[dict]:
@@ -64,6 +68,9 @@ def load_run(run_dir):
     """
 
     folder = Path(run_dir)
+    if folder.exists() and not folder.is_dir():
+        raise UserError(f"RUN_DIR {str(folder)!r}: expected a run folder (written by `warp-percussion run ... --out`), "
+                        "found a file")
     if not folder.is_dir():
         raise UserError(f"run folder {str(folder)!r} does not exist (write one with `warp-percussion run ... --out`)")
     summary_path = folder / "summary.json"
@@ -72,7 +79,7 @@ def load_run(run_dir):
     scenario = scenario_from_settings(summary["settings"], source=str(summary_path),
                                       base_dir=Path(summary.get("source") or folder).parent)
     variants = int(summary["variants"])
-    metrics = {k: np.asarray(v) for k, v in summary["metrics"].items()}
+    metrics = _read_metrics(summary, summary_path)
     strikes = _read_strikes(folder / "strikes.parquet", variants)
     forces_path = folder / "strike_forces.npy"
     strike_forces = _read_array(forces_path, ndim=2)
@@ -108,15 +115,36 @@ def _read_summary(path: Path) -> dict:
     if not path.is_file():
         raise UserError(f"{path}: missing; a run folder has summary.json and trajectories.npz")
     try:
-        summary = json.loads(path.read_text())
+        summary = json.loads(read_text(path, "JSON file"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"{path}: not a readable JSON file ({exc})") from None
     if not isinstance(summary, dict):
         raise UserError(f"{path}: expected a JSON object, found {type(summary).__name__}")
     for key, kind in (("settings", dict), ("variants", int), ("metrics", dict)):
-        if not isinstance(summary.get(key), kind):
+        if not isinstance(summary.get(key), kind) or isinstance(summary.get(key), bool):
             raise UserError(f"{path}: key {key!r} missing or not a {kind.__name__}; not a warp-percussion run summary")
+    if summary["variants"] < 1:
+        raise UserError(f"{path}: 'variants': expected an integer >= 1, found {summary['variants']}")
     return summary
+
+
+def _read_metrics(summary: dict, path: Path) -> dict[str, np.ndarray]:
+    """The per-variant metrics of a summary: numbers, one per variant, the required ones present."""
+    variants = summary["variants"]
+    missing = [k for k in REQUIRED_METRICS if k not in summary["metrics"]]
+    if missing:
+        raise UserError(f"{path}: 'metrics' lacks {', '.join(missing)}; not a complete run summary")
+    metrics = {}
+    for key, values in summary["metrics"].items():
+        try:
+            array = np.asarray(values) if isinstance(values, list) else np.zeros(0)
+        except ValueError:  # ragged
+            array = np.zeros(0)
+        if array.shape != (variants,) or array.dtype.kind not in "biuf":
+            raise UserError(f"{path}: 'metrics.{key}': expected {variants} number(s), one per variant, found "
+                            f"{str(values)[:60]}")
+        metrics[key] = array
+    return metrics
 
 
 def _read_trajectories(path: Path, variants: int) -> dict[str, np.ndarray]:
@@ -125,7 +153,7 @@ def _read_trajectories(path: Path, variants: int) -> dict[str, np.ndarray]:
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise UserError(f"{path}: not a readable .npz file ({exc})") from None
     missing = [k for k in REQUIRED_TRAJECTORIES if k not in arrays]
     if missing:
@@ -162,7 +190,7 @@ def _read_array(path: Path, ndim: int) -> np.ndarray:
         raise UserError(f"{path}: missing; a run folder has strike_forces.npy (write it with RunResult.save)")
     try:
         array = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError) as exc:
         raise UserError(f"{path}: not a readable .npy file ({exc})") from None
     if array.ndim != ndim:
         raise UserError(f"{path}: expected a {ndim}-D array, found shape {array.shape}")

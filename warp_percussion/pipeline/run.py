@@ -16,11 +16,12 @@ from ..bodies.membrane import Membrane, membrane_model
 from ..bodies.reference import Reference
 from ..core.errors import UserError
 from ..core.files import atomic_write, json_default
+from ..core.memory import Estimate, audio_estimate, simulation_estimate
 from ..sim.collisions import find_stick_collisions
 from ..sim.io import build_model, build_reference_bank
 from ..sim.simulator import SimOptions, SimOutput, Simulator
 from ..sim.strikes import match_strikes, strike_table
-from .build import SHARED_KEYS, build_variants, scenario_membrane
+from .build import SHARED_KEYS, build_variants, scenario_character, scenario_membrane
 from .scenario import Scenario, load_scenario
 
 log = logging.getLogger("warp_percussion")
@@ -33,6 +34,13 @@ TRAJECTORY_KEYS = (
 (variants, frames, hand_count, 3) [m]; ``contact_force`` (variants, frames, hand_count, 3) [N], the
 drum's force on each tip at the frame instant; ``body_pos`` (variants, frames, dof_count, 3) [m];
 ``body_rot`` (variants, frames, dof_count, 4) quaternions (x, y, z, w)."""
+
+
+METRIC_UNITS = {
+    "tip_rms_error": "m", "tip_max_error": "m", "joint_rms_error": "rad", "strike_time_rms": "s",
+    "strike_position_rms": "m",
+}
+"""Units of the physical metrics of :class:`RunResult` (the others are counts or flags)."""
 
 
 @dataclass
@@ -251,6 +259,28 @@ def simulate(
             head = membrane_model(membranes, variant_count=len(reference_index),
                                   time_step=(options.dt, options.dt / options.contact_substeps))
         return Simulator(model, bank, options, q0, head=head).run(progress=progress)
+
+
+STRIKES_PER_SECOND = 20.0
+"""Most strikes a hand plays per second, for sizing strike buffers before the reference is built."""
+
+
+def memory_estimate(scenario: Scenario, variants: int | None = None) -> Estimate:
+    """What running ``variants`` (default: the scenario's) of ``scenario`` allocates (see
+    :mod:`warp_percussion.memory`), and its sound when ``outputs.audio`` is on."""
+    character = scenario_character(scenario)
+    sim = scenario["sim"]
+    variants = scenario["variants"] if variants is None else variants
+    hands = character.hand_count
+    capacity = sim["strike_capacity"] or 16 + 2 * STRIKES_PER_SECOND * sim["duration"] * hands
+    estimate = simulation_estimate(variants, sim["duration"], sim["dt"], sim["record_rate"], character.dof_count,
+                                   hands, capacity, sim["force_window"], sim["contact_substeps"],
+                                   drivers="variants, sim.duration, sim.record_rate"
+                                   + (", sim.strike_capacity" if sim["strike_capacity"] else ""))
+    if scenario["outputs.audio"]:
+        estimate += audio_estimate(variants, sim["duration"] + scenario["audio.tail"], scenario["audio.sample_rate"],
+                                   scenario["drum.modes"] or 200, "outputs.audio, audio.tail, audio.sample_rate")
+    return estimate
 
 
 def variant_scenarios(scenario: Scenario) -> list[Scenario]:

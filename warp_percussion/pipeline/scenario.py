@@ -18,11 +18,12 @@ from functools import cached_property
 from importlib import resources
 from pathlib import Path
 
-from ..bodies.character import GRIP_FOREARM_ROTATION
+from ..bodies.character import GRIP_FOREARM_ROTATION, MAX_BODY_MASS, MAX_STATURE
 from ..bodies.character import PRESETS as CHARACTER_PRESETS
 from ..bodies.drum import PRESET_NAMES as DRUM_PRESETS
 from ..core.enums import CaptureFormat, Handedness, Location, Mode, ReferenceKind, UpAxis
 from ..core.errors import UserError
+from ..core.files import read_text
 from ..core.units import LENGTH_UNITS
 from ..gestures.performer import ARTICULATIONS, DYNAMICS
 
@@ -113,8 +114,8 @@ SCHEMA: dict = {
     "character": {
         "preset": Field((str,), "adult", "Character preset: adult (right arm) or adult_two_hands (both arms).",
                         choices=tuple(CHARACTER_PRESETS)),
-        "stature": Field(NUMBER, 1.74, "Standing height [m].", gt=0),
-        "body_mass": Field(NUMBER, 73.0, "Body mass [kg].", gt=0),
+        "stature": Field(NUMBER, 1.74, "Standing height [m].", gt=0, le=MAX_STATURE),
+        "body_mass": Field(NUMBER, 73.0, "Body mass [kg].", gt=0, le=MAX_BODY_MASS),
         "params": Field((dict,), {}, "Any other preset parameter (see ADULT_DEFAULTS), e.g. grip = \"french\"."),
     },
     "drum": {
@@ -192,8 +193,9 @@ SCHEMA: dict = {
     },
     "performer": {
         "stature": Field(NUMBER, None, "Performer's stature [m] (default: the character's; differ to test size "
-                         "mismatch).", gt=0, nullable=True),
-        "body_mass": Field(NUMBER, None, "Performer's body mass [kg] (default: the character's).", gt=0, nullable=True),
+                         "mismatch).", gt=0, le=MAX_STATURE, nullable=True),
+        "body_mass": Field(NUMBER, None, "Performer's body mass [kg] (default: the character's).", gt=0,
+                           le=MAX_BODY_MASS, nullable=True),
         "grip": Field((str,), None, "german, american or french (default: the character's grip).", nullable=True,
                       choices=tuple(GRIP_FOREARM_ROTATION)),
         "articulation": Field((str,), "legato", "Stroke shape.",
@@ -250,7 +252,8 @@ SCHEMA: dict = {
     "sim": {
         "dt": Field(NUMBER, 1.0e-3, "Simulation time step [s].", gt=0, le=0.01),
         "duration": Field(NUMBER, 2.0, "Simulated time [s].", gt=0),
-        "record_rate": Field(NUMBER, 250.0, "Recording rate of trajectories [Hz].", gt=0),
+        "record_rate": Field(NUMBER, 250.0, "Recording rate of trajectories [Hz] (at least 10 frames a second; at "
+                             "most one frame a step).", ge=10),
         "device": Field((str,), "cpu", "Warp device: cpu or cuda:N."),
         "threads": Field((int,), None, "CPU threads (default: one per core).", ge=1, nullable=True),
         "contact_substeps": Field((int,), 10, "Sub-steps of a step in or near contact (force windows sample at "
@@ -259,7 +262,8 @@ SCHEMA: dict = {
                            "(chatter).", ge=0, le=1),
         "force_window": Field(NUMBER, 0.02, "Length of each strike's recorded force window [s].", gt=0, le=1),
         "strike_capacity": Field((int,), None, "Strike events kept per variant (default: from the reference's "
-                                 "intended strikes); more are counted as overflow.", ge=1, nullable=True),
+                                 "intended strikes); more are counted as overflow.", ge=1, le=1_000_000,
+                                 nullable=True),
     },
     "outputs": {
         "trajectories": Field((bool,), True, "Write trajectories (a sweep: trajectories-NNNNN.npz per shard)."),
@@ -403,6 +407,13 @@ def lookup_field(path: str) -> tuple[Field | None, str]:
     return None, ""
 
 
+def field_unit(path: str) -> str | None:
+    """The unit of a scenario key, as its documentation gives it (``"sim.dt"`` -> ``"s"``), or None."""
+    spec, rest = lookup_field(path)
+    match = re.search(r"\[([^\],]+)\]", spec.doc) if spec is not None and not rest else None
+    return match.group(1) if match else None
+
+
 def json_schema() -> dict:
     """The scenario format as a JSON Schema (draft 2020-12), for editors."""
 
@@ -524,7 +535,7 @@ def load_scenario(name_or_path, overrides: dict | list | None = None) -> Scenari
         overrides: ``{"sim.dt": 5e-4}`` or a list of ``"key.path=value"`` strings.
     """
     path = find_bundled_or_file(name_or_path, bundled_scenarios(), "scenario")
-    source, text = str(path), path.read_text()
+    source, text = str(path), read_text(path, "scenario file (TOML)")
     if isinstance(overrides, dict):
         overrides = list(overrides.items())
     else:

@@ -38,7 +38,8 @@ import numpy as np
 
 from ..core.enums import SweepMethod
 from ..core.errors import UserError
-from .build import scenario_character, scenario_drum
+from ..core.files import read_text
+from .build import scenario_character, scenario_drum, scenario_membrane
 from .scenario import (
     Scenario,
     bundled_files,
@@ -171,14 +172,14 @@ def bundled_sweeps() -> dict[str, Path]:
 
 def sweep_description(path) -> str:
     """The ``sweep.description`` line of a sweep file (for ``warp-percussion list``)."""
-    return str(parse_toml(Path(path).read_text(), str(path)).get("sweep", {}).get("description", ""))
+    return str(parse_toml(read_text(path, "sweep file (TOML)"), str(path)).get("sweep", {}).get("description", ""))
 
 
 def load_sweep(name_or_path, *, seed: int | None = None) -> Sweep:
     """Read and validate a sweep: a bundled name (see ``warp-percussion list``) or a TOML file
     (see the module docstring); ``seed`` replaces the file's ``sweep.seed``."""
     path = find_bundled_or_file(name_or_path, bundled_sweeps(), "sweep")
-    source, text = str(path), path.read_text()
+    source, text = str(path), read_text(path, "sweep file (TOML)")
     data = parse_toml(text, source)
     for key in data:
         if key not in SECTIONS:
@@ -327,15 +328,15 @@ def _one_type(values: tuple, where: str) -> tuple:
 
 
 def _check_params(sweep: Sweep) -> None:
-    """Build the character and drum of the base with each extreme of each ``params`` axis, so a bad
-    preset parameter is reported before any work starts."""
-
-    builders = {"character": scenario_character, "drum": scenario_drum}
+    """Build the character, or the drum and its membrane, of the base with each distinct value (a
+    range: both ends) of each ``character.*`` and ``drum.*`` axis, so a value that validates as a
+    key but not as a body is reported before any work starts, whichever variant holds it."""
+    builders = {"character": scenario_character, "drum": lambda s: scenario_membrane(s, scenario_drum(s))}
     for axis in sweep.axes:
-        section, rest = axis.path.split(".", 1)
-        if not rest.startswith("params.") or section not in builders:
+        section = axis.path.split(".", 1)[0]
+        if section not in builders:
             continue
-        for value in axis.values if axis.values is not None else (axis.low, axis.high):
+        for value in dict.fromkeys(axis.values if axis.values is not None else (axis.low, axis.high)):
             try:
                 builders[section](sweep.base.with_overrides({axis.path: value}))
             except UserError as exc:

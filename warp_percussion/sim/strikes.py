@@ -19,6 +19,12 @@ STRIKE_COLUMNS = (
 ``intended`` (index of the matched intended strike of the variant's reference, −1 if none),
 ``intended_time`` [s], ``time_error`` [s] (onset − intended) and ``position_error`` [m] (distance
 in the head plane to the intended point); NaN where unmatched."""
+STRIKE_UNITS = {
+    "time": "s", "x": "m", "y": "m", "r": "m", "theta": "rad", "world_x": "m", "world_y": "m", "world_z": "m",
+    "velocity": "m/s", "peak_force": "N", "impulse": "N*s", "duration": "s", "intended_time": "s",
+    "time_error": "s", "position_error": "m",
+}
+"""Units of the physical columns of :data:`STRIKE_COLUMNS` (the others are counts, indices or labels)."""
 
 MATCH_WINDOW = 0.1
 """Largest |onset − intended time| [s] for an event to match an intended strike (also capped at
