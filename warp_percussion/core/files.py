@@ -90,7 +90,7 @@ def read_text(path, what: str = "text file") -> str:
         raise UserError(f"{path}: expected a {what}, found a folder")
     data = path.read_bytes()
     if b"\0" in data[:4096]:
-        raise UserError(f"{path}: expected a {what} (UTF-8), found binary data")
+        raise UserError(f"{path}: expected a {what} in UTF-8, found binary data")
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -59,8 +59,8 @@ KINDS = {"strikes": "parquet", "variants": "parquet", "trajectories": "npz", "fo
 """The files of a shard: kind (also its subfolder) -> suffix."""
 MARKERS = "shards"
 """Subfolder of the completion markers."""
-MANIFEST_BYTES_PER_SHARD = 1200
-"""Memory one shard's entry in the manifest takes while it is built and written [bytes]."""
+MANIFEST_BYTES_PER_SHARD = 4000
+"""Memory one shard's entry in the manifest takes while it is built and written [bytes] (3.3 kB measured)."""
 
 
 def shard_files(index: int) -> dict[str, str]:
