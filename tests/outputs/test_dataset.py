@@ -122,3 +122,57 @@ def test_a_sweep_on_a_local_ray_instance_equals_the_local_run(small, tmp_path):
         ray.shutdown()
     assert summary["shards_run"] == 6
     assert _files(tmp_path / "data") == _files(reference)
+
+
+def test_each_table_folder_opens_directly_in_pandas_pyarrow_polars_and_duckdb(big):
+    """strikes/ and variants/ are plain Parquet datasets: four readers give load_dataset's rows, and the
+    schema carries each column's unit and each parameter's scenario key."""
+    import duckdb
+    import pandas as pd
+    import polars as pl
+    import pyarrow.dataset as ds
+
+    sweep, data, _ = big
+    table, variants = load_dataset(data), load_variants(data)
+    for folder, expected in (("strikes", table), ("variants", variants)):
+        path = data / folder
+        frames = {
+            "pandas": pd.read_parquet(path),
+            "pyarrow": ds.dataset(path, format="parquet").to_table().to_pandas(),
+            "polars": pl.read_parquet(path).to_pandas(),
+            "duckdb": duckdb.sql(f"select * from '{path}/*.parquet'").df(),
+        }
+        for reader, frame in frames.items():
+            frame = frame.sort_values("variant", kind="stable").reset_index(drop=True)
+            assert list(frame.columns) == list(expected.columns), reader
+            assert np.array_equal(frame["variant"], expected["variant"]), reader
+            numeric = [c for c in expected.columns if expected[c].dtype.kind == "f"]
+            assert np.allclose(frame[numeric].to_numpy(float), expected[numeric].to_numpy(float), equal_nan=True), reader
+    schema = ds.dataset(data / "strikes", format="parquet").schema
+    meta = {f.name: {k.decode(): v.decode() for k, v in (f.metadata or {}).items()} for f in schema}
+    assert meta["velocity"] == {"unit": "m/s"} and meta["time_error"] == {"unit": "s"}
+    assert meta["control.ik_gain"] == {"scenario_key": "control.ik_gain"}
+    assert meta["seed"] == {"scenario_key": "seed"} and meta["variant"] == {}
+    assert ds.dataset(data / "variants", format="parquet").schema.field("tip_rms_error").metadata == {b"unit": b"m"}
+
+
+def test_resume_recovers_a_run_killed_while_writing_its_manifest_and_reruns_damaged_shards(small, tmp_path, caplog):
+    """A folder holding only a killed run's temporaries (a half-written manifest, a shard's temporary)
+    resumes from the start; then a bit-flipped and a truncated shard are found by their sha256, said
+    so, and run again; both times the folder ends byte-identical to the uninterrupted run."""
+    path, reference = small
+    out = tmp_path / "data"
+    (out / "strikes").mkdir(parents=True)
+    (out / ".manifest.0123456789ab.json").write_text('{"format": "warp-perc')
+    (out / "strikes" / ".part-00000.0123456789ab.parquet").write_bytes(b"PAR1")
+    assert main(["--quiet", "sweep", str(path), "--out", str(out), "--resume", "--batch-size", "8"]) == 0
+    assert _files(out) == _files(reference)
+    flipped = bytearray((out / "strikes" / "part-00002.parquet").read_bytes())
+    flipped[len(flipped) // 2] ^= 0x10
+    (out / "strikes" / "part-00002.parquet").write_bytes(bytes(flipped))
+    (out / "variants" / "part-00004.parquet").write_bytes((out / "variants" / "part-00004.parquet").read_bytes()[:64])
+    summary = run_sweep(load_sweep(path), out, resume=True)
+    assert (summary["shards_run"], summary["shards_repaired"]) == (2, 2)
+    assert "shard 2: strikes/part-00002.parquet does not match the sha256" in caplog.text
+    assert "shard 4: variants/part-00004.parquet does not match the sha256" in caplog.text
+    assert _files(out) == _files(reference)

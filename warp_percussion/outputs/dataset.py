@@ -208,10 +208,9 @@ def _run_locked(sweep, out: Path, batch_size, resume, executor, address, device,
 
     local_device = device or sweep.base["sim.device"]
     old_manifest = _resumable_manifest(out) if resume else None
-    if old_manifest is None and any(p.name != LOCK_NAME for p in out.iterdir()):
+    if not resume and any(p.name != LOCK_NAME for p in out.iterdir()):
         raise UserError(f"--out {str(out)!r}: exists and is not empty; pass --resume to finish an interrupted run of "
-                        "this sweep there, or choose a new folder" if not resume else
-                        f"--out {str(out)!r}: has no {MANIFEST}, so it is not a dataset folder that --resume can finish")
+                        "this sweep there, or choose a new folder")
     if old_manifest is not None:
         batch_size = batch_size or old_manifest.get("batch_size")
     batch_size = batch_size or sweep.batch_size or default_batch_size(sweep, local_device)
@@ -290,10 +289,10 @@ def _resumable_manifest(out: Path) -> dict | None:
     manifest, and nothing but temporary files of a run killed while writing it)."""
     path = out / MANIFEST
     if not path.is_file():
-        leftovers = [p for p in out.iterdir() if p.name != LOCK_NAME and not p.name.startswith(".")]
+        leftovers = sorted(p for p in out.rglob("*") if p.is_file() and not p.name.startswith("."))
         if leftovers:
-            raise UserError(f"--out {str(out)!r}: has no {MANIFEST} but holds {leftovers[0].name}; not a dataset "
-                            "folder that --resume can finish: choose a new folder")
+            raise UserError(f"--out {str(out)!r}: has no {MANIFEST} but holds {leftovers[0].relative_to(out)}; not a "
+                            "dataset folder that --resume can finish: choose a new folder")
         return None  # killed before (or while) its manifest was written: start afresh
     try:
         manifest = json.loads(read_text(path, "JSON file"))
