@@ -106,9 +106,9 @@ def format_bytes(size: float) -> str:
 
 def simulation_estimate(variants: float, duration: float, dt: float, record_rate: float, dof: int, hands: int,
                         strike_capacity: float, force_window: float, contact_substeps: int,
-                        drivers: str = "variants, sim.duration, sim.record_rate") -> Estimate:
-    """A batch's state, recording and strike buffers [bytes], from the scenario's numbers
-    (see :class:`~warp_percussion.types.Recording` and ``StrikeBuffers``)."""
+                        drivers: str = "variants, sim.duration, sim.record_rate", references: float = 1) -> Estimate:
+    """A batch's state, recording, strike buffers and ``references`` distinct references [bytes],
+    from the scenario's numbers (see :class:`~warp_percussion.types.Recording` and ``StrikeBuffers``)."""
     frames = duration * min(record_rate, 1.0 / dt) + 1
     per_frame = RECORDED_FLOATS_PER_DOF * dof + RECORDED_FLOATS_PER_HAND * hands
     window = force_window * contact_substeps / dt
@@ -118,7 +118,7 @@ def simulation_estimate(variants: float, duration: float, dt: float, record_rate
         "recording": RECORDING_COPIES * variants * frames * per_frame * FLOAT,
         "strike buffers": 2 * variants * hands * strike_capacity * (window + event_floats) * FLOAT,
         "state": variants * (40 * dof + 64 * hands) * FLOAT,
-        "references": variants * reference_frames * (dof + 3 * hands) * 8,
+        "references": references * reference_frames * (dof + 3 * hands) * 8,
     }, drivers)
 
 

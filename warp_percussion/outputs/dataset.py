@@ -121,7 +121,7 @@ def build_manifest(sweep: Sweep, batch_size: int) -> dict:
                              "rate": outputs["trajectory_rate"] or base["sim.record_rate"]}
             if outputs["trajectories"] else None,
             "forces": {"doc": "npy float32 (strikes, window): normal force [N] of each strike row from its "
-                              "onset, at the run's force rate (variants-*.parquet: force_rate)"}
+                              "onset, at the run's force rate (variants/part-*.parquet: force_rate)"}
             if outputs["force_windows"] else None,
             "audio": {"doc": "npy float32 (strikes, samples): each strike row's sound alone on a head at rest, "
                              "from its onset (warp_percussion.sound.synthesis.run_strike_clips; rim shots silent), "

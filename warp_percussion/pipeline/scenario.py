@@ -266,14 +266,14 @@ SCHEMA: dict = {
                                  nullable=True),
     },
     "outputs": {
-        "trajectories": Field((bool,), True, "Write trajectories (a sweep: trajectories-NNNNN.npz per shard)."),
+        "trajectories": Field((bool,), True, "Write trajectories (a sweep: trajectories/part-NNNNN.npz per shard)."),
         "trajectory_rate": Field(NUMBER, None, "Rate of written trajectories [Hz] (default: sim.record_rate); "
                                  "frames are picked from the recording, never interpolated.", gt=0, nullable=True),
-        "force_windows": Field((bool,), True, "Write each strike's contact-force window (forces-NNNNN.npy)."),
-        "strikes": Field((bool,), True, "Write the strike table (strikes-NNNNN.parquet)."),
+        "force_windows": Field((bool,), True, "Write each strike's contact-force window (forces/part-NNNNN.npy)."),
+        "strikes": Field((bool,), True, "Write the strike table (strikes/part-NNNNN.parquet)."),
         "audio": Field((bool,), False, "`run --out`: also write the sound of every variant (audio/*.wav, "
                        "audio/audio.json with the batch gain); see [audio]."),
-        "strike_audio": Field((bool,), False, "A sweep: write an audio clip per strike row (audio-NNNNN.npy, "
+        "strike_audio": Field((bool,), False, "A sweep: write an audio clip per strike row (audio/part-NNNNN.npy, "
                               "float32, unnormalised; see audio.clip_duration)."),
         "usd": Field((str,), None, "`run --out`: also write the run as a USD stage, this file in the run folder "
                      "(.usda text, .usdc / .usd binary), every variant on a grid at the recording rate.",
