@@ -20,13 +20,13 @@ import warp as wp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import warp_percussion.files
-import warp_percussion.run
-from warp_percussion.cli import main
-from warp_percussion.errors import UserError
-from warp_percussion.files import exclusive_lock
-from warp_percussion.run import memory_estimate
-from warp_percussion.scenario import SCHEMA, Field, load_scenario, lookup_field
+import warp_percussion.core.files
+import warp_percussion.pipeline.run
+from warp_percussion.cli.main import main
+from warp_percussion.core.errors import UserError
+from warp_percussion.core.files import exclusive_lock
+from warp_percussion.pipeline.run import memory_estimate
+from warp_percussion.pipeline.scenario import SCHEMA, Field, load_scenario, lookup_field
 
 SWEEP = """[sweep]
 scenario = "basic-stroke"
@@ -240,7 +240,7 @@ def test_bad_input_exits_2_with_one_line_and_leaves_nothing_behind(work, command
     """Exit 2, one line naming the file or option and what was expected, no traceback, the folder unchanged;
     no case gets as far as a simulation."""
     monkeypatch.chdir(work)
-    monkeypatch.setattr(warp_percussion.run, "simulate", _no_simulation)
+    monkeypatch.setattr(warp_percussion.pipeline.run, "simulate", _no_simulation)
     before = _tree(work)
     _assert_refused(command.split(), message, capsys)
     assert _tree(work) == before
@@ -272,7 +272,7 @@ def test_a_full_disk_leaves_no_file_and_names_the_users_path(tmp_path, command, 
     """schema and export-model write through the atomic writer: ENOSPC mid-write leaves neither a
     truncated file nor a temporary, and the message names the user's file, not the temporary."""
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(warp_percussion.files, "open", _FullDisk, raising=False)
+    monkeypatch.setattr(warp_percussion.core.files, "open", _FullDisk, raising=False)
     line = _assert_refused(command.split(), f"{name}: cannot write it: No space left on device", capsys)
     assert ".tmp" not in line and list(tmp_path.iterdir()) == []
 
@@ -283,7 +283,7 @@ def test_a_read_only_out_is_refused_before_the_simulation(tmp_path, capsys, monk
         raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(self))
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(warp_percussion.run, "simulate", _no_simulation)
+    monkeypatch.setattr(warp_percussion.pipeline.run, "simulate", _no_simulation)
     monkeypatch.setattr("pathlib.Path.mkdir", read_only)
     _assert_refused(["run", "basic-stroke", "--out", "ro/run"], "--out 'ro/run': cannot create a folder there: "
                     "Read-only file system", capsys)
