@@ -7,6 +7,7 @@ the shared ``struck_run``); a property test throws arbitrary values at every num
 
 import errno
 import json
+import math
 import os
 import shutil
 import signal
@@ -142,7 +143,7 @@ CASES = [
     # import-mocap
     ("import-mocap binary.csv --units mm --tip T --out r.npz", "binary.csv: expected a CSV file in UTF-8, found binary"),
     ("import-mocap latin1.bvh --units cm --tip h --out r.npz", "latin1.bvh:2: expected a BVH file in UTF-8"),
-    ("import-mocap no-frames.bvh --units cm --tip hips --out r.npz", "'Frames:': expected at least 2 frames"),
+    ("import-mocap no-frames.bvh --units cm --tip hips --out r.npz", "'Frames:': expected at least one frame"),
     ("import-mocap x.csv --units mm --tip T --out r.npz --cutoff abc", "argument --cutoff: expected a finite number"
      " > 0 (as the scenario's mocap.cutoff) or 'none', found 'abc'"),
     ("import-mocap x.csv --units mm --tip T --out r.npz --scale 0", "argument --scale: expected a finite number > 0"),
@@ -356,7 +357,7 @@ def test_any_value_of_a_numeric_key_is_taken_within_its_range_or_refused_naming_
     for item in (got if isinstance(got, list) else [got]):
         if item is None:
             continue
-        assert np.isfinite(item)
+        assert math.isfinite(item)
         assert spec.gt is None or item > spec.gt
         assert spec.ge is None or item >= spec.ge
         assert spec.le is None or item <= spec.le

@@ -797,8 +797,8 @@ def read_bvh(
     tokens.next("MOTION")
     tokens.next("Frames:")
     frame_count = int(tokens.numbers(1)[0])
-    if frame_count < 2:
-        raise UserError(f"{source}: 'Frames:': expected at least 2 frames of motion, found {frame_count}")
+    if frame_count < 1:
+        raise UserError(f"{source}: 'Frames:': expected at least one frame of motion, found {frame_count}")
     tokens.next("Frame")
     tokens.next("Time:")
     frame_time = float(tokens.numbers(1)[0])

@@ -62,6 +62,8 @@ class Field:
             raise UserError(f"{where}: expected {self.describe()}, found {type(value).__name__} {value!r}")
         if isinstance(value, float) and not math.isfinite(value):
             raise UserError(f"{where}: expected a finite number, found {value!r}")
+        if isinstance(value, int) and not isinstance(value, bool) and not -2**63 <= value < 2**63:
+            raise UserError(f"{where}: expected an integer that fits 64 bits, found {value!r}")
         for bound, ok, text in (
             (self.gt, lambda b: value > b, "> {}"),
             (self.ge, lambda b: value >= b, ">= {}"),
