@@ -132,6 +132,7 @@ CASES = [
     ("run basic-stroke --seed abc", "argument --seed: expected an integer"),
     ("run basic-stroke --out plain-file", "--out 'plain-file': expected a folder, found a file"),
     ("run basic-stroke --out other", "--out 'other': a folder of other files (no summary.json)"),
+    ("run basic-stroke --out .", "--out '.': the current folder (or one above it) cannot be replaced"),
     ("run basic-stroke --max-memory 1K", "over the limit of 1 KiB"),
     ("run basic-stroke --max-memory lots", "argument --max-memory: expected a size such as 4G"),
     # schema and export-model

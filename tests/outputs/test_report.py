@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from warp_percussion.cli.main import main
+from warp_percussion.outputs.report import verdict
 from warp_percussion.outputs.rundir import load_run
 from warp_percussion.pipeline.run import run_scenarios
 from warp_percussion.pipeline.scenario import load_scenario
@@ -47,3 +48,13 @@ def test_a_mixed_batch_reads_back_with_each_variants_character_and_drum(tmp_path
     assert [c.params["stature"] for c in back.characters] == [1.74, 1.6]
     assert [d.name for d in back.drums] == ["snare", "tom"]
     np.testing.assert_allclose(back.drums[1].radius, 0.1524)
+
+
+def test_the_verdict_says_when_it_is_drawn_from_diverged_runs():
+    """A comparison whose runs diverged says so in its verdict, naming how many variants of which mode."""
+    rows = [{"case": "as given", "mode": "joint", "tip_rms_mm": 9.0, "diverged": 0},
+            {"case": "as given", "mode": "hybrid", "tip_rms_mm": 3.0, "diverged": 2}]
+    text = verdict(pd.DataFrame(rows))
+    assert text.startswith("hybrid tip RMS error 3.00 mm is lower than joint mode's 9.00 mm")
+    assert "CAUTION: drawn from diverged runs (2 hybrid variant(s) frozen where they diverged" in text
+    assert "CAUTION" not in verdict(pd.DataFrame([dict(r, diverged=0) for r in rows]))

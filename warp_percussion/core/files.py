@@ -119,14 +119,17 @@ def atomic_folder(path, *, marker: str, what: str):
     ``path`` is checked (:func:`check_output_folder`) and the temporary created when the block is
     entered, so a bad ``--out`` is refused before any work.
     """
-    path = Path(path)
-    check_output_folder(path, marker, what)
+    shown, path = str(path), Path(os.path.abspath(path))
+    if path == Path.cwd() or path in Path.cwd().parents:
+        raise UserError(f"--out {shown!r}: the current folder (or one above it) cannot be replaced as a whole; "
+                        "name a folder inside it")
+    check_output_folder(shown, marker, what)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
         tmp.mkdir()
     except OSError as exc:
-        raise UserError(f"--out {str(path)!r}: cannot create a folder there: {os.strerror(exc.errno)}") from None
+        raise UserError(f"--out {shown!r}: cannot create a folder there: {os.strerror(exc.errno)}") from None
     try:
         yield tmp
         try:
@@ -137,7 +140,7 @@ def atomic_folder(path, *, marker: str, what: str):
                     shutil.rmtree(path)
                 os.rename(tmp, path)
         except OSError as exc:
-            raise UserError(f"--out {str(path)!r}: cannot write it: {os.strerror(exc.errno)}") from None
+            raise UserError(f"--out {shown!r}: cannot write it: {os.strerror(exc.errno)}") from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
