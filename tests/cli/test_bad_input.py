@@ -25,7 +25,7 @@ import warp_percussion.core.files
 import warp_percussion.pipeline.run
 from warp_percussion.cli.main import main
 from warp_percussion.core.errors import UserError
-from warp_percussion.core.files import exclusive_lock
+from warp_percussion.core.files import atomic_folder, exclusive_lock
 from warp_percussion.pipeline.run import memory_estimate
 from warp_percussion.pipeline.scenario import SCHEMA, Field, load_scenario, lookup_field
 
@@ -307,7 +307,8 @@ def test_a_second_writer_of_a_dataset_folder_is_refused_naming_the_holder(work, 
 
 def test_a_run_killed_while_it_simulates_leaves_no_run_folder(tmp_path):
     """`run --out` writes into a hidden sibling and renames it at the end: SIGKILL mid-run leaves the
-    folder unwritten (and an earlier run there untouched)."""
+    folder unwritten (and an earlier run there untouched); the next writer deletes the killed one's
+    temporary, and a failing writer leaves nothing."""
     out = tmp_path / "run"
     out.mkdir()
     (out / "summary.json").write_text("{}")  # an earlier run folder
@@ -320,6 +321,10 @@ def test_a_run_killed_while_it_simulates_leaves_no_run_folder(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert sorted(p.name for p in out.iterdir()) == ["summary.json"] and (out / "summary.json").read_text() == "{}"
+    with pytest.raises(RuntimeError), atomic_folder(out, marker="summary.json", what="run") as live:
+        assert list(tmp_path.glob(".run.*.tmp")) == [live]  # the killed run's temporary is gone, this one lives
+        raise RuntimeError("a failing writer")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 def _numeric_keys(schema: dict, prefix: str = "") -> list[str]:

@@ -176,3 +176,20 @@ def test_resume_recovers_a_run_killed_while_writing_its_manifest_and_reruns_dama
     assert "shard 2: strikes/part-00002.parquet does not match the sha256" in caplog.text
     assert "shard 4: variants/part-00004.parquet does not match the sha256" in caplog.text
     assert _files(out) == _files(reference)
+
+
+def test_two_sweeps_started_together_on_one_new_folder_leave_one_sweeps_dataset(tmp_path):
+    """Two processes start the same folder at once: one writes it (exit 0), the other is refused with
+    exit 2 (the folder is locked, or already holds the first one's files), and the dataset loads whole."""
+    out = tmp_path / "data"
+    sweeps = [_write_sweep(tmp_path, samples) for samples in (8, 12)]
+    procs = [subprocess.Popen([sys.executable, "-m", "warp_percussion.cli", "--quiet", "sweep", str(path), "--out",
+                               str(out), "--batch-size", "4"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True) for path in sweeps]
+    results = [(p.wait(timeout=300), p.stderr.read()) for p in procs]
+    assert sorted(code for code, _ in results) == [0, 2], results
+    winner = [code for code, _ in results].index(0)
+    refusal = results[1 - winner][1].strip()
+    assert "in use by another sweep (pid " in refusal or "exists and is not empty" in refusal, refusal
+    assert len(load_variants(out)) == (8, 12)[winner]
+    assert sorted(p.name for p in (out / "shards").iterdir()) == [f"part-{k:05d}.done" for k in range(2 + winner)]

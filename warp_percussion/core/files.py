@@ -14,6 +14,7 @@ import contextlib
 import ctypes
 import errno
 import fcntl
+import glob
 import json
 import os
 import secrets
@@ -117,7 +118,9 @@ def atomic_folder(path, *, marker: str, what: str):
     reader sees the old files or the new ones, never a mix; an error deletes the temporary.
 
     ``path`` is checked (:func:`check_output_folder`) and the temporary created when the block is
-    entered, so a bad ``--out`` is refused before any work.
+    entered, so a bad ``--out`` is refused before any work. The temporary is ``flock``-ed while it
+    lives, so the temporaries of writers that were killed (unlocked) are deleted on entry and those
+    of live ones kept.
     """
     shown, path = str(path), Path(os.path.abspath(path))
     if path == Path.cwd() or path in Path.cwd().parents:
@@ -126,11 +129,14 @@ def atomic_folder(path, *, marker: str, what: str):
     check_output_folder(shown, marker, what)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+        _remove_abandoned(path)
         tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
         tmp.mkdir()
+        held = os.open(tmp, os.O_RDONLY)
     except OSError as exc:
         raise UserError(f"--out {shown!r}: cannot create a folder there: {os.strerror(exc.errno)}") from None
     try:
+        fcntl.flock(held, fcntl.LOCK_EX)
         yield tmp
         try:
             if path.is_dir() and _exchange(tmp, path):
@@ -143,6 +149,23 @@ def atomic_folder(path, *, marker: str, what: str):
             raise UserError(f"--out {shown!r}: cannot write it: {os.strerror(exc.errno)}") from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+        os.close(held)
+
+
+def _remove_abandoned(path: Path) -> None:
+    """Delete the temporary folders of :func:`atomic_folder` next to ``path`` that no live writer holds."""
+    for stale in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
+        try:
+            fd = os.open(stale, os.O_RDONLY)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            shutil.rmtree(stale, ignore_errors=True)
+        except BlockingIOError:
+            pass  # a live writer's
+        finally:
+            os.close(fd)
 
 
 def _exchange(a: Path, b: Path) -> bool:
