@@ -16,6 +16,7 @@ import numpy as np
 import warp as wp
 
 from ..bodies.character import load_character
+from ..core.memory import Estimate, simulation_estimate
 from ..gestures.stroke import smooth_stroke
 from ..outputs.mjcf import character_to_mjcf
 from ..sim.io import build_model, build_reference_bank
@@ -61,6 +62,14 @@ def run_mujoco(character, reference, variants: int, steps: int, dt: float) -> fl
 
 RECORD_RATE = 100.0
 """Recording rate of the benchmark's runs [Hz]."""
+
+
+def bench_memory_estimate(variants: int, steps: int, dt: float) -> Estimate:
+    """What :func:`bench` allocates: the adult preset's batch with :class:`SimOptions`' defaults."""
+    character, options = load_character(), SimOptions(mode="joint", dt=dt, duration=steps * dt)
+    return simulation_estimate(variants, steps * dt, dt, RECORD_RATE, character.dof_count, character.hand_count,
+                               options.strike_capacity, options.force_window, options.contact_substeps,
+                               drivers="--variants, --steps")
 
 
 def bench(

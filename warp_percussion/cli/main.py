@@ -28,7 +28,6 @@ from ..core.memory import (
     image_estimate,
     memory_limit,
     parse_size,
-    simulation_estimate,
     stage_estimate,
 )
 from ..mocap.importer import import_mocap_report
@@ -50,7 +49,7 @@ from ..outputs.usd import USD_SUFFIXES, export_usd
 from ..pipeline.run import memory_estimate, run_scenario
 from ..pipeline.scenario import bundled_scenarios, json_schema, load_scenario, lookup_field, parse_override
 from ..pipeline.sweep import bundled_sweeps, load_sweep, sweep_description
-from .bench import RECORD_RATE, bench
+from .bench import bench, bench_memory_estimate
 
 log = logging.getLogger("warp_percussion")
 
@@ -409,9 +408,7 @@ def cmd_export_model(args) -> int:
 def cmd_bench(args) -> int:
 
     device = check_device(args.device or "cpu", "--device")
-    estimate = simulation_estimate(args.variants, args.steps * args.dt, args.dt, RECORD_RATE, 8, 1, 16, 0.02,
-                                   10, drivers="--variants, --steps")
-    check_memory(estimate, memory_limit(args.max_memory), "bench")
+    check_memory(bench_memory_estimate(args.variants, args.steps, args.dt), memory_limit(args.max_memory), "bench")
     result = bench(mode=args.mode, variants=args.variants, steps=args.steps, dt=args.dt, device=device,
                    against=args.against, threads=args.threads)
     if args.format == "json":
