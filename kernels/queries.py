@@ -20,7 +20,7 @@ def query_kernels(topology: Topology) -> tuple[wp.Kernel, wp.Kernel]:
     stick_bodies = topology.stick_bodies
     vec_n = funcs.vec_n
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def _forward_kinematics(
         # Model:
         root_position: wp.array[wp.vec3],
@@ -55,7 +55,7 @@ def query_kernels(topology: Topology) -> tuple[wp.Kernel, wp.Kernel]:
             for i in range(wp.static(n)):
                 tip_jacobian_out[v, h, i] = jac_t[i]
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def _forward_dynamics(
         # Model:
         gravity: wp.vec3,

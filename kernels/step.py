@@ -80,7 +80,7 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
     stick_point = funcs.stick_point
     stick_jacobians = funcs.stick_jacobian
 
-    @wp.kernel(module="unique", module_options={"cpu_compiler_flags": CPU_COMPILER_FLAGS})
+    @wp.kernel(enable_backward=False, module="unique", module_options={"cpu_compiler_flags": CPU_COMPILER_FLAGS})
     def _step_variants(
         # Model:
         gravity: wp.vec3,

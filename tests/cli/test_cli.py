@@ -82,3 +82,16 @@ def test_export_model_writes_mjcf_that_mujoco_loads(tmp_path):
     assert main(["export-model", "--format", "mjcf", "--out", str(path)]) == 0
     m = mujoco.MjModel.from_xml_path(str(path))
     assert (m.nv, m.nu) == (8, 7)
+
+
+def test_bench_sweep_times_a_sweep_end_to_end_against_the_kernel(capsys):
+    """`bench --sweep gains --variants 4 --format json`: the stages fit inside the end-to-end time, and
+    the efficiency is the kernel's time over it."""
+    assert main(["--quiet", "bench", "--sweep", "gains", "--variants", "4", "--format", "json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["variants"] == 4 and result["steps"] == 1200
+    assert set(result["stage_seconds"]) == {"references", "model", "simulation", "results", "writing"}
+    assert 0 < sum(result["stage_seconds"].values()) <= result["pipeline_seconds"]
+    assert result["variants_per_s"] == pytest.approx(4 / result["pipeline_seconds"])
+    assert result["pipeline_efficiency"] == pytest.approx(result["kernel_seconds"] / result["pipeline_seconds"])
+    assert main(["--quiet", "bench", "--sweep", "gains", "--variants", "0"]) == 2

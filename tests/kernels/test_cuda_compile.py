@@ -11,12 +11,13 @@ from pathlib import Path
 
 import warp as wp
 
-MODULES = ("step:hybrid:coupled", "step:joint", "step:hybrid", "queries:kinematics", "queries:dynamics")
+MODULES = ("step:hybrid:coupled", "step:joint", "step:hybrid", "queries:kinematics", "queries:dynamics", "ik:butt")
 """The longest first (the two-way membrane coupled step takes ~2 min of NVRTC here)."""
 
 
 def _compile(name: str) -> int:
     """Compile one module to PTX in a fresh process; return how many .ptx files it wrote."""
+    from warp_percussion.kernels.ik import ik_path_kernel
     from warp_percussion.kernels.queries import query_kernels
     from warp_percussion.kernels.step import step_kernel
 
@@ -27,6 +28,8 @@ def _compile(name: str) -> int:
     kind, which, *options = name.split(":")
     if kind == "step":
         kernel = step_kernel(topology, which, coupled="coupled" in options)
+    elif kind == "ik":
+        kernel = ik_path_kernel(topology, butt_rows=1)  # the performer's: tips and the butt's height
     else:
         kernel = query_kernels(topology)[0 if which == "kinematics" else 1]
     out = tempfile.mkdtemp()
@@ -35,8 +38,8 @@ def _compile(name: str) -> int:
 
 
 def test_simulator_kernel_modules_compile_to_ptx():
-    """NVRTC turns the step modules (both modes, and the membrane-coupled one) and the query modules
-    into PTX for arch 90."""
+    """NVRTC turns the step modules (both modes, and the membrane-coupled one), the query modules and
+    the path-IK module into PTX for arch 90."""
     with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         written = dict(zip(MODULES, pool.map(_compile, MODULES)))
     assert all(count >= 1 for count in written.values()), written

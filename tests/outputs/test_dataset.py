@@ -193,3 +193,44 @@ def test_two_sweeps_started_together_on_one_new_folder_leave_one_sweeps_dataset(
     assert "in use by another sweep (pid " in refusal or "exists and is not empty" in refusal, refusal
     assert len(load_variants(out)) == (8, 12)[winner]
     assert sorted(p.name for p in (out / "shards").iterdir()) == [f"part-{k:05d}.done" for k in range(2 + winner)]
+
+
+GESTURES = """[sweep]
+scenario = "french-legato"
+method = "random"
+samples = 12
+seed = 5
+
+[set]
+"sim.duration" = 0.8
+"performer.strokes" = 1
+"performer.lead_in" = 0.3
+"outputs.trajectories" = false
+
+[axes]
+"performer.dynamics" = { choices = ["p", "mf", "f"] }
+"performer.tempo" = { low = 90.0, high = 140.0 }
+"character.stature" = { low = 1.66, high = 1.80 }
+"""
+
+
+def test_own_gestures_in_one_shard_report_each_stage_and_equal_a_sharded_run(tmp_path):
+    """Each variant its own performer gesture (one batched IK per batch): a one-shard run moves the
+    progress per stage (references, steps, written) and reports every stage's time, and its strike
+    table and force windows equal those of the same sweep run in three shards."""
+    path = tmp_path / "gestures.toml"
+    path.write_text(GESTURES)
+    sweep = load_sweep(path)
+    reports, stages = [], {}
+    run_sweep(sweep, tmp_path / "one", batch_size=12, progress=reports.append,
+              stages=lambda name, seconds: stages.setdefault(name, []).append(seconds))
+    run_sweep(sweep, tmp_path / "three", batch_size=4)
+    assert reports[0] == 0 and len(reports) >= 4  # the variants done before, then several moves
+    assert np.cumsum(reports[1:])[0] == pytest.approx(12 / 3)  # the references of the one batch
+    assert sum(reports) == pytest.approx(12)
+    assert set(stages) == {"references", "model", "simulation", "results", "writing"}
+    assert all(s >= 0 for seconds in stages.values() for s in seconds)
+    one, one_arrays = load_dataset(tmp_path / "one", arrays=True)
+    three, three_arrays = load_dataset(tmp_path / "three", arrays=True)
+    assert len(one) >= 12 and one.equals(three)
+    assert np.array_equal(one_arrays["forces"], three_arrays["forces"])

@@ -1,8 +1,12 @@
-"""``warp-percussion bench``: variant-steps per second of the fused step, optionally against MuJoCo.
+"""``warp-percussion bench``: variant-steps per second of the fused step, optionally against MuJoCo,
+or a whole sweep end to end.
 
-Both sides run the same exported model, variants, steps, time step and reference in one process:
-our simulator sharded across all cores, and ``mujoco.rollout`` multithreaded on all cores with
-the reference angles as position-actuator controls (MuJoCo's joint mode).
+:func:`bench`: both sides run the same exported model, variants, steps, time step and reference in
+one process: our simulator sharded across all cores, and ``mujoco.rollout`` multithreaded on all
+cores with the reference angles as position-actuator controls (MuJoCo's joint mode).
+
+:func:`bench_sweep`: a sweep into a temporary dataset, stage by stage, against the fused step alone
+for the same variant-steps (their ratio is the pipeline's efficiency).
 """
 
 from __future__ import annotations
@@ -11,14 +15,19 @@ import os
 import resource
 import tempfile
 import time
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import warp as wp
 
 from ..bodies.character import load_character
+from ..core.errors import UserError
 from ..core.memory import Estimate, simulation_estimate
 from ..gestures.stroke import smooth_stroke
+from ..outputs.dataset import run_sweep
 from ..outputs.mjcf import character_to_mjcf
+from ..pipeline.sweep import Sweep, load_sweep
 from ..sim.io import build_model, build_reference_bank
 from ..sim.simulator import SimOptions, Simulator
 
@@ -64,9 +73,20 @@ RECORD_RATE = 100.0
 """Recording rate of the benchmark's runs [Hz]."""
 
 
+STRIKE_CAPACITY = 1
+"""Strike events kept per variant: the benchmark's stroke has no drum within reach, so none happen
+(the default capacity's force windows alone would be 50 kB a variant)."""
+
+
+def _options(mode: str, dt: float, steps: int, threads: int | None = None) -> SimOptions:
+    """The benchmark's simulation options."""
+    return SimOptions(mode=mode, dt=dt, duration=steps * dt, record_rate=RECORD_RATE, thread_count=threads,
+                      strike_capacity=STRIKE_CAPACITY)
+
+
 def bench_memory_estimate(variants: int, steps: int, dt: float) -> Estimate:
-    """What :func:`bench` allocates: the adult preset's batch with :class:`SimOptions`' defaults."""
-    character, options = load_character(), SimOptions(mode="joint", dt=dt, duration=steps * dt)
+    """What :func:`bench` allocates: the adult preset's batch with the benchmark's options."""
+    character, options = load_character(), _options("joint", dt, steps)
     return simulation_estimate(variants, steps * dt, dt, RECORD_RATE, character.dof_count, character.hand_count,
                                options.strike_capacity, options.force_window, options.contact_substeps,
                                drivers="--variants, --steps")
@@ -85,7 +105,7 @@ def bench(
     with wp.ScopedDevice(device):
         model = build_model([character] * variants)
         bank = build_reference_bank([ref], np.zeros(variants, np.int32))
-        options = SimOptions(mode=mode, dt=dt, duration=duration, record_rate=RECORD_RATE, thread_count=threads)
+        options = _options(mode, dt, steps, threads)
         q0 = np.tile(ref.q[0], (variants, 1))
         sim = Simulator(model, bank, options, q0)  # compiles or loads the kernel
         t_loaded = time.perf_counter()
@@ -112,3 +132,51 @@ def bench(
         result["mujoco_variant_steps_per_s"] = variants * steps / seconds
         result["ratio"] = result["variant_steps_per_s"] / result["mujoco_variant_steps_per_s"]
     return result
+
+
+def resized(sweep: Sweep, variants: int) -> Sweep:
+    """``sweep`` with ``variants`` variants: more or fewer samples of a random or Latin sweep, the
+    first ``variants`` of a grid or zip."""
+    if sweep.method in ("grid", "zip") and variants > sweep.variant_count:
+        raise UserError(f"--variants: a {sweep.method} sweep has {sweep.variant_count} variants, found {variants}")
+    return replace(sweep, variant_count=variants)
+
+
+def bench_sweep(name_or_path, *, variants: int | None = None, device=None) -> dict:
+    """Run a sweep end to end into a temporary dataset (after a two-variant warm-up that compiles or
+    loads the kernels) and the fused step alone for the same variants and steps.
+
+    Returns a JSON-ready dict: ``variants_per_s``, ``pipeline_seconds`` (end to end),
+    ``kernel_seconds`` (:func:`bench` of the sweep's mode, variants, steps and time step),
+    ``pipeline_efficiency`` (their ratio), ``stage_seconds`` (references, model, simulation,
+    results, writing) and ``peak_rss_mib``.
+    """
+    sweep = load_sweep(name_or_path)
+    sweep = resized(sweep, variants) if variants is not None else sweep
+    stage_seconds: dict[str, float] = {}
+
+    def stages(name: str, seconds: float) -> None:
+        stage_seconds[name] = stage_seconds.get(name, 0.0) + seconds
+
+    with tempfile.TemporaryDirectory() as folder:
+        run_sweep(resized(sweep, min(2, sweep.variant_count)), Path(folder) / "warm-up", device=device)
+        start = time.perf_counter()
+        summary = run_sweep(sweep, Path(folder) / "dataset", device=device, stages=stages)
+        pipeline = time.perf_counter() - start
+    base = sweep.base
+    steps = SimOptions(dt=base["sim.dt"], duration=base["sim.duration"]).step_count
+    kernel = bench(mode=base["control.mode"], variants=sweep.variant_count, steps=steps, dt=base["sim.dt"],
+                   device=device or base["sim.device"])
+    return {
+        "sweep": Path(sweep.source).stem,
+        "variants": sweep.variant_count,
+        "steps": steps,
+        "shards": summary["shard_count"],
+        "device": kernel["device"],
+        "variants_per_s": sweep.variant_count / pipeline,
+        "pipeline_seconds": pipeline,
+        "kernel_seconds": kernel["seconds"],
+        "pipeline_efficiency": kernel["seconds"] / pipeline,
+        "stage_seconds": stage_seconds,
+        "peak_rss_mib": _peak_rss_mib(),
+    }

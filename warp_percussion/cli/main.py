@@ -49,7 +49,7 @@ from ..outputs.usd import USD_SUFFIXES, export_usd
 from ..pipeline.run import memory_estimate, run_scenario
 from ..pipeline.scenario import bundled_scenarios, json_schema, load_scenario, lookup_field, parse_override
 from ..pipeline.sweep import bundled_sweeps, load_sweep, sweep_description
-from .bench import bench, bench_memory_estimate
+from .bench import bench, bench_memory_estimate, bench_sweep
 
 log = logging.getLogger("warp_percussion")
 
@@ -92,7 +92,8 @@ EXAMPLES = {
               "  warp-percussion report runs/legato --out reports/legato     # reuse a run, simulate the other mode\n"
               "  warp-percussion report french-legato -o control.ks=300 --no-sizes",
     "bench": "  warp-percussion bench --mode hybrid --variants 512 --steps 2000 --against mujoco\n"
-             "  warp-percussion bench --device cuda:0 --variants 65536 --format json",
+             "  warp-percussion bench --device cuda:0 --variants 65536 --format json\n"
+             "  warp-percussion bench --sweep strikes --variants 512      # a sweep end to end, stage by stage",
     "sweep": "  warp-percussion sweep gains --out data/gains          # a bundled sweep (see `list`)\n"
              "  warp-percussion sweep my-sweep.toml --out data/a --seed 7 --batch-size 512\n"
              "  warp-percussion sweep my-sweep.toml --out data/a --resume     # finish an interrupted run\n"
@@ -408,8 +409,11 @@ def cmd_export_model(args) -> int:
 def cmd_bench(args) -> int:
 
     device = check_device(args.device or "cpu", "--device")
-    check_memory(bench_memory_estimate(args.variants, args.steps, args.dt), memory_limit(args.max_memory), "bench")
-    result = bench(mode=args.mode, variants=args.variants, steps=args.steps, dt=args.dt, device=device,
+    if args.sweep:
+        return _print_sweep_bench(bench_sweep(args.sweep, variants=args.variants, device=device), args.format)
+    variants = args.variants or 512
+    check_memory(bench_memory_estimate(variants, args.steps, args.dt), memory_limit(args.max_memory), "bench")
+    result = bench(mode=args.mode, variants=variants, steps=args.steps, dt=args.dt, device=device,
                    against=args.against, threads=args.threads)
     if args.format == "json":
         print(json.dumps(result, indent=2))
@@ -423,6 +427,20 @@ def cmd_bench(args) -> int:
     if "ratio" in result:
         print(f"  mujoco.rollout: {result['mujoco_variant_steps_per_s'] / 1e6:.3f} M variant-steps/s; "
               f"ratio {result['ratio']:.1f}x")
+    return 0
+
+
+def _print_sweep_bench(result: dict, format: str) -> int:
+    if format == "json":
+        print(json.dumps(result, indent=2))
+        return 0
+    split = ", ".join(f"{name} {seconds:.2f} s" for name, seconds in result["stage_seconds"].items())
+    print(f"sweep {result['sweep']}: {result['variants']} variants in {result['shards']} shard(s), "
+          f"{result['steps']} steps each, on {result['device']}")
+    print(f"  end to end {result['pipeline_seconds']:.2f} s, {result['variants_per_s']:.0f} variants/s ({split})")
+    print(f"  kernel alone, same variant-steps: {result['kernel_seconds']:.2f} s; pipeline efficiency "
+          f"{result['pipeline_efficiency']:.3f} (kernel / end to end)")
+    print(f"  peak RSS {result['peak_rss_mib']:.0f} MiB")
     return 0
 
 
@@ -444,7 +462,7 @@ def cmd_sweep(args) -> int:
             from tqdm import tqdm
 
             bar = tqdm(total=sweep.variant_count, initial=done, unit="variant", file=sys.stderr, leave=False,
-                       smoothing=0.1)
+                       smoothing=0.1, bar_format="{l_bar}{bar}| {n:.0f}/{total} [{elapsed}<{remaining}, {rate_fmt}]")
         else:
             bar.update(done)
 
@@ -679,9 +697,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="height of each view [px] (default 720)")
     p.set_defaults(func=cmd_render)
 
-    p = add_command("bench", "measure variant-steps per second (optionally against MuJoCo)")
+    p = add_command("bench", "measure variant-steps per second (optionally against MuJoCo), or a sweep end to end")
     p.add_argument("--mode", choices=Mode.values(), default="joint")
-    p.add_argument("--variants", type=number(int, key="variants"), default=512)
+    p.add_argument("--variants", type=number(int, key="variants"), default=None,
+                   help="variants (default 512; with --sweep: the sweep's own count, or this many samples)")
+    p.add_argument("--sweep", metavar="FILE_OR_NAME", default=None,
+                   help="run this sweep end to end into a temporary dataset: variants/s, the time of each stage "
+                        "(references, model, simulation, results, writing) and the kernel alone for the same "
+                        "variant-steps")
     p.add_argument("--steps", type=number(int, ge=1), default=2000)
     p.add_argument("--dt", type=number(key="sim.dt"), default=1.0e-3, help="time step [s]")
     p.add_argument("--device", type=device_name, default=None, help="Warp device (default: cpu)")

@@ -28,7 +28,7 @@ The edits, in the order they act:
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -36,7 +36,7 @@ from ..bodies.character import Character
 from ..bodies.drum import Drum
 from ..bodies.reference import IntendedStrikes, Reference, sample_frames
 from ..core.errors import UserError
-from .ik import solve_ik_path
+from .ik import PathTask, solve_tasks
 from .performer import (
     ARTICULATIONS,
     GRIPS,
@@ -101,8 +101,39 @@ def _speed_warp(t: np.ndarray, strikes: np.ndarray, scale: float, end: float) ->
     return t + (scale - 1.0) * np.sum(tau * np.exp(-((tau / sigma) ** 2)), axis=1)
 
 
+@dataclass(frozen=True)
+class EditedGesture:
+    """An edited gesture before its joint angles are solved: the path to solve and the reference's
+    other parts (see :func:`design_edit`)."""
+
+    task: PathTask
+    rate: float
+    strikes: IntendedStrikes
+    name: str
+    meta: dict
+
+
 def edit_reference(reference: Reference, drum: Drum, character: Character, edit: Edit) -> Reference:
-    """``reference`` edited by ``edit`` and re-solved for ``character``.
+    """``reference`` edited by ``edit`` and re-solved for ``character`` (see :func:`design_edit`; many
+    at once: :func:`solve_edits`)."""
+    return solve_edits([design_edit(reference, drum, character, edit)])[0]
+
+
+def solve_edits(gestures: list[EditedGesture], *, labels: list[str] | None = None) -> list[Reference]:
+    """The references of edited gestures, their joint angles solved in one batched IK per joint tree.
+
+    Raises:
+        UserError: A path out of its character's reach, the message starting with the gesture's
+            label (default ``edit``).
+    """
+    labels = labels or ["edit"] * len(gestures)
+    solved = solve_tasks([replace(g.task, label=label) for g, label in zip(gestures, labels)])
+    return [Reference(rate=g.rate, q=s.q, tip=g.task.tip, butt=s.butt, strikes=g.strikes, name=g.name, meta=g.meta)
+            for g, s in zip(gestures, solved)]
+
+
+def design_edit(reference: Reference, drum: Drum, character: Character, edit: Edit) -> EditedGesture:
+    """``reference`` edited by ``edit``, to be re-solved for ``character`` (:func:`solve_edits`).
 
     Args:
         reference: Any reference with intended strikes.
@@ -113,12 +144,12 @@ def edit_reference(reference: Reference, drum: Drum, character: Character, edit:
         edit: The edit.
 
     Returns:
-        The edited reference: same rate, frames covering the edited gesture (at least the
-        original length), intended strikes at their new times, points and speeds.
+        The edited gesture: same rate, frames covering the edited gesture (at least the original
+        length), intended strikes at their new times, points and speeds; solved, the joint angles
+        reproduce the edited tip path within 0.1 mm.
 
     Raises:
-        UserError: Hand counts differ, a moved strike falls off the head, or the path is out of
-            the character's reach.
+        UserError: Hand counts differ or a moved strike falls off the head.
     """
     if reference.hand_count != character.hand_count:
         raise UserError(f"edit: the reference has {reference.hand_count} hand(s) but character {character.name!r} "
@@ -178,12 +209,10 @@ def edit_reference(reference: Reference, drum: Drum, character: Character, edit:
         weights, posture = np.ones(character.dof_count), character.q_rest
     if reference.q.shape[1] == character.dof_count:  # keep the gesture's own joint style
         posture = np.where(character.actuated, sample_frames(reference.q, rate, t_old), character.q_rest)
-    poses = solve_ik_path(character, tip, butt_targets=butt, butt_axes=n[None], posture=posture, weights=weights,
-                          what="edit")
     speed = edit.height_scale * edit.speed_scale * f
     edited = IntendedStrikes(time=new_times, position=surface, hand=strikes.hand.copy(),
                              velocity=strikes.velocity * speed)
     meta = {**reference.meta, "edit": asdict(edit),
             "edited_for": {"name": character.name, "stature": character.params.get("stature")}}
-    return Reference(rate=rate, q=poses.q, tip=tip, butt=poses.butt, strikes=edited, name=f"{reference.name}-edited",
-                     meta=meta)
+    task = PathTask(character, tip, butt, n[None], posture, weights, label="edit")
+    return EditedGesture(task=task, rate=rate, strikes=edited, name=f"{reference.name}-edited", meta=meta)

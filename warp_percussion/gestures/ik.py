@@ -3,10 +3,14 @@
 The one IK of the package. It turns stick-tip paths (designed by the synthetic performer, edited by
 Cartesian gesture editing, or captured and aligned by the mocap importer) and, optionally, a
 stick-butt path that sets the stick's orientation, into joint angles that the joint ("ID") mode can
-track. :func:`solve_ik` solves a batch of independent frames; :func:`solve_ik_path` solves the
-frames of one path in time (coarse frames first, then all, kept on one smooth branch). Every frame
-is one variant of one batched :func:`~warp_percussion.sim.kinematics.forward_kinematics` call per
-iteration.
+track. :func:`solve_ik_paths` solves many paths in time at once (every variant of a sweep batch,
+each with its own character, targets, posture and weights) in one Warp kernel, one thread per
+path, every iteration in registers (:mod:`kernels.ik`): the thread solves every few frames, each
+warm-started from the one before, fills in the frames between from their interpolation, then sweeps
+the path backward and forward with each frame's null-space posture blended with its neighbours'
+mean, so that the redundant joints follow one smooth branch in time (Gauss–Seidel on the fixed point
+of that blend). :func:`solve_ik_path`
+solves one path; :func:`solve_ik` a batch of independent frames.
 
 Each iteration is a three-level task-priority Damped-Least-Squares step in joint coordinates
 scaled by per-joint weights (a heavy weight makes a joint expensive to move):
@@ -15,8 +19,7 @@ scaled by per-joint weights (a heavy weight makes a joint expensive to move):
 2. the stick butts toward theirs (optionally along chosen axes only, e.g. the butt's height),
    inside the tips' null space: ``Δz₂ = (J̃₂N₁)⁺ (e₂ − J̃₂ Δz₁)``; skipped without butt targets;
 3. a pull toward a posture inside the null space of both: ``N₁₂ · k (z_posture − z)`` (for a path
-   in time, optionally blended with the mean of each frame's neighbours, so that the redundant
-   joints follow one smooth branch);
+   in time, blended with the mean of each frame's neighbours);
 
 with ``J̃ = J W^(-1/2)``, ``J̃⁺ = J̃ᵀ (J̃ J̃ᵀ + μ² I)⁻¹`` and ``Δq = W^(-1/2) (Δz₁ + N₁Δz₂ + Δz₃)``.
 Passive DOF (the grip fulcrum) stay at their rest angle; a joint that a step would push past its
@@ -25,13 +28,18 @@ limit sits that step out (the others take over), and angles are clamped to the l
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, fields
 
 import numpy as np
+import warp as wp
 
 from ..bodies.character import Character
 from ..core.errors import UserError
-from ..sim.kinematics import forward_kinematics
+from ..kernels.ik import ik_path_kernel
+from ..sim.io import build_model
+from ..sim.simulator import thread_shards
 
 LIMIT_MARGIN = 0.02
 """Distance [rad] that solved angles keep from the soft joint limits."""
@@ -39,7 +47,7 @@ LIMIT_MARGIN = 0.02
 
 @dataclass(frozen=True)
 class IKSolution:
-    """Result of :func:`solve_ik` and :func:`solve_ik_path`.
+    """Result of :func:`solve_ik`, :func:`solve_ik_path` and (one per path) :func:`solve_ik_paths`.
 
     Attributes:
         q: Joint angles [rad], shape (frame_count, dof_count).
@@ -48,7 +56,7 @@ class IKSolution:
         tip_error: Distance of each tip from its target [m], shape (frame_count, hand_count).
         butt_error: Distance of each butt from its target along the butt axes [m], same shape
             (zeros without targets).
-        iterations: Iterations run.
+        iterations: Iterations run over all frames of the path (of all frames, from :func:`solve_ik`).
     """
 
     q: np.ndarray
@@ -59,50 +67,161 @@ class IKSolution:
     iterations: int
 
 
-def butt_jacobian(character: Character, fk) -> np.ndarray:
-    """∂butt/∂q [m/rad] from the joint axes and joint points of a forward-kinematics result.
+@dataclass(frozen=True)
+class IKSettings:
+    """How the iterations run (see the module docstring).
 
-    For a revolute joint ``i`` that carries the stick, ``∂p/∂qᵢ = aᵢ × (p − oᵢ)``. Shape
-    (..., hand_count, 3, dof_count).
+    Attributes:
+        coarse_stride: Frames between the coarse frames, which are solved first (the first from the
+            posture, each next one from the one before).
+        first_iterations: Most iterations of a coarse frame.
+        frame_iterations: Most iterations of each frame between coarse frames (from the
+            interpolation of the coarse frames' angles).
+        smoothing_sweeps: Gauss–Seidel sweeps over a path with the neighbours' mean in the posture.
+        smoothing: Weight [0, 1] of the neighbours' mean in the null-space posture.
+        tolerance: A frame's iterations stop when its last step moved no joint by more than 1e-4
+            rad (it is stationary), or, past the coarse frames, when every tip is this close to its
+            target [m].
+        damping: DLS damping μ of the tip task (and the posture's null space) [m].
+        butt_damping: DLS damping of the butt task [m] (larger: the butt yields first).
+        posture_gain: Fraction of the posture error removed per iteration (within the null space).
+        sweep_gain: The same in the smoothing sweeps but the last: over-relaxed (the fixed point
+            does not depend on it; 1.4 converges in about half the sweeps of 1).
+        max_step: Largest change of any joint angle per iteration [rad] (keeps far starts stable).
     """
-    topology = character.topology
-    lead = fk.butt.shape[:-2]
-    jac = np.zeros(lead + (character.hand_count, 3, character.dof_count))
-    for h, body in enumerate(topology.stick_bodies):
-        chain = list(topology.ancestors(body))
-        arm = fk.butt[..., h, None, :] - fk.body_pos[..., chain, :]
-        jac[..., h, :, chain] = np.moveaxis(np.cross(fk.joint_axis[..., chain, :], arm), -2, -3)
-    return jac
+
+    coarse_stride: int = 5
+    first_iterations: int = 60
+    frame_iterations: int = 20
+    smoothing_sweeps: int = 5
+    smoothing: float = 0.5
+    tolerance: float = 2.0e-5
+    damping: float = 2.0e-3
+    butt_damping: float = 2.0e-2
+    posture_gain: float = 0.5
+    sweep_gain: float = 1.4
+    max_step: float = 0.15
 
 
-def _damped_pinv(jac: np.ndarray, damping: float) -> np.ndarray:
-    """``Jᵀ (J Jᵀ + μ² I)⁻¹`` for a batch of matrices (..., rows, cols) → (..., cols, rows)."""
-    rows = jac.shape[-2]
-    jjt = jac @ np.swapaxes(jac, -1, -2) + damping**2 * np.eye(rows)
-    return np.swapaxes(np.linalg.solve(jjt, jac), -1, -2)
+def _per_path(value, count: int, what: str) -> list:
+    """``value`` for each of ``count`` paths: a list of one per path, or one value for all."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != count:
+            raise UserError(f"{what}: expected one per path ({count}), got {len(value)}")
+        return list(value)
+    return [value] * count
 
 
-def _priority_step(j1, e1, j2, e2, scale, posture_error, damping, butt_damping, posture_gain):
-    """One task-priority DLS step Δq for a batch, see the module docstring.
+def solve_ik_paths(
+    characters,
+    tip_paths,
+    *,
+    butt_paths=None,
+    butt_axes=None,
+    postures=None,
+    weights=None,
+    settings: IKSettings = IKSettings(),
+    device=None,
+) -> list[IKSolution]:
+    """Joint angles along many stick paths at once: one Warp thread per path (see the module docstring).
 
-    ``j1``, ``e1``: tip Jacobians (F, r, n) and errors (F, r); ``j2``, ``e2``: the butt's, or None;
-    ``scale``: per-frame column scale W^(-1/2) (F, n), zero for joints that must not move;
-    ``posture_error``: ``W^(1/2) (q_posture − q)`` (F, n).
+    Args:
+        characters: Whose joints are solved for: one :class:`Character` for all paths, or one per
+            path (all with one joint tree).
+        tip_paths: Per path, the tip-centre targets [m], shape (frame_count_p, hand_count, 3), frames
+            in time order (paths may differ in length).
+        butt_paths: Per path, butt targets [m] of the tip path's shape; or None (no butt task).
+        butt_axes: Unit directions (k, 3) along which the butt task compares butt and target (e.g.
+            the head normal only: the butt's height), one array for all paths or one per path;
+            default all three axes.
+        postures: Null-space posture [rad], (dof_count,) or (frame_count_p, dof_count), for all
+            paths or one per path; default each character's rest posture.
+        weights: Per-DOF cost of motion [-], shape (dof_count,), for all paths or one per path;
+            default all 1.
+        settings: Iteration counts, tolerance and gains.
+        device: Warp device; on the CPU the paths are shared among one thread per core.
+
+    Raises:
+        UserError: Targets of the wrong shape or non-finite.
     """
-    eye = np.eye(scale.shape[1])
-    j1 = j1 * scale[:, None, :]
-    p1 = _damped_pinv(j1, damping)
-    dz = np.einsum("fij,fj->fi", p1, e1)
-    stacked = j1
-    if j2 is not None:
-        j2 = j2 * scale[:, None, :]
-        null = eye - p1 @ j1
-        dz += np.einsum("fij,fj->fi", null @ _damped_pinv(j2 @ null, butt_damping),
-                        e2 - np.einsum("fij,fj->fi", j2, dz))
-        stacked = np.concatenate([j1, j2], axis=1)
-    null_all = eye - _damped_pinv(stacked, damping) @ stacked
-    dz += np.einsum("fij,fj->fi", null_all, posture_gain * np.where(scale > 0, posture_error, 0.0))
-    return dz * scale
+    tips = [np.asarray(t, dtype=np.float64) for t in tip_paths]
+    count = len(tips)
+    if count == 0:
+        return []
+    characters = _per_path(characters, count, "characters")
+    topology = characters[0].topology
+    n, hands = characters[0].dof_count, characters[0].hand_count
+    for p, (character, path) in enumerate(zip(characters, tips)):
+        if character.topology != topology:
+            raise UserError(f"IK path {p}: character {character.name!r} has another joint tree than path 0's")
+        if path.ndim != 3 or path.shape[1:] != (hands, 3) or not path.shape[0] or not np.all(np.isfinite(path)):
+            raise UserError(f"tip targets must be finite, shape (frames, {hands}, 3), got {path.shape} (path {p})")
+    butts = None if butt_paths is None else [np.asarray(b, dtype=np.float64) for b in _per_path(butt_paths, count, "butt targets")]
+    if butts is not None:
+        for p, (b, t) in enumerate(zip(butts, tips)):
+            if b.shape != t.shape or not np.all(np.isfinite(b)):
+                raise UserError(f"butt targets must be finite with the tip targets' shape {t.shape}, got {b.shape} (path {p})")
+    axes = [np.eye(3) if a is None else np.atleast_2d(np.asarray(a, dtype=np.float64))
+            for a in _per_path(butt_axes, count, "butt axes")]
+    butt_rows = 0 if butts is None else axes[0].shape[0]
+    if butts is not None and any(a.shape != (butt_rows, 3) for a in axes):
+        raise UserError(f"butt axes must be (k, 3) with one k for all paths, got {sorted({a.shape for a in axes})}")
+    frames = np.array([t.shape[0] for t in tips])
+    start = np.r_[0, np.cumsum(frames)[:-1]]
+    postures = [np.broadcast_to(c.q_rest if x is None else np.asarray(x, np.float64), (f, n))
+                for c, x, f in zip(characters, _per_path(postures, count, "postures"), frames)]
+    sqrt_weight = np.sqrt([np.ones(n) if w is None else np.asarray(w, dtype=np.float64)
+                           for w in _per_path(weights, count, "weights")])
+    total = int(frames.sum())
+    tip_all = np.concatenate(tips)
+    butt_all = np.concatenate(butts) if butts is not None else np.zeros((1, hands, 3))
+    s = settings
+    device = wp.get_device(device)
+    with wp.ScopedDevice(device):
+        model = build_model(characters)
+        lower = np.stack([c.joint_values("lower") for c in characters]) + LIMIT_MARGIN
+        upper = np.stack([c.joint_values("upper") for c in characters]) - LIMIT_MARGIN
+
+        def arr(x, dtype=float):
+            return wp.array(np.ascontiguousarray(x, dtype=np.float32), dtype=dtype)
+
+        kernel = ik_path_kernel(topology, butt_rows)
+        inputs = [model.root_position, model.joint_offset, model.joint_frame, model.stick_tip, model.stick_butt,
+                  arr(lower), arr(upper), model.joint_rest,
+                  wp.array(start.astype(np.int32), dtype=int), wp.array(frames.astype(np.int32), dtype=int),
+                  arr(tip_all, wp.vec3), arr(butt_all, wp.vec3),
+                  arr(np.stack(axes) if butt_rows else np.zeros((count, 1, 3)), wp.vec3),
+                  arr(np.concatenate(postures)), arr(sqrt_weight)]
+        q_out = wp.zeros((total, n), dtype=float)
+        tip_out = wp.zeros((total, hands), dtype=wp.vec3)
+        butt_out = wp.zeros((total, hands), dtype=wp.vec3)
+        iterations = wp.zeros(count, dtype=int)
+
+        def launch(shard):
+            offset, size = shard
+            wp.launch(kernel, dim=size, inputs=[*inputs, offset, s.coarse_stride, s.first_iterations, s.frame_iterations,
+                                                s.smoothing_sweeps, s.smoothing, s.tolerance, s.damping,
+                                                s.butt_damping, s.posture_gain, s.sweep_gain, s.max_step],
+                      outputs=[q_out, tip_out, butt_out, iterations])
+
+        shards = thread_shards(count, os.cpu_count() or 1) if device.is_cpu else [(0, count)]
+        if len(shards) > 1:
+            wp.load_module(kernel.module, device=device)  # compile once, before the threads start
+            with ThreadPoolExecutor(max_workers=len(shards)) as pool:
+                list(pool.map(launch, shards))
+        else:
+            launch(shards[0])
+        q, tip, butt = (a.numpy().astype(np.float64) for a in (q_out, tip_out, butt_out))
+        iterations = iterations.numpy()
+    solutions = []
+    for p in range(count):
+        rows = slice(start[p], start[p] + frames[p])
+        butt_error = (np.zeros((frames[p], hands)) if butts is None
+                      else np.linalg.norm(np.einsum("kc,fhc->fhk", axes[p], butts[p] - butt[rows]), axis=-1))
+        solutions.append(IKSolution(q=q[rows], tip=tip[rows], butt=butt[rows],
+                                    tip_error=np.linalg.norm(tips[p] - tip[rows], axis=-1), butt_error=butt_error,
+                                    iterations=int(iterations[p])))
+    return solutions
 
 
 def solve_ik(
@@ -113,90 +232,96 @@ def solve_ik(
     butt_axes=None,
     posture=None,
     weights=None,
-    q_init=None,
     iterations: int = 40,
-    tolerance: float = 2.0e-5,
-    damping: float = 2.0e-3,
-    butt_damping: float = 2.0e-2,
-    posture_gain: float = 0.5,
-    max_step: float = 0.15,
-    smoothing: float = 0.0,
     device=None,
 ) -> IKSolution:
-    """Joint angles for a batch of frames, all solved in parallel (each on its own unless ``smoothing``).
+    """Joint angles for a batch of independent frames (each solved from the posture on its own).
 
     Args:
         character: Whose joints are solved for.
         tip_targets: Tip-centre targets [m], shape (frame_count, hand_count, 3).
         butt_targets: Butt targets [m], same shape, or None (orientation left to the posture).
-        butt_axes: Unit directions, shape (k, 3), along which the butt task compares butt and
-            target (e.g. only the head normal: the butt's height); default all three axes.
-        posture: Null-space posture [rad], shape (dof_count,) or (frame_count, dof_count);
-            default the character's rest posture.
+        butt_axes: Unit directions (k, 3) along which the butt task acts; default all three.
+        posture: Null-space posture [rad], (dof_count,) or (frame_count, dof_count); default rest.
         weights: Per-DOF cost of motion [-], shape (dof_count,); default all 1.
-        q_init: Starting angles [rad], (dof_count,) or (frame_count, dof_count); default ``posture``.
-        iterations: Most iterations.
-        tolerance: Stop when every tip is this close to its target [m] and the step is small.
-        damping: DLS damping μ of the tip task [m].
-        butt_damping: DLS damping of the butt task [m] (larger: the butt yields first).
-        posture_gain: Fraction of the posture error removed per iteration (within the null space).
-        max_step: Largest change of any joint angle per iteration [rad] (keeps far starts stable).
-        smoothing: Weight [0, 1] of the mean of each frame's neighbours in the null-space posture,
-            for frames that sample one path in time: keeps the redundant joints on one smooth branch.
-        device: Warp device of the forward kinematics.
+        iterations: Most iterations per frame.
+        device: Warp device.
+    """
+    tips = np.asarray(tip_targets, dtype=np.float64)
+    frames = tips.shape[0] if tips.ndim == 3 else 0
+    if not frames:
+        raise UserError(f"tip targets must be finite, shape (frames, {character.hand_count}, 3), got {tips.shape}")
+    posture = np.broadcast_to(character.q_rest if posture is None else np.asarray(posture, np.float64),
+                              (frames, character.dof_count))
+    butts = None if butt_targets is None else list(np.asarray(butt_targets, np.float64)[:, None])
+    frames_solved = solve_ik_paths(character, list(tips[:, None]), butt_paths=butts, butt_axes=butt_axes,
+                                   postures=list(posture[:, None]), weights=weights,
+                                   settings=IKSettings(first_iterations=iterations, smoothing_sweeps=0), device=device)
+    return IKSolution(**{f.name: np.concatenate([getattr(s, f.name) for s in frames_solved])
+                         for f in fields(IKSolution) if f.name != "iterations"},
+                      iterations=sum(s.iterations for s in frames_solved))
+
+
+def check_reach(solution: IKSolution, character: Character, tips: np.ndarray, what: str,
+                max_tip_error: float = 1.0e-4) -> None:
+    """Raise :class:`UserError` naming the worst frame if a tip of ``solution`` misses its target
+    ``tips`` [m] by more than ``max_tip_error`` [m]."""
+    worst = solution.tip_error.max()
+    if worst > max_tip_error:
+        f = int(np.unravel_index(solution.tip_error.argmax(), solution.tip_error.shape)[0])
+        raise UserError(f"{what}: character {character.name!r} (stature {character.params.get('stature')} m) cannot "
+                        f"reach the stick-tip path: {worst * 1e3:.1f} mm off at frame {f}, tip target "
+                        f"{np.round(tips[f], 3).tolist()} m; move the drum closer or change the stature")
+
+
+@dataclass(frozen=True)
+class PathTask:
+    """One stick path to solve with :func:`solve_tasks` (the arguments of :func:`solve_ik_path`).
+
+    Attributes:
+        character: Whose joints are solved for.
+        tip: Tip-centre path [m], shape (frame_count, hand_count, 3).
+        butt: Butt path [m], same shape, or None (tip task only).
+        butt_axes: Directions (k, 3) along which the butt task acts, or None (all three).
+        posture: Null-space posture [rad], (dof_count,) or (frame_count, dof_count), or None (rest).
+        weights: Per-DOF cost of motion [-], shape (dof_count,), or None (all 1).
+        label: Who asks (starts the error message when the path is out of reach).
+    """
+
+    character: Character
+    tip: np.ndarray
+    butt: np.ndarray | None = None
+    butt_axes: np.ndarray | None = None
+    posture: np.ndarray | None = None
+    weights: np.ndarray | None = None
+    label: str = "IK"
+
+
+def solve_tasks(tasks: list[PathTask], *, settings: IKSettings = IKSettings(), max_tip_error: float | None = 1.0e-4,
+                device=None) -> list[IKSolution]:
+    """:func:`solve_ik_paths` for paths of any joint trees and butt tasks: one launch for each joint
+    tree and butt-task size.
 
     Raises:
-        UserError: Targets of the wrong shape or non-finite.
+        UserError: With ``max_tip_error`` [m], a path out of its character's reach (the message
+            starts with the task's label).
     """
-    n, hands = character.dof_count, character.hand_count
-    tips = np.asarray(tip_targets, dtype=np.float64)
-    frames = tips.shape[0]
-    if tips.ndim != 3 or tips.shape[1:] != (hands, 3) or not np.all(np.isfinite(tips)):
-        raise UserError(f"tip targets must be finite, shape (frames, {hands}, 3), got {tips.shape}")
-    butts = None if butt_targets is None else np.asarray(butt_targets, dtype=np.float64)
-    if butts is not None and butts.shape != tips.shape:
-        raise UserError(f"butt targets must have the tip targets' shape {tips.shape}, got {butts.shape}")
-    axes = np.eye(3) if butt_axes is None else np.atleast_2d(np.asarray(butt_axes, dtype=np.float64))
-    rest = character.q_rest
-    posture = np.broadcast_to(rest if posture is None else np.asarray(posture, np.float64), (frames, n))
-    q = np.array(np.broadcast_to(posture if q_init is None else q_init, (frames, n)), dtype=np.float64)
-    active = character.actuated
-    q[:, ~active] = rest[~active]
-    w = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64)
-    scale = np.where(active, 1.0 / np.sqrt(w), 0.0)  # W^(-1/2); passive columns drop out
-    lower = character.joint_values("lower") + LIMIT_MARGIN
-    upper = character.joint_values("upper") - LIMIT_MARGIN
-    iteration = 0
-    for iteration in range(1, iterations + 1):  # noqa: B007  (reported after the loop)
-        fk = forward_kinematics(character, q, device=device)
-        e1 = (tips - fk.tip).reshape(frames, 3 * hands)
-        j1 = fk.tip_jacobian.reshape(frames, 3 * hands, n)
-        e2 = j2 = None
-        if butts is not None:
-            e2 = np.einsum("kc,fhc->fhk", axes, butts - fk.butt).reshape(frames, -1)
-            j2 = np.einsum("kc,fhcn->fhkn", axes, butt_jacobian(character, fk)).reshape(frames, -1, n)
-        goal = posture
-        if smoothing > 0 and frames > 2:  # pull toward the neighbours' mean too: one smooth branch in time
-            neighbours = 0.5 * (np.vstack([q[:1], q[:-1]]) + np.vstack([q[1:], q[-1:]]))
-            goal = (1.0 - smoothing) * posture + smoothing * neighbours
-        free = np.broadcast_to(scale, (frames, n))
-        for _ in range(3):  # joints that a step would push past a limit sit it out; the others take over
-            step = _priority_step(j1, e1, j2, e2, free, (goal - q) * np.sqrt(w), damping, butt_damping,
-                                  posture_gain)
-            step *= np.minimum(1.0, max_step / np.maximum(np.abs(step).max(axis=1, keepdims=True), 1e-12))
-            blocked = (q + step < lower) | (q + step > upper)
-            if not blocked.any():
-                break
-            free = np.where(blocked, 0.0, free)
-        q = np.clip(q + step, lower, upper)
-        q[:, ~active] = rest[~active]
-        if np.abs(e1).max() < tolerance and np.abs(step).max() < 1e-4:
-            break
-    fk = forward_kinematics(character, q, device=device)
-    butt_error = (np.zeros((frames, hands)) if butts is None
-                  else np.linalg.norm(np.einsum("kc,fhc->fhk", axes, butts - fk.butt), axis=-1))
-    return IKSolution(q=q, tip=fk.tip, butt=fk.butt, tip_error=np.linalg.norm(tips - fk.tip, axis=-1),
-                      butt_error=butt_error, iterations=iteration)
+    groups: dict[tuple, list[int]] = {}
+    for k, task in enumerate(tasks):
+        rows = 0 if task.butt is None else 3 if task.butt_axes is None else np.atleast_2d(task.butt_axes).shape[0]
+        groups.setdefault((task.character.topology, rows), []).append(k)
+    solutions: list[IKSolution | None] = [None] * len(tasks)
+    for (_, rows), members in groups.items():
+        group = [tasks[k] for k in members]
+        solved = solve_ik_paths([t.character for t in group], [t.tip for t in group],
+                                butt_paths=[t.butt for t in group] if rows else None,
+                                butt_axes=[t.butt_axes for t in group], postures=[t.posture for t in group],
+                                weights=[t.weights for t in group], settings=settings, device=device)
+        for k, task, solution in zip(members, group, solved):
+            if max_tip_error is not None:
+                check_reach(solution, task.character, np.asarray(task.tip), task.label, max_tip_error)
+            solutions[k] = solution
+    return solutions
 
 
 def solve_ik_path(
@@ -207,20 +332,13 @@ def solve_ik_path(
     butt_axes=None,
     posture=None,
     weights=None,
-    coarse_stride: int = 5,
-    iterations: int = 60,
-    refine_iterations: int = 30,
-    smoothing: float = 0.5,
+    settings: IKSettings = IKSettings(),
     max_tip_error: float | None = 1.0e-4,
     what: str = "IK",
     device=None,
 ) -> IKSolution:
-    """Joint angles for the frames of one stick path in time, kept on one smooth branch.
-
-    Solves every ``coarse_stride``-th frame (and the last) from the posture first, interpolates the
-    angles in between, then refines all frames from there (a few iterations each, since
-    neighbouring frames are close). Both passes blend the posture with the neighbours' mean
-    (``smoothing``, see :func:`solve_ik`).
+    """Joint angles for the frames of one stick path in time, kept on one smooth branch
+    (:func:`solve_ik_paths` for one path; many: :func:`solve_tasks`).
 
     Args:
         character: Whose joints are solved for.
@@ -229,33 +347,14 @@ def solve_ik_path(
         butt_axes: Directions (k, 3) along which the butt task acts; default all three.
         posture: Null-space posture [rad], (dof_count,) or (frame_count, dof_count); default rest.
         weights: Per-DOF cost of motion [-], shape (dof_count,); default all 1.
-        coarse_stride: Frames between the coarse pass's frames.
-        iterations: Most iterations of the coarse pass.
-        refine_iterations: Most iterations of the refining pass over all frames.
-        smoothing: Weight [0, 1] of the neighbours' mean in the null-space posture.
+        settings: Iteration counts, tolerance and gains.
         max_tip_error: Largest tip miss [m] accepted; None: return whatever was reached.
         what: Who asks (starts the error message).
-        device: Warp device of the forward kinematics.
+        device: Warp device.
 
     Raises:
         UserError: Targets of the wrong shape, or (with ``max_tip_error``) some tip target out of
             the character's reach.
     """
-    tips = np.asarray(tip_targets, dtype=np.float64)
-    frames, n = tips.shape[0], character.dof_count
-    coarse = np.unique(np.r_[np.arange(0, frames, coarse_stride), frames - 1])
-    posture = np.broadcast_to(character.q_rest if posture is None else np.asarray(posture, np.float64), (frames, n))
-    butts = None if butt_targets is None else np.asarray(butt_targets, dtype=np.float64)
-    first = solve_ik(character, tips[coarse], butt_targets=None if butts is None else butts[coarse],
-                     butt_axes=butt_axes, posture=posture[coarse], weights=weights, iterations=iterations,
-                     smoothing=smoothing, device=device)
-    q0 = np.stack([np.interp(np.arange(frames), coarse, first.q[:, i]) for i in range(n)], axis=1)
-    solution = solve_ik(character, tips, butt_targets=butts, butt_axes=butt_axes, posture=posture, weights=weights,
-                        q_init=q0, iterations=refine_iterations, smoothing=smoothing, device=device)
-    worst = solution.tip_error.max()
-    if max_tip_error is not None and worst > max_tip_error:
-        f = int(np.unravel_index(solution.tip_error.argmax(), solution.tip_error.shape)[0])
-        raise UserError(f"{what}: character {character.name!r} (stature {character.params.get('stature')} m) cannot "
-                        f"reach the stick-tip path: {worst * 1e3:.1f} mm off at frame {f}, tip target "
-                        f"{np.round(tips[f], 3).tolist()} m; move the drum closer or change the stature")
-    return solution
+    task = PathTask(character, tip_targets, butt_targets, butt_axes, posture, weights, label=what)
+    return solve_tasks([task], settings=settings, max_tip_error=max_tip_error, device=device)[0]

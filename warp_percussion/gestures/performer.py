@@ -20,9 +20,10 @@ The stick's pitch comes from a butt-height path: at impact the butt is ``L·sin(
 the tip (the stick points down at the head at the grip's angle) and, as the tip rises, the butt
 rises by a fraction ``pivot`` of it (0: the stick turns about its butt, as in wrist and finger
 strokes; near 1: it translates, as in piston strokes). Its heading and roll are left to the grip's
-posture, which keeps them on the arm's natural, reachable side. Joint angles for all frames are then solved at once by the prioritised IK of
-:func:`~warp_percussion.gestures.ik.solve_ik_path` with grip-dependent joint weights and a grip posture in the
-null space, so each grip moves the joints its own way: German (palms down) with wrist flexion and
+posture, which keeps them on the arm's natural, reachable side. Joint angles for all frames are then
+solved by the prioritised IK of :func:`~warp_percussion.gestures.ik.solve_tasks` with grip-dependent joint
+weights and a grip posture in the null space (many performances at once: :func:`design` each, then
+:func:`perform_designs`), so each grip moves the joints its own way: German (palms down) with wrist flexion and
 elbow, American with wrist and forearm, French (thumbs up) mostly with forearm rotation.
 """
 
@@ -38,7 +39,7 @@ from ..bodies.drum import Drum
 from ..bodies.reference import IntendedStrikes, Reference
 from ..core.enums import Location
 from ..core.errors import UserError
-from .ik import solve_ik_path
+from .ik import PathTask, solve_tasks
 
 # --- dynamics -------------------------------------------------------------------------------
 
@@ -528,27 +529,43 @@ def grip_weights_and_posture(character: Character, grip: str, arm_drive: float =
 # --- the performance --------------------------------------------------------------------------------
 
 
-def perform(character: Character, drum: Drum, params: PerformerParams | None = None, **values) -> Reference:
-    """A synthetic reference: ``character`` plays ``drum`` as ``params`` (or keyword values) say.
+@dataclass(frozen=True)
+class Design:
+    """A performance designed in Cartesian space, before its joint angles are solved.
 
-    Args:
-        character: The performer (any size; one or two hands).
-        drum: The drum played.
-        params: A :class:`PerformerParams`; or give its fields as keywords.
+    Attributes:
+        character: The performer.
+        params: Its parameters.
+        grip: The grip played.
+        tip: Tip-centre path [m], shape (frame_count, hand_count, 3), at ``params.rate``.
+        butt: Butt path [m] (only its height along the head normal is a target), same shape.
+        normal: The drum head's normal, shape (3,): the butt task's axis.
+        weights: IK joint weights [-], shape (dof_count,).
+        posture: IK null-space posture [rad], shape (dof_count,).
+        strikes: The intended strikes.
+        drum_name: The drum played.
+    """
 
-    Returns:
-        A :class:`~warp_percussion.bodies.reference.Reference` at ``params.rate``: joint angles ``q``
-        (fulcrum at rest), stick tips (designed path; FK of ``q`` within 0.1 mm) and butts (FK),
-        and the intended strikes (surface point, hand, striking speed); ``meta`` holds every
-        parameter.
+    character: Character
+    params: PerformerParams
+    grip: str
+    tip: np.ndarray
+    butt: np.ndarray
+    normal: np.ndarray
+    weights: np.ndarray
+    posture: np.ndarray
+    strikes: IntendedStrikes
+    drum_name: str
+
+
+def design(character: Character, drum: Drum, params: PerformerParams) -> Design:
+    """The stick paths, IK weights and posture, and intended strikes of ``character`` playing ``drum``
+    as ``params`` say (see the module docstring).
 
     Raises:
-        UserError: Invalid parameters, a pattern needing a missing hand, an impact point off the
-            head, a tempo too fast for one hand, or a path out of reach.
+        UserError: A grip the performer does not know, a pattern needing a missing hand, an
+            impact point off the head, or a tempo too fast for one hand.
     """
-    if params is not None and values:
-        raise UserError("perform: give either a PerformerParams or keyword parameters, not both")
-    params = params or PerformerParams(**values)
     grip = params.grip or character.params.get("grip", "german")
     if grip not in GRIPS:
         raise UserError(f"performer: character grip {grip!r} is not one of {sorted(GRIPS)}")
@@ -581,20 +598,61 @@ def perform(character: Character, drum: Drum, params: PerformerParams | None = N
         length = float(np.linalg.norm(character.sticks[h].tip - character.sticks[h].butt))
         butt[:, h] = tip[:, h] + (length * math.sin(style.pitch) - (1.0 - pivot) * lift)[:, None] * n
     weights, posture = grip_weights_and_posture(character, grip, art.arm_drive)
-    poses = solve_ik_path(character, tip, butt_targets=butt, butt_axes=n[None], posture=posture, weights=weights,
-                          what="performer")
     strikes = IntendedStrikes(time=score.time, position=surface, hand=score.hand.astype(np.int32), velocity=speed)
-    meta = {
-        "source": "performer",
-        **{f.name: getattr(params, f.name) for f in fields(params)},
-        "accents": "".join("x" if a else "." for a in params.accent_flags()),
-        "grip": grip,
-        "sticking": params.sticking(),
-        "performer": {"name": character.name, "stature": character.params.get("stature"),
-                      "body_mass": character.params.get("body_mass")},
-        "drum": drum.name,
-        "ik_tip_error_max": float(poses.tip_error.max()),
-        "ik_butt_error_max": float(poses.butt_error.max()),
-    }
-    name = f"performer-{grip}-{params.articulation}-{params.dynamics}"
-    return Reference(rate=params.rate, q=poses.q, tip=tip, butt=poses.butt, strikes=strikes, name=name, meta=meta)
+    return Design(character=character, params=params, grip=grip, tip=tip, butt=butt, normal=np.asarray(n),
+                  weights=weights, posture=posture, strikes=strikes, drum_name=drum.name)
+
+
+def perform_designs(designs: list[Design], *, labels: list[str] | None = None, device=None) -> list[Reference]:
+    """The references of many designed performances, their joint angles all solved in one batched IK
+    (:func:`~warp_percussion.gestures.ik.solve_tasks`: one launch per joint tree).
+
+    Raises:
+        UserError: A tip path out of its performer's reach, the message starting with the design's
+            label (default ``performer``).
+    """
+    labels = labels or ["performer"] * len(designs)
+    poses = solve_tasks([PathTask(d.character, d.tip, d.butt, d.normal[None], d.posture, d.weights, label=label)
+                         for d, label in zip(designs, labels)], device=device)
+    references = []
+    for d, solution in zip(designs, poses):
+        params = d.params
+        meta = {
+            "source": "performer",
+            **{f.name: getattr(params, f.name) for f in fields(params)},
+            "accents": "".join("x" if a else "." for a in params.accent_flags()),
+            "grip": d.grip,
+            "sticking": params.sticking(),
+            "performer": {"name": d.character.name, "stature": d.character.params.get("stature"),
+                          "body_mass": d.character.params.get("body_mass")},
+            "drum": d.drum_name,
+            "ik_tip_error_max": float(solution.tip_error.max()),
+            "ik_butt_error_max": float(solution.butt_error.max()),
+        }
+        name = f"performer-{d.grip}-{params.articulation}-{params.dynamics}"
+        references.append(Reference(rate=params.rate, q=solution.q, tip=d.tip, butt=solution.butt,
+                                    strikes=d.strikes, name=name, meta=meta))
+    return references
+
+
+def perform(character: Character, drum: Drum, params: PerformerParams | None = None, **values) -> Reference:
+    """A synthetic reference: ``character`` plays ``drum`` as ``params`` (or keyword values) say.
+
+    Args:
+        character: The performer (any size; one or two hands).
+        drum: The drum played.
+        params: A :class:`PerformerParams`; or give its fields as keywords.
+
+    Returns:
+        A :class:`~warp_percussion.bodies.reference.Reference` at ``params.rate``: joint angles ``q``
+        (fulcrum at rest), stick tips (designed path; FK of ``q`` within 0.1 mm) and butts (FK),
+        and the intended strikes (surface point, hand, striking speed); ``meta`` holds every
+        parameter. Many performances: :func:`design` each, then :func:`perform_designs`.
+
+    Raises:
+        UserError: Invalid parameters, a pattern needing a missing hand, an impact point off the
+            head, a tempo too fast for one hand, or a path out of reach.
+    """
+    if params is not None and values:
+        raise UserError("perform: give either a PerformerParams or keyword parameters, not both")
+    return perform_designs([design(character, drum, params or PerformerParams(**values))])[0]

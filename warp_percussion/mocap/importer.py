@@ -21,7 +21,7 @@ from ..bodies.drum import Drum, load_drum
 from ..bodies.reference import IntendedStrikes, Reference
 from ..core.enums import CaptureFormat
 from ..core.errors import UserError
-from ..gestures.ik import solve_ik_path
+from ..gestures.ik import IKSettings, solve_ik_path
 from .alignment import AlignmentReport, align_capture
 from .cleaning import MocapWarning, smooth_preserving_impacts
 from .formats import RigidBodyCapture, read_bvh, read_c3d, read_csv
@@ -187,7 +187,7 @@ def import_mocap_report(
         strike_options=strike_options, source=source,
     )
     world_tips = report.apply(tips)
-    ik = solve_ik_path(character, world_tips, iterations=ik_iterations, max_tip_error=None)
+    ik = solve_ik_path(character, world_tips, settings=IKSettings(first_iterations=ik_iterations), max_tip_error=None)
     worst = float(ik.tip_error.max())
     if worst > IK_TOLERANCE:
         frame, hand = np.unravel_index(int(np.argmax(ik.tip_error)), ik.tip_error.shape)

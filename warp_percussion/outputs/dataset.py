@@ -29,6 +29,7 @@ import io
 import json
 import logging
 import shutil
+import time
 import zipfile
 from importlib import metadata
 from pathlib import Path
@@ -42,6 +43,7 @@ from ..pipeline.build import batch_groups, scenario_character, scenario_drum, sc
 from ..pipeline.run import METRIC_UNITS, memory_estimate, run_scenarios
 from ..pipeline.scenario import field_unit
 from ..pipeline.sweep import Sweep
+from ..sim.simulator import SimOptions
 from ..sim.strikes import STRIKE_COLUMNS, STRIKE_UNITS
 from .audiofiles import SIGNAL_UNITS, run_strike_clips
 
@@ -51,6 +53,8 @@ FORMAT = "warp-percussion-dataset"
 FORMAT_VERSION = 2
 """2: one subfolder per table (1: every shard's files side by side)."""
 MANIFEST = "manifest.json"
+STAGE_COUNT = 3
+"""Stages in which the progress of a batch of variants is reported: references built, simulated, written."""
 CPU_BATCH_BYTES = 256 * 2**20
 """Host memory one CPU batch's recording may take [bytes]; sizes the default batch."""
 CUDA_BATCH_BYTES = 2 * 2**30
@@ -157,6 +161,7 @@ def run_sweep(
     device: str | None = None,
     progress=None,
     memory_limit: int | None = None,
+    stages=None,
 ) -> dict:
     """Run every variant of ``sweep`` and write the dataset folder ``out_dir``.
 
@@ -168,10 +173,15 @@ def run_sweep(
         executor: ``"local"`` (this process) or ``"ray"`` (one task per shard on a Ray cluster).
         address: Ray cluster address (default: ``RAY_ADDRESS`` or a new local instance).
         device: Warp device (default: the scenario's ``sim.device``; Ray workers with a GPU use it).
-        progress: Optional callback, ``progress(variants_done)`` after each shard (and once at the
-            start with the variants already done by an earlier run).
+        progress: Optional callback ``progress(variants)``: once at the start with the variants
+            already done by an earlier run, then as each batch of variants gets its references
+            built, simulated and written, a third of the batch's variants each (Ray: all after
+            the shard is written); the amounts are fractional.
         memory_limit: Refuse a sweep whose shards (or expansion) would need more memory [bytes]
             (see :func:`sweep_memory_estimate`); None: no limit.
+        stages: Optional callback ``stages(name, seconds)`` of the local executor's stages (see
+            :func:`~warp_percussion.pipeline.run.run_scenarios`, plus ``"writing"``: serialising
+            and writing the shard files).
 
     Returns:
         A summary: ``variant_count``, ``shard_count``, ``shards_run``, ``shards_skipped``,
@@ -195,17 +205,17 @@ def run_sweep(
         raise UserError(f"--out {str(out)!r}: cannot create the dataset folder: {exc.strerror}") from None
     with exclusive_lock(out, "sweep"):
         try:
-            return _run_locked(sweep, out, batch_size, resume, executor, address, device, progress, memory_limit)
+            return _run_locked(sweep, out, batch_size, resume, executor, address, device, progress, memory_limit,
+                               stages)
         except BaseException:
             if created and not any((out / MARKERS).glob("*.done")):
                 shutil.rmtree(out, ignore_errors=True)  # nothing came of it: leave no folder behind
             raise
 
 
-def _run_locked(sweep, out: Path, batch_size, resume, executor, address, device, progress, memory_limit) -> dict:
+def _run_locked(sweep, out: Path, batch_size, resume, executor, address, device, progress, memory_limit,
+                stages) -> dict:
     """:func:`run_sweep` once the folder is locked."""
-    import time
-
     local_device = device or sweep.base["sim.device"]
     old_manifest = _resumable_manifest(out) if resume else None
     if not resume and any(p.name != LOCK_NAME for p in out.iterdir()):
@@ -241,15 +251,18 @@ def _run_locked(sweep, out: Path, batch_size, resume, executor, address, device,
     start = time.perf_counter()
     strike_count = 0
     if executor == "local":
-        results = (build_shard(sweep, k, batch_size, local_device) for k in todo)
+        results = (build_shard(sweep, k, batch_size, local_device, progress=progress, stages=stages) for k in todo)
     else:
         results = _ray_shards(sweep, todo, batch_size, address, device)
     for k, files in results:
+        written = time.perf_counter()
         _write_shard(out, k, files)
         strike_count += files.pop("_strike_count")
+        if stages:
+            stages("writing", time.perf_counter() - written)
         if progress:
             lo, hi = shards[k]["variants"]
-            progress(hi - lo)
+            progress((hi - lo) / STAGE_COUNT if executor == "local" else hi - lo)
     return {"variant_count": sweep.variant_count, "shard_count": len(shards), "shards_run": len(todo),
             "shards_skipped": len(shards) - len(todo), "shards_repaired": repaired, "strike_count": strike_count,
             "wall_time_s": time.perf_counter() - start, "out_dir": str(out), "batch_size": batch_size}
@@ -393,22 +406,25 @@ def _write_shard(out: Path, index: int, files: dict) -> None:
     atomic_write(out / names["shard"], lambda f: f.write(marker))
 
 
-def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple[int, dict]:
+def build_shard(sweep: Sweep, index: int, batch_size: int, device: str, *, progress=None,
+                stages=None) -> tuple[int, dict]:
     """Run shard ``index`` and serialise it: ``(index, {kind: bytes, "_strike_count": n})``.
 
-    Variants that can share a kernel (:func:`warp_percussion.pipeline.run.batch_groups`) run as one batch
-    each; the tables come out ordered by variant index.
+    Variants that can share a kernel (:func:`warp_percussion.pipeline.build.batch_groups`) run as one
+    batch each; the tables come out ordered by variant index. ``progress`` and ``stages``: see
+    :func:`run_sweep` (this reports the references and the simulation of each batch).
     """
     import pandas as pd
 
-
     lo, hi = index * batch_size, min((index + 1) * batch_size, sweep.variant_count)
     params = [sweep.variant(i) for i in range(lo, hi)]
-    scenarios = [sweep.base.with_overrides(p) for p in params]
+    scenarios = sweep.scenarios(lo, hi, params)
     outputs = sweep.base["outputs"]
     strikes, forces, variants, trajectories, clips = [], [], [], [], []
     for members in batch_groups(scenarios):
-        result = run_scenarios([scenarios[i] for i in members], device=device)
+        batch = [scenarios[i] for i in members]
+        on_steps, on_stage = _batch_reports(batch, progress, stages)
+        result = run_scenarios(batch, device=device, progress=on_steps, stages=on_stage)
         global_index = np.asarray(members, np.int64) + lo
         table = result.strikes.copy()
         local_variant = table["variant"].to_numpy()
@@ -426,6 +442,7 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple
             trajectories.append((global_index, _downsample(result, outputs["trajectory_rate"])))
         if outputs["strike_audio"]:
             clips.append(run_strike_clips(result))
+    serialising = time.perf_counter()
     variants_table = pd.concat(variants, ignore_index=True)
     order = np.argsort(variants_table["variant"].to_numpy(), kind="stable")
     files = {"variants": _parquet_bytes(_typed(variants_table.iloc[order], sweep), sweep)}
@@ -440,7 +457,27 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str) -> tuple
     if outputs["strike_audio"]:
         files["audio"] = _npy_bytes(_pad_concat(clips)[strike_order])
     files["_strike_count"] = len(strike_table)
+    if stages:
+        stages("writing", time.perf_counter() - serialising)
     return index, files
+
+
+def _batch_reports(batch: list, progress, stages):
+    """``run_scenarios``'s ``progress`` and ``stages`` callbacks for one batch: stages passed on, and
+    a third of the batch's variants reported when its references are built, a third over its steps."""
+    steps = SimOptions(dt=batch[0]["sim.dt"], duration=batch[0]["sim.duration"]).step_count
+
+    def on_stage(name, seconds):
+        if stages:
+            stages(name, seconds)
+        if progress and name == "references":
+            progress(len(batch) / STAGE_COUNT)
+
+    def on_steps(variant_steps):
+        if variant_steps:
+            progress(variant_steps / steps / STAGE_COUNT)
+
+    return (on_steps if progress else None), on_stage
 
 
 def _pad_concat(parts: list[np.ndarray]) -> np.ndarray:

@@ -4,6 +4,7 @@ built once per distinct value, and the batches of variants that can share one si
 from __future__ import annotations
 
 import json
+from dataclasses import fields
 
 import numpy as np
 
@@ -12,8 +13,8 @@ from ..bodies.drum import Drum, load_drum
 from ..bodies.membrane import TUNING_KEYS, Membrane, drum_membrane
 from ..bodies.reference import Reference, load_reference
 from ..core.errors import UserError
-from ..gestures.editing import Edit, edit_reference
-from ..gestures.performer import PerformerParams, perform
+from ..gestures.editing import Edit, EditedGesture, design_edit, solve_edits
+from ..gestures.performer import Design, PerformerParams, design, perform_designs
 from ..gestures.stroke import smooth_stroke
 from ..mocap.importer import import_mocap
 from .scenario import Scenario
@@ -63,21 +64,44 @@ def scenario_reference(scenario: Scenario, character: Character, drum: Drum | No
 
     ``drum``: the scenario's drum, when the caller has built it already."""
     drum = drum or scenario_drum(scenario)
-    r = scenario["reference"]
-    duration = scenario["sim.duration"]
-    if r["kind"] == "file":
-        if not r["file"]:
-            raise UserError(f"{scenario.source}: 'reference.file' is required when reference.kind = \"file\"")
-        ref = load_reference(scenario.base_dir / r["file"])
-    elif r["kind"] == "mocap":
-        ref = scenario_mocap_reference(scenario, character, drum)
-    elif r["kind"] == "performer":
-        ref = scenario_performer_reference(scenario, character, drum)
-    else:
-        ref = smooth_stroke(character, rate=r["rate"], duration=r["duration"] or duration, period=r["period"])
-    ref = scenario_edited_reference(scenario, ref, character, drum)
-    ref.validate(dof_count=character.dof_count, duration=duration, source=f"{scenario.source}: reference")
-    return ref
+    return scenario_references([scenario], [character], [drum])[0]
+
+
+def scenario_references(scenarios: list[Scenario], characters: list[Character], drums: list[Drum]) -> list[Reference]:
+    """The reference of each scenario (with its character and drum), checked against the character and
+    the run's length; the synthetic performers' joint angles are solved together, one batched IK
+    per joint tree."""
+    references: list[Reference | None] = [None] * len(scenarios)
+    designs: dict[tuple, list[tuple[int, Design]]] = {}
+    for k, (scenario, character, drum) in enumerate(zip(scenarios, characters, drums)):
+        r = scenario["reference"]
+        if r["kind"] == "file":
+            if not r["file"]:
+                raise UserError(f"{scenario.source}: 'reference.file' is required when reference.kind = \"file\"")
+            references[k] = load_reference(scenario.base_dir / r["file"])
+        elif r["kind"] == "mocap":
+            references[k] = scenario_mocap_reference(scenario, character, drum)
+        elif r["kind"] == "performer":
+            d = scenario_performer_design(scenario, character, drum)
+            designs.setdefault(d.character.topology, []).append((k, d))
+        else:
+            references[k] = smooth_stroke(character, rate=r["rate"], duration=r["duration"] or scenario["sim.duration"],
+                                          period=r["period"])
+    for group in designs.values():
+        solved = perform_designs([d for _, d in group],
+                                 labels=[f"{scenarios[k].source}: [performer]: performer" for k, _ in group])
+        for (k, _), reference in zip(group, solved):
+            references[k] = reference
+    edited = [(k, scenario_edited_gesture(s, references[k], c, d))
+              for k, (s, c, d) in enumerate(zip(scenarios, characters, drums))]
+    edited = [(k, gesture) for k, gesture in edited if gesture is not None]
+    solved = solve_edits([g for _, g in edited], labels=[f"{scenarios[k].source}: [edit]: edit" for k, _ in edited])
+    for (k, _), reference in zip(edited, solved):
+        references[k] = reference
+    for scenario, character, reference in zip(scenarios, characters, references):
+        reference.validate(dof_count=character.dof_count, duration=scenario["sim.duration"],
+                           source=f"{scenario.source}: reference")
+    return references
 
 
 def scenario_performer(scenario: Scenario, character: Character) -> Character:
@@ -91,39 +115,38 @@ def scenario_performer(scenario: Scenario, character: Character) -> Character:
                           **params)
 
 
-def scenario_performer_reference(scenario: Scenario, character: Character, drum: Drum) -> Reference:
-    """The synthetic performer's reference of the scenario's ``[performer]`` section, as long as the
-    reference (``reference.duration``, default ``sim.duration``); jitter seeded by ``seed``."""
-
+def scenario_performer_design(scenario: Scenario, character: Character, drum: Drum) -> Design:
+    """The synthetic performance of the scenario's ``[performer]`` section, designed (joint angles not
+    yet solved), as long as the reference (``reference.duration``, default ``sim.duration``); jitter
+    seeded by ``seed``."""
     p = scenario["performer"]
     values = {k: p[k] for k in ("articulation", "dynamics", "tempo", "subdivision", "strokes", "lead_in",
                                 "location", "x", "y", "accents", "jitter", "scatter", "pattern", "grip")}
     try:
         params = PerformerParams(**values, seed=scenario["seed"] + p["seed_offset"], rate=scenario["reference.rate"],
                                  duration=scenario["reference.duration"] or scenario["sim.duration"])
-        return perform(scenario_performer(scenario, character), drum, params)
+        return design(scenario_performer(scenario, character), drum, params)
     except UserError as exc:
         raise UserError(f"{scenario.source}: [performer]: {exc}") from None
 
 
-def scenario_edited_reference(scenario: Scenario, reference: Reference, character: Character, drum: Drum) -> Reference:
-    """``reference`` with the scenario's ``[edit]`` applied (unchanged when the edit is the identity).
+def scenario_edited_gesture(scenario: Scenario, reference: Reference, character: Character,
+                            drum: Drum) -> EditedGesture | None:
+    """``reference`` with the scenario's ``[edit]`` applied, joint angles not yet solved
+    (:func:`~warp_percussion.gestures.editing.solve_edits`); None when the edit is the identity.
 
-    The edited joint angles are solved for the performer (``reference.kind = "performer"`` without
-    ``edit.retarget``) or else for the simulated ``character``.
+    The edited joint angles are to be solved for the performer (``reference.kind = "performer"``
+    without ``edit.retarget``) or else for the simulated ``character``.
     """
-    from dataclasses import fields
-
-
     e = scenario["edit"]
     try:
         edit = Edit(**{f.name: e[f.name] for f in fields(Edit)})
         if edit == Edit() and not e["retarget"]:
-            return reference
+            return None
         player = character
         if scenario["reference.kind"] == "performer" and not e["retarget"]:
             player = scenario_performer(scenario, character)
-        return edit_reference(reference, drum, player, edit)
+        return design_edit(reference, drum, player, edit)
     except UserError as exc:
         raise UserError(f"{scenario.source}: [edit]: {exc}") from None
 
@@ -180,15 +203,18 @@ def build_variants(scenarios: list[Scenario], *, with_references: bool = True, w
                        lambda s=s: scenario_character(s)) for s in scenarios]
     drums = [once(["drum", s["drum"]], lambda s=s: scenario_drum(s)) for s in scenarios] if with_drums else []
     references: list[Reference] = []
-    index: dict[str, int] = {}
     reference_index = np.zeros(len(scenarios), dtype=np.int32)
     if with_references:
-        for v, (s, character, drum) in enumerate(zip(scenarios, characters, drums)):
+        index: dict[str, int] = {}  # reference key -> reference
+        firsts: list[int] = []  # the first variant of each reference
+        for v, s in enumerate(scenarios):
             key = _reference_key(s)
             if key not in index:
-                index[key] = len(references)
-                references.append(scenario_reference(s, character, drum))
+                index[key] = len(firsts)
+                firsts.append(v)
             reference_index[v] = index[key]
+        references = scenario_references([scenarios[v] for v in firsts], [characters[v] for v in firsts],
+                                         [drums[v] for v in firsts])
     return characters, drums, references, reference_index
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -120,9 +121,12 @@ class RunResult:
 
 
 def tracking_metrics(trajectories: dict[str, np.ndarray], actuated: np.ndarray, diverged: np.ndarray) -> dict:
-    """Per-variant tracking errors of a recording (see :class:`RunResult`)."""
-    tip_error = np.linalg.norm(trajectories["tip"] - trajectories["tip_ref"], axis=-1)  # (V, T, H)
-    joint_error = (trajectories["q"] - trajectories["q_ref"])[..., actuated]
+    """Per-variant tracking errors of a recording (see :class:`RunResult`), in float64."""
+    def wide(key):
+        return np.asarray(trajectories[key], dtype=np.float64)
+
+    tip_error = np.linalg.norm(wide("tip") - wide("tip_ref"), axis=-1)  # (V, T, H)
+    joint_error = (wide("q") - wide("q_ref"))[..., actuated]
     return {
         "tip_rms_error": np.sqrt(np.mean(tip_error**2, axis=(1, 2))),
         "tip_max_error": tip_error.max(axis=(1, 2)),
@@ -131,7 +135,7 @@ def tracking_metrics(trajectories: dict[str, np.ndarray], actuated: np.ndarray, 
     }
 
 
-def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> RunResult:
+def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None, stages=None) -> RunResult:
     """Run one variant per scenario, all in one batch.
 
     Each scenario brings its own character, drum, reference (at any capture rate) and control
@@ -144,7 +148,11 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
         device: Warp device; default: the first scenario's ``sim.device``.
         progress: Optional callback: ``progress(0)`` when stepping starts, then
             ``progress(variant_steps)`` after each chunk.
+        stages: Optional callback ``stages(name, seconds)`` as each stage ends: ``"references"``
+            (characters, drums, references), ``"model"``, ``"simulation"``, ``"results"`` (strike
+            tables, metrics).
     """
+    clock = _StageClock(stages)
     if not scenarios:
         raise UserError("run_scenarios needs at least one scenario")
     base = scenarios[0]
@@ -156,6 +164,7 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
                     "variants of one batch must share it (run them as separate batches)"
                 )
     characters, drums, references, reference_index = build_variants(scenarios)
+    clock.done("references")
     sim = base["sim"]
     intended = max((int(np.bincount(r.strikes.hand, minlength=1).max()) if r.strikes.count else 0)
                    for r in references)
@@ -170,7 +179,7 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
     membranes = ([scenario_membrane(s, d) for s, d in zip(scenarios, drums)]
                  if base["drum.membrane_coupling"] else None)
     out = simulate(characters, references, reference_index, options, drums=drums, control=control,
-                   membranes=membranes, device=device or sim["device"], progress=progress)
+                   membranes=membranes, device=device or sim["device"], progress=progress, clock=clock)
     rec = out.recording
     trajectories = {"time": out.time, **{k: rec[k] for k in TRAJECTORY_KEYS if k in rec}}
     metrics = tracking_metrics(trajectories, characters[0].actuated, out.diverged)
@@ -178,6 +187,7 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
     table = match_strikes(table, references, reference_index, drums)
     metrics.update(_strike_metrics(table, references, reference_index, out))
     metrics["stick_collisions"] = _stick_collision_count(trajectories, characters)
+    clock.done("results")
     return RunResult(
         trajectories=trajectories,
         metrics=metrics,
@@ -194,6 +204,20 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None) -> R
               "force_rate": options.force_rate, "contact_substeps": options.contact_substeps,
               "membrane_coupling": bool(base["drum.membrane_coupling"])},
     )
+
+
+class _StageClock:
+    """Reports ``stages(name, seconds)`` for each stage of a run as it ends (nothing without ``stages``)."""
+
+    def __init__(self, stages):
+        self.stages = stages
+        self.last = time.perf_counter()
+
+    def done(self, name: str) -> None:
+        now = time.perf_counter()
+        if self.stages:
+            self.stages(name, now - self.last)
+        self.last = now
 
 
 def _stick_collision_count(trajectories: dict, characters: list[Character]) -> np.ndarray:
@@ -216,11 +240,12 @@ def _strike_metrics(table, references, reference_index, out: SimOutput) -> dict:
     matched = table[table["intended"] >= 0]
     matched_counts = np.bincount(matched["variant"].to_numpy(), minlength=v) if len(matched) else np.zeros(v, int)
     intended = np.array([references[k].strikes.count for k in reference_index])
-    time_rms = np.full(v, np.nan)
-    position_rms = np.full(v, np.nan)
-    for variant, group in matched.groupby("variant"):
-        time_rms[variant] = np.sqrt(np.mean(group["time_error"].to_numpy() ** 2))
-        position_rms[variant] = np.sqrt(np.mean(group["position_error"].to_numpy() ** 2))
+    def rms(column):  # per variant over its matched strikes, NaN without any
+        squares = np.bincount(matched["variant"].to_numpy(), matched[column].to_numpy() ** 2, minlength=v)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(matched_counts > 0, np.sqrt(squares / matched_counts), np.nan)
+
+    time_rms, position_rms = rms("time_error"), rms("position_error")
     return {
         "strike_count": counts,
         "strike_overflow": out.event_overflow,
@@ -242,14 +267,17 @@ def simulate(
     membranes: list[Membrane] | None = None,
     device=None,
     progress=None,
+    clock: _StageClock | None = None,
 ) -> SimOutput:
     """Run a batch: one character and drum per variant, each tracking ``references[reference_index[v]]``.
 
     ``drums`` default to none within reach (no contact). ``control`` holds the per-variant (or
-    scalar) IK and feed-forward settings of :func:`~warp_percussion.sim.types.build_model`. ``membranes`` (one per variant) switch on the
-    two-way coupling of the contact with the drum heads' membranes.
+    scalar) IK and feed-forward settings of :func:`~warp_percussion.sim.io.build_model`. ``membranes`` (one per variant) switch on the
+    two-way coupling of the contact with the drum heads' membranes. ``clock`` times the
+    ``"model"`` and ``"simulation"`` stages.
     """
     control = control or {}
+    clock = clock or _StageClock(None)
     with wp.ScopedDevice(device):
         model = build_model(characters, drums, **control)
         bank = build_reference_bank(references, reference_index)
@@ -258,7 +286,10 @@ def simulate(
         if membranes is not None:
             head = membrane_model(membranes, variant_count=len(reference_index),
                                   time_step=(options.dt, options.dt / options.contact_substeps))
-        return Simulator(model, bank, options, q0, head=head).run(progress=progress)
+        clock.done("model")
+        out = Simulator(model, bank, options, q0, head=head).run(progress=progress)
+        clock.done("simulation")
+        return out
 
 
 STRIKES_PER_SECOND = 20.0

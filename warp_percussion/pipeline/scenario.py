@@ -12,7 +12,7 @@ import copy
 import difflib
 import math
 import re
-from dataclasses import dataclass, field, is_dataclass, make_dataclass
+from dataclasses import dataclass, field, is_dataclass, make_dataclass, replace
 from dataclasses import fields as dataclass_fields
 from functools import cached_property
 from importlib import resources
@@ -49,34 +49,38 @@ class Field:
     path: bool = False
     """A file name relative to the scenario file; it must exist."""
 
-    def check(self, value, where: str):
+    def check(self, value, where):
+        """``value`` checked (and a number made a float); ``where``: the key's name in error
+        messages, or a function giving it (called only on an error)."""
+
+        def fail(text: str):
+            return UserError(f"{where() if callable(where) else where}: {text}")
+
         if value is None and self.nullable:
             return None
         if self.list_of_numbers and isinstance(value, list):
             if not all(_is_number(x) for x in value):
-                raise UserError(f"{where}: expected a number or a list of numbers, found {value!r}")
+                raise fail(f"expected a number or a list of numbers, found {value!r}")
             return [self.check(float(x), where) for x in value]
         if float in self.kind and _is_number(value):
             value = float(value)
         elif not isinstance(value, self.kind) or (isinstance(value, bool) and bool not in self.kind):
-            raise UserError(f"{where}: expected {self.describe()}, found {type(value).__name__} {value!r}")
+            raise fail(f"expected {self.describe()}, found {type(value).__name__} {value!r}")
         if isinstance(value, float) and not math.isfinite(value):
-            raise UserError(f"{where}: expected a finite number, found {value!r}")
+            raise fail(f"expected a finite number, found {value!r}")
         if isinstance(value, int) and not isinstance(value, bool) and not -2**63 <= value < 2**63:
-            raise UserError(f"{where}: expected an integer that fits 64 bits, found {value!r}")
+            raise fail(f"expected an integer that fits 64 bits, found {value!r}")
         for bound, ok, text in (
             (self.gt, lambda b: value > b, "> {}"),
             (self.ge, lambda b: value >= b, ">= {}"),
             (self.le, lambda b: value <= b, "<= {}"),
         ):
             if bound is not None and not ok(bound):
-                raise UserError(f"{where}: expected a value {text.format(bound)}, found {value!r}")
+                raise fail(f"expected a value {text.format(bound)}, found {value!r}")
         if self.choices is not None and value not in self.choices:
             hint = difflib.get_close_matches(str(value), [str(c) for c in self.choices], n=1)
-            raise UserError(
-                f"{where}: expected one of {list(self.choices)}, found {value!r}"
-                + (f" (did you mean {hint[0]!r}?)" if hint else "")
-            )
+            raise fail(f"expected one of {list(self.choices)}, found {value!r}"
+                       + (f" (did you mean {hint[0]!r}?)" if hint else ""))
         return value
 
     def describe(self) -> str:
@@ -345,7 +349,7 @@ def _validate(data: dict, schema: dict, where, prefix: str = "") -> dict:
                 raise UserError(f"{where(path)}: expected a table, found {type(value).__name__} {value!r}")
             out[key] = _validate(value, spec, where, path + ".")
         else:
-            out[key] = spec.check(value, where(path))
+            out[key] = spec.check(value, lambda path=path: where(path))  # the key is found in the text only on an error
     return {**_defaults(schema), **out}
 
 
@@ -485,6 +489,20 @@ class Scenario:
     def with_overrides(self, overrides: dict) -> Scenario:
         """A copy with ``{"key.path": value}`` applied and validated again (the file is not re-read)."""
         return _overridden(copy.deepcopy(self.data), list(overrides.items()), self.source, self.text, self.base_dir)
+
+    def with_checked_values(self, values: dict) -> Scenario:
+        """A copy with ``{"key.path": value}`` set as given, not validated again: for values already
+        checked against their :class:`Field` (a sweep checks its axes once). The sections a value
+        does not touch are shared with this scenario (treat a scenario's data as read-only)."""
+        data = dict(self.data)
+        for key, value in values.items():
+            *tables, last = key.split(".")
+            node = data
+            for part in tables:
+                node[part] = dict(node[part])
+                node = node[part]
+            node[last] = value
+        return replace(self, data=data)
 
     @property
     def name(self) -> str:

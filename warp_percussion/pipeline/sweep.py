@@ -150,7 +150,36 @@ class Sweep:
 
     def scenario(self, index: int) -> Scenario:
         """The validated scenario of variant ``index``."""
-        return self.base.with_overrides(self.variant(index))
+        return self.scenarios(index, index + 1)[0]
+
+    def scenarios(self, start: int, stop: int, variants: list[dict] | None = None) -> list[Scenario]:
+        """The validated scenarios of variants ``start`` to ``stop`` (``variants``: their overrides, if
+        already drawn). The base was validated once; each axis's values are checked here together by
+        the axis's own rule, so a variant is not validated again as a whole."""
+        variants = variants if variants is not None else [self.variant(i) for i in range(start, stop)]
+        for axis in self.axes:
+            _check_axis_values(self, axis, [v[axis.path] for v in variants], start)
+        return [self.base.with_checked_values(v) for v in variants]
+
+
+def _check_axis_values(sweep: Sweep, axis: Axis, values: list, start: int) -> None:
+    """Check the values one axis takes in variants ``start``, ``start + 1``, ... by its field's rule:
+    each distinct value of a discrete axis, the extremes of a range (the rules are bounds, so the
+    values between pass too); an error names the sweep file, the axis and the first bad variant."""
+    field_, rest = lookup_field(axis.path)
+    if rest:  # a preset's own parameter: checked by building the preset (_check_params)
+        return
+    if axis.values is None:
+        numbers = np.asarray(values, dtype=np.float64)
+        bad = np.flatnonzero(~np.isfinite(numbers))
+        candidates = [int(bad[0])] if bad.size else [int(numbers.argmin()), int(numbers.argmax())]
+    else:
+        candidates = list({repr(v): k for k, v in reversed(list(enumerate(values)))}.values())
+    for k in sorted(candidates):
+        where = f"{sweep.source}: 'axes.{axis.path}': variant {start + k}"
+        field_.check(values[k], where)
+        if field_.path and not (sweep.base.base_dir / values[k]).is_file():
+            raise UserError(f"{where}: expected an existing file, found {values[k]!r}")
 
 
 def variant_seed(sweep_seed: int, index: int) -> int:

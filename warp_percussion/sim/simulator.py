@@ -111,7 +111,7 @@ class SimOutput:
     """Seconds spent stepping."""
 
 
-def _shards(variant_count: int, thread_count: int) -> list[tuple[int, int]]:
+def thread_shards(variant_count: int, thread_count: int) -> list[tuple[int, int]]:
     """Contiguous ``(offset, count)`` shards of nearly equal size."""
     thread_count = max(1, min(thread_count, variant_count))
     bounds = np.linspace(0, variant_count, thread_count + 1).round().astype(int)
@@ -249,7 +249,7 @@ class Simulator:
                 progress(v * self.options.step_count)
         else:
             threads = self.options.thread_count or os.cpu_count() or 1
-            shards = _shards(v, threads)
+            shards = thread_shards(v, threads)
 
             def run_shard(shard):
                 offset, count = shard

@@ -213,7 +213,8 @@ class Recording:
         )
 
     def numpy(self) -> dict[str, np.ndarray]:
-        """Host copies, float64, keyed by field name."""
-        return {name: getattr(self, name).numpy().astype(np.float64) for name in self.__dataclass_fields__}
+        """Host arrays in float32 as recorded, keyed by field name: on the CPU views of the recording
+        (no copy: the next run of the same simulator overwrites them), from a GPU copies."""
+        return {name: getattr(self, name).numpy() for name in self.__dataclass_fields__}
 
 
