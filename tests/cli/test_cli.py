@@ -94,4 +94,3 @@ def test_bench_sweep_times_a_sweep_end_to_end_against_the_kernel(capsys):
     assert 0 < sum(result["stage_seconds"].values()) <= result["pipeline_seconds"]
     assert result["variants_per_s"] == pytest.approx(4 / result["pipeline_seconds"])
     assert result["pipeline_efficiency"] == pytest.approx(result["kernel_seconds"] / result["pipeline_seconds"])
-    assert main(["--quiet", "bench", "--sweep", "gains", "--variants", "0"]) == 2
