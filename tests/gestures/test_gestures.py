@@ -1,5 +1,5 @@
-"""The drum and the gestures, simulated: strikes of the bundled scenarios, dynamics, impact locations,
-Cartesian edits, and the paper's comparison of joint (ID) and hybrid (IK + ID) tracking.
+"""The drum and the gestures, simulated: dynamics, impact locations and Cartesian edits (the paper's
+comparison of joint and hybrid tracking is pinned in tests/outputs/test_claim.py).
 
 Every run here plays the synthetic performer's gesture physically; the assertions are on the strike
 events the step kernel detected, matched to the reference's intended strikes.
@@ -8,9 +8,8 @@ events the step kernel detected, matched to the reference's intended strikes.
 import numpy as np
 import pytest
 
-from warp_percussion.outputs.report import compare_modes, format_table, write_report
 from warp_percussion.pipeline.run import run_scenario, run_scenarios
-from warp_percussion.pipeline.scenario import bundled_scenarios, load_scenario
+from warp_percussion.pipeline.scenario import load_scenario
 
 STRIKE_TIME_TOLERANCE = 0.020
 """Largest |onset − intended time| [s] of a strike (the issue's 20 ms)."""
@@ -20,12 +19,6 @@ DYNAMICS = ("pp", "p", "mp", "mf", "f", "ff")
 LOCATIONS = ("center", "normal", "rim")
 IMPACT = (0.05, -0.04)
 TEMPO_SCALE = 1.25
-
-
-@pytest.fixture(scope="module")
-def comparison():
-    """french-legato in both modes, and with a character 15 % smaller than the performer."""
-    return compare_modes(load_scenario("french-legato"), size_factors=(0.85,))
 
 
 @pytest.fixture(scope="module")
@@ -43,60 +36,6 @@ def gestures():
 def _variant(result, cases, **case):
     v = cases.index(case)
     return v, result.strikes[result.strikes["variant"] == v]
-
-
-def assert_each_intended_strike_struck_once(result):
-    for v in range(result.variant_count):
-        intended = result.references[result.reference_index[v]].strikes
-        rows = result.strikes[result.strikes["variant"] == v]
-        assert len(rows) == intended.count, f"variant {v}: {len(rows)} events for {intended.count} intended strikes"
-        assert sorted(rows["intended"]) == list(range(intended.count)), f"variant {v}: missed or doubled strikes"
-        assert np.abs(rows["time_error"]).max() <= STRIKE_TIME_TOLERANCE
-        assert (rows["hand"].to_numpy() == intended.hand[rows["intended"].to_numpy()]).all()
-
-
-def test_hybrid_tracks_the_tip_better_than_joint_with_the_same_springs(comparison, tmp_path):
-    """The paper's claim on french-legato: same ks, kd; the hybrid tip RMS error is lower; the report
-    table shows both modes and the figures are written."""
-    given = comparison.table[comparison.table["case"] == "as given"].set_index("mode")
-    assert given.loc["hybrid", "tip_rms_mm"] < given.loc["joint", "tip_rms_mm"]
-    assert given.loc["hybrid", "strike_position_rms_mm"] < given.loc["joint", "strike_position_rms_mm"]
-    runs = comparison.runs
-    for name in ("ks", "kd"):
-        np.testing.assert_array_equal(runs["joint"].characters[0].joint_values(name),
-                                      runs["hybrid"].characters[0].joint_values(name))
-    text = format_table(comparison.table)
-    assert "joint" in text and "hybrid" in text
-    paths = write_report(comparison, tmp_path)
-    names = {p.name for p in paths}
-    assert {"fig2_elbow_flexion.png", "fig3_tip_trajectories.png", "comparison.csv"} <= names
-    assert all(p.stat().st_size > 10_000 for p in paths if p.suffix == ".png")
-
-
-def test_a_differently_sized_character_strikes_where_intended_only_in_hybrid_mode(comparison):
-    """With the simulated character 15 % smaller than the performer, the performer's joint angles
-    miss the intended impact points; the hybrid mode still strikes every one of them, near the spot."""
-    sized = comparison.table[comparison.table["case"] != "as given"].set_index("mode")
-    hybrid, joint = sized.loc["hybrid"], sized.loc["joint"]
-    assert hybrid["strikes_matched"] == hybrid["strikes_intended"]
-    assert hybrid["strike_position_rms_mm"] < 10.0
-    joint_misses = joint["strikes_matched"] < joint["strikes_intended"]
-    assert joint_misses or joint["strike_position_rms_mm"] > 3 * hybrid["strike_position_rms_mm"]
-
-
-def test_every_intended_strike_of_the_bundled_scenarios_is_struck_once(comparison):
-    """No missed and no doubled strikes (chatter), each within 20 ms of its intended time, by the
-    intended hand, in both modes; bundled scenarios without intended strikes strike nothing."""
-    for mode in ("joint", "hybrid"):
-        assert_each_intended_strike_struck_once(comparison.runs[mode])
-    for name in sorted(bundled_scenarios()):
-        if name == "french-legato":
-            continue
-        result = run_scenario(name, overrides={"variants": 1})
-        if any(r.strikes.count for r in result.references):
-            assert_each_intended_strike_struck_once(result)
-        else:
-            assert len(result.strikes) == 0, f"{name}: strikes without an intended one"
 
 
 def test_dynamics_set_the_striking_speed_and_the_stick_leaves_the_head(gestures):

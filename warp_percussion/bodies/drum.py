@@ -21,6 +21,7 @@ import numpy as np
 
 from ..core.errors import UserError
 from ..core.units import INCH
+from ..kernels.contact import BELOW_HEAD
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,24 @@ class Drum:
     def head_coordinates(self, points) -> np.ndarray:
         """Head coordinates ``(x, y, height above the plane)`` [m] of world ``points``, shape (..., 3)."""
         return (np.asarray(points, dtype=np.float64) - self.center) @ self.frame().T
+
+    def gap(self, centres, tip_radius) -> tuple[np.ndarray, np.ndarray]:
+        """Distance [m] from tip spheres to the drum and the surface it is measured to, for tip
+        ``centres`` [m] shaped (..., 3) of radius ``tip_radius`` [m] (broadcast to (...)).
+
+        Returns ``(gap, on_rim)``: negative gaps are penetrations, ``on_rim`` marks those closer
+        to the rim than to the head. The host-side twin of the step kernel's
+        ``kernels.contact.drum_gap`` (same head disk, :data:`~warp_percussion.kernels.contact.BELOW_HEAD`
+        and rim torus), for checks before a run.
+        """
+        local = self.head_coordinates(centres)
+        tip_radius = np.broadcast_to(np.asarray(tip_radius, dtype=np.float64), local.shape[:-1])
+        rho = np.hypot(local[..., 0], local[..., 1])
+        on_head = (rho <= self.radius) & (local[..., 2] >= -BELOW_HEAD)
+        head = np.where(on_head, local[..., 2] - tip_radius, np.inf)
+        ring = self.radius + self.rim_radius
+        rim = np.hypot(rho - ring, local[..., 2] - self.rim_height) - self.rim_radius - tip_radius
+        return np.minimum(head, rim), rim < head
 
     def with_(self, **changes) -> Drum:
         return replace(self, **changes)

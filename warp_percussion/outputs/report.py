@@ -5,7 +5,9 @@ smaller and larger than the performer (the case the hybrid mode exists for: the 
 another body miss the intended impact points, the tip path does not). :func:`write_report` writes
 the figures (the paper's Fig. 2, elbow flexion of the hybrid IK against the reference; Fig. 3, the
 stick-tip paths of the reference and both runs; tip error over time; strike distributions) and the
-table of tip RMS error, strike timing error and strike position error per mode.
+table of tip RMS error, strike timing error and strike position error per mode, with the strikes
+matched, missed and extra and the diverged variants. Every run starts out of contact, both modes
+from the same posture (:func:`~warp_percussion.pipeline.run.start_postures`).
 """
 
 from __future__ import annotations
@@ -38,7 +40,9 @@ class Comparison:
         runs: ``{"joint": RunResult, "hybrid": RunResult}`` on the scenario as given.
         sized: The same for the size case (one variant per entry of ``size_factors``), or empty.
         size_factors: Stature of the simulated character over the performer's, per sized variant.
-        table: One row per (case, mode): tip RMS error, strike timing and position errors.
+        table: One row per (case, mode): tip RMS error, strike timing and position errors, strikes
+            matched, intended, missed and extra (events matching no intended strike), and the
+            number of diverged variants.
     """
 
     runs: dict[str, RunResult]
@@ -100,6 +104,7 @@ def _row(case: str, mode: str, result: RunResult, variants) -> dict:
         "strike_position_rms_mm": 1e3 * rms("position_error"),
         "strikes_matched": int(len(matched)),
         "strikes_intended": int(len(matched) + m["missed_strikes"][variants].sum()),  # missed = intended − matched
+        "strikes_missed": int(m["missed_strikes"][variants].sum()),
         "strikes_extra": int(m["extra_strikes"][variants].sum()),
         "diverged": int(np.asarray(m["diverged"])[variants].sum()),
     }
@@ -118,14 +123,16 @@ def comparison_table(runs: dict, sized: dict, factors):
 
 def format_table(table) -> str:
     """The comparison table as aligned text."""
-    lines = [f"{'case':28s}{'mode':>8s}{'tip RMS':>10s}{'timing RMS':>12s}{'position RMS':>14s}{'strikes':>10s}",
-             f"{'':28s}{'':>8s}{'[mm]':>10s}{'[ms]':>12s}{'[mm]':>14s}{'':>10s}"]
+    lines = [f"{'case':28s}{'mode':>8s}{'tip RMS':>10s}{'timing RMS':>12s}{'position RMS':>14s}{'matched':>10s}"
+             f"{'missed':>8s}{'extra':>7s}{'diverged':>10s}",
+             f"{'':28s}{'':>8s}{'[mm]':>10s}{'[ms]':>12s}{'[mm]':>14s}"]
     def number(value: float, width: int) -> str:
         return f"{'-':>{width}s}" if np.isnan(value) else f"{value:{width}.2f}"  # '-': no strike to measure
 
     for row in table.itertuples():
         lines.append(f"{row.case:28s}{row.mode:>8s}{number(row.tip_rms_mm, 10)}{number(row.strike_time_rms_ms, 12)}"
-                     f"{number(row.strike_position_rms_mm, 14)}{f'{row.strikes_matched}/{row.strikes_intended}':>10s}")
+                     f"{number(row.strike_position_rms_mm, 14)}{f'{row.strikes_matched}/{row.strikes_intended}':>10s}"
+                     f"{row.strikes_missed:>8d}{row.strikes_extra:>7d}{row.diverged:>10d}")
     return "\n".join(lines)
 
 

@@ -18,8 +18,10 @@ from ..bodies.reference import Reference
 from ..core.errors import UserError
 from ..core.files import atomic_write, json_default
 from ..core.memory import Estimate, audio_estimate, simulation_estimate
+from ..gestures.ik import solve_ik
 from ..sim.collisions import find_stick_collisions
 from ..sim.io import build_model, build_reference_bank
+from ..sim.kinematics import forward_kinematics
 from ..sim.simulator import SimOptions, SimOutput, Simulator
 from ..sim.strikes import match_strikes, strike_table
 from .build import SHARED_KEYS, build_variants, scenario_character, scenario_membrane
@@ -281,7 +283,7 @@ def simulate(
     with wp.ScopedDevice(device):
         model = build_model(characters, drums, **control)
         bank = build_reference_bank(references, reference_index)
-        q0 = np.stack([references[k].q[0] for k in reference_index])
+        q0 = start_postures(characters, references, reference_index, drums)
         head = None
         if membranes is not None:
             head = membrane_model(membranes, variant_count=len(reference_index),
@@ -314,6 +316,52 @@ def memory_estimate(scenario: Scenario, variants: int | None = None) -> Estimate
         estimate += audio_estimate(variants, sim["duration"] + scenario["audio.tail"], scenario["audio.sample_rate"],
                                    scenario["drum.modes"] or 200, "outputs.audio, audio.tail, audio.sample_rate")
     return estimate
+
+
+def start_postures(characters: list[Character], references: list[Reference], reference_index: np.ndarray,
+                   drums: list[Drum] | None) -> np.ndarray:
+    """Each variant's joint angles at t = 0 [rad], shape (variants, dof_count): no run starts in contact.
+
+    A variant starts at its reference's first frame, unless those angles put a stick inside the
+    drum's head or rim (a reference recorded on another body: a smaller character given the
+    performer's angles reaches lower). Then it starts from the posture solved for its own body
+    (:func:`~warp_percussion.gestures.ik.solve_ik`, from those angles) that puts each tip where the
+    reference's first frame has it, in both control modes alike.
+
+    Raises:
+        UserError: A variant whose solved posture still touches the drum, naming the variant, the
+            stick and the depth.
+    """
+    q0 = np.stack([references[k].q[0] for k in reference_index]).astype(np.float64)
+    if drums is None:
+        return q0
+    solved: dict[tuple[int, int, int], np.ndarray] = {}
+    for v, (character, drum) in enumerate(zip(characters, drums)):
+        key = (id(character), int(reference_index[v]), id(drum))
+        if key not in solved:
+            solved[key] = _clear_start(character, references[reference_index[v]], drum, v)
+        q0[v] = solved[key]
+    return q0
+
+
+def _clear_start(character: Character, reference: Reference, drum: Drum, variant: int) -> np.ndarray:
+    """The contact-free start of one (character, reference, drum) of :func:`start_postures`."""
+    radius = np.array([s.tip_radius for s in character.sticks])
+    q = np.asarray(reference.q[0], dtype=np.float64)
+    gap, _ = drum.gap(forward_kinematics(character, q).tip, radius)
+    if gap.min() >= 0.0:
+        return q
+    hand = int(np.argmin(gap))
+    log.info("variant %d: the reference's first posture puts stick %d %.1f mm inside the drum; starting from the "
+             "posture solved for this body", variant, hand, -1e3 * gap[hand])
+    q = solve_ik(character, reference.tip[:1], posture=q, q_init=q).q[0]
+    gap, on_rim = drum.gap(forward_kinematics(character, q).tip, radius)
+    if gap.min() < 0.0:
+        hand = int(np.argmin(gap))
+        raise UserError(f"variant {variant}: stick {hand} starts {-1e3 * gap[hand]:.1f} mm inside the drum's "
+                        f"{'rim' if on_rim[hand] else 'head'} and no contact-free start posture was found for its "
+                        "body; raise the reference's first tip position or move the drum")
+    return q
 
 
 def variant_scenarios(scenario: Scenario) -> list[Scenario]:
