@@ -1,45 +1,61 @@
-"""Every simulator kernel module compiles for CUDA (PTX for sm_90) even on a machine without a GPU.
+"""Every kernel of the package compiles for CUDA (NVRTC to PTX for sm_90), on a machine without a GPU.
 
-NVRTC takes about a minute per fully unrolled step module here, so the modules are compiled by
-one worker process per core.
+NVRTC's time grows with the unrolled size of a step kernel, not with what it covers, so the
+kernels are built for one small topology that emits every line of their source: two hands (the
+second hand's membrane load), passive grip fulcrums, and an actuated joint outside both hand
+chains (which tracks its reference angle even in hybrid mode). The hybrid, membrane-coupled step
+is the superset of the step kernel's code (the joint and uncoupled variants only drop static
+branches of it); the query kernels and the membrane module complete the set. Two worker processes
+compile them side by side (about 50 s of NVRTC on this 2-core machine, unloaded).
 """
 
-import os
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import warp as wp
 
-MODULES = ("step:hybrid:coupled", "step:joint", "step:hybrid", "queries:kinematics", "queries:dynamics", "ik:butt")
-"""The longest first (the two-way membrane coupled step takes ~2 min of NVRTC here)."""
+from warp_percussion.kernels.articulation import Topology
+
+COVERING_TOPOLOGY = Topology(
+    parents=(-1, 0, -1, 2, -1),
+    axes=((1, -1), (1, 1), (0, -1), (1, 1), (2, 1)),
+    actuated=(True, False, True, False, True),
+    stick_bodies=(1, 3),
+)
+"""Two one-joint arms holding their sticks through passive fulcrums, and one more actuated joint in
+neither hand's chain."""
+GROUPS = (("step",), ("forward_kinematics", "forward_dynamics", "modal"))
+"""What each worker compiles (the step kernel alone takes as long as the rest)."""
 
 
-def _compile(name: str) -> int:
-    """Compile one module to PTX in a fresh process; return how many .ptx files it wrote."""
-    from warp_percussion.kernels.ik import ik_path_kernel
+def _module(name: str):
+    from warp_percussion.kernels import modal
     from warp_percussion.kernels.queries import query_kernels
     from warp_percussion.kernels.step import step_kernel
 
-    import warp_percussion as wpc
+    if name == "step":
+        return step_kernel(COVERING_TOPOLOGY, "hybrid", coupled=True).module
+    if name == "modal":
+        return wp.get_module(modal.__name__)
+    kinematics, dynamics = query_kernels(COVERING_TOPOLOGY)
+    return (kinematics if name == "forward_kinematics" else dynamics).module
 
+
+def _compile(names: tuple[str, ...]) -> dict[str, int]:
+    """Compile the named modules to PTX in a fresh process; return how many .ptx files each wrote."""
     wp.config.quiet = True
-    topology = wpc.load_character().topology
-    kind, which, *options = name.split(":")
-    if kind == "step":
-        kernel = step_kernel(topology, which, coupled="coupled" in options)
-    elif kind == "ik":
-        kernel = ik_path_kernel(topology, butt_rows=1)  # the performer's: tips and the butt's height
-    else:
-        kernel = query_kernels(topology)[0 if which == "kinematics" else 1]
-    out = tempfile.mkdtemp()
-    wp.compile_aot_module(kernel.module, arch=90, use_ptx=True, module_dir=out)
-    return len(list(Path(out).rglob("*.ptx")))
+    written = {}
+    for name in names:
+        out = tempfile.mkdtemp()
+        wp.compile_aot_module(_module(name), arch=90, use_ptx=True, module_dir=out)
+        written[name] = len(list(Path(out).rglob("*.ptx")))
+    return written
 
 
-def test_simulator_kernel_modules_compile_to_ptx():
-    """NVRTC turns the step modules (both modes, and the membrane-coupled one), the query modules and
-    the path-IK module into PTX for arch 90."""
-    with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        written = dict(zip(MODULES, pool.map(_compile, MODULES)))
+def test_every_kernel_compiles_to_ptx():
+    """NVRTC turns the step kernel (every branch), both query kernels and the membrane kernels into PTX for arch 90."""
+    with ProcessPoolExecutor(max_workers=len(GROUPS)) as pool:
+        written = {k: v for part in pool.map(_compile, GROUPS) for k, v in part.items()}
+    assert sorted(written) == sorted(n for g in GROUPS for n in g)
     assert all(count >= 1 for count in written.values()), written

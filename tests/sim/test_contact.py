@@ -1,21 +1,29 @@
-"""Stick–drum contact and strike events against an independent 1-D Hunt–Crossley integration.
+"""Stick–drum contact and strike events against independent solutions.
 
 A rigid stick swings on a frictionless pivot (one passive DOF) into a vertical drum head. Near the
 bottom of the swing the tip moves along the head normal with speed ``v = l ω``; a contact that short
 sees the stick as a point mass ``m_eff = I_pivot / l²``, so duration, peak force and rebound speed
-must match ``m_eff ẍ = −k x^1.5 (1 + c ẋ)`` solved by scipy to high accuracy.
+must match ``m_eff ẍ = −k x^1.5 (1 + c ẋ)`` solved by scipy to high accuracy, and the strike's
+onset and end the pendulum ODE's contact interval.
+
+Through the whole arm (one hand and two), a strike obeys the same law with the tip's effective
+mass ``(nᵀ J M⁻¹ Jᵀ n)⁻¹`` computed by Pinocchio; on a tilted head an oblique strike slides or
+sticks within the Coulomb bound.
 """
 
 import numpy as np
 import pytest
+import warp as wp
 from scipy.integrate import solve_ivp
 
-from warp_percussion.bodies.character import GRAVITY, Character, Joint, Stick
+from warp_percussion.bodies.character import GRAVITY, Character, Joint, Stick, load_character
 from warp_percussion.bodies.drum import effective_stiffness, load_drum
 from warp_percussion.bodies.reference import Reference
 from warp_percussion.outputs.mjcf import character_to_mjcf
-from warp_percussion.pipeline.run import simulate
-from warp_percussion.sim.simulator import SimOptions
+from warp_percussion.pipeline.run import run_scenario, simulate
+from warp_percussion.sim.io import build_model, build_reference_bank
+from warp_percussion.sim.kinematics import forward_kinematics
+from warp_percussion.sim.simulator import SimOptions, Simulator
 from warp_percussion.sim.strikes import strike_table
 
 LENGTH = 0.3  # pivot to tip [m]
@@ -162,3 +170,208 @@ def test_exported_mjcf_has_the_drum_where_the_contact_is(device):
     # the rim is a ring of capsules at the hoop's circle
     rim = [model.geom(i) for i in range(model.ngeom) if model.geom(i).name.startswith("drum_rim_")]
     assert len(rim) > 8 and all(g.size[0] == pytest.approx(pressed.rim_radius) for g in rim)
+
+
+def pendulum_contact_interval(drum, time, q, qd):
+    """Start and end [s] of the next contact of the pendulum's ODE (gravity, the head's Hunt–Crossley
+    force through the lever ``L cos θ``) from the state ``q`` [rad], ``qd`` [rad/s] at ``time`` [s]."""
+    k = float(effective_stiffness(drum.head_stiffness, pendulum().sticks[0].tip_stiffness))
+    inertia, c = pivot_inertia(), drum.head_damping
+
+    def rhs(t, y):
+        depth, rate = LENGTH * np.sin(y[0]), LENGTH * np.cos(y[0]) * y[1]  # past the head plane (normal +x)
+        force = max(k * depth**1.5 * (1.0 + c * rate), 0.0) if depth > 0 else 0.0
+        return [y[1], (MASS * GRAVITY[2] * COM * np.sin(y[0]) - LENGTH * np.cos(y[0]) * force) / inertia]
+
+    def touch(t, y):
+        return y[0]
+
+    sol = solve_ivp(rhs, (time, time + 0.05), [q, qd], events=touch, rtol=1e-11, atol=1e-14, max_step=1e-6)
+    start, end = sol.t_events[0][:2]
+    return start, end
+
+
+def test_strike_onset_and_duration_are_the_odes_contact_interval_within_one_substep(device):
+    """The pendulum's strike opens and closes where the ODE's contact does (from the state 5 ms
+    before), each to within one contact sub-step (20 µs)."""
+    drum = vertical_head(0.2)
+    out, options = swing(drum)
+    first = strike_table(out, [drum])[0].iloc[0]
+    frame = int(first["time"] / options.dt) - 5  # recorded at 1 kHz: frame k is the state at k ms
+    start, end = pendulum_contact_interval(drum, frame * options.dt, out.recording["q"][0, frame, 0],
+                                           out.recording["qd"][0, frame, 0])
+    sub_step = options.dt / options.contact_substeps
+    assert abs(first["time"] - start) <= sub_step
+    assert abs(first["duration"] - (end - start)) <= sub_step
+
+
+def test_an_arms_strike_opens_and_closes_at_its_first_and_last_step_with_force():
+    """Every french-legato strike's onset is the first recorded step with a contact force and its
+    duration ends at the last (one sub-step per step, every step recorded)."""
+    result = run_scenario("french-legato", overrides={"variants": 1, "sim.duration": 1.0, "performer.strokes": 3,
+                                                       "sim.contact_substeps": 1, "sim.record_rate": 1000.0})
+    force = np.linalg.norm(result.trajectories["contact_force"][0, :, 0], axis=-1)
+    touching = np.flatnonzero(force > 0)
+    firsts = touching[np.diff(touching, prepend=-10) > 1]
+    lasts = touching[np.diff(touching, append=10**9) > 1]
+    assert len(result.strikes) == 3 == len(firsts)
+    np.testing.assert_allclose(result.strikes["time"], firsts * 1e-3, atol=1e-6)
+    np.testing.assert_allclose(result.strikes["time"] + result.strikes["duration"], (lasts + 1) * 1e-3, atol=1e-6)
+
+
+# --- contact through the whole arm -------------------------------------------------------------------
+
+APPROACH = 2.0
+"""Speed [m/s] of each tip toward the head at release, 1 mm above it."""
+ARM_TOLERANCE = 0.03
+"""Relative agreement of impulse and rebound with the effective-mass law (the arm turns during the contact)."""
+
+
+def passive_arm(name: str = "adult", **params):
+    """The preset with no springs, dampers or limits: a free multibody chain (a strike is then only
+    inertia and the contact)."""
+    count = 7
+    return load_character(name, ks=(0.0,) * count, kd=(0.0,) * count, damping=(0.0,) * count, limit_stiffness=0.0,
+                          fulcrum_stiffness=0.0, fulcrum_damping=0.0, **params)
+
+
+def pinocchio_arm(character, tmp_path):
+    """Pinocchio's model of ``character`` (from its MJCF, gravity off) with a frame at each stick
+    tip; returns ``(model, data, tip_frames)``."""
+    pin = pytest.importorskip("pinocchio")
+    path = tmp_path / "arm.xml"
+    path.write_text(character_to_mjcf(character))
+    model = pin.buildModelFromMJCF(str(path))
+    model.gravity = pin.Motion.Zero()
+    frames = []
+    for h, stick in enumerate(character.sticks):
+        joint = model.getJointId(character.joints[stick.body].name)
+        frames.append(model.addFrame(pin.Frame(f"tip{h}", joint, pin.SE3(np.eye(3), stick.tip), pin.FrameType.OP_FRAME)))
+    return model, model.createData(), frames
+
+
+def tip_jacobians(model, data, frames, q):
+    """Pinocchio's tip positions [m] (hands, 3) and translational Jacobians (hands, 3, dof)."""
+    import pinocchio as pin
+
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    tips = np.array([data.oMf[f].translation for f in frames])
+    jac = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3] for f in frames])
+    return tips, jac
+
+
+def inverse_mass_matrix(model, data, q):
+    """(M + armature)⁻¹ from Pinocchio's ABA, column by column (gravity off, at rest)."""
+    import pinocchio as pin
+
+    zero = np.zeros(model.nv)
+    return np.stack([pin.aba(model, data, q, zero, e) for e in np.eye(model.nv)], axis=1)
+
+
+def release(character, drum, q, qd, *, dt=1.0e-4, substeps=10, duration=0.012):
+    """The free arm released at ``q`` [rad], ``qd`` [rad/s] above ``drum``, gravity off, every step recorded."""
+    options = SimOptions(mode="joint", dt=dt, duration=duration, record_rate=1.0 / dt, contact_substeps=substeps)
+    model = build_model([character], [drum])
+    model.gravity = wp.vec3(0.0, 0.0, 0.0)
+    reference = Reference(rate=250.0, q=np.tile(q, (8, 1)), tip=np.zeros((8, character.hand_count, 3)))
+    sim = Simulator(model, build_reference_bank([reference], np.zeros(1, np.int32)), options, q[None])
+    sim.state.qd.assign(np.asarray(qd, np.float32)[None])
+    return sim.run(), options
+
+
+def aim(character, drum_normal, velocity, model, data, frames, tip_radius, gap=1.0e-3, **drum_params):
+    """Rest posture, joint speeds that give each tip ``velocity`` [m/s] (least norm), and a snare
+    under the tips (head ``gap`` [m] below their spheres) with head normal ``drum_normal``."""
+    q = character.q_rest
+    tips, jac = tip_jacobians(model, data, frames, q)
+    qd = np.linalg.lstsq(jac.reshape(-1, q.size), np.tile(velocity, len(frames)), rcond=None)[0]
+    center = forward_kinematics(character, q).tip.mean(axis=0) - (tip_radius + gap) * np.asarray(drum_normal)
+    drum = load_drum("snare", center=center, normal=drum_normal, **drum_params)
+    return q, qd, drum, tips
+
+
+@pytest.mark.parametrize("preset", ["adult", "adult_two_hands"])
+def test_a_strike_through_the_arm_obeys_impulse_momentum_with_pinocchios_effective_mass(preset, tmp_path):
+    """Each stick of a free arm (one hand, and both at once) hits the head: its normal impulse and
+    rebound are the 1-D Hunt–Crossley law's for the tip's effective mass 1 / (nᵀ J M⁻¹ Jᵀ n) from
+    Pinocchio, and its reported impact speed is the approach speed."""
+    character = passive_arm(preset)
+    model, data, frames = pinocchio_arm(character, tmp_path)
+    normal = np.array([0.0, 0.0, 1.0])
+    q, qd, drum, tips = aim(character, normal, -APPROACH * normal, model, data, frames,
+                            character.sticks[0].tip_radius, friction=0.0)
+    ours = forward_kinematics(character, q)  # the frames are our tips (Pinocchio drops the MJCF root's offset)
+    np.testing.assert_allclose(tips - data.oMi[1].translation, ours.tip - ours.body_pos[0], atol=1e-6)
+    _, jac = tip_jacobians(model, data, frames, q)
+    delassus = np.einsum("i,hij,jk,gmk,m->hg", normal, jac, inverse_mass_matrix(model, data, q), jac, normal)
+    if character.hand_count == 2:  # two arms: independent chains, one law per stick
+        assert abs(delassus[0, 1]) < 1e-9 * delassus[0, 0]
+    out, options = release(character, drum, q, qd)
+    table, _ = strike_table(out, [drum])
+    assert sorted(table["hand"]) == list(range(character.hand_count))
+    k = float(effective_stiffness(drum.head_stiffness, character.sticks[0].tip_stiffness))
+    for _, row in table.iterrows():
+        h = int(row["hand"])
+        mass = 1.0 / delassus[h, h]
+        duration, _, rebound = hunt_crossley_1d(mass, k, drum.head_damping, APPROACH)
+        assert row["velocity"] == pytest.approx(APPROACH, rel=0.005)
+        assert row["impulse"] == pytest.approx(mass * (APPROACH + rebound), rel=ARM_TOLERANCE)
+        assert row["duration"] == pytest.approx(duration, rel=ARM_TOLERANCE)
+        after = int(round((row["time"] + row["duration"]) / options.dt)) + 2
+        _, jac_after = tip_jacobians(model, data, frames, out.recording["q"][0, after])
+        leaving = normal @ jac_after[h] @ out.recording["qd"][0, after]
+        assert leaving == pytest.approx(rebound, rel=ARM_TOLERANCE)
+
+
+SLIP = {True: 1.0, False: 0.1}
+"""Tangential approach speed [m/s] of the sliding and the sticking strike (2 m/s along the normal)."""
+
+
+@pytest.mark.parametrize("friction, sliding", [(0.1, True), (0.6, False)])
+def test_an_oblique_strike_on_a_tilted_head_slides_or_sticks_within_the_coulomb_bound(friction, sliding, tmp_path):
+    """A head tilted so that its normal is a principal direction of the tip's mobility J M⁻¹ Jᵀ
+    (from Pinocchio; a normal push then moves the tip only along the normal) is struck obliquely:
+    the tangential force never exceeds μ times the normal one and opposes the slip; with μ = 0.1
+    and 1 m/s of slip the tip slides through (tangential impulse = μ × normal impulse), with
+    μ = 0.6 and 0.1 m/s the slip stops (the tangential impulse is the one that stops it,
+    vₜ / (tᵀ J M⁻¹ Jᵀ t), inside the bound); the reported impact speed is the normal component. The
+    slip is along the in-plane principal direction of lower effective mass (a light stick on its
+    fulcrum, not the whole arm, so that the normal impulse can stop it)."""
+    character = passive_arm()
+    model, data, frames = pinocchio_arm(character, tmp_path)
+    q = character.q_rest
+    _, jac = tip_jacobians(model, data, frames, q)
+    mobility = jac[0] @ inverse_mass_matrix(model, data, q) @ jac[0].T
+    mobilities, axes = np.linalg.eigh(mobility)
+    up = int(np.argmax(np.abs(axes[2])))
+    normal = axes[:, up] * np.sign(axes[2, up])
+    assert np.degrees(np.arccos(normal[2])) > 10.0  # a tilted head
+    tangent = axes[:, max(set(range(3)) - {up}, key=lambda i: mobilities[i])]  # the lighter in-plane direction
+    velocity = -APPROACH * normal + SLIP[sliding] * tangent
+    _, qd, drum, _ = aim(character, normal, velocity, model, data, frames, character.sticks[0].tip_radius,
+                         friction=friction)
+    out, options = release(character, drum, q, qd, substeps=1)
+    (row,) = strike_table(out, [drum])[0].itertuples()
+    assert row.velocity == pytest.approx(APPROACH, rel=0.005)  # the normal component, not |v|
+    force = out.recording["contact_force"][0, :, 0]
+    f_n = force @ normal
+    f_t = force - f_n[:, None] * normal
+    assert np.all(np.linalg.norm(f_t, axis=1) <= friction * f_n * (1 + 1e-5) + 1e-9)
+    impulse_n, impulse_t = f_n.sum() * options.dt, f_t.sum(axis=0) * options.dt
+    assert impulse_n == pytest.approx(row.impulse, rel=1e-4)
+    tip = out.recording["tip"][0, :, 0]
+    slip = np.diff(tip, axis=0) / options.dt  # slip[i - 1] is the velocity the force of step i sees
+    slip -= (slip @ normal)[:, None] * normal
+    contact = np.flatnonzero(f_n > 0)
+    moving = contact[np.linalg.norm(slip[contact - 1], axis=1) > 2 * drum.friction_velocity]
+    cosine = np.einsum("ij,ij->i", f_t[moving], slip[moving - 1])
+    assert np.all(cosine < -0.99 * np.linalg.norm(f_t[moving], axis=1) * np.linalg.norm(slip[moving - 1], axis=1))
+    if sliding:
+        assert np.linalg.norm(impulse_t) == pytest.approx(friction * impulse_n, rel=0.03)
+        assert len(moving) == len(contact)
+    else:
+        stopping = SLIP[sliding] / (tangent @ mobility @ tangent)  # along a principal direction
+        assert -impulse_t @ tangent == pytest.approx(stopping, rel=0.1)
+        assert np.linalg.norm(impulse_t) < 0.8 * friction * impulse_n
+        assert np.linalg.norm(slip[contact[-1]]) < drum.friction_velocity
