@@ -102,3 +102,43 @@ def test_passive_arm_conserves_energy():
     kinetic_max = np.max(energies - potential)
     assert kinetic_max > 1.0  # the arm really swung
     assert np.ptp(energies) / kinetic_max < ENERGY_TOL
+
+
+STIFF_SCALE = 300.0
+"""Gains of the stiff arm: ks × 300 and kd × √300 (the adult preset's damping ratios)."""
+IMPLICIT_TOL = 5.0e-3
+"""Largest joint-angle difference [rad] of the 1 ms run from the 10 µs run (1 % of the 0.5 rad wrist stroke)."""
+
+
+def test_stiff_gains_at_1ms_stay_stable_and_match_a_small_step_run_where_explicit_euler_diverges(tmp_path):
+    """Springs 300 × stiffer (h·ω_max = 3.3 at h = 1 ms from Pinocchio's M, past explicit Euler's
+    bound of 2): the semi-implicit step tracks a stroke at dt = 1 ms within 5 mrad of the same
+    run at dt = 10 µs, while the explicit update (Pinocchio's ABA, same springs) blows up."""
+    pin = pytest.importorskip("pinocchio")
+    from warp_percussion.character import ADULT_DEFAULTS
+
+    ks = np.array(ADULT_DEFAULTS["ks"]) * STIFF_SCALE
+    kd = np.array(ADULT_DEFAULTS["kd"]) * np.sqrt(STIFF_SCALE)
+    c = wpc.load_character(ks=tuple(ks), kd=tuple(kd), limit_stiffness=0.0)
+    model = pin.buildModelFromMJCF(_write_mjcf(c, tmp_path))
+    data = model.createData()
+    zero = np.zeros(model.nv)
+    minv = np.stack([pin.aba(model, data, c.q_rest, zero, e) - pin.aba(model, data, c.q_rest, zero, zero)
+                     for e in np.eye(model.nv)], axis=1)
+    omega = np.sqrt(np.max(np.linalg.eigvals(minv @ np.diag(c.joint_values("ks"))).real))
+    assert 1.0e-3 * omega > 3.0
+    ref = smooth_stroke(c, duration=0.5, period=0.5)
+    runs = {dt: simulate([c], [ref], np.zeros(1, np.int32), SimOptions(mode="joint", dt=dt, duration=0.5,
+                                                                       record_rate=250.0))
+            for dt in (1.0e-3, 1.0e-5)}
+    assert not any(out.diverged[0] for out in runs.values())
+    coarse, fine = (runs[dt].recording["q"][0] for dt in (1.0e-3, 1.0e-5))
+    assert np.ptp(fine[:, 5]) > 0.45  # the wrist really stroked
+    assert np.abs(coarse - fine).max() < IMPLICIT_TOL
+    h, q, qd = 1.0e-3, ref.q[0].copy(), np.zeros(model.nv)
+    damping = c.joint_values("kd") + c.joint_values("damping")
+    for step in range(50):
+        target = np.where(c.actuated, ref.q_at(step * h), c.q_rest)
+        qd = qd + h * pin.aba(model, data, q, qd, c.joint_values("ks") * (target - q) - damping * qd)
+        q = q + h * qd
+    assert not np.all(np.abs(q) < 10.0)  # explicit Euler: past 10 rad (or non-finite) within 50 ms
