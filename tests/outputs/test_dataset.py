@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,7 +28,7 @@ seed = 11
 
 [set]
 "sim.duration" = 0.6
-"drum.center" = [0.66, 0.03, 1.27]     # under the stroke's lowest point: one strike per stroke
+"drum.center" = [0.66, 0.03, 1.25]     # 9 mm under the stroke's lowest point (its start): one strike at 0.48 s
 "outputs.trajectory_rate" = 50.0
 
 [axes]
@@ -73,7 +74,8 @@ def test_strike_table_has_one_row_per_strike_with_its_variants_parameters(big):
     variants = load_variants(data)
     assert summary["shard_count"] == 4 and len(variants) == 240
     assert variants["variant"].tolist() == list(range(240))
-    assert len(table) == summary["strike_count"] == variants["strike_count"].sum() > 240  # ≥ 1 real strike each
+    assert len(table) == summary["strike_count"] == variants["strike_count"].sum()
+    assert (variants["strike_count"] >= 1).all()
     counts = np.bincount(table["variant"], minlength=240)
     assert np.array_equal(counts, variants["strike_count"].to_numpy())
     for name in sweep.parameter_names:
@@ -85,9 +87,8 @@ def test_strike_table_has_one_row_per_strike_with_its_variants_parameters(big):
     # the arrays line up with the rows: a row's peak force is the maximum of its force window
     assert arrays["forces"].shape[0] == len(table)
     assert np.allclose(arrays["forces"].max(axis=1), table["peak_force"], rtol=FORCE_RTOL)
-    # real strikes hit the head moving toward it
-    moving = table[table["time"] > 0.2]
-    assert (moving["velocity"] > 0.3).all() and (moving["surface"] == "head").all()
+    # every strike is a real one (no run starts in contact): it hits the head moving toward it
+    assert (table["time"] > 0.2).all() and (table["velocity"] > 0.3).all() and (table["surface"] == "head").all()
     assert arrays["q"].shape == (240, 31, 8) and np.allclose(arrays["time"], np.arange(31) * 0.02)
     assert arrays["q"].dtype == np.float32 and arrays["variant"].tolist() == list(range(240))
 
@@ -106,6 +107,50 @@ def test_a_sweep_killed_by_sigkill_and_resumed_equals_the_uninterrupted_one(smal
     proc.wait()
     done = sorted(p.name for p in out.glob("shards/*.done"))
     assert 1 <= len(done) < 6, done
+    assert main(["--quiet", "sweep", str(path), "--out", str(out), "--resume"]) == 0
+    assert _files(out) == _files(reference)
+
+
+KILL_INSIDE_WRITE = """
+import os, signal, sys
+from pathlib import Path
+from warp_percussion import files
+from warp_percussion.cli import main
+
+target, write_whole = sys.argv[1], files.atomic_write_path
+
+
+def killed_halfway(path, write):
+    # the writer is killed with half of the target's bytes in its temporary file
+    if Path(path).name != target:
+        return write_whole(path, write)
+    tmp = files.temporary_sibling(path)
+    write(str(tmp))
+    os.truncate(tmp, os.path.getsize(tmp) // 2)
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+files.atomic_write_path = killed_halfway
+sys.exit(main(sys.argv[2:]))
+"""
+"""A sweep whose process kills itself (SIGKILL) inside the atomic write of the file named by its
+first argument, with half of the bytes in the temporary file."""
+
+
+@pytest.mark.parametrize("target", ["trajectories-00002.npz", "shard-00002.done"])
+def test_a_sweep_killed_inside_a_write_and_resumed_equals_the_uninterrupted_one(small, tmp_path, target):
+    """SIGKILL with a shard's data file (or its marker) half-written under its temporary name:
+    the final name never appears, the shard is not counted done, and --resume removes the partial
+    file and writes every file with the uninterrupted run's bytes."""
+    path, reference = small
+    out = tmp_path / "data"
+    proc = subprocess.run([sys.executable, "-c", KILL_INSIDE_WRITE, target, "--quiet", "sweep", str(path), "--out",
+                           str(out), "--batch-size", "8"], capture_output=True, timeout=300)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()
+    partial = [p.name for p in out.iterdir() if p.name.startswith(".")]
+    assert len(partial) == 1 and partial[0].startswith(f".{Path(target).stem}."), sorted(p.name for p in out.iterdir())
+    assert not (out / target).exists() and not (out / "shard-00002.done").exists()
+    assert (out / "shard-00001.done").exists()
     assert main(["--quiet", "sweep", str(path), "--out", str(out), "--resume"]) == 0
     assert _files(out) == _files(reference)
 
