@@ -1,6 +1,7 @@
 """The simulator: hybrid tracking of static targets, bitwise determinism, divergence handling."""
 
 import numpy as np
+import pytest
 
 import warp_percussion as wpc
 from warp_percussion.bodies.reference import Reference
@@ -34,6 +35,61 @@ def test_hybrid_reaches_static_tip_targets_across_workspace():
     assert np.linalg.norm(targets - home, axis=1).max() > 0.1  # targets really spread out
     assert err[:, -50:].max() < REACH_TOL
     assert not out.diverged.any()
+
+
+NULLSPACE_GAIN = 0.05
+POSTURE_TOL = 5.0e-3
+"""Largest joint-angle distance [rad] of the settled posture from the constrained optimum."""
+
+
+def test_the_nullspace_pull_settles_on_the_posture_nearest_rest_that_reaches_the_target(tmp_path):
+    """Hybrid mode with a null-space pull toward rest settles, for static tip targets, within 5 mrad of
+    argmin |q − q_rest|² subject to tip(q) = target (SLSQP on Pinocchio's kinematics of the exported
+    MJCF) with the tip within 1 mm; without the pull the redundant joints stay wherever they drifted."""
+    pin = pytest.importorskip("pinocchio")
+    from scipy.optimize import minimize
+
+    c = wpc.load_character()
+    path = tmp_path / "arm.xml"
+    path.write_text(c.to_mjcf())
+    model = pin.buildModelFromMJCF(str(path))
+    tip_frame = model.addFrame(pin.Frame("tip", model.getJointId("fulcrum"), pin.SE3(np.eye(3), c.sticks[0].tip),
+                                         pin.FrameType.OP_FRAME))
+    data = model.createData()
+
+    def tip_and_jacobian(q):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        return data.oMf[tip_frame].translation.copy(), pin.getFrameJacobian(model, data, tip_frame,
+                                                                            pin.LOCAL_WORLD_ALIGNED)[:3]
+
+    home = wpc.forward_kinematics(c, c.q_rest).tip[0]
+    targets = home + np.array([[0.08, -0.06, -0.1], [-0.06, 0.08, 0.05], [0.05, 0.1, -0.05]])
+    refs = _static_reference(c, c.q_rest, targets, 3.0) * 2
+    gains = np.repeat([NULLSPACE_GAIN, 0.0], len(targets))
+    out = simulate([c] * len(refs), refs, np.arange(len(refs), dtype=np.int32),
+                   SimOptions(mode="hybrid", dt=1e-3, duration=3.0, record_rate=100.0),
+                   control={"gravity_compensation": 1.0, "ik_nullspace_gain": gains})
+    arm = c.actuated
+    for v, target in enumerate(np.concatenate([targets, targets])):
+        settled = out.recording["q"][v, -1]
+
+        def with_arm(x, settled=settled):
+            q = settled.copy()
+            q[arm] = x
+            return q
+
+        best = minimize(lambda x: np.sum((x - c.q_rest[arm]) ** 2), c.q_rest[arm], jac=lambda x: 2 * (x - c.q_rest[arm]),
+                        constraints=[{"type": "eq", "fun": lambda x: tip_and_jacobian(with_arm(x))[0] - target,
+                                      "jac": lambda x: tip_and_jacobian(with_arm(x))[1][:, arm]}],
+                        method="SLSQP", options={"ftol": 1e-14, "maxiter": 500})
+        assert best.success
+        distance = np.abs(best.x - settled[arm]).max()
+        if gains[v] > 0:
+            assert np.linalg.norm(out.recording["tip"][v, -1, 0] - target) < 1e-3
+            assert distance < POSTURE_TOL, (v, distance)
+        else:
+            assert distance > 5 * POSTURE_TOL, (v, distance)
 
 
 def _varied_batch(count=7):
