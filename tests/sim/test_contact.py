@@ -270,8 +270,10 @@ def inverse_mass_matrix(model, data, q):
 
 
 def release(character, drum, q, qd, *, dt=1.0e-4, substeps=10, duration=0.012):
-    """The free arm released at ``q`` [rad], ``qd`` [rad/s] above ``drum``, gravity off, every step recorded."""
-    options = SimOptions(mode="joint", dt=dt, duration=duration, record_rate=1.0 / dt, contact_substeps=substeps)
+    """The free arm released at ``q`` [rad], ``qd`` [rad/s] above ``drum``, gravity off, every step
+    recorded. In hybrid mode (the kernel the two-handed paradiddle compiles too): with no springs
+    the IK's targets exert no torque."""
+    options = SimOptions(mode="hybrid", dt=dt, duration=duration, record_rate=1.0 / dt, contact_substeps=substeps)
     model = build_model([character], [drum])
     model.gravity = wp.vec3(0.0, 0.0, 0.0)
     reference = Reference(rate=250.0, q=np.tile(q, (8, 1)), tip=np.zeros((8, character.hand_count, 3)))

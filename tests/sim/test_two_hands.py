@@ -72,11 +72,12 @@ TRAINED_KS = [2400.0, 2400.0, 1280.0, 1600.0, 320.0, 320.0, 240.0]  # as scenari
 TRAINED_KD = [20.0, 20.0, 10.0, 12.0, 1.6, 1.2, 1.0]
 
 
-@pytest.mark.parametrize("mode", ["hybrid", "joint"])
-def test_paradiddle_strikes_come_from_the_assigned_hands(mode, tmp_path):
-    """A paradiddle (RLRR LRLL) at 120 bpm in sixteenths, played with french-legato's springs: every
-    stroke is struck once, on the head, by the stick of the hand the pattern assigns, within 20 ms
-    of its time, and the sticks never pass through each other."""
+def test_paradiddle_strikes_come_from_the_assigned_hands(tmp_path):
+    """A paradiddle (RLRR LRLL) at 120 bpm in sixteenths, played with french-legato's springs in hybrid
+    mode: every stroke is struck once, on the head, by the stick of the hand the pattern assigns,
+    within 20 ms of its time, and the sticks never pass through each other. (Joint mode differs only
+    by a static branch the one-armed tests cover; a second two-handed kernel costs ~45 s to compile.)"""
+    mode = "hybrid"
     c, drum = wpc.load_character("adult_two_hands"), wpc.load_drum("snare")
     ref = perform(c, drum, pattern="paradiddle", tempo=120.0, subdivision=4, strokes=16)
     assert "".join("RL"[h] for h in ref.strikes.hand) == "RLRRLRLL" * 2

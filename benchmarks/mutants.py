@@ -1,0 +1,169 @@
+"""Mutation check: plant known physics and bookkeeping bugs one at a time and see which the tests catch.
+
+Each mutant replaces one exact piece of source text (found exactly once) in a temporary copy of the
+repository (the tracked and untracked, not ignored, files), then runs the tests meant to catch it
+there. A mutant whose tests still pass *survived*: the suite cannot tell that bug from the real
+code. Before the mutants, the same tests run on the unchanged copy (they must pass, or a "catch"
+would mean nothing). Add a mutant with each new feature.
+
+Run: ``python benchmarks/mutants.py [--only NAME_PART ...] [--list] [--no-baseline]``. Prints one
+line per mutant (caught / SURVIVED / broken, with the seconds it took) and exits 1 if any survived
+or broke. Mutated step kernels compile into the shared Warp kernel cache (a few minutes each on
+two CPU cores the first time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Mutant:
+    """One planted bug: ``old`` replaced by ``new`` in ``path``; ``tests`` are pytest arguments."""
+
+    name: str
+    path: str
+    old: str
+    new: str
+    tests: tuple[str, ...]
+
+
+CONTACT_TIMING = ("tests/test_contact.py", "-k", "contact_interval or first_and_last")
+ARM_CONTACT = ("tests/test_contact.py", "-k", "effective_mass")
+OBLIQUE = ("tests/test_contact.py", "-k", "oblique")
+CLAIM = ("tests/test_claim.py", "-k", "pinned or start")
+
+MUTANTS = (
+    Mutant("strike time +1 ms", "warp_percussion/strikes.py",
+           '"time": e["onset"].astype(np.float64),', '"time": e["onset"].astype(np.float64) + 0.001,', CONTACT_TIMING),
+    Mutant("strike time +10 ms", "warp_percussion/strikes.py",
+           '"time": e["onset"].astype(np.float64),', '"time": e["onset"].astype(np.float64) + 0.010,', CONTACT_TIMING),
+    Mutant("contact torque Jᵀf on the last joint only", "kernels/step.py",
+           "                            for i in range(wp.static(n)):\n"
+           "                                tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)\n",
+           "                            for i in range(wp.static(n)):\n"
+           "                                if wp.static(i == n - 1):\n"
+           "                                    tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)\n",
+           ARM_CONTACT),
+    Mutant("Coulomb friction removed", "kernels/contact.py",
+           "    return f_n * normal - scale * slip\n", "    return f_n * normal\n", OBLIQUE),
+    Mutant("implicit h²·Ks term dropped", "kernels/step.py",
+           "m[i, i] = m[i, i] + joint_armature[v, i] + sub_dt * kd + sub_dt * sub_dt * ks",
+           "m[i, i] = m[i, i] + joint_armature[v, i] + sub_dt * kd", ("tests/test_dynamics.py", "-k", "stiff")),
+    Mutant("impact velocity = speed magnitude", "kernels/step.py",
+           "-wp.dot(tip_velocities[hand], head_normal),", "wp.length(tip_velocities[hand]),", OBLIQUE),
+    Mutant("forearm mass x2", "warp_percussion/character.py",
+           'fore_len, fore_mass, fore_com, fore_inertia = segment("forearm", p["forearm_scale"])\n',
+           'fore_len, fore_mass, fore_com, fore_inertia = segment("forearm", p["forearm_scale"])\n'
+           "    fore_mass = 2.0 * fore_mass\n", ("tests/test_anthropometry.py",)),
+    Mutant("IK damping μ instead of μ²", "kernels/control.py",
+           "jjt + damping * damping * wp.identity(3, dtype=float)", "jjt + damping * wp.identity(3, dtype=float)",
+           ("tests/test_simulator.py", "-k", "nullspace")),
+    Mutant("null-space pull sign flipped", "kernels/control.py",
+           "pull[i] = nullspace_gain * (q_rest[i] - q[i])", "pull[i] = nullspace_gain * (q[i] - q_rest[i])",
+           ("tests/test_simulator.py", "-k", "nullspace")),
+    Mutant("Hunt–Crossley force linear in depth (not δ^1.5)", "kernels/contact.py",
+           "stiffness * depth * wp.sqrt(depth) * (1.0 + damping * depth_rate)",
+           "stiffness * depth * (1.0 + damping * depth_rate)", ("tests/test_contact.py", "-k", "hunt_crossley")),
+    Mutant("runs start at the reference's first angles, in contact or not", "warp_percussion/run.py",
+           "q0 = start_postures(characters, references, reference_index, drums)",
+           "q0 = np.stack([references[k].q[0] for k in reference_index])", CLAIM),
+    Mutant("extra strikes not counted", "warp_percussion/run.py",
+           '"extra_strikes": counts - matched_counts,', '"extra_strikes": 0 * counts,', CLAIM),
+    Mutant("missed strikes not counted", "warp_percussion/run.py",
+           '"missed_strikes": intended - matched_counts,', '"missed_strikes": 0 * intended,', CLAIM),
+    Mutant("resume keeps a killed writer's partial files", "warp_percussion/dataset.py",
+           "for stale in stale_temporaries(out):", 'for stale in out.glob(".*.tmp"):',
+           ("tests/test_dataset.py", "-k", "inside_a_write")),
+)
+"""The planted bugs, at least those of issue 16's table."""
+
+
+def source_files() -> list[str]:
+    """The repository's files as git sees them (tracked, and untracked but not ignored)."""
+    listed = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, check=True,
+                            capture_output=True).stdout.decode()
+    return [name for name in listed.split("\0") if name and (ROOT / name).is_file()]
+
+
+def copy_repository(files: list[str], dest: Path) -> None:
+    for name in files:
+        target = dest / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / name, target)
+
+
+def plant(mutant: Mutant, copy: Path) -> None:
+    """Apply ``mutant`` to the copy; its text must occur exactly once (else the list is stale)."""
+    path = copy / mutant.path
+    text = path.read_text()
+    if text.count(mutant.old) != 1:
+        raise SystemExit(f"mutant {mutant.name!r}: its text occurs {text.count(mutant.old)} times in {mutant.path} "
+                         "(expected once); update MUTANTS")
+    path.write_text(text.replace(mutant.old, mutant.new))
+
+
+def run_tests(copy: Path, tests: tuple[str, ...], timeout: float) -> tuple[int, float]:
+    """pytest exit status of ``tests`` in ``copy`` (0 pass, 1 a test failed) and the seconds taken."""
+    env = {**os.environ, "PYTHONPATH": str(copy)}
+    start = time.perf_counter()
+    try:
+        status = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests],
+                                cwd=copy, env=env, capture_output=True, timeout=timeout).returncode
+    except subprocess.TimeoutExpired:
+        status = -1
+    return status, time.perf_counter() - start
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--only", nargs="+", default=None, help="run the mutants whose name contains one of these")
+    parser.add_argument("--list", action="store_true", help="list the mutants and their tests, run nothing")
+    parser.add_argument("--no-baseline", action="store_true", help="skip running the tests on the unchanged copy")
+    parser.add_argument("--timeout", type=float, default=1200.0, help="seconds per pytest run (default 1200)")
+    args = parser.parse_args(argv)
+    chosen = [m for m in MUTANTS if not args.only or any(part in m.name for part in args.only)]
+    if args.list:
+        for m in chosen:
+            print(f"{m.name:60s} {m.path:30s} {' '.join(m.tests)}")
+        return 0
+    files = source_files()
+    failures = 0
+    with tempfile.TemporaryDirectory(prefix="mutants-") as tmp:
+        if not args.no_baseline:
+            base = Path(tmp) / "baseline"
+            copy_repository(files, base)
+            for tests in dict.fromkeys(m.tests for m in chosen):
+                status, seconds = run_tests(base, tests, args.timeout)
+                print(f"{'baseline':60s} {'passes' if status == 0 else f'FAILS ({status})':>10s} {seconds:7.1f} s  "
+                      f"{' '.join(tests)}", flush=True)
+                if status != 0:
+                    failures += 1
+            if failures:
+                print("the tests fail on the unchanged code: fix them before judging mutants")
+                return 1
+        for m in chosen:
+            copy = Path(tmp) / "mutant"
+            shutil.rmtree(copy, ignore_errors=True)
+            copy_repository(files, copy)
+            plant(m, copy)
+            status, seconds = run_tests(copy, m.tests, args.timeout)
+            verdict = {0: "SURVIVED", 1: "caught"}.get(status, f"broken ({status})")
+            failures += status != 1
+            print(f"{m.name:60s} {verdict:>10s} {seconds:7.1f} s  {' '.join(m.tests)}", flush=True)
+    print(f"{len(chosen) - failures} of {len(chosen)} planted bugs caught")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
