@@ -7,8 +7,9 @@ code. Before the mutants, the same tests run on the unchanged copy (they must pa
 would mean nothing). Add a mutant with each new feature.
 
 Run: ``python benchmarks/mutants.py [--only NAME_PART ...] [--list] [--no-baseline]``. Prints one
-line per mutant (caught / SURVIVED / broken, with the seconds it took) and exits 1 if any survived
-or broke. Mutated step kernels compile into the shared Warp kernel cache (a few minutes each on
+line per mutant, with the seconds it took: *caught* (an assertion of its tests failed), *SURVIVED*
+(they passed) or *broken* (they stopped on another error, e.g. the mutant did not compile: that
+proves nothing, fix the mutant); exits 1 unless every mutant was caught. Mutated step kernels compile into the shared Warp kernel cache (a few minutes each on
 two CPU cores the first time).
 """
 
@@ -113,16 +114,24 @@ def plant(mutant: Mutant, copy: Path) -> None:
     path.write_text(text.replace(mutant.old, mutant.new))
 
 
-def run_tests(copy: Path, tests: tuple[str, ...], timeout: float) -> tuple[int, float]:
-    """pytest exit status of ``tests`` in ``copy`` (0 pass, 1 a test failed) and the seconds taken."""
+def run_tests(copy: Path, tests: tuple[str, ...], timeout: float) -> tuple[str, float]:
+    """Run ``tests`` in ``copy``: ``"passed"``, ``"failed"`` (an assertion failed: the physics or the
+    numbers were wrong) or ``"error: ..."`` (anything else: an exception, a compile error, no
+    tests, a timeout), and the seconds taken."""
     env = {**os.environ, "PYTHONPATH": str(copy)}
     start = time.perf_counter()
     try:
-        status = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests],
-                                cwd=copy, env=env, capture_output=True, timeout=timeout).returncode
+        proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests],
+                              cwd=copy, env=env, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
-        status = -1
-    return status, time.perf_counter() - start
+        return "error: timeout", time.perf_counter() - start
+    seconds = time.perf_counter() - start
+    if proc.returncode == 0:
+        return "passed", seconds
+    reasons = [line[1:].strip() for line in proc.stdout.splitlines() if line.startswith("E ")]
+    if proc.returncode == 1 and reasons and reasons[0].lower().startswith(("assert", "not equal", "arrays are not")):
+        return "failed", seconds
+    return f"error: {reasons[0][:60] if reasons else f'pytest status {proc.returncode}'}", seconds
 
 
 def main(argv=None) -> int:
@@ -144,11 +153,9 @@ def main(argv=None) -> int:
             base = Path(tmp) / "baseline"
             copy_repository(files, base)
             for tests in dict.fromkeys(m.tests for m in chosen):
-                status, seconds = run_tests(base, tests, args.timeout)
-                print(f"{'baseline':60s} {'passes' if status == 0 else f'FAILS ({status})':>10s} {seconds:7.1f} s  "
-                      f"{' '.join(tests)}", flush=True)
-                if status != 0:
-                    failures += 1
+                outcome, seconds = run_tests(base, tests, args.timeout)
+                print(f"{'baseline':60s} {outcome:>10s} {seconds:7.1f} s  {' '.join(tests)}", flush=True)
+                failures += outcome != "passed"
             if failures:
                 print("the tests fail on the unchanged code: fix them before judging mutants")
                 return 1
@@ -157,9 +164,9 @@ def main(argv=None) -> int:
             shutil.rmtree(copy, ignore_errors=True)
             copy_repository(files, copy)
             plant(m, copy)
-            status, seconds = run_tests(copy, m.tests, args.timeout)
-            verdict = {0: "SURVIVED", 1: "caught"}.get(status, f"broken ({status})")
-            failures += status != 1
+            outcome, seconds = run_tests(copy, m.tests, args.timeout)
+            verdict = {"passed": "SURVIVED", "failed": "caught"}.get(outcome, f"broken ({outcome[7:]})")
+            failures += outcome != "failed"
             print(f"{m.name:60s} {verdict:>10s} {seconds:7.1f} s  {' '.join(m.tests)}", flush=True)
     print(f"{len(chosen) - failures} of {len(chosen)} planted bugs caught")
     return 1 if failures else 0
