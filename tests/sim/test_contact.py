@@ -187,6 +187,7 @@ def pendulum_contact_interval(drum, time, q, qd):
         return y[0]
 
     sol = solve_ivp(rhs, (time, time + 0.05), [q, qd], events=touch, rtol=1e-11, atol=1e-14, max_step=1e-6)
+    assert len(sol.t_events[0]) >= 2, "the ODE's stick neither touched nor left the head within 50 ms"
     start, end = sol.t_events[0][:2]
     return start, end
 
@@ -197,7 +198,8 @@ def test_strike_onset_and_duration_are_the_odes_contact_interval_within_one_subs
     drum = vertical_head(0.2)
     out, options = swing(drum)
     first = strike_table(out, [drum])[0].iloc[0]
-    frame = int(first["time"] / options.dt) - 5  # recorded at 1 kHz: frame k is the state at k ms
+    touching = np.linalg.norm(out.recording["contact_force"][0, :, 0], axis=-1) > 0
+    frame = int(np.argmax(touching)) - 5  # recorded at 1 kHz: frame k is the state at k ms
     start, end = pendulum_contact_interval(drum, frame * options.dt, out.recording["q"][0, frame, 0],
                                            out.recording["qd"][0, frame, 0])
     sub_step = options.dt / options.contact_substeps
