@@ -39,15 +39,15 @@ class Mutant:
     tests: tuple[str, ...]
 
 
-CONTACT_TIMING = ("tests/test_contact.py", "-k", "contact_interval or first_and_last")
-ARM_CONTACT = ("tests/test_contact.py", "-k", "effective_mass")
-OBLIQUE = ("tests/test_contact.py", "-k", "oblique")
-CLAIM = ("tests/test_claim.py", "-k", "pinned or start")
+CONTACT_TIMING = ("tests/sim/test_contact.py", "-k", "contact_interval or first_and_last")
+ARM_CONTACT = ("tests/sim/test_contact.py", "-k", "effective_mass")
+OBLIQUE = ("tests/sim/test_contact.py", "-k", "oblique")
+CLAIM = ("tests/outputs/test_claim.py", "-k", "pinned or start")
 
 MUTANTS = (
-    Mutant("strike time +1 ms", "warp_percussion/strikes.py",
+    Mutant("strike time +1 ms", "warp_percussion/sim/strikes.py",
            '"time": e["onset"].astype(np.float64),', '"time": e["onset"].astype(np.float64) + 0.001,', CONTACT_TIMING),
-    Mutant("strike time +10 ms", "warp_percussion/strikes.py",
+    Mutant("strike time +10 ms", "warp_percussion/sim/strikes.py",
            '"time": e["onset"].astype(np.float64),', '"time": e["onset"].astype(np.float64) + 0.010,', CONTACT_TIMING),
     Mutant("contact torque Jᵀf on the last joint only", "kernels/step.py",
            "                            for i in range(wp.static(n)):\n"
@@ -60,32 +60,32 @@ MUTANTS = (
            "    return f_n * normal - scale * slip\n", "    return f_n * normal\n", OBLIQUE),
     Mutant("implicit h²·Ks term dropped", "kernels/step.py",
            "m[i, i] = m[i, i] + joint_armature[v, i] + sub_dt * kd + sub_dt * sub_dt * ks",
-           "m[i, i] = m[i, i] + joint_armature[v, i] + sub_dt * kd", ("tests/test_dynamics.py", "-k", "stiff")),
+           "m[i, i] = m[i, i] + joint_armature[v, i] + sub_dt * kd", ("tests/sim/test_dynamics.py", "-k", "stiff")),
     Mutant("impact velocity = speed magnitude", "kernels/step.py",
            "-wp.dot(tip_velocities[hand], head_normal),", "wp.length(tip_velocities[hand]),", OBLIQUE),
-    Mutant("forearm mass x2", "warp_percussion/character.py",
+    Mutant("forearm mass x2", "warp_percussion/bodies/character.py",
            'fore_len, fore_mass, fore_com, fore_inertia = segment("forearm", p["forearm_scale"])\n',
            'fore_len, fore_mass, fore_com, fore_inertia = segment("forearm", p["forearm_scale"])\n'
-           "    fore_mass = 2.0 * fore_mass\n", ("tests/test_anthropometry.py",)),
+           "    fore_mass = 2.0 * fore_mass\n", ("tests/bodies/test_anthropometry.py",)),
     Mutant("IK damping μ instead of μ²", "kernels/control.py",
            "jjt + damping * damping * wp.identity(3, dtype=float)", "jjt + damping * wp.identity(3, dtype=float)",
-           ("tests/test_simulator.py", "-k", "nullspace")),
+           ("tests/sim/test_simulator.py", "-k", "nullspace")),
     Mutant("null-space pull sign flipped", "kernels/control.py",
            "pull[i] = nullspace_gain * (q_rest[i] - q[i])", "pull[i] = nullspace_gain * (q[i] - q_rest[i])",
-           ("tests/test_simulator.py", "-k", "nullspace")),
+           ("tests/sim/test_simulator.py", "-k", "nullspace")),
     Mutant("Hunt–Crossley force linear in depth (not δ^1.5)", "kernels/contact.py",
            "stiffness * depth * wp.sqrt(depth) * (1.0 + damping * depth_rate)",
-           "stiffness * depth * (1.0 + damping * depth_rate)", ("tests/test_contact.py", "-k", "hunt_crossley")),
-    Mutant("runs start at the reference's first angles, in contact or not", "warp_percussion/run.py",
+           "stiffness * depth * (1.0 + damping * depth_rate)", ("tests/sim/test_contact.py", "-k", "hunt_crossley")),
+    Mutant("runs start at the reference's first angles, in contact or not", "warp_percussion/pipeline/run.py",
            "q0 = start_postures(characters, references, reference_index, drums)",
            "q0 = np.stack([references[k].q[0] for k in reference_index])", CLAIM),
-    Mutant("extra strikes not counted", "warp_percussion/run.py",
+    Mutant("extra strikes not counted", "warp_percussion/pipeline/run.py",
            '"extra_strikes": counts - matched_counts,', '"extra_strikes": 0 * counts,', CLAIM),
-    Mutant("missed strikes not counted", "warp_percussion/run.py",
+    Mutant("missed strikes not counted", "warp_percussion/pipeline/run.py",
            '"missed_strikes": intended - matched_counts,', '"missed_strikes": 0 * intended,', CLAIM),
-    Mutant("resume keeps a killed writer's partial files", "warp_percussion/dataset.py",
+    Mutant("resume keeps a killed writer's partial files", "warp_percussion/outputs/dataset.py",
            "for stale in stale_temporaries(out):", 'for stale in out.glob(".*.tmp"):',
-           ("tests/test_dataset.py", "-k", "inside_a_write")),
+           ("tests/outputs/test_dataset.py", "-k", "inside_a_write")),
 )
 """The planted bugs, at least those of issue 16's table."""
 

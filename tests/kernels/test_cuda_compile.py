@@ -14,8 +14,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import warp as wp
-
+from warp_percussion.kernels import modal
 from warp_percussion.kernels.articulation import Topology
+from warp_percussion.kernels.queries import query_kernels
+from warp_percussion.kernels.step import step_kernel
 
 COVERING_TOPOLOGY = Topology(
     parents=(-1, 0, -1, 2, -1),
@@ -30,10 +32,7 @@ GROUPS = (("step",), ("forward_kinematics", "forward_dynamics", "modal"))
 
 
 def _module(name: str):
-    from warp_percussion.kernels import modal
-    from warp_percussion.kernels.queries import query_kernels
-    from warp_percussion.kernels.step import step_kernel
-
+    """The Warp module of the named kernel(s), built for :data:`COVERING_TOPOLOGY`."""
     if name == "step":
         return step_kernel(COVERING_TOPOLOGY, "hybrid", coupled=True).module
     if name == "modal":

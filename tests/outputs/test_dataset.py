@@ -114,7 +114,7 @@ def test_a_sweep_killed_by_sigkill_and_resumed_equals_the_uninterrupted_one(smal
 KILL_INSIDE_WRITE = """
 import os, signal, sys
 from pathlib import Path
-from warp_percussion import files
+from warp_percussion.core import files
 from warp_percussion.cli import main
 
 target, write_whole = sys.argv[1], files.atomic_write_path

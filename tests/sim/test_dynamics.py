@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import warp_percussion as wpc
+from warp_percussion.bodies.character import ADULT_DEFAULTS
 from warp_percussion.gestures.stroke import smooth_stroke
 from warp_percussion.outputs.mjcf import character_to_mjcf
 from warp_percussion.pipeline.run import simulate
@@ -115,8 +116,6 @@ def test_stiff_gains_at_1ms_stay_stable_and_match_a_small_step_run_where_explici
     bound of 2): the semi-implicit step tracks a stroke at dt = 1 ms within 5 mrad of the same
     run at dt = 10 µs, while the explicit update (Pinocchio's ABA, same springs) blows up."""
     pin = pytest.importorskip("pinocchio")
-    from warp_percussion.character import ADULT_DEFAULTS
-
     ks = np.array(ADULT_DEFAULTS["ks"]) * STIFF_SCALE
     kd = np.array(ADULT_DEFAULTS["kd"]) * np.sqrt(STIFF_SCALE)
     c = wpc.load_character(ks=tuple(ks), kd=tuple(kd), limit_stiffness=0.0)

@@ -5,6 +5,7 @@ import pytest
 
 import warp_percussion as wpc
 from warp_percussion.bodies.reference import Reference
+from warp_percussion.outputs.mjcf import character_to_mjcf
 from warp_percussion.pipeline.run import simulate
 from warp_percussion.sim.simulator import SimOptions
 
@@ -51,7 +52,7 @@ def test_the_nullspace_pull_settles_on_the_posture_nearest_rest_that_reaches_the
 
     c = wpc.load_character()
     path = tmp_path / "arm.xml"
-    path.write_text(c.to_mjcf())
+    path.write_text(character_to_mjcf(c))
     model = pin.buildModelFromMJCF(str(path))
     tip_frame = model.addFrame(pin.Frame("tip", model.getJointId("fulcrum"), pin.SE3(np.eye(3), c.sticks[0].tip),
                                          pin.FrameType.OP_FRAME))
@@ -71,10 +72,10 @@ def test_the_nullspace_pull_settles_on_the_posture_nearest_rest_that_reaches_the
                    SimOptions(mode="hybrid", dt=1e-3, duration=3.0, record_rate=100.0),
                    control={"gravity_compensation": 1.0, "ik_nullspace_gain": gains})
     arm = c.actuated
-    for v, target in enumerate(np.concatenate([targets, targets])):
-        settled = out.recording["q"][v, -1]
 
-        def with_arm(x, settled=settled):
+    def nearest_posture(settled, target):
+        """argmin |q − q_rest|² over the arm's joints with the tip on ``target`` (the fulcrum as settled)."""
+        def with_arm(x):
             q = settled.copy()
             q[arm] = x
             return q
@@ -84,7 +85,11 @@ def test_the_nullspace_pull_settles_on_the_posture_nearest_rest_that_reaches_the
                                       "jac": lambda x: tip_and_jacobian(with_arm(x))[1][:, arm]}],
                         method="SLSQP", options={"ftol": 1e-14, "maxiter": 500})
         assert best.success
-        distance = np.abs(best.x - settled[arm]).max()
+        return best.x
+
+    for v, target in enumerate(np.concatenate([targets, targets])):
+        settled = out.recording["q"][v, -1]
+        distance = np.abs(nearest_posture(settled, target) - settled[arm]).max()
         if gains[v] > 0:
             assert np.linalg.norm(out.recording["tip"][v, -1, 0] - target) < 1e-3
             assert distance < POSTURE_TOL, (v, distance)

@@ -11,7 +11,7 @@ the package's table or its MJCF export.
 import numpy as np
 import pytest
 
-from warp_percussion.character import load_character
+from warp_percussion.bodies.character import load_character
 
 DE_LEVA_STATURE = 1.741  # [m]
 DE_LEVA_MASS = 73.0  # [kg]
