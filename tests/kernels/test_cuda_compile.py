@@ -1,12 +1,14 @@
 """Every kernel of the package compiles for CUDA (NVRTC to PTX for sm_90), on a machine without a GPU.
 
-NVRTC's time grows with the unrolled size of a step kernel, not with what it covers, so the
-kernels are built for one small topology that emits every line of their source: two hands (the
-second hand's membrane load), passive grip fulcrums, and an actuated joint outside both hand
-chains (which tracks its reference angle even in hybrid mode). The hybrid, membrane-coupled step
-is the superset of the step kernel's code (the joint and uncoupled variants only drop static
-branches of it); the query kernels and the membrane module complete the set. Two worker processes
-compile them side by side (about 50 s of NVRTC on this 2-core machine, unloaded).
+NVRTC's time is mostly a fixed cost per module and its optimiser's, not what a kernel covers, so
+the kernels are built for one small topology that emits every line of their source: two hands
+(the second hand's membrane load), passive grip fulcrums, an actuated joint in a hand's chain (the
+IK) and one outside both (which tracks its reference angle even in hybrid mode). The hybrid,
+membrane-coupled step is the superset of the step kernel's code (the joint and uncoupled variants
+only drop static branches of it); the query kernels and the membrane module complete the set. The
+modules are compiled at NVRTC's optimisation level 1 (what is checked is that they compile: the
+front end and code generation are the same) by two worker processes side by side: 55 s of
+CPU in all here (the earlier test, NVRTC at level 3 on the arm's 8-DOF modules, took 287 s of wall time).
 """
 
 import tempfile
@@ -20,13 +22,14 @@ from warp_percussion.kernels.queries import query_kernels
 from warp_percussion.kernels.step import step_kernel
 
 COVERING_TOPOLOGY = Topology(
-    parents=(-1, 0, -1, 2, -1),
-    axes=((1, -1), (1, 1), (0, -1), (1, 1), (2, 1)),
-    actuated=(True, False, True, False, True),
-    stick_bodies=(1, 3),
+    parents=(-1, 0, -1, -1),
+    axes=((1, -1), (1, 1), (0, -1), (2, 1)),
+    actuated=(True, False, False, True),
+    stick_bodies=(1, 2),
 )
-"""Two one-joint arms holding their sticks through passive fulcrums, and one more actuated joint in
-neither hand's chain."""
+"""Hand 0: an actuated joint holding its stick through a passive fulcrum; hand 1: a stick on a passive
+joint of its own; and an actuated joint in neither hand's chain."""
+OPTIMIZATION_LEVEL = 1
 GROUPS = (("step",), ("forward_kinematics", "forward_dynamics", "modal"))
 """What each worker compiles (the step kernel alone takes as long as the rest)."""
 
@@ -47,7 +50,9 @@ def _compile(names: tuple[str, ...]) -> dict[str, int]:
     written = {}
     for name in names:
         out = tempfile.mkdtemp()
-        wp.compile_aot_module(_module(name), arch=90, use_ptx=True, module_dir=out)
+        module = _module(name)
+        module.options["optimization_level"] = OPTIMIZATION_LEVEL
+        wp.compile_aot_module(module, arch=90, use_ptx=True, module_dir=out)
         written[name] = len(list(Path(out).rglob("*.ptx")))
     return written
 
