@@ -335,27 +335,34 @@ def start_postures(characters: list[Character], references: list[Reference], ref
     q0 = np.stack([references[k].q[0] for k in reference_index]).astype(np.float64)
     if drums is None:
         return q0
+    by_character: dict[int, list[int]] = {}
+    for v, character in enumerate(characters):
+        by_character.setdefault(id(character), []).append(v)
     solved: dict[tuple[int, int, int], np.ndarray] = {}
-    for v, (character, drum) in enumerate(zip(characters, drums)):
-        key = (id(character), int(reference_index[v]), id(drum))
-        if key not in solved:
-            solved[key] = _clear_start(character, references[reference_index[v]], drum, v)
-        q0[v] = solved[key]
+    for members in by_character.values():
+        character = characters[members[0]]
+        radius = np.array([s.tip_radius for s in character.sticks])
+        tips = forward_kinematics(character, q0[members]).tip  # one batched query per character
+        for v, tip in zip(members, tips):
+            gap, _ = drums[v].gap(tip, radius)
+            if gap.min() >= 0.0:
+                continue
+            key = (id(character), int(reference_index[v]), id(drums[v]))
+            if key not in solved:
+                solved[key] = _clear_start(character, references[reference_index[v]], drums[v], v, gap)
+            q0[v] = solved[key]
     return q0
 
 
-def _clear_start(character: Character, reference: Reference, drum: Drum, variant: int) -> np.ndarray:
-    """The contact-free start of one (character, reference, drum) of :func:`start_postures`."""
-    radius = np.array([s.tip_radius for s in character.sticks])
-    q = np.asarray(reference.q[0], dtype=np.float64)
-    gap, _ = drum.gap(forward_kinematics(character, q).tip, radius)
-    if gap.min() >= 0.0:
-        return q
+def _clear_start(character: Character, reference: Reference, drum: Drum, variant: int, gap: np.ndarray) -> np.ndarray:
+    """The posture of :func:`start_postures` for a variant whose first angles leave its sticks ``gap``
+    [m] from the drum, shape (hand_count,), some negative."""
     hand = int(np.argmin(gap))
     log.info("variant %d: the reference's first posture puts stick %d %.1f mm inside the drum; starting from the "
              "posture solved for this body", variant, hand, -1e3 * gap[hand])
+    q = np.asarray(reference.q[0], dtype=np.float64)
     q = solve_ik(character, reference.tip[:1], posture=q, q_init=q).q[0]
-    gap, on_rim = drum.gap(forward_kinematics(character, q).tip, radius)
+    gap, on_rim = drum.gap(forward_kinematics(character, q).tip, [s.tip_radius for s in character.sticks])
     if gap.min() < 0.0:
         hand = int(np.argmin(gap))
         raise UserError(f"variant {variant}: stick {hand} starts {-1e3 * gap[hand]:.1f} mm inside the drum's "
