@@ -84,7 +84,7 @@ MUTANTS = (
     Mutant("missed strikes not counted", "warp_percussion/pipeline/run.py",
            '"missed_strikes": intended - matched_counts,', '"missed_strikes": 0 * intended,', CLAIM),
     Mutant("resume keeps a killed writer's partial files", "warp_percussion/outputs/dataset.py",
-           "for stale in stale_temporaries(out):", 'for stale in out.glob(".*.tmp"):',
+           "                    stale.unlink()\n", "                    pass\n",
            ("tests/outputs/test_dataset.py", "-k", "inside_a_write")),
 )
 """The planted bugs, at least those of issue 16's table."""

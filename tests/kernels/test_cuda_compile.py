@@ -5,10 +5,11 @@ the kernels are built for one small topology that emits every line of their sour
 (the second hand's membrane load), passive grip fulcrums, an actuated joint in a hand's chain (the
 IK) and one outside both (which tracks its reference angle even in hybrid mode). The hybrid,
 membrane-coupled step is the superset of the step kernel's code (the joint and uncoupled variants
-only drop static branches of it); the query kernels and the membrane module complete the set. The
-modules are compiled at NVRTC's optimisation level 1 (what is checked is that they compile: the
-front end and code generation are the same) by two worker processes side by side: 55 s of
-CPU in all here (the earlier test, NVRTC at level 3 on the arm's 8-DOF modules, took 287 s of wall time).
+only drop static branches of it); the path-IK kernel (with a butt task), the query kernels and the
+membrane module complete the set. The modules are compiled at NVRTC's optimisation level 1 (what
+is checked is that they compile: the front end and code generation are the same) by two worker
+processes side by side (without the path IK: 55 s of CPU in all here, 116 s of wall time at load
+8 on the 2 cores; the earlier test, NVRTC at level 3 on the arm's 8-DOF modules, took 287 s).
 """
 
 import tempfile
@@ -18,6 +19,7 @@ from pathlib import Path
 import warp as wp
 from warp_percussion.kernels import modal
 from warp_percussion.kernels.articulation import Topology
+from warp_percussion.kernels.ik import ik_path_kernel
 from warp_percussion.kernels.queries import query_kernels
 from warp_percussion.kernels.step import step_kernel
 
@@ -30,14 +32,16 @@ COVERING_TOPOLOGY = Topology(
 """Hand 0: an actuated joint holding its stick through a passive fulcrum; hand 1: a stick on a passive
 joint of its own; and an actuated joint in neither hand's chain."""
 OPTIMIZATION_LEVEL = 1
-GROUPS = (("step",), ("forward_kinematics", "forward_dynamics", "modal"))
-"""What each worker compiles (the step kernel alone takes as long as the rest)."""
+GROUPS = (("step",), ("path_ik", "forward_kinematics", "forward_dynamics", "modal"))
+"""What each worker compiles (the step kernel alone takes about as long as the rest)."""
 
 
 def _module(name: str):
     """The Warp module of the named kernel(s), built for :data:`COVERING_TOPOLOGY`."""
     if name == "step":
         return step_kernel(COVERING_TOPOLOGY, "hybrid", coupled=True).module
+    if name == "path_ik":
+        return ik_path_kernel(COVERING_TOPOLOGY, butt_rows=1).module  # with a butt task: every line
     if name == "modal":
         return wp.get_module(modal.__name__)
     kinematics, dynamics = query_kernels(COVERING_TOPOLOGY)
@@ -58,7 +62,8 @@ def _compile(names: tuple[str, ...]) -> dict[str, int]:
 
 
 def test_every_kernel_compiles_to_ptx():
-    """NVRTC turns the step kernel (every branch), both query kernels and the membrane kernels into PTX for arch 90."""
+    """NVRTC turns the step kernel (every branch), the path IK, both query kernels and the membrane kernels into
+    PTX for arch 90."""
     with ProcessPoolExecutor(max_workers=len(GROUPS)) as pool:
         written = {k: v for part in pool.map(_compile, GROUPS) for k, v in part.items()}
     assert sorted(written) == sorted(n for g in GROUPS for n in g)

@@ -14,6 +14,7 @@ import pytest
 
 from warp_percussion import load_dataset
 from warp_percussion.cli.main import main
+from warp_percussion.core.files import LOCK_NAME
 from warp_percussion.outputs.dataset import load_variants, run_sweep
 from warp_percussion.pipeline.sweep import load_sweep
 
@@ -122,7 +123,7 @@ target, write_whole = sys.argv[1], files.atomic_write_path
 
 def killed_halfway(path, write):
     # the writer is killed with half of the target's bytes in its temporary file
-    if Path(path).name != target:
+    if "/".join(Path(path).parts[-2:]) != target:
         return write_whole(path, write)
     tmp = files.temporary_sibling(path)
     write(str(tmp))
@@ -134,10 +135,10 @@ files.atomic_write_path = killed_halfway
 sys.exit(main(sys.argv[2:]))
 """
 """A sweep whose process kills itself (SIGKILL) inside the atomic write of the file named by its
-first argument, with half of the bytes in the temporary file."""
+first argument (relative to the dataset folder), with half of the bytes in the temporary file."""
 
 
-@pytest.mark.parametrize("target", ["trajectories-00002.npz", "shard-00002.done"])
+@pytest.mark.parametrize("target", ["trajectories/part-00002.npz", "shards/part-00002.done"])
 def test_a_sweep_killed_inside_a_write_and_resumed_equals_the_uninterrupted_one(small, tmp_path, target):
     """SIGKILL with a shard's data file (or its marker) half-written under its temporary name:
     the final name never appears, the shard is not counted done, and --resume removes the partial
@@ -147,10 +148,11 @@ def test_a_sweep_killed_inside_a_write_and_resumed_equals_the_uninterrupted_one(
     proc = subprocess.run([sys.executable, "-c", KILL_INSIDE_WRITE, target, "--quiet", "sweep", str(path), "--out",
                            str(out), "--batch-size", "8"], capture_output=True, timeout=300)
     assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()
-    partial = [p.name for p in out.iterdir() if p.name.startswith(".")]
-    assert len(partial) == 1 and partial[0].startswith(f".{Path(target).stem}."), sorted(p.name for p in out.iterdir())
-    assert not (out / target).exists() and not (out / "shard-00002.done").exists()
-    assert (out / "shard-00001.done").exists()
+    partial = [p.relative_to(out) for p in out.rglob(".*") if p.is_file() and p.name != LOCK_NAME]
+    assert len(partial) == 1 and partial[0].parent == Path(target).parent, partial
+    assert partial[0].name.startswith(f".{Path(target).stem}.")
+    assert not (out / target).exists() and not (out / "shards" / "part-00002.done").exists()
+    assert (out / "shards" / "part-00001.done").exists()
     assert main(["--quiet", "sweep", str(path), "--out", str(out), "--resume"]) == 0
     assert _files(out) == _files(reference)
 

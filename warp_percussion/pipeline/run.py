@@ -361,7 +361,7 @@ def _clear_start(character: Character, reference: Reference, drum: Drum, variant
     log.info("variant %d: the reference's first posture puts stick %d %.1f mm inside the drum; starting from the "
              "posture solved for this body", variant, hand, -1e3 * gap[hand])
     q = np.asarray(reference.q[0], dtype=np.float64)
-    q = solve_ik(character, reference.tip[:1], posture=q, q_init=q).q[0]
+    q = solve_ik(character, reference.tip[:1], posture=q).q[0]
     gap, on_rim = drum.gap(forward_kinematics(character, q).tip, [s.tip_radius for s in character.sticks])
     if gap.min() < 0.0:
         hand = int(np.argmin(gap))
