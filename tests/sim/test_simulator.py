@@ -88,7 +88,7 @@ def test_the_nullspace_pull_settles_on_the_posture_nearest_rest_that_reaches_the
         return best.x
 
     for v, target in enumerate(np.concatenate([targets, targets])):
-        settled = out.recording["q"][v, -1]
+        settled = out.recording["q"][v, -1].astype(np.float64)  # recordings are float32
         distance = np.abs(nearest_posture(settled, target) - settled[arm]).max()
         if gains[v] > 0:
             assert np.linalg.norm(out.recording["tip"][v, -1, 0] - target) < 1e-3
