@@ -12,6 +12,7 @@ frame ``i`` is ``R_parent · joint_frame_i · Rot(axis_i, q_i)`` placed at
 """
 
 
+import functools
 from typing import NamedTuple
 
 import warp as wp
@@ -82,13 +83,9 @@ class ArticulationFuncs(NamedTuple):
     solve_spd: wp.Function
 
 
-_FUNC_CACHE: dict[Topology, ArticulationFuncs] = {}
-
-
+@functools.cache
 def articulation_funcs(topology: Topology) -> ArticulationFuncs:
     """Build (once per topology) the kinematics and dynamics functions for ``topology``."""
-    if topology in _FUNC_CACHE:
-        return _FUNC_CACHE[topology]
     n = topology.dof_count
     parents = topology.parents
     axis_index = tuple(a for a, _ in topology.axes)
@@ -340,5 +337,4 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         gravity_torques=gravity_torques,
         solve_spd=solve_spd,
     )
-    _FUNC_CACHE[topology] = funcs
     return funcs

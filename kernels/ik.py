@@ -12,6 +12,8 @@ The task sizes are fixed when the kernel is built: ``3 · hand_count`` tip rows 
 ``butt_rows · hand_count`` butt rows (0: no butt task).
 """
 
+import functools
+
 import warp as wp
 
 from .articulation import Topology, articulation_funcs
@@ -19,15 +21,11 @@ from .step import CPU_COMPILER_FLAGS
 
 wp.set_module_options({"enable_backward": False})
 
-_SPD_CACHE: dict = {}
-_KERNEL_CACHE: dict = {}
 
-
+@functools.cache
 def spd_funcs(size: int):
     """``(vec, mat, factor, solve)`` for symmetric positive-definite systems of ``size``: the types,
     a Cholesky factorisation ``A = L Lᵀ`` (L in the lower triangle) and the solve with it."""
-    if size in _SPD_CACHE:
-        return _SPD_CACHE[size]
     vec = wp.types.vector(size, dtype=float)
     mat = wp.types.matrix(shape=(size, size), dtype=float)
 
@@ -64,15 +62,12 @@ def spd_funcs(size: int):
             x[i] = s / low[i, i]
         return x
 
-    _SPD_CACHE[size] = (vec, mat, factor, solve)
-    return _SPD_CACHE[size]
+    return vec, mat, factor, solve
 
 
+@functools.cache
 def ik_path_kernel(topology: Topology, butt_rows: int) -> wp.Kernel:
     """The path-solving kernel for ``topology`` with ``butt_rows`` butt-task axes per hand (0-3), built once."""
-    key = (topology, butt_rows)
-    if key in _KERNEL_CACHE:
-        return _KERNEL_CACHE[key]
     funcs = articulation_funcs(topology)
     n, hands = topology.dof_count, topology.hand_count
     stick_bodies = topology.stick_bodies
@@ -403,5 +398,4 @@ def ik_path_kernel(topology: Topology, butt_rows: int) -> wp.Kernel:
                 tip_out[f, h] = funcs.stick_point(rot_rows, pos, wp.static(stick_bodies[h]), stick_tip[p, h])
                 butt_out[f, h] = funcs.stick_point(rot_rows, pos, wp.static(stick_bodies[h]), stick_butt[p, h])
 
-    _KERNEL_CACHE[key] = solve_paths
     return solve_paths

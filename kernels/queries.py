@@ -1,19 +1,18 @@
 """Batched queries behind the public API: forward kinematics with stick Jacobians, and forward dynamics."""
 
 
+import functools
+
 import warp as wp
 
 from .articulation import Topology, articulation_funcs
 
 wp.set_module_options({"enable_backward": False})
 
-_KERNEL_CACHE: dict = {}
 
-
+@functools.cache
 def query_kernels(topology: Topology) -> tuple[wp.Kernel, wp.Kernel]:
     """``(kinematics, dynamics)`` kernels for ``topology``, built once."""
-    if topology in _KERNEL_CACHE:
-        return _KERNEL_CACHE[topology]
     funcs = articulation_funcs(topology)
     n = topology.dof_count
     hands = topology.hand_count
@@ -93,5 +92,4 @@ def query_kernels(topology: Topology) -> tuple[wp.Kernel, wp.Kernel]:
         for i in range(wp.static(n)):
             qdd_out[v, i] = qdd[i]
 
-    _KERNEL_CACHE[topology] = (_forward_kinematics, _forward_dynamics)
-    return _KERNEL_CACHE[topology]
+    return _forward_kinematics, _forward_dynamics

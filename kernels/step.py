@@ -18,6 +18,8 @@ kept, and it no longer advances.
 """
 
 
+import functools
+
 import warp as wp
 
 from ..core.enums import Mode
@@ -44,9 +46,8 @@ allows for."""
 CPU_COMPILER_FLAGS = (wp.config.cpu_compiler_flags or "-march=native") + " -ffp-contract=fast"
 """Warp's default CPU flags plus fused multiply-add contraction (measured ≈ 18 % faster, docs/performance.md)."""
 
-_KERNEL_CACHE: dict = {}
 
-
+@functools.cache
 def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kernel:
     """The fused step kernel for ``topology`` in control ``mode`` (``"joint"`` or ``"hybrid"``), built once.
 
@@ -56,9 +57,6 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
     exact step coefficients for ``dt`` (``head_transition[0]``) or the contact sub-step
     (``head_transition[1]``). Without it the membrane arguments are not read.
     """
-    key = (topology, mode, bool(coupled))
-    if key in _KERNEL_CACHE:
-        return _KERNEL_CACHE[key]
     if mode not in Mode.values():
         raise ValueError(f"unknown control mode {mode!r}; expected one of {Mode.values()}")
     funcs = articulation_funcs(topology)
@@ -84,7 +82,6 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
     def _step_variants(
         # Model:
         gravity: wp.vec3,
-        dt: float,
         root_position: wp.array[wp.vec3],
         joint_offset: wp.array2d[wp.vec3],
         joint_frame: wp.array2d[wp.mat33],
@@ -125,6 +122,7 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
         ref_q: wp.array3d[float],
         ref_tip: wp.array3d[wp.vec3],
         # Schedule:
+        dt: float,
         variant_offset: int,
         step_begin: int,
         step_end: int,
@@ -353,5 +351,4 @@ def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kern
             qd_io[v, i] = qd[i]
         diverged_io[v] = diverged
 
-    _KERNEL_CACHE[key] = _step_variants
     return _step_variants

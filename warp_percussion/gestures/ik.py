@@ -39,6 +39,7 @@ from ..bodies.character import Character
 from ..core.errors import UserError
 from ..kernels.ik import ik_path_kernel
 from ..sim.io import build_model
+from ..sim.launch import kernel_arguments
 from ..sim.simulator import thread_shards
 
 LIMIT_MARGIN = 0.02
@@ -186,23 +187,30 @@ def solve_ik_paths(
             return wp.array(np.ascontiguousarray(x, dtype=np.float32), dtype=dtype)
 
         kernel = ik_path_kernel(topology, butt_rows)
-        inputs = [model.root_position, model.joint_offset, model.joint_frame, model.stick_tip, model.stick_butt,
-                  arr(lower), arr(upper), model.joint_rest,
-                  wp.array(start.astype(np.int32), dtype=int), wp.array(frames.astype(np.int32), dtype=int),
-                  arr(tip_all, wp.vec3), arr(butt_all, wp.vec3),
-                  arr(np.stack(axes) if butt_rows else np.zeros((count, 1, 3)), wp.vec3),
-                  arr(np.concatenate(postures)), arr(sqrt_weight)]
         q_out = wp.zeros((total, n), dtype=float)
         tip_out = wp.zeros((total, hands), dtype=wp.vec3)
         butt_out = wp.zeros((total, hands), dtype=wp.vec3)
         iterations = wp.zeros(count, dtype=int)
+        values = {
+            "joint_lower": arr(lower),
+            "joint_upper": arr(upper),
+            "frame_start": wp.array(start.astype(np.int32), dtype=int),
+            "frame_count": wp.array(frames.astype(np.int32), dtype=int),
+            "tip_target": arr(tip_all, wp.vec3),
+            "butt_target": arr(butt_all, wp.vec3),
+            "butt_axis": arr(np.stack(axes) if butt_rows else np.zeros((count, 1, 3)), wp.vec3),
+            "posture": arr(np.concatenate(postures)),
+            "sqrt_weight": arr(sqrt_weight),
+            **{f.name: getattr(s, f.name) for f in fields(s)},
+            "q_out": q_out,
+            "tip_out": tip_out,
+            "butt_out": butt_out,
+            "iterations_out": iterations,
+        }
 
         def launch(shard):
             offset, size = shard
-            wp.launch(kernel, dim=size, inputs=[*inputs, offset, s.coarse_stride, s.first_iterations, s.frame_iterations,
-                                                s.smoothing_sweeps, s.smoothing, s.tolerance, s.damping,
-                                                s.butt_damping, s.posture_gain, s.sweep_gain, s.max_step],
-                      outputs=[q_out, tip_out, butt_out, iterations])
+            wp.launch(kernel, dim=size, inputs=kernel_arguments(kernel, {**values, "path_offset": offset}, model=model))
 
         shards = thread_shards(count, os.cpu_count() or 1) if device.is_cpu else [(0, count)]
         if len(shards) > 1:

@@ -11,6 +11,7 @@ from ..bodies.character import Character
 from ..core.errors import UserError
 from ..kernels.queries import query_kernels
 from .io import build_model
+from .launch import kernel_arguments
 
 
 @dataclass(frozen=True)
@@ -73,19 +74,8 @@ def forward_kinematics(character: Character, q, *, device=None) -> Kinematics:
             "butt": wp.zeros((v, h), dtype=wp.vec3),
             "tip_jacobian": wp.zeros((v, h, n), dtype=wp.vec3),
         }
-        wp.launch(
-            kinematics,
-            dim=v,
-            inputs=[
-                model.root_position,
-                model.joint_offset,
-                model.joint_frame,
-                model.stick_tip,
-                model.stick_butt,
-                wp.array(q2.astype(np.float32), dtype=float),
-            ],
-            outputs=list(out.values()),
-        )
+        values = {"q_in": wp.array(q2.astype(np.float32), dtype=float), **{f"{k}_out": a for k, a in out.items()}}
+        wp.launch(kinematics, dim=v, inputs=kernel_arguments(kinematics, values, model=model))
     res = {k: a.numpy().astype(np.float64) for k, a in out.items()}
     res["tip_jacobian"] = np.swapaxes(res["tip_jacobian"], -1, -2)
     return Kinematics(**{k: a.reshape(lead + a.shape[1:]) for k, a in res.items()})
@@ -107,20 +97,7 @@ def forward_dynamics(character: Character, q, qd, tau, *, device=None) -> np.nda
         model = _model(character, v)
         _, dynamics = query_kernels(model.topology)
         qdd = wp.zeros((v, character.dof_count), dtype=float)
-        wp.launch(
-            dynamics,
-            dim=v,
-            inputs=[
-                model.gravity,
-                model.root_position,
-                model.joint_offset,
-                model.joint_frame,
-                model.body_mass,
-                model.body_com,
-                model.body_inertia,
-                model.joint_armature,
-                *(wp.array(x.astype(np.float32), dtype=float) for x in (q2, qd2, tau2)),
-            ],
-            outputs=[qdd],
-        )
+        values = {f"{name}_in": wp.array(x.astype(np.float32), dtype=float)
+                  for name, x in (("q", q2), ("qd", qd2), ("tau", tau2))}
+        wp.launch(dynamics, dim=v, inputs=kernel_arguments(dynamics, {**values, "qdd_out": qdd}, model=model))
     return qdd.numpy().astype(np.float64).reshape(np.shape(q))

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import time as _time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import warp as wp
@@ -21,6 +21,7 @@ from ..bodies.membrane import MembraneModel
 from ..core.enums import Mode
 from ..core.errors import UserError
 from ..kernels.step import step_kernel
+from .launch import kernel_arguments
 from .types import Model, Recording, ReferenceBank, StrikeBuffers
 
 
@@ -159,72 +160,30 @@ class Simulator:
         )
 
     def _launch(self, offset: int, count: int, step_begin: int, step_end: int) -> None:
-        m, b, o, s, r, e = self.model, self.bank, self.options, self.state, self.recording, self.strikes
-        wp.launch(
-            self.kernel,
-            dim=count,
-            inputs=[
-                m.gravity,
-                float(o.dt),
-                m.root_position,
-                m.joint_offset,
-                m.joint_frame,
-                m.body_mass,
-                m.body_com,
-                m.body_inertia,
-                m.joint_armature,
-                m.joint_damping,
-                m.joint_lower,
-                m.joint_upper,
-                m.joint_limit_stiffness,
-                m.joint_rest,
-                m.joint_ks,
-                m.joint_kd,
-                m.stick_tip,
-                m.stick_butt,
-                m.tip_radius,
-                m.drum_center,
-                m.drum_frame,
-                m.drum_radius,
-                m.rim_radius,
-                m.rim_height,
-                m.head_stiffness,
-                m.head_damping,
-                m.rim_stiffness,
-                m.rim_damping,
-                m.friction,
-                m.friction_velocity,
-                m.ik_gain,
-                m.ik_damping,
-                m.ik_nullspace_gain,
-                m.ik_nullspace_reference,
-                m.gravity_compensation,
-                b.rate,
-                b.frame_count,
-                b.index,
-                b.q,
-                b.tip,
-                offset,
-                step_begin,
-                step_end,
-                o.step_count,
-                o.record_every,
-                0,
-                int(o.contact_substeps),
-                float(o.merge_gap),
-                s.q,
-                s.qd,
-                s.diverged,
-                e.trackers,
-                e.events,
-                e.count,
-                e.overflow,
-                e.force_window,
-                *self.head_arrays,
-            ],
-            outputs=[r.q, r.qd, r.tau, r.q_ref, r.tip, r.tip_ref, r.butt, r.contact_force, r.body_pos, r.body_rot],
-            device=self.device,
-        )
+        b, o, s, r, e = self.bank, self.options, self.state, self.recording, self.strikes
+        values = {
+            **{f"ref_{f.name}": getattr(b, f.name) for f in fields(b)},
+            "dt": float(o.dt),
+            "variant_offset": offset,
+            "step_begin": step_begin,
+            "step_end": step_end,
+            "step_total": o.step_count,
+            "record_every": o.record_every,
+            "record_frame_offset": 0,
+            "contact_substeps": int(o.contact_substeps),
+            "merge_gap": float(o.merge_gap),
+            **{f"{f.name}_io": getattr(s, f.name) for f in fields(s)},
+            "tracker_io": e.trackers,
+            "event_io": e.events,
+            "event_count_io": e.count,
+            "event_overflow_io": e.overflow,
+            "force_window_io": e.force_window,
+            **dict(zip(("head_transition", "head_input", "head_order", "head_wavenumber", "head_state_io"),
+                       self.head_arrays)),
+            **{f"{f.name}_out": getattr(r, f.name) for f in fields(r)},
+        }
+        wp.launch(self.kernel, dim=count, inputs=kernel_arguments(self.kernel, values, model=self.model),
+                  device=self.device)
 
     def _chunks(self) -> list[tuple[int, int]]:
         steps = self.options.step_count
