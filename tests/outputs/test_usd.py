@@ -41,7 +41,7 @@ def validation_errors(path) -> list[str]:
 def exported(struck_run, tmp_path_factory):
     """The struck run exported once at its recording rate with a skeleton, and the opened stage."""
     path = tmp_path_factory.mktemp("usd") / "run.usda"
-    written = export_usd(struck_run, path, skeleton=True)
+    written = export_usd(struck_run, path, fps=struck_run.info["record_rate"], skeleton=True)
     return written, Usd.Stage.Open(str(path))
 
 
@@ -62,7 +62,7 @@ def test_stage_metadata_time_codes_and_variant_count(struck_run, exported):
     assert stage.GetTimeCodesPerSecond() == pytest.approx(struck_run.info["record_rate"])
     assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (0, frames - 1)
     assert written.frame_count == frames
-    roots = [p for p in stage.GetPrimAtPath("/World").GetChildren()]
+    roots = [p for p in stage.GetPrimAtPath("/World").GetChildren() if p.GetName() != "Looks"]
     assert [p.GetPath().pathString for p in roots] == written.prims
     assert len(roots) == struck_run.variant_count
     for v, prim in enumerate(roots):
@@ -83,7 +83,7 @@ def test_tip_prim_follows_the_simulated_tip(struck_run, exported):
     for i, v in enumerate(written.variants):
         prim = stage.GetPrimAtPath(written.tip_prim(i))
         root = stage.GetPrimAtPath(written.prims[i])
-        assert prim.IsA(UsdGeom.Sphere)
+        assert prim.IsA(UsdGeom.Mesh)
         for k in range(written.frame_count):
             cache.SetTime(Usd.TimeCode(k))
             world = np.array(cache.GetLocalToWorldTransform(prim).ExtractTranslation())
@@ -109,6 +109,28 @@ def test_resampled_stage_picks_the_recorded_frames(struck_run, tmp_path):
         assert np.linalg.norm(world - struck_run.trajectories["tip"][1, step * k, 0]) < TIP_TOLERANCE
 
 
+def test_default_stage_is_60_fps_with_typed_prims_and_bound_materials(struck_run, tmp_path):
+    """By default time codes and frames run at 60 per second over the run's duration; every prim is
+    typed (no untyped group for an importer to drop) and every mesh is bound to a UsdPreviewSurface
+    material of its display colour."""
+    from pxr import UsdShade
+
+    written = export_usd(struck_run, tmp_path / "run.usdc", variants="0")
+    stage = Usd.Stage.Open(str(written.paths[0]))
+    assert stage.GetTimeCodesPerSecond() == stage.GetFramesPerSecond() == 60.0
+    assert stage.GetEndTimeCode() == written.frame_count - 1 == round(struck_run.trajectories["time"][-1] * 60)
+    meshes = 0
+    for prim in stage.Traverse():
+        assert prim.GetTypeName(), prim.GetPath()
+        if prim.IsA(UsdGeom.Mesh):
+            material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+            shader = material.ComputeSurfaceSource()[0]
+            assert shader.GetIdAttr().Get() == "UsdPreviewSurface"
+            assert shader.GetInput("diffuseColor").Get() == UsdGeom.Gprim(prim).GetDisplayColorAttr().Get()[0]
+            meshes += 1
+    assert meshes == 3 + 3 + 2 + 3  # arm segments, drum head/shell/rim, stick and tip, one marker per strike
+
+
 def test_strike_markers_visible_exactly_at_strike_frames(struck_run, exported):
     """Each strike's marker sits at its contact point, grows with its peak force and is visible on
     the time codes from its onset to its end (rounded to frames) and on no other."""
@@ -120,15 +142,17 @@ def test_strike_markers_visible_exactly_at_strike_frames(struck_run, exported):
         assert len(markers) == len(rows) > 0
         radii = []
         for marker, row in zip(markers, rows.to_dict("records")):
-            sphere = UsdGeom.Sphere(marker)
-            position = np.array(sphere.ComputeLocalToWorldTransform(0).ExtractTranslation()) - written.offsets[i]
-            assert np.allclose(position, [row["world_x"], row["world_y"], row["world_z"]], atol=1e-9)
-            radii.append((row["peak_force"], sphere.GetRadiusAttr().Get()))
+            sphere = UsdGeom.Mesh(marker)
             first = int(round(row["time"] * fps))
+            position = np.array(sphere.ComputeLocalToWorldTransform(first).ExtractTranslation()) - written.offsets[i]
+            assert np.allclose(position, [row["world_x"], row["world_y"], row["world_z"]], atol=1e-9)
+            radii.append((row["peak_force"], np.array(sphere.GetExtentAttr().Get()[1])[0]))
             last = max(first, int(round((row["time"] + row["duration"]) * fps)))
             visible = [k for k in range(written.frame_count)
                        if sphere.ComputeVisibility(Usd.TimeCode(k)) != UsdGeom.Tokens.invisible]
-            assert visible == list(range(first, min(last, written.frame_count - 1) + 1))
+            scaled = [k for k in range(written.frame_count)
+                      if sphere.ComputeLocalToWorldTransform(k).ExtractRotationMatrix().GetDeterminant() > 1e-12]
+            assert visible == scaled == list(range(first, min(last, written.frame_count - 1) + 1))
         radii.sort()
         assert all(a[1] < b[1] for a, b in zip(radii, radii[1:]) if a[0] < b[0])
 
@@ -204,7 +228,7 @@ def test_cli_export_usd(struck_run, tmp_path, capsys):
     files = sorted(tmp_path.glob("a_v*.usd"))
     assert len(files) == 2
     stage = Usd.Stage.Open(str(files[1]))
-    assert len(stage.GetPrimAtPath("/World").GetChildren()) == 1
+    assert [p.GetName() for p in stage.GetPrimAtPath("/World").GetChildren()] == ["Looks", files[1].stem[2:]]
     assert main(["--quiet", "export-usd", str(folder), "--out", str(tmp_path / "b.usda"), "--variants", "5"]) == 2
     assert "--variants" in capsys.readouterr().err
     assert not (tmp_path / "b.usda").exists()

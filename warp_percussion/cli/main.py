@@ -78,8 +78,8 @@ EXAMPLES = {
                     "      --tip-offset 0.01 --drum tom --out rudiment.npz\n"
                     "  warp-percussion import-mocap take.bvh --units cm --tip stick:end --butt stick --shoulder 0,-0.2,1.4 \\\n"
                     "      --out take.npz",
-    "export-usd": "  warp-percussion export-usd runs/basic --out basic.usda            # every variant, recording rate\n"
-                  "  warp-percussion export-usd runs/basic --out basic.usdc --variants 0,3,5-9 --fps 60 --skeleton\n"
+    "export-usd": "  warp-percussion export-usd runs/basic --out basic.usda            # every variant, 60 fps\n"
+                  "  warp-percussion export-usd runs/basic --out basic.usdc --variants 0,3,5-9 --fps 24 --skeleton\n"
                   "  warp-percussion export-usd runs/basic --out take.usd --variants first:8 --layout per-variant",
     "render": "  warp-percussion render runs/basic --out frame.png --time 0.25\n"
               "  warp-percussion render runs/basic --out grid.png --variants first:4\n"
@@ -665,8 +665,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = add_command("export-usd", "write a run folder as a time-sampled USD stage (arm, stick, drum, strikes)")
     add_run_folder(p, variants_default="all")
     p.add_argument("--out", required=True, help="the stage: .usda (text), .usdc or .usd (binary)")
-    p.add_argument("--fps", type=number(gt=0, le=MAX_FPS),
-                   help=f"time codes per second, at most {MAX_FPS:g} (default: the recording rate)")
+    p.add_argument("--fps", type=number(gt=0, le=MAX_FPS), default=60.0,
+                   help=f"time codes = frames per second, at most {MAX_FPS:g}; the recording is resampled "
+                        "(default 60; give a DCC scene, e.g. Blender's, the same frame rate for real-time playback)")
     p.add_argument("--layout", choices=("grid", "per-variant"), default="grid",
                    help="grid: all variants side by side in one stage; per-variant: one stage each")
     p.add_argument("--skeleton", action="store_true", help="also write a UsdSkel skeleton and its animation")

@@ -176,6 +176,42 @@ def torus_mesh(major: float, minor: float, segments: int = 48, sides: int = 8):
     return points, np.stack([a, b, c, d], -1).reshape(-1, 4)
 
 
+def solid_mesh(kind: str, radius: float, length: float = 0.0, segments: int = 24, rings: int = 12):
+    """A closed mesh of a solid of revolution about the z axis, centred on the origin (for tools
+    that need meshes, e.g. to carry materials): ``"sphere"`` of ``radius``, ``"cylinder"`` of
+    ``radius`` and height ``length`` (flat caps), or ``"capsule"`` (a cylinder of height ``length``
+    with hemispherical caps). Returns points (P, 3) [m], face vertex counts (F,) (3 at the poles,
+    else 4) and face vertex indices (sum of counts,)."""
+    if kind == "cylinder":
+        ring_radius = np.array([0.0, radius, radius, 0.0])
+        ring_z = np.array([-0.5, -0.5, 0.5, 0.5]) * length
+    else:
+        angle = np.linspace(0.0, np.pi, rings + 1)
+        ring_radius = radius * np.sin(angle)
+        ring_z = -radius * np.cos(angle)
+        if kind == "capsule":
+            ring_radius = np.concatenate([ring_radius[: rings // 2 + 1], ring_radius[rings // 2:]])
+            ring_z = np.concatenate([ring_z[: rings // 2 + 1] - 0.5 * length, ring_z[rings // 2:] + 0.5 * length])
+        ring_radius[[0, -1]] = 0.0
+    u = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    inner = np.stack([np.outer(ring_radius[1:-1], np.cos(u)), np.outer(ring_radius[1:-1], np.sin(u)),
+                      np.repeat(ring_z[1:-1, None], segments, 1)], -1).reshape(-1, 3)
+    points = np.concatenate([[[0.0, 0.0, ring_z[0]]], inner, [[0.0, 0.0, ring_z[-1]]]])
+    top = len(points) - 1
+
+    def ring(i, j):
+        """Index of vertex ``j`` (mod segments) of inner ring ``i``."""
+        return 1 + i * segments + j % segments
+
+    j = np.arange(segments)
+    faces = [np.stack([np.zeros(segments, int), ring(0, j + 1), ring(0, j)], -1)]
+    faces += [np.stack([ring(i, j), ring(i, j + 1), ring(i + 1, j + 1), ring(i + 1, j)], -1)
+              for i in range(len(ring_z) - 3)]
+    faces.append(np.stack([ring(len(ring_z) - 3, j), ring(len(ring_z) - 3, j + 1), np.full(segments, top)], -1))
+    counts = np.concatenate([np.full(len(f), f.shape[1]) for f in faces])
+    return points, counts, np.concatenate([f.ravel() for f in faces])
+
+
 HEAD_THICKNESS = 0.002
 """Thickness [m] of the drawn head disk (just below the head plane)."""
 SHELL_RADIUS_SCALE = 0.995

@@ -1,24 +1,33 @@
 """USD export of a run: a time-sampled stage for DCC tools (Houdini, Blender, Omniverse, usdview).
 
 Stage layout (``upAxis = Z``, ``metersPerUnit = 1``, ``timeCodesPerSecond = framesPerSecond =
-fps``, time codes ``0 … frame_count − 1``, default prim ``/World``)::
+fps`` (default 60), time codes ``0 … frame_count − 1``, default prim ``/World``)::
 
-    /World
+    /World                         Xform
+      /Looks                       Scope: one UsdPreviewSurface Material per colour of
+                                   :data:`~warp_percussion.outputs.shapes.COLORS` (arm, stick, drum, markers…)
       /v0003_stature_1p8           Xform: the variant's grid offset; customData: variant index,
                                    varying parameters; attributes warp_percussion:metrics:*
-        /Drum                      Xform at the head frame: Head (Cylinder), Rim (torus Mesh), Shell
-        /Arm/<body>                Xform per body with a segment, time-sampled xformOp:transform
-          /UpperArm | RightStick   Capsule / Cylinder in the body frame
-          /RightTip                Sphere at the stick tip; warp_percussion:contactForce [N], world
-        /Paths/RightTip, /Paths/RightReference   BasisCurves of the simulated and reference tip
-        /Strikes/Strike_0000       Sphere at the contact point, radius from the peak force,
-                                   visible only during the strike's frames; customData: its row
+        /Drum                      Xform at the head frame: Head, Rim (torus), Shell (Meshes)
+        /Arm                       Scope
+          /<body>                  Xform per body with a segment, time-sampled xformOp:transform
+            /UpperArm | RightStick capsule / cylinder Mesh in the body frame
+            /RightTip              sphere Mesh at the stick tip; warp_percussion:contactForce [N], world
+        /Paths                     Scope: RightTip, RightReference BasisCurves (simulated, reference tip)
+        /Strikes                   Scope
+          /Strike_0000             sphere Mesh at the contact point, radius from the peak force; shown only
+                                   during the strike's frames: scale 1 there and 0 elsewhere (for
+                                   importers that ignore visibility, e.g. Blender's) and animated
+                                   visibility; customData: its row
         /Skeleton                  (optional) SkelRoot + Skeleton + SkelAnimation of the joints
 
+Every prim is typed (Xform where it carries a transform, Scope for a pure group), so importers keep
+each body under its variant; every gprim is bound to its material and also carries ``displayColor``.
+
 Playback frames are resampled from the recording (see :func:`warp_percussion.outputs.shapes.playback`):
-with the default ``fps`` (the recording rate) or any rate that divides it, every time code holds
-exactly a recorded frame; otherwise positions blend linearly and rotations by normalised linear
-interpolation between the two nearest recorded frames.
+at a rate that divides the recording rate every time code holds exactly a recorded frame; otherwise
+(the default 60 fps from a 250 Hz recording) positions blend linearly and rotations by normalised
+linear interpolation between the two nearest recorded frames.
 
 Speed: the prims are made with the Usd API, then every time sample is written at the Sdf level
 (``Sdf.Layer.SetTimeSample`` inside one ``Sdf.ChangeBlock``) from ``Vt`` arrays built in bulk from
@@ -52,6 +61,7 @@ from .shapes import (
     playback,
     rim_mesh,
     rotation_to_axis,
+    solid_mesh,
     strike_frames,
 )
 
@@ -60,6 +70,10 @@ GRID_SPACING = 1.5
 """Distance [m] between neighbouring variants of a grid layout."""
 PATH_WIDTH = 0.002
 """Width [m] of the tip-path curves."""
+DEFAULT_FPS = 60.0
+"""Default time codes (= frames) per second [Hz] of an exported stage."""
+LOOKS = "/World/Looks"
+"""Scope holding one material per display colour."""
 
 
 @dataclass(frozen=True)
@@ -87,7 +101,7 @@ class UsdExport:
         return f"{self.prims[index]}/Arm/{HAND_NAMES[hand]}StickBody/{HAND_NAMES[hand]}Tip"
 
 
-def export_usd(result, path, *, variants=None, fps: float | None = None, layout: str = "grid",
+def export_usd(result, path, *, variants=None, fps: float = DEFAULT_FPS, layout: str = "grid",
                skeleton: bool = False) -> UsdExport:
     """Write a run as a USD stage (``.usda`` text, ``.usdc`` / ``.usd`` binary).
 
@@ -98,7 +112,7 @@ def export_usd(result, path, *, variants=None, fps: float | None = None, layout:
             ``<stem>_<variant prim><suffix>``.
         variants: Variant indices, or a selection string (``"0,3,5-9"``, ``"all"``, ``"first:8"``);
             default all.
-        fps: Time codes per second [Hz]; default the recording rate.
+        fps: Time codes and frames per second [Hz] (default 60); the recording is resampled.
         layout: ``"grid"`` (all variants in one stage, side by side) or ``"per-variant"``.
         skeleton: Also write a UsdSkel skeleton and a SkelAnimation of the joint rotations.
 
@@ -115,7 +129,7 @@ def export_usd(result, path, *, variants=None, fps: float | None = None, layout:
     if not path.parent.is_dir():
         raise UserError(f"{str(path)!r}: folder {str(path.parent)!r} does not exist")
     chosen = select_variants(variants, result.variant_count)
-    frames = playback(result.trajectories["time"], fps)
+    frames = playback(result.trajectories["time"], DEFAULT_FPS if fps is None else fps)
     params = variant_parameters(result)
     names = variant_names(result, params)
     offsets = grid_offsets(len(chosen)) if layout == "grid" else np.zeros((len(chosen), 3))
@@ -176,7 +190,26 @@ def _new_stage(frames: Playback):
     world = UsdGeom.Xform.Define(stage, "/World")
     stage.SetDefaultPrim(world.GetPrim())
     stage.GetRootLayer().documentation = "warp-percussion run: z up, metres, seconds; see warp_percussion.outputs.usd"
+    _author_materials(stage)
     return stage
+
+
+def _author_materials(stage) -> None:
+    """One UsdPreviewSurface material per display colour under :data:`LOOKS`, named by its role."""
+    from pxr import Gf, Sdf, UsdGeom, UsdShade
+
+    UsdGeom.Scope.Define(stage, LOOKS)
+    for role, color in COLORS.items():
+        material = UsdShade.Material.Define(stage, _material_path(role))
+        shader = UsdShade.Shader.Define(stage, f"{_material_path(role)}/PreviewSurface")
+        shader.CreateIdAttr("UsdPreviewSurface")
+        shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*color))
+        shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.5)
+        material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+
+
+def _material_path(role: str) -> str:
+    return f"{LOOKS}/{''.join(part.capitalize() for part in role.split('_'))}"
 
 
 def _author_variant(stage, result, v: int, name: str, params: dict, offset, frames: Playback, skeleton: bool,
@@ -199,6 +232,8 @@ def _author_variant(stage, result, v: int, name: str, params: dict, offset, fram
         prim.CreateAttribute(f"warp_percussion:metrics:{key}", type_name, custom=True).Set(value.item())
 
     _author_drum(stage, f"/World/{name}/Drum", result.drums[v])
+    for group in ("Arm", "Paths"):
+        UsdGeom.Scope.Define(stage, f"/World/{name}/{group}")
 
     body_pos = frames.positions(traj["body_pos"][v], axis=0)  # (K, n, 3)
     body_rot = frames.rotations(traj["body_rot"][v], axis=0)  # (K, n, 4)
@@ -225,7 +260,7 @@ def _author_variant(stage, result, v: int, name: str, params: dict, offset, fram
         side = HAND_NAMES[character.sticks[h].hand]
         for label, key, color in (("Tip", "tip", "tip_path"), ("Reference", "tip_ref", "reference_path")):
             points = frames.positions(traj[key][v, :, h], axis=0)
-            _author_curve(stage, f"/World/{name}/Paths/{side}{label}", points, COLORS[color])
+            _author_curve(stage, f"/World/{name}/Paths/{side}{label}", points, color)
 
     _author_strikes(stage, f"/World/{name}/Strikes", result.strikes, v, frames)
     if skeleton:
@@ -238,38 +273,44 @@ def _custom_value(value):
     return json.dumps(value)
 
 
-def _color(gprim, role_color) -> None:
-    from pxr import Gf, Vt
+def _color(gprim, role: str) -> None:
+    """Give ``gprim`` the colour of ``role`` (a key of COLORS): bind its material, set displayColor."""
+    from pxr import Gf, UsdShade, Vt
 
-    gprim.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*role_color)]))
+    gprim.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*COLORS[role])]))
+    UsdShade.MaterialBindingAPI.Apply(gprim.GetPrim()).Bind(
+        UsdShade.Material.Get(gprim.GetPrim().GetStage(), _material_path(role)))
+
+
+def _author_mesh(stage, prim_path: str, points: np.ndarray, counts: np.ndarray, indices: np.ndarray, role: str):
+    """A polygon Mesh (no subdivision) of ``points`` (P, 3) [m] with the colour of ``role``."""
+    from pxr import Gf, UsdGeom, Vt
+
+    mesh = UsdGeom.Mesh.Define(stage, prim_path)
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(points, np.float32)))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(counts, np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(indices, np.int32)))
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateExtentAttr([Gf.Vec3f(*points.min(0).tolist()), Gf.Vec3f(*points.max(0).tolist())])
+    _color(mesh, role)
+    return mesh
 
 
 def _author_shape(stage, prim_path: str, shape):
-    from pxr import Gf, UsdGeom
+    """A body's solid as a Mesh placed in the body frame (translate, then orient +z onto its axis)."""
+    from pxr import Gf
 
-    r = float(shape.radius)
-    if shape.kind == "sphere":
-        gprim = UsdGeom.Sphere.Define(stage, prim_path)
-        gprim.CreateRadiusAttr(r)
-        half = Gf.Vec3f(r, r, r)
-    else:
-        gprim = (UsdGeom.Capsule if shape.kind == "capsule" else UsdGeom.Cylinder).Define(stage, prim_path)
-        gprim.CreateRadiusAttr(r)
-        gprim.CreateHeightAttr(float(shape.length))
-        gprim.CreateAxisAttr(UsdGeom.Tokens.z)
-        cap = r if shape.kind == "capsule" else 0.0
-        half = Gf.Vec3f(r, r, 0.5 * shape.length + cap)
-    gprim.CreateExtentAttr([-half, half])
-    gprim.AddTranslateOp().Set(Gf.Vec3d(*map(float, shape.center)))
+    mesh = _author_mesh(stage, prim_path, *solid_mesh(shape.kind, float(shape.radius), float(shape.length)),
+                        shape.role)
+    mesh.AddTranslateOp().Set(Gf.Vec3d(*map(float, shape.center)))
     if shape.kind != "sphere":
         x, y, z, w = rotation_to_axis(shape.axis)
-        gprim.AddOrientOp().Set(Gf.Quatf(float(w), float(x), float(y), float(z)))
-    _color(gprim, COLORS[shape.role])
-    return gprim
+        mesh.AddOrientOp().Set(Gf.Quatf(float(w), float(x), float(y), float(z)))
+    return mesh
 
 
 def _author_drum(stage, prim_path: str, drum) -> None:
-    from pxr import Gf, UsdGeom, Vt
+    from pxr import Gf, UsdGeom
 
     xform = UsdGeom.Xform.Define(stage, prim_path)
     xform.AddTransformOp().Set(Gf.Matrix4d(*drum_pose(drum).T.ravel().tolist()))
@@ -280,25 +321,13 @@ def _author_drum(stage, prim_path: str, drum) -> None:
             ("Head", drum.radius, HEAD_THICKNESS, -0.5 * HEAD_THICKNESS, "head"),
             ("Shell", SHELL_RADIUS_SCALE * drum.radius, drum.shell_depth, -HEAD_THICKNESS - 0.5 * drum.shell_depth,
              "shell")):
-        cylinder = UsdGeom.Cylinder.Define(stage, f"{prim_path}/{key}")
-        cylinder.CreateRadiusAttr(radius)
-        cylinder.CreateHeightAttr(float(thickness))
-        cylinder.CreateAxisAttr(UsdGeom.Tokens.z)
-        half = Gf.Vec3f(radius, radius, 0.5 * thickness)
-        cylinder.CreateExtentAttr([-half, half])
+        cylinder = _author_mesh(stage, f"{prim_path}/{key}", *solid_mesh("cylinder", radius, thickness, 48), role)
         cylinder.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, float(z)))
-        _color(cylinder, COLORS[role])
     points, quads = rim_mesh(drum)
-    rim = UsdGeom.Mesh.Define(stage, f"{prim_path}/Rim")
-    rim.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
-    rim.CreateFaceVertexCountsAttr(Vt.IntArray([4] * len(quads)))
-    rim.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(quads.ravel().astype(np.int32)))
-    rim.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    rim.CreateExtentAttr([Gf.Vec3f(*points.min(0).tolist()), Gf.Vec3f(*points.max(0).tolist())])
-    _color(rim, COLORS["rim"])
+    _author_mesh(stage, f"{prim_path}/Rim", points, np.full(len(quads), 4), quads.ravel(), "rim")
 
 
-def _author_curve(stage, prim_path: str, points: np.ndarray, color) -> None:
+def _author_curve(stage, prim_path: str, points: np.ndarray, role: str) -> None:
     from pxr import Gf, UsdGeom, Vt
 
     curve = UsdGeom.BasisCurves.Define(stage, prim_path)
@@ -309,7 +338,7 @@ def _author_curve(stage, prim_path: str, points: np.ndarray, color) -> None:
     curve.SetWidthsInterpolation(UsdGeom.Tokens.constant)
     pad = 0.5 * PATH_WIDTH
     curve.CreateExtentAttr([Gf.Vec3f(*(points.min(0) - pad).tolist()), Gf.Vec3f(*(points.max(0) + pad).tolist())])
-    _color(curve, color)
+    _color(curve, role)
 
 
 def _author_strikes(stage, prim_path: str, strikes, v: int, frames: Playback) -> None:
@@ -322,19 +351,23 @@ def _author_strikes(stage, prim_path: str, strikes, v: int, frames: Playback) ->
     first, last = strike_frames(rows["time"].to_numpy(), rows["duration"].to_numpy(), frames)
     radii = marker_radius(rows["peak_force"].to_numpy())
     for j, (row, k0, k1, r) in enumerate(zip(rows.to_dict("records"), first, last, radii)):
-        marker = UsdGeom.Sphere.Define(stage, f"{prim_path}/Strike_{j:04d}")
-        marker.CreateRadiusAttr(float(r))
-        marker.CreateExtentAttr([Gf.Vec3f(-float(r)), Gf.Vec3f(float(r))])
+        marker = _author_mesh(stage, f"{prim_path}/Strike_{j:04d}", *solid_mesh("sphere", float(r), segments=16, rings=8),
+                              "marker")
         marker.AddTranslateOp().Set(Gf.Vec3d(row["world_x"], row["world_y"], row["world_z"]))
-        _color(marker, COLORS["marker"])
+        scale = marker.AddScaleOp()
         visibility = marker.CreateVisibilityAttr()
-        if k0 > 0:
-            visibility.Set(UsdGeom.Tokens.invisible, 0.0)
-        visibility.Set(UsdGeom.Tokens.inherited, float(k0))
-        if k1 + 1 < frames.frame_count:
-            visibility.Set(UsdGeom.Tokens.invisible, float(k1 + 1))
+        for k, shown in _visibility_keys(k0, k1, frames.frame_count):
+            scale.Set(Gf.Vec3f(float(shown)), float(k))
+            visibility.Set(UsdGeom.Tokens.inherited if shown else UsdGeom.Tokens.invisible, float(k))
         marker.GetPrim().SetCustomDataByKey("warp_percussion:strike", {
             k: _custom_value(value.item() if isinstance(value, np.generic) else value) for k, value in row.items()})
+
+
+def _visibility_keys(first: int, last: int, frame_count: int) -> list[tuple[int, bool]]:
+    """Keys (time code, shown) that show a marker on frames ``first … last`` only: hidden on the
+    frame before and after (so a linearly interpolated scale is 0 there) and at both ends."""
+    keys = [(0, False), (first - 1, False), (first, True), (last, True), (last + 1, False), (frame_count - 1, False)]
+    return sorted({k: shown for k, shown in keys if 0 <= k < frame_count and (shown or not first <= k <= last)}.items())
 
 
 def _author_skeleton(stage, prim_path: str, character, body_pos, body_rot, samples: list) -> None:

@@ -1,0 +1,131 @@
+"""The exported stage as Blender imports it (a real importer, independent of pxr): every variant's
+arm stays with its drum, the tips follow the simulation, strike markers show only at their strikes
+and every solid carries its material.
+
+Blender runs as its Python module ``bpy`` in a subprocess (it bundles its own USD, which must not
+meet pxr's in one process). Skipped only where ``bpy`` is not installed for this Python.
+"""
+
+import importlib.util
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from warp_percussion.outputs.shapes import COLORS
+from warp_percussion.outputs.usd import DEFAULT_FPS, export_usd
+
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("bpy") is None,
+                                reason="bpy (Blender as a Python module) is not installed for this Python")
+
+TIP_TOLERANCE = 5.0e-4
+"""Largest allowed distance [m] between Blender's tip and the simulated tip, each relative to its drum."""
+
+IMPORT_SCRIPT = r"""
+import json, re, sys
+import bpy
+
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.wm.usd_import(filepath=sys.argv[1])
+scene = bpy.context.scene
+
+def path(obj):
+    names = []
+    while obj is not None:
+        names.append(re.sub(r"\.\d{3}$", "", obj.name))
+        obj = obj.parent
+    return "/" + "/".join(reversed(names))
+
+objects = {path(o): o for o in bpy.data.objects}
+out = {"paths": sorted(objects), "frame_end": scene.frame_end, "materials": {}, "frames": []}
+for name, obj in objects.items():
+    if obj.type == "MESH":
+        colors = []
+        for slot in obj.material_slots:
+            nodes = slot.material.node_tree.nodes if slot.material else []
+            colors += [list(n.inputs["Base Color"].default_value)[:3] for n in nodes if n.type == "BSDF_PRINCIPLED"]
+        out["materials"][name] = colors
+for frame in range(scene.frame_start, scene.frame_end + 1):
+    scene.frame_set(frame)
+    out["frames"].append({name: [list(o.matrix_world.translation), min(o.matrix_world.to_scale()),
+                                 not (o.hide_viewport or o.hide_render)]
+                          for name, o in objects.items()})
+json.dump(out, open(sys.argv[2], "w"))
+"""
+
+
+@pytest.fixture(scope="module")
+def imported(struck_run, tmp_path_factory):
+    """The struck run exported with the defaults (60 fps, grid layout), what Blender made of it."""
+    folder = tmp_path_factory.mktemp("blender")
+    written = export_usd(struck_run, folder / "run.usdc")
+    script, result = folder / "import.py", folder / "blender.json"
+    script.write_text(IMPORT_SCRIPT)
+    done = subprocess.run([sys.executable, str(script), str(written.paths[0]), str(result)], cwd=folder,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return written, json.loads(result.read_text())
+
+
+def simulated_at(time, recorded_time, values):
+    """``values`` (frames, 3) recorded at ``recorded_time`` [s], linearly interpolated at ``time``."""
+    return np.stack([np.interp(time, recorded_time, values[:, c]) for c in range(3)], -1)
+
+
+def test_every_variant_keeps_its_arm_on_its_drum(struck_run, imported):
+    """Blender's world position of each variant's stick tip, relative to that variant's drum, is the
+    simulated tip relative to the simulated drum (interpolated at the 60 fps frame times) within
+    0.5 mm at every frame; the variants' drums stand apart on the grid."""
+    written, blender = imported
+    assert written.fps == DEFAULT_FPS
+    assert blender["frame_end"] == written.frame_count - 1
+    time = np.arange(written.frame_count) / written.fps
+    drums = []
+    for i, v in enumerate(written.variants):
+        root = written.prims[i]
+        tip = np.array([f[f"{root}/Arm/RightStickBody/RightTip"][0] for f in blender["frames"]])
+        drum = np.array([f[f"{root}/Drum"][0] for f in blender["frames"]])
+        expected = simulated_at(time, struck_run.trajectories["time"], struck_run.trajectories["tip"][v, :, 0])
+        error = np.linalg.norm((tip - drum) - (expected - struck_run.drums[v].center), axis=-1)
+        assert error.max() < TIP_TOLERANCE, (root, error.max())
+        assert np.ptp(tip[:, 2]) > 0.05  # the tip really moves: strokes, not a still pose
+        drums.append(drum[0])
+    assert np.linalg.norm(drums[0] - drums[1]) > 1.0
+
+
+def test_strike_markers_show_only_during_their_strike(struck_run, imported):
+    """Each strike's marker has non-zero scale (and is not hidden) exactly on the frames from its onset
+    to its end, rounded to 60 fps frames, sits at the contact point relative to its drum, and has
+    zero scale on every other frame."""
+    written, blender = imported
+    for i, v in enumerate(written.variants):
+        rows = struck_run.strikes[struck_run.strikes["variant"] == v].sort_values("time")
+        root = written.prims[i]
+        assert len(rows) == 3
+        for j, row in enumerate(rows.to_dict("records")):
+            name = f"{root}/Strikes/Strike_{j:04d}"
+            first = int(round(row["time"] * written.fps))
+            last = max(first, int(round((row["time"] + row["duration"]) * written.fps)))
+            shown = [k for k, f in enumerate(blender["frames"]) if f[name][1] > 1e-6 and f[name][2]]
+            assert shown == list(range(first, last + 1)), (name, row["time"], row["duration"])
+            at = blender["frames"][first]
+            contact = np.array([row["world_x"], row["world_y"], row["world_z"]]) - struck_run.drums[v].center
+            assert np.allclose(np.array(at[name][0]) - at[f"{root}/Drum"][0], contact, atol=1e-6)
+
+
+def test_solids_carry_their_materials(imported):
+    """Arm segments, sticks, tips, drum parts and markers each have one material whose base colour
+    is the colour the project gives that part."""
+    written, blender = imported
+    roles = {"UpperArm": "arm", "Forearm": "arm", "Hand": "arm", "RightStick": "stick", "RightTip": "tip",
+             "Head": "head", "Shell": "shell", "Rim": "rim"}
+    seen = set()
+    for name, colors in blender["materials"].items():
+        part = name.rsplit("/", 1)[-1]
+        role = "marker" if part.startswith("Strike_") else roles[part]
+        assert len(colors) == 1, name
+        assert np.allclose(colors[0], COLORS[role], atol=1e-6), name
+        seen.add(role)
+    assert seen == {"arm", "stick", "tip", "head", "shell", "rim", "marker"}
