@@ -2,10 +2,15 @@
 table. Each function takes one or more runs and an output path (``.png``, ``.pdf``, ``.svg``) and
 returns the path; ``runs`` may be one :class:`~warp_percussion.pipeline.run.RunResult` or a dict
 ``{label: RunResult}`` (e.g. ``{"joint": ..., "hybrid": ...}``) to compare modes or sweeps.
+
+Every figure has a title and axes labelled with units; histogram bins follow the data's spread
+(never narrower than a readable width in the unit shown) and tick labels that would overlap are
+thinned before saving.
 """
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +19,8 @@ from ..core.errors import UserError
 from ..core.files import atomic_write_path
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+TICK_LABEL_GAP = 6.0
+"""Least space [display pixels] between neighbouring tick labels."""
 
 
 def _runs(runs) -> dict:
@@ -24,14 +31,61 @@ def _runs(runs) -> dict:
     return {runs.info.get("mode", "run"): runs}
 
 
-def _figure(rows: int = 1, columns: int = 1, size=(7.0, 4.0)):
+def _figure(title: str, rows: int = 1, columns: int = 1, size=(7.0, 4.0)):
+    """A titled figure of ``rows`` × ``columns`` panels, each ``size`` inches; returns (fig, axes 2-D)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(rows, columns, figsize=(size[0] * columns, size[1] * rows), squeeze=False)
+    fig.suptitle(title)
     return fig, axes
+
+
+def histogram_bins(values: np.ndarray, min_width: float, min_bins: int = 10, max_bins: int = 30) -> np.ndarray:
+    """Bin edges for ``values`` (any shape, NaNs ignored) spanning their range: the Freedman–Diaconis
+    count of bins, within ``min_bins`` … ``max_bins``, but no bin narrower than ``min_width`` (in the
+    values' unit; near-identical values get one bin that wide, centred on them); shape (bins + 1,)."""
+    values = np.asarray(values, float)
+    values = values[np.isfinite(values)]
+    low, high = float(values.min()), float(values.max())
+    quartiles = np.percentile(values, [25, 75])
+    fd_width = 2.0 * (quartiles[1] - quartiles[0]) / np.cbrt(values.size)
+    count = int(np.clip(np.ceil((high - low) / fd_width) if fd_width > 0 else min_bins, min_bins, max_bins))
+    width = max((high - low) / count, min_width)
+    count = max(1, int(np.ceil((high - low) / width - 1e-9)))
+    edges = 0.5 * (low + high) + (np.arange(count + 1) - 0.5 * count) * width
+    edges[[0, -1]] = min(edges[0], low), max(edges[-1], high)  # rounding must not drop the extremes
+    return edges
+
+
+def crowded_axes(fig) -> list:
+    """The axes of ``fig`` whose drawn tick labels overlap or come closer than :data:`TICK_LABEL_GAP`:
+    ``(axes, "x" | "y", axis)`` each."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    crowded = []
+    for ax in fig.axes:
+        for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+            boxes = [label.get_window_extent(renderer).padded(TICK_LABEL_GAP / 2) for label in axis.get_ticklabels()
+                     if label.get_visible() and label.get_text()]
+            if any(a.overlaps(b) for a, b in itertools.pairwise(boxes)):
+                crowded.append((ax, name, axis))
+    return crowded
+
+
+def _thin_crowded_ticks(fig) -> None:
+    """Halve the number of ticks on every axis whose labels overlap, until none do."""
+    from matplotlib.ticker import MaxNLocator
+
+    for _ in range(4):
+        crowded = crowded_axes(fig)
+        if not crowded:
+            return
+        for _, _, axis in crowded:
+            shown = sum(1 for label in axis.get_ticklabels() if label.get_text())
+            axis.set_major_locator(MaxNLocator(nbins=max(2, shown // 2)))
 
 
 def _save(fig, path) -> Path:
@@ -42,6 +96,7 @@ def _save(fig, path) -> Path:
         plt.close(fig)
         raise UserError(f"{path}: expected a plot file ending in {', '.join(PLOT_SUFFIXES)}")
     fig.tight_layout()
+    _thin_crowded_ticks(fig)
     try:
         atomic_write_path(path, lambda tmp: fig.savefig(tmp, dpi=120))
     finally:
@@ -52,7 +107,7 @@ def _save(fig, path) -> Path:
 def tip_error_over_time(runs, path, *, hand: int = 0) -> Path:
     """Stick-tip tracking error |tip − tip_ref| [mm] over time [s] per run: the median over the
     variants as a line, the 10–90 % band shaded."""
-    fig, axes = _figure()
+    fig, axes = _figure("stick-tip tracking error")
     ax = axes[0, 0]
     for label, result in _runs(runs).items():
         t = result.trajectories["time"]
@@ -63,16 +118,16 @@ def tip_error_over_time(runs, path, *, hand: int = 0) -> Path:
             ax.fill_between(t, *np.percentile(error, [10, 90], axis=0), color=line.get_color(), alpha=0.2)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("tip error [mm]")
-    ax.set_title("stick-tip tracking error (median over variants, 10–90 %)")
+    ax.set_title("median over variants, 10–90 % shaded", fontsize=10)
     ax.legend()
     ax.grid(alpha=0.3)
     return _save(fig, path)
 
 
-def tip_trajectories(runs, path, *, variants=(0,), hand: int = 0) -> Path:
+def tip_trajectories(runs, path, *, variants=(0,), hand: int = 0, title: str = "stick-tip paths") -> Path:
     """Stick-tip paths of the reference and of each run, in the sagittal (x–z) and frontal (y–z)
-    planes [m], for the given variants."""
-    fig, axes = _figure(1, 2, size=(5.0, 4.5))
+    planes [m], for the given variants, under ``title``."""
+    fig, axes = _figure(title, 1, 2, size=(5.0, 4.5))
     runs = _runs(runs)
     first = next(iter(runs.values()))
     for v in variants:
@@ -98,7 +153,7 @@ def tip_trajectories(runs, path, *, variants=(0,), hand: int = 0) -> Path:
 def joint_angle(runs, path, *, joint: str = "elbow_flexion", variant: int = 0) -> Path:
     """One joint's angle [deg] over time [s]: the reference and each run's simulated angle (the
     elbow flexion by default: is the IK's elbow consistent with the captured one?)."""
-    fig, axes = _figure()
+    fig, axes = _figure(f"{joint.replace('_', ' ')}: reference and simulated")
     ax = axes[0, 0]
     runs = _runs(runs)
     first = next(iter(runs.values()))
@@ -117,7 +172,7 @@ def joint_angle(runs, path, *, joint: str = "elbow_flexion", variant: int = 0) -
         ax.plot(result.trajectories["time"], np.degrees(result.trajectories["q"][variant, :, j]), label=label)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"{joint.replace('_', ' ')} [deg]")
-    ax.set_title(f"{joint.replace('_', ' ')}, variant {variant}")
+    ax.set_title(f"variant {variant}", fontsize=10)
     ax.legend()
     ax.grid(alpha=0.3)
     return _save(fig, path)
@@ -125,23 +180,29 @@ def joint_angle(runs, path, *, joint: str = "elbow_flexion", variant: int = 0) -
 
 def strike_distributions(runs, path) -> Path:
     """Histograms across all variants' strikes: peak force [N], timing error [ms] (onset −
-    intended) and position error [mm] in the head plane; one colour per run."""
-    fig, axes = _figure(1, 3, size=(4.2, 3.6))
-    columns = (("peak_force", 1.0, "peak force [N]"), ("time_error", 1e3, "timing error [ms]"),
-               ("position_error", 1e3, "position error [mm]"))
+    intended) and position error [mm] in the head plane; one colour per run, the same bins for all
+    runs (see :func:`histogram_bins`; at least 1 N, 0.2 ms, 0.2 mm wide)."""
+    fig, axes = _figure("strikes of all variants", 1, 3, size=(4.2, 3.6))
+    columns = (("peak_force", 1.0, 1.0, "peak force [N]", "peak force"),
+               ("time_error", 1e3, 0.2, "timing error [ms]", "onset − intended onset"),
+               ("position_error", 1e3, 0.2, "position error [mm]", "distance to intended point"))
+    runs = _runs(runs)
     any_strikes = False
-    for label, result in _runs(runs).items():
-        table = result.strikes
-        for ax, (column, scale, _) in zip(axes[0], columns):
-            values = scale * table[column].to_numpy(dtype=float)
-            values = values[np.isfinite(values)]
-            if values.size:
-                any_strikes = True
-                ax.hist(values, bins=min(30, max(5, values.size // 3)), alpha=0.6,
-                        label=f"{label} ({values.size})")
-    for ax, (_, _, name) in zip(axes[0], columns):
+    for ax, (column, scale, min_width, _, _) in zip(axes[0], columns):
+        values = {label: scale * result.strikes[column].to_numpy(dtype=float) for label, result in runs.items()}
+        values = {label: v[np.isfinite(v)] for label, v in values.items()}
+        if not any(v.size for v in values.values()):
+            continue
+        any_strikes = True
+        bins = histogram_bins(np.concatenate(list(values.values())), min_width)
+        for label, v in values.items():
+            if v.size:
+                ax.hist(v, bins=bins, alpha=0.6, label=f"{label} ({v.size})")
+    for ax, (_, _, _, name, title) in zip(axes[0], columns):
+        ax.set_title(title, fontsize=10)
         ax.set_xlabel(name)
-        ax.set_ylabel("strikes")
+        ax.set_ylabel("strikes [count]")
+        ax.yaxis.get_major_locator().set_params(integer=True)
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)

@@ -157,14 +157,15 @@ def write_report(comparison: Comparison, out_dir) -> list[Path]:
     runs = comparison.runs
     paths = [
         plots.joint_angle({"hybrid": runs["hybrid"]}, out / "fig2_elbow_flexion.png", joint="elbow_flexion"),
-        plots.tip_trajectories(runs, out / "fig3_tip_trajectories.png"),
+        plots.tip_trajectories(runs, out / "fig3_tip_trajectories.png", title="stick-tip paths (Fig. 3)"),
         plots.tip_error_over_time(runs, out / "tip_error.png"),
         plots.strike_distributions(runs, out / "strikes.png"),
     ]
     if comparison.sized:
         for v, f in enumerate(comparison.size_factors):
             paths.append(plots.tip_trajectories(comparison.sized, out / f"size_{f:.2f}_tip_trajectories.png",
-                                                variants=(v,)))
+                                                variants=(v,), title=f"stick-tip paths, character {f:.2f} × "
+                                                                     "the performer's stature"))
     csv = write_text(out / "comparison.csv", comparison.table.to_csv(index=False))
     text = json.dumps({"verdict": verdict(comparison.table), "rows": comparison.table.to_dict(orient="records")},
                       indent=2, default=float)
