@@ -1,4 +1,23 @@
-"""warp-percussion: batched physics simulation of virtual percussionists in NVIDIA Warp."""
+"""warp-percussion: batched physics simulation of virtual percussionists in NVIDIA Warp.
+
+In a notebook::
+
+    import warp_percussion as wp_perc
+
+    result = wp_perc.run_scenario("french-legato", {"variants": 4}, progress=True)
+    result                                  # <RunResult 'french-legato': 4 variant(s), mode hybrid, ...>
+    result.metrics                          # DataFrame, one row per variant
+    result.strikes                          # DataFrame, one row per strike
+    result.save("runs/legato")
+    wp_perc.export_usd(result, "legato.usdc")          # for Blender, usdview, Houdini, Omniverse
+    wp_perc.render(result, "legato.mp4")               # pyvista, off screen
+    wp_perc.write_audio(result, "runs/legato/audio")   # one WAV per variant
+    wp_perc.load_run("runs/legato")                    # the same result, read back
+    wp_perc.run_sweep(wp_perc.load_sweep("gains"), "data/gains", progress=True)
+    wp_perc.load_dataset("data/gains")
+
+Long calls take ``progress=True`` for a bar, or a callback (see :mod:`warp_percussion.core.progress`).
+"""
 
 import os as _os
 
@@ -18,11 +37,15 @@ from .core.errors import UserError
 from .gestures.editing import Edit, edit_reference
 from .gestures.performer import perform
 from .mocap.importer import import_mocap
-from .outputs.dataset import load_dataset
+from .outputs.audiofiles import write_run_audio as write_audio
+from .outputs.dataset import load_dataset, run_sweep
 from .outputs.mjcf import character_to_mjcf
+from .outputs.render import render
 from .outputs.report import compare_modes
 from .outputs.rundir import load_run
+from .outputs.usd import export_usd
 from .pipeline.run import RunResult, run_scenario, run_scenarios
+from .pipeline.sweep import load_sweep
 from .sim.kinematics import forward_dynamics, forward_kinematics
 
 __all__ = [
@@ -36,6 +59,7 @@ __all__ = [
     "character_to_mjcf",
     "compare_modes",
     "edit_reference",
+    "export_usd",
     "forward_dynamics",
     "forward_kinematics",
     "import_mocap",
@@ -44,8 +68,12 @@ __all__ = [
     "load_drum",
     "load_reference",
     "load_run",
+    "load_sweep",
     "perform",
+    "render",
     "run_scenario",
     "run_scenarios",
+    "run_sweep",
     "save_reference",
+    "write_audio",
 ]

@@ -190,24 +190,9 @@ def cmd_schema(args) -> int:
     return 0
 
 
-def _progress_bar(total: int, quiet: bool):
-    if quiet:
-        return None, None
-    from tqdm import tqdm
-
-    log.info("preparing kernels (compiled on first use, then loaded from Warp's cache)")
-    bar = tqdm(total=total, unit="variant-step", unit_scale=True, file=sys.stderr, leave=False)
-    started = []
-
-    def progress(done: int) -> None:
-        if done == 0:  # stepping starts: restart the clock once, so compile time does not skew the ETA
-            if not started:
-                bar.reset(total)
-                started.append(True)
-        else:
-            bar.update(done)
-
-    return bar, progress
+def _announce_kernels(quiet: bool) -> None:
+    if not quiet:
+        log.info("preparing kernels (compiled on first use, then loaded from Warp's cache)")
 
 
 def cmd_run(args) -> int:
@@ -219,13 +204,8 @@ def cmd_run(args) -> int:
         scenario["sim.device"], f"{scenario.source}: 'sim.device'")
     check_memory(memory_estimate(scenario), memory_limit(args.max_memory), f"run {scenario.name}")
     with atomic_folder(args.out, marker="summary.json", what="run") if args.out else contextlib.nullcontext() as tmp:
-        total = scenario["variants"] * int(round(scenario["sim.duration"] / scenario["sim.dt"]))
-        bar, progress = _progress_bar(total, args.quiet)
-        try:
-            result = run_scenario(scenario, device=device, progress=progress)
-        finally:
-            if bar is not None:
-                bar.close()
+        _announce_kernels(args.quiet)
+        result = run_scenario(scenario, device=device, progress=not args.quiet)
         _print_run_summary(result)
         if tmp is not None:
             written = _write_run_folder(result, tmp)
@@ -364,18 +344,13 @@ def cmd_report(args) -> int:
     scenario, given = report_target(args.target, args.override)
     sizes = () if args.no_sizes or scenario["reference.kind"] not in SIZED_REFERENCES else SIZE_FACTORS
     device = check_device(args.device, "--device") if args.device else None
-    steps = int(round(scenario["sim.duration"] / scenario["sim.dt"]))
-    runs = 2 * scenario["variants"] + 2 * len(sizes) - (scenario["variants"] if given is not None else 0)
     check_memory(memory_estimate(scenario, variants=max(scenario["variants"], len(sizes))),
                  memory_limit(args.max_memory), f"report {scenario.name}")  # one run at a time
     with atomic_folder(args.out, marker="comparison.json", what="report") if args.out else \
             contextlib.nullcontext() as tmp:
-        bar, progress = _progress_bar(runs * steps, args.quiet)
-        try:
-            comparison = compare_modes(scenario, size_factors=sizes, given=given, device=device, progress=progress)
-        finally:
-            if bar is not None:
-                bar.close()
+        _announce_kernels(args.quiet)
+        comparison = compare_modes(scenario, size_factors=sizes, given=given, device=device,
+                                   progress=not args.quiet)
         print(f"scenario {scenario.name}: joint (ID) vs hybrid (IK + ID), same springs")
         print(format_table(comparison.table))
         print(verdict(comparison.table))
@@ -452,30 +427,12 @@ def cmd_sweep(args) -> int:
     if args.device or args.executor == "local":
         check_device(args.device or sweep.base["sim.device"],
                      "--device" if args.device else f"{sweep.base.source}: 'sim.device'")
-    bar = None
-
-    def progress(done: int) -> None:
-        nonlocal bar
-        if args.quiet:
-            return
-        if bar is None:  # the first call reports the variants an earlier run already did
-            from tqdm import tqdm
-
-            bar = tqdm(total=sweep.variant_count, initial=done, unit="variant", file=sys.stderr, leave=False,
-                       smoothing=0.1, bar_format="{l_bar}{bar}| {n:.0f}/{total} [{elapsed}<{remaining}, {rate_fmt}]")
-        else:
-            bar.update(done)
-
     if not args.quiet:
         log.info("sweep %s: %d variants (%s); kernels compile on first use, then load from Warp's cache",
                  sweep.source, sweep.variant_count, sweep.method)
-    try:
-        summary = run_sweep(sweep, args.out, batch_size=args.batch_size, resume=args.resume, executor=args.executor,
-                            address=args.address, device=args.device, progress=progress,
-                            memory_limit=memory_limit(args.max_memory))
-    finally:
-        if bar is not None:
-            bar.close()
+    summary = run_sweep(sweep, args.out, batch_size=args.batch_size, resume=args.resume, executor=args.executor,
+                        address=args.address, device=args.device, progress=not args.quiet,
+                        memory_limit=memory_limit(args.max_memory))
     ran = summary["variant_count"] * summary["shards_run"] / max(summary["shard_count"], 1)
     print(f"sweep {Path(sweep.source).stem} ({sweep.method}, seed {sweep.seed}): {summary['variant_count']} variants "
           f"in {summary['shard_count']} shard(s) of {summary['batch_size']} -> {summary['out_dir']}")

@@ -39,6 +39,7 @@ import numpy as np
 from ..core.errors import UserError
 from ..core.files import LOCK_NAME, atomic_write, exclusive_lock, json_default, read_text
 from ..core.memory import Estimate, check_memory
+from ..core.progress import progress_reporter
 from ..pipeline.build import batch_groups, scenario_character, scenario_drum, scenario_reference
 from ..pipeline.run import METRIC_UNITS, memory_estimate, run_scenarios
 from ..pipeline.scenario import field_unit
@@ -173,10 +174,11 @@ def run_sweep(
         executor: ``"local"`` (this process) or ``"ray"`` (one task per shard on a Ray cluster).
         address: Ray cluster address (default: ``RAY_ADDRESS`` or a new local instance).
         device: Warp device (default: the scenario's ``sim.device``; Ray workers with a GPU use it).
-        progress: Optional callback ``progress(variants)``: once at the start with the variants
-            already done by an earlier run, then as each batch of variants gets its references
-            built, simulated and written, a third of the batch's variants each (Ray: all after
-            the shard is written); the amounts are fractional.
+        progress: ``True`` for a progress bar, or a callback ``progress(variants)`` (see
+            :mod:`warp_percussion.core.progress`): once at the start with the variants already done
+            by an earlier run, then as each batch of variants gets its references built, simulated
+            and written, a third of the batch's variants each (Ray: all after the shard is
+            written); the amounts are fractional.
         memory_limit: Refuse a sweep whose shards (or expansion) would need more memory [bytes]
             (see :func:`sweep_memory_estimate`); None: no limit.
         stages: Optional callback ``stages(name, seconds)`` of the local executor's stages (see
@@ -246,23 +248,24 @@ def _run_locked(sweep, out: Path, batch_size, resume, executor, address, device,
                 repaired += 1
             todo.append(shard["index"])
     done_variants = sum(s["variants"][1] - s["variants"][0] for s in shards if s["index"] not in todo)
-    if progress:
-        progress(done_variants)
     start = time.perf_counter()
     strike_count = 0
-    if executor == "local":
-        results = (build_shard(sweep, k, batch_size, local_device, progress=progress, stages=stages) for k in todo)
-    else:
-        results = _ray_shards(sweep, todo, batch_size, address, device)
-    for k, files in results:
-        written = time.perf_counter()
-        _write_shard(out, k, files)
-        strike_count += files.pop("_strike_count")
-        if stages:
-            stages("writing", time.perf_counter() - written)
-        if progress:
-            lo, hi = shards[k]["variants"]
-            progress((hi - lo) / STAGE_COUNT if executor == "local" else hi - lo)
+    with progress_reporter(progress, sweep.variant_count, "variant", Path(sweep.source).stem) as report:
+        if report:
+            report(done_variants)
+        if executor == "local":
+            results = (build_shard(sweep, k, batch_size, local_device, progress=report, stages=stages) for k in todo)
+        else:
+            results = _ray_shards(sweep, todo, batch_size, address, device)
+        for k, files in results:
+            written = time.perf_counter()
+            _write_shard(out, k, files)
+            strike_count += files.pop("_strike_count")
+            if stages:
+                stages("writing", time.perf_counter() - written)
+            if report:
+                lo, hi = shards[k]["variants"]
+                report((hi - lo) / STAGE_COUNT if executor == "local" else hi - lo)
     return {"variant_count": sweep.variant_count, "shard_count": len(shards), "shards_run": len(todo),
             "shards_skipped": len(shards) - len(todo), "shards_repaired": repaired, "strike_count": strike_count,
             "wall_time_s": time.perf_counter() - start, "out_dir": str(out), "batch_size": batch_size}

@@ -21,6 +21,7 @@ import numpy as np
 from ..core.enums import Mode
 from ..core.errors import UserError
 from ..core.files import write_text
+from ..core.progress import progress_reporter
 from ..pipeline.run import RunResult, run_scenarios, variant_scenarios
 from ..pipeline.scenario import Scenario, load_scenario
 from . import plots
@@ -50,6 +51,12 @@ class Comparison:
     size_factors: tuple[float, ...]
     table: object
 
+    def __repr__(self) -> str:
+        base = next(iter(self.runs.values()))
+        sizes = ", ".join(f"{f:.2f}" for f in self.size_factors) or "none"
+        return (f"<Comparison {base.scenario.name!r}: modes {', '.join(self.runs)}, size cases {sizes}>\n"
+                + format_table(self.table) + "\n" + verdict(self.table))
+
 
 def _sized_scenarios(scenario: Scenario, mode: str, factors) -> list[Scenario]:
     """Copies whose simulated character is ``factor`` × the performer's stature (the performer kept)."""
@@ -71,20 +78,26 @@ def compare_modes(scenario: Scenario, *, size_factors=SIZE_FACTORS, given: RunRe
         size_factors: Simulated statures relative to the performer's; empty to skip the size case.
         given: An existing run of the scenario in one mode, reused instead of run again.
         device: Warp device.
-        progress: Progress callback (see :func:`~warp_percussion.pipeline.run.run_scenarios`).
+        progress: ``True`` for one progress bar over all the runs, or a callback
+            ``progress(variant_steps)`` (see :mod:`warp_percussion.core.progress`).
     """
-    runs = {}
-    for mode in Mode.values():
-        if given is not None and given.info.get("mode") == mode:
-            runs[mode] = given
-            continue
-        runs[mode] = run_scenarios(variant_scenarios(scenario.with_overrides({"control.mode": mode})), device=device,
-                                   progress=progress)
-    sized = {}
     factors = tuple(size_factors) if scenario["reference.kind"] in SIZED_REFERENCES else ()
-    if factors:
+    reused = scenario["variants"] if given is not None else 0
+    total = int(round(scenario["sim.duration"] / scenario["sim.dt"])) * (
+        len(Mode.values()) * (scenario["variants"] + len(factors)) - reused)
+    with progress_reporter(progress, total, "variant-step", f"{scenario.name}: both modes") as progress:
+        runs = {}
         for mode in Mode.values():
-            sized[mode] = run_scenarios(_sized_scenarios(scenario, mode, factors), device=device, progress=progress)
+            if given is not None and given.info.get("mode") == mode:
+                runs[mode] = given
+                continue
+            runs[mode] = run_scenarios(variant_scenarios(scenario.with_overrides({"control.mode": mode})),
+                                       device=device, progress=progress)
+        sized = {}
+        if factors:
+            for mode in Mode.values():
+                sized[mode] = run_scenarios(_sized_scenarios(scenario, mode, factors), device=device,
+                                            progress=progress)
     return Comparison(runs=runs, sized=sized, size_factors=factors, table=comparison_table(runs, sized, factors))
 
 

@@ -108,6 +108,7 @@ def load_run(run_dir):
         scenarios=scenarios,
         wall_time=float(summary.get("wall_time_s", 0.0)),
         info=dict(summary.get("info", {})),
+        folder=folder,
     )
 
 

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import warp as wp
 
 from ..bodies.character import Character
@@ -18,6 +19,7 @@ from ..bodies.reference import Reference
 from ..core.errors import UserError
 from ..core.files import atomic_write, json_default
 from ..core.memory import Estimate, audio_estimate, simulation_estimate
+from ..core.progress import progress_reporter
 from ..gestures.ik import solve_ik
 from ..sim.collisions import find_stick_collisions
 from ..sim.io import build_model, build_reference_bank
@@ -52,7 +54,9 @@ class RunResult:
 
     Attributes:
         trajectories: Recorded arrays, see :data:`TRAJECTORY_KEYS`.
-        metrics: Per-variant arrays (variants,): ``tip_rms_error`` [m], ``tip_max_error`` [m],
+        metrics: A table (pandas DataFrame), one row per variant (index ``variant``), one column
+            per metric (``result.metrics["tip_rms_error"]`` is that column, shape (variants,)):
+            ``tip_rms_error`` [m], ``tip_max_error`` [m],
             ``joint_rms_error`` [rad] (actuated DOF), ``diverged`` (bool), ``strike_count``,
             ``strike_overflow``, ``missed_strikes`` (intended strikes with no event),
             ``extra_strikes`` (events matching no intended strike), ``strike_time_rms`` [s] and
@@ -67,10 +71,12 @@ class RunResult:
             ``info["force_rate"]``, shape (strike_count, window_length), float32.
         scenarios: One scenario per variant.
         wall_time: Seconds spent stepping.
+        info: Run facts: ``mode``, ``dt`` [s], ``record_rate`` [Hz], ``force_rate`` [Hz], …
+        folder: The run folder it was saved to or loaded from, else None.
     """
 
     trajectories: dict[str, np.ndarray]
-    metrics: dict[str, np.ndarray]
+    metrics: pd.DataFrame
     scenario: Scenario
     characters: list[Character]
     drums: list[Drum]
@@ -81,10 +87,24 @@ class RunResult:
     scenarios: list[Scenario] = field(default_factory=list)
     wall_time: float = 0.0
     info: dict = field(default_factory=dict)
+    folder: Path | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.metrics, pd.DataFrame):  # {name: (variants,) array}, as the pipeline builds them
+            self.metrics = pd.DataFrame({k: np.asarray(v) for k, v in self.metrics.items()},
+                                        index=pd.RangeIndex(len(self.characters), name="variant"))
 
     @property
     def variant_count(self) -> int:
         return len(self.characters)
+
+    def __repr__(self) -> str:
+        time = self.trajectories.get("time")
+        duration = f"{time[-1] - time[0]:.3f} s" if time is not None and len(time) else "no frames"
+        diverged = int(self.metrics["diverged"].sum()) if "diverged" in self.metrics else 0
+        files = f"saved in {str(self.folder)!r}" if self.folder else "not saved (.save(folder))"
+        return (f"<RunResult {self.scenario.name!r}: {self.variant_count} variant(s), mode {self.info.get('mode', '?')}, "
+                f"{duration}, {len(self.strikes)} strike(s), {diverged} diverged; {files}>")
 
     def summary(self) -> dict:
         """JSON-ready summary: scenario, metrics (per variant), the drum and run facts."""
@@ -119,6 +139,7 @@ class RunResult:
         atomic_write(out / "strike_forces.npy", lambda f: np.save(f, self.strike_forces))
         text = json.dumps(self.summary(), indent=2, default=json_default)
         atomic_write(out / "summary.json", lambda f: f.write(text.encode()))
+        self.folder = out
         return out
 
 
@@ -148,8 +169,8 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None, stag
     Args:
         scenarios: Validated scenarios, one per variant (their ``variants`` key is ignored).
         device: Warp device; default: the first scenario's ``sim.device``.
-        progress: Optional callback: ``progress(0)`` when stepping starts, then
-            ``progress(variant_steps)`` after each chunk.
+        progress: ``True`` for a progress bar, or a callback ``progress(variant_steps)`` (see
+            :mod:`warp_percussion.core.progress`).
         stages: Optional callback ``stages(name, seconds)`` as each stage ends: ``"references"``
             (characters, drums, references), ``"model"``, ``"simulation"``, ``"results"`` (strike
             tables, metrics).
@@ -180,8 +201,9 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None, stag
                ("ik_gain", "ik_damping", "ik_nullspace_gain", "ik_nullspace_reference", "gravity_compensation")}
     membranes = ([scenario_membrane(s, d) for s, d in zip(scenarios, drums)]
                  if base["drum.membrane_coupling"] else None)
-    out = simulate(characters, references, reference_index, options, drums=drums, control=control,
-                   membranes=membranes, device=device or sim["device"], progress=progress, clock=clock)
+    with progress_reporter(progress, len(scenarios) * options.step_count, "variant-step", base.name) as report:
+        out = simulate(characters, references, reference_index, options, drums=drums, control=control,
+                       membranes=membranes, device=device or sim["device"], progress=report, clock=clock)
     rec = out.recording
     trajectories = {"time": out.time, **{k: rec[k] for k in TRAJECTORY_KEYS if k in rec}}
     metrics = tracking_metrics(trajectories, characters[0].actuated, out.diverged)
@@ -384,8 +406,13 @@ def run_scenario(name_or_path, overrides=None, device=None, *, progress=None) ->
         name_or_path: Scenario name, TOML path, or an already loaded :class:`Scenario`.
         overrides: ``{"key.path": value}`` or ``["key.path=value", ...]``.
         device: Warp device; default: the scenario's ``sim.device``.
-        progress: Optional callback: ``progress(0)`` when stepping starts, then
-            ``progress(variant_steps)`` after each chunk.
+        progress: ``True`` for a progress bar, or a callback ``progress(variant_steps)`` (see
+            :mod:`warp_percussion.core.progress`).
+
+    Example::
+
+        result = run_scenario("french-legato", {"variants": 2}, progress=True)
+        result.metrics["tip_rms_error"]    # [m], one row per variant
     """
     scenario = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(name_or_path, overrides)
     result = run_scenarios(variant_scenarios(scenario), device=device, progress=progress)

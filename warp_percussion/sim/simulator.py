@@ -191,8 +191,8 @@ class Simulator:
         return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a] or [(0, 0)]
 
     def run(self, progress=None) -> SimOutput:
-        """Step the whole duration. ``progress(0)`` is called when stepping starts, then
-        ``progress(variant_steps)`` after each chunk."""
+        """Step the whole duration, calling ``progress(0)`` when stepping starts, then
+        ``progress(variant_steps)`` after each chunk (the convention of :mod:`warp_percussion.core.progress`)."""
         chunks = self._chunks()
         v = self.model.variant_count
         if progress:
