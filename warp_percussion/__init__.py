@@ -21,6 +21,9 @@ Long calls take ``progress=True`` for a bar, or a callback (see :mod:`warp_percu
 
 import os as _os
 
+__version__ = "0.2.0"
+"""The package version (pyproject.toml reads it from here)."""
+
 # ``kernels/`` and ``scenarios/`` sit at the repository's top level (the project's mandated shape).
 # An installed copy has them inside the package; a source checkout finds them beside it, so the
 # tree imports as it stands (``python -c "import warp_percussion.kernels"`` from the root, Ray

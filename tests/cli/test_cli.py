@@ -94,3 +94,21 @@ def test_bench_sweep_times_a_sweep_end_to_end_against_the_kernel(capsys):
     assert 0 < sum(result["stage_seconds"].values()) <= result["pipeline_seconds"]
     assert result["variants_per_s"] == pytest.approx(4 / result["pipeline_seconds"])
     assert result["pipeline_efficiency"] == pytest.approx(result["kernel_seconds"] / result["pipeline_seconds"])
+
+
+def test_version_names_the_package_warp_and_python():
+    """`--version` prints the package's version (the one pyproject.toml reads) with Warp's and Python's."""
+    import warp_percussion
+
+    done = run_cli("--version")
+    assert done.returncode == 0
+    assert done.stdout.startswith(f"warp-percussion {warp_percussion.__version__} (warp ")
+
+
+def test_quiet_run_prints_results_and_nothing_on_stderr():
+    """Under --quiet a run prints its summary on stdout and nothing on stderr: no Warp banner, no
+    native CUDA-driver warning (printed on a machine without a GPU), no progress bar."""
+    done = run_cli("run", "basic-stroke", "-o", "variants=1", "-o", "sim.duration=0.1")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("scenario basic-stroke: 1 variant(s)")
+    assert done.stderr == ""

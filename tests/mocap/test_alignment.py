@@ -192,3 +192,23 @@ def test_foreign_capture_is_aligned_and_the_hybrid_run_strikes_every_captured_st
     assert sorted(strikes["intended"]) == list(range(impacts.size))
     assert np.abs(strikes["time_error"]).max() < STRIKE_TIME_TOLERANCE
     assert strikes["position_error"].max() < STRIKE_POSITION_TOLERANCE
+
+
+def test_cli_prints_a_mocap_warning_as_one_line_naming_the_file(tmp_path, capsys):
+    """`import-mocap` of a capture with a short gap says so on one `warning:` line that names the
+    file, not as a raw Python warning with its category, source path and source line."""
+    from warp_percussion import cli
+
+    character, drum = wpc.load_character(), load_drum("snare")
+    tip, butt, _ = played(character, drum, count=3)
+    positions = np.stack((tip, butt), axis=1)
+    positions[60:63, 1] = np.nan
+    path = tmp_path / "short.c3d"
+    write_c3d(path, MarkerCapture(RATE, ("TIP", "BUTT"), positions))
+    shoulder = ",".join(f"{x:.6f}" for x in character.root_position)
+    assert cli.main(["import-mocap", str(path), "--tip", "TIP", "--butt", "BUTT", "--shoulder", shoulder,
+                     "--out", str(tmp_path / "short.npz"), "--quiet"]) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    gap = [line for line in lines if "frames 60–62" in line]
+    assert len(gap) == 1 and gap[0].startswith(f"warning: {path}") and "MocapWarning" not in gap[0], lines
+    assert not any("warnings.warn" in line or line.startswith(" ") for line in lines), lines

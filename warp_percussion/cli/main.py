@@ -13,9 +13,11 @@ import math
 import os
 import re
 import sys
+import warnings
 import zipfile
 from pathlib import Path
 
+from .. import __version__
 from ..bodies.character import load_character
 from ..bodies.drum import load_drum
 from ..bodies.reference import save_reference
@@ -103,10 +105,57 @@ EXAMPLES = {
 
 
 def _setup_warp(quiet: bool) -> None:
+    """Warp without its start-up banner and per-module load lines; with ``quiet`` also without the
+    warnings its native library prints while starting (e.g. that no CUDA driver was found)."""
     import warp as wp
 
     wp.config.quiet = True  # no start-up banner
     wp.config.log_level = wp.LOG_ERROR if quiet else wp.LOG_WARNING  # no per-module load lines
+    if quiet:
+        with _native_stderr_silenced():
+            wp.init()
+
+
+@contextlib.contextmanager
+def _native_stderr_silenced():
+    """Send file descriptor 2 (what C libraries print to) to the null device for the block."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(null)
+        os.close(saved)
+
+
+class _LineFormatter(logging.Formatter):
+    """``warning: message`` — the level in lower case, one line, as ``error:`` lines are."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        return f"{record.levelname.lower()}: {super().format(record)}"
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Python warnings as one ``warning:`` line: our warnings' messages name the file they are
+    about; another package's also say where they come from. No source line."""
+    text = str(message)
+    if not category.__module__.startswith("warp_percussion"):
+        text += f" ({category.__name__} in {os.path.basename(filename)}:{lineno})"
+    print(f"warning: {text}", file=sys.stderr)
+
+
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        warp_version = metadata.version("warp-lang")
+    except metadata.PackageNotFoundError:
+        warp_version = "not installed"
+    return (f"warp-percussion {__version__} (warp {warp_version}, Python "
+            f"{sys.version_info.major}.{sys.version_info.minor}.{sys.version_info.micro})")
 
 
 class Parser(argparse.ArgumentParser):
@@ -517,11 +566,13 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress bars or Warp messages")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bars, logs, or Warp or Ray messages; only results, warnings and errors")
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
-                        help="no progress bars, logs or Warp messages; only the summary and errors")
+                        help="no progress bars, logs, or Warp or Ray messages; only results, warnings and errors")
     common.add_argument("--max-memory", dest="max_memory", type=parse_size, metavar="SIZE",
                         help="refuse work estimated to need more memory than this, e.g. 8G (default: "
                         "half the available memory)")
@@ -675,15 +726,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s: %(message)s")
+    handler = logging.StreamHandler()
+    handler.setFormatter(_LineFormatter("%(message)s"))
+    logging.basicConfig(level=logging.INFO, handlers=[handler])
     parser = build_parser()
     args = parser.parse_args(argv)
     quiet = getattr(args, "quiet", False)
     if quiet:
         logging.getLogger().setLevel(logging.WARNING)
     try:
-        _setup_warp(quiet)
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            _setup_warp(quiet)
+            return args.func(args)
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130

@@ -25,13 +25,10 @@ class ProgressBar:
     """A tqdm bar driven by the progress convention above: its clock starts at the first call (so
     compile time does not skew the rate), which also sets the units already done."""
 
-    def __init__(self, total: int, unit: str, *, description: str | None = None, notebook: bool = False):
-        if notebook:
-            from tqdm.auto import tqdm
-        else:
-            from tqdm import tqdm
-        self.bar = tqdm(total=total, unit=unit, unit_scale=True, desc=description, file=sys.stderr, leave=False,
-                        smoothing=0.1)
+    def __init__(self, total: int, unit: str, *, description: str | None = None):
+        from tqdm.auto import tqdm  # a widget in a notebook, text elsewhere
+        self.bar = tqdm(total=total, unit=unit, unit_scale=total >= 10_000, desc=description, file=sys.stderr,
+                        leave=False, smoothing=0.1)  # 1.2M variant-steps, but 3/4 variants
         self._started = False
         self._lock = threading.Lock()
 
@@ -54,7 +51,7 @@ def progress_reporter(progress, total: int, unit: str, description: str | None =
     """The callback for a ``progress`` argument (see the module docstring), or None: ``True`` opens a
     notebook-friendly bar of ``total`` ``unit`` that is closed when the block ends."""
     if progress is True:
-        bar = ProgressBar(total, unit, description=description, notebook=True)
+        bar = ProgressBar(total, unit, description=description)
         try:
             yield bar
         finally:

@@ -576,7 +576,9 @@ def _ray_shards(sweep: Sweep, todo: list[int], batch_size: int, address: str | N
         raise UserError("--executor ray needs Ray: pip install 'warp-percussion[ray]'") from None
     started = not ray.is_initialized()
     if started:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        # Ray's own INFO/WARNING lines only where ours show (not under the CLI's --quiet)
+        ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                 logging_level=logging.INFO if log.isEnabledFor(logging.INFO) else logging.ERROR)
     try:
         resources = ray.cluster_resources()
         gpus = int(resources.get("GPU", 0))
