@@ -2,6 +2,7 @@
 top level, and one progress convention for the long calls."""
 
 import inspect
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -14,12 +15,13 @@ from warp_percussion.pipeline.run import run_scenario
 
 def test_run_result_repr_is_one_short_line(struck_run, tmp_path):
     """The repr names the scenario, variants, mode, duration, strikes and where the files are."""
-    text = repr(struck_run)
+    fresh = replace(struck_run, folder=None)  # the shared run, as run_scenario returns it
+    text = repr(fresh)
     assert len(text) < 200 and "\n" not in text
     for part in ("'french-legato'", "2 variant(s)", "mode hybrid", "1.000 s", "6 strike(s)", "not saved"):
         assert part in text, text
-    folder = struck_run.save(tmp_path / "run")
-    assert str(folder) in repr(load_run(folder)) and str(folder) in repr(struck_run)
+    folder = fresh.save(tmp_path / "run")
+    assert str(folder) in repr(load_run(folder)) and str(folder) in repr(fresh)
 
 
 def test_metrics_are_a_table_one_row_per_variant(struck_run, tmp_path):
