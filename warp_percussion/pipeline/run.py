@@ -9,7 +9,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import warp as wp
 
 from ..bodies.character import Character
@@ -76,7 +75,7 @@ class RunResult:
     """
 
     trajectories: dict[str, np.ndarray]
-    metrics: pd.DataFrame
+    metrics: "pandas.DataFrame"
     scenario: Scenario
     characters: list[Character]
     drums: list[Drum]
@@ -90,6 +89,8 @@ class RunResult:
     folder: Path | None = None
 
     def __post_init__(self):
+        import pandas as pd  # where a table is built, not when the package loads
+
         if not isinstance(self.metrics, pd.DataFrame):  # {name: (variants,) array}, as the pipeline builds them
             self.metrics = pd.DataFrame({k: np.asarray(v) for k, v in self.metrics.items()},
                                         index=pd.RangeIndex(len(self.characters), name="variant"))
