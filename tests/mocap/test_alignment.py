@@ -11,6 +11,7 @@ import pytest
 
 import warp_percussion as wpc
 from warp_percussion.bodies.drum import load_drum
+from warp_percussion.cli import main
 from warp_percussion.core.errors import UserError
 from warp_percussion.gestures.ik import solve_ik
 from warp_percussion.mocap import (
@@ -197,8 +198,6 @@ def test_foreign_capture_is_aligned_and_the_hybrid_run_strikes_every_captured_st
 def test_cli_prints_a_mocap_warning_as_one_line_naming_the_file(tmp_path, capsys):
     """`import-mocap` of a capture with a short gap says so on one `warning:` line that names the
     file, not as a raw Python warning with its category, source path and source line."""
-    from warp_percussion import cli
-
     character, drum = wpc.load_character(), load_drum("snare")
     tip, butt, _ = played(character, drum, count=3)
     positions = np.stack((tip, butt), axis=1)
@@ -206,7 +205,7 @@ def test_cli_prints_a_mocap_warning_as_one_line_naming_the_file(tmp_path, capsys
     path = tmp_path / "short.c3d"
     write_c3d(path, MarkerCapture(RATE, ("TIP", "BUTT"), positions))
     shoulder = ",".join(f"{x:.6f}" for x in character.root_position)
-    assert cli.main(["import-mocap", str(path), "--tip", "TIP", "--butt", "BUTT", "--shoulder", shoulder,
+    assert main(["import-mocap", str(path), "--tip", "TIP", "--butt", "BUTT", "--shoulder", shoulder,
                      "--out", str(tmp_path / "short.npz"), "--quiet"]) == 0
     lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     gap = [line for line in lines if "frames 60–62" in line]

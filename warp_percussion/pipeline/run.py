@@ -7,6 +7,7 @@ import logging
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import warp as wp
@@ -27,6 +28,9 @@ from ..sim.simulator import SimOptions, SimOutput, Simulator
 from ..sim.strikes import match_strikes, strike_table
 from .build import SHARED_KEYS, build_variants, scenario_character, scenario_membrane
 from .scenario import Scenario, load_scenario
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 log = logging.getLogger("warp_percussion")
 
@@ -75,7 +79,7 @@ class RunResult:
     """
 
     trajectories: dict[str, np.ndarray]
-    metrics: "pandas.DataFrame"
+    metrics: pd.DataFrame
     scenario: Scenario
     characters: list[Character]
     drums: list[Drum]

@@ -4,8 +4,8 @@ data's spread with a readable minimum width, and tick labels never overlap."""
 import numpy as np
 import pytest
 
-from warp_percussion import plots
-from warp_percussion.report import compare_modes, write_report
+from warp_percussion.outputs import plots
+from warp_percussion.outputs.report import compare_modes, write_report
 
 matplotlib = pytest.importorskip("matplotlib")
 
