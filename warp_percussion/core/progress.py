@@ -1,7 +1,7 @@
 """Progress of long calls: one callback convention, and tqdm bars for people.
 
-The long library calls (:func:`~warp_percussion.run.run_scenario`, ``run_scenarios``,
-:func:`~warp_percussion.dataset.run_sweep`, :func:`~warp_percussion.report.compare_modes`) take
+The long library calls (:func:`~warp_percussion.pipeline.run.run_scenario`, ``run_scenarios``,
+:func:`~warp_percussion.outputs.dataset.run_sweep`, :func:`~warp_percussion.outputs.report.compare_modes`) take
 ``progress``:
 
 - ``None`` or ``False``: silent;
