@@ -146,7 +146,8 @@ def test_strike_markers_visible_exactly_at_strike_frames(struck_run, exported):
             first = int(round(row["time"] * fps))
             position = np.array(sphere.ComputeLocalToWorldTransform(first).ExtractTranslation()) - written.offsets[i]
             assert np.allclose(position, [row["world_x"], row["world_y"], row["world_z"]], atol=1e-9)
-            radii.append((row["peak_force"], np.array(sphere.GetExtentAttr().Get()[1])[0]))
+            scale = sphere.ComputeLocalToWorldTransform(first).ExtractRotationMatrix().GetRow(0).GetLength()
+            radii.append((row["peak_force"], scale * sphere.GetExtentAttr().Get()[1][0]))  # world radius [m]
             last = max(first, int(round((row["time"] + row["duration"]) * fps)))
             visible = [k for k in range(written.frame_count)
                        if sphere.ComputeVisibility(Usd.TimeCode(k)) != UsdGeom.Tokens.invisible]

@@ -7,6 +7,7 @@ Every shape is given in the frame of the body that carries it (body ``i`` is the
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -176,12 +177,13 @@ def torus_mesh(major: float, minor: float, segments: int = 48, sides: int = 8):
     return points, np.stack([a, b, c, d], -1).reshape(-1, 4)
 
 
+@functools.lru_cache(maxsize=256)
 def solid_mesh(kind: str, radius: float, length: float = 0.0, segments: int = 24, rings: int = 12):
     """A closed mesh of a solid of revolution about the z axis, centred on the origin (for tools
     that need meshes, e.g. to carry materials): ``"sphere"`` of ``radius``, ``"cylinder"`` of
     ``radius`` and height ``length`` (flat caps), or ``"capsule"`` (a cylinder of height ``length``
     with hemispherical caps). Returns points (P, 3) [m], face vertex counts (F,) (3 at the poles,
-    else 4) and face vertex indices (sum of counts,)."""
+    else 4) and face vertex indices (sum of counts,), read-only (cached: a batch repeats its solids)."""
     if kind == "cylinder":
         ring_radius = np.array([0.0, radius, radius, 0.0])
         ring_z = np.array([-0.5, -0.5, 0.5, 0.5]) * length
@@ -209,7 +211,10 @@ def solid_mesh(kind: str, radius: float, length: float = 0.0, segments: int = 24
               for i in range(len(ring_z) - 3)]
     faces.append(np.stack([ring(len(ring_z) - 3, j), ring(len(ring_z) - 3, j + 1), np.full(segments, top)], -1))
     counts = np.concatenate([np.full(len(f), f.shape[1]) for f in faces])
-    return points, counts, np.concatenate([f.ravel() for f in faces])
+    arrays = points, counts, np.concatenate([f.ravel() for f in faces])
+    for array in arrays:
+        array.setflags(write=False)
+    return arrays
 
 
 HEAD_THICKNESS = 0.002

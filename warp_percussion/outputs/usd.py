@@ -15,10 +15,10 @@ fps`` (default 60), time codes ``0 … frame_count − 1``, default prim ``/Worl
             /RightTip              sphere Mesh at the stick tip; warp_percussion:contactForce [N], world
         /Paths                     Scope: RightTip, RightReference BasisCurves (simulated, reference tip)
         /Strikes                   Scope
-          /Strike_0000             sphere Mesh at the contact point, radius from the peak force; shown only
-                                   during the strike's frames: scale 1 there and 0 elsewhere (for
-                                   importers that ignore visibility, e.g. Blender's) and animated
-                                   visibility; customData: its row
+          /Strike_0000             unit sphere Mesh at the contact point, shown only during the
+                                   strike's frames: scaled to its radius (from the peak force) there
+                                   and to 0 elsewhere (for importers that ignore visibility, e.g.
+                                   Blender's), and animated visibility; customData: its row
         /Skeleton                  (optional) SkelRoot + Skeleton + SkelAnimation of the joints
 
 Every prim is typed (Xform where it carries a transform, Scope for a pure group), so importers keep
@@ -351,13 +351,13 @@ def _author_strikes(stage, prim_path: str, strikes, v: int, frames: Playback) ->
     first, last = strike_frames(rows["time"].to_numpy(), rows["duration"].to_numpy(), frames)
     radii = marker_radius(rows["peak_force"].to_numpy())
     for j, (row, k0, k1, r) in enumerate(zip(rows.to_dict("records"), first, last, radii)):
-        marker = _author_mesh(stage, f"{prim_path}/Strike_{j:04d}", *solid_mesh("sphere", float(r), segments=16, rings=8),
+        marker = _author_mesh(stage, f"{prim_path}/Strike_{j:04d}", *solid_mesh("sphere", 1.0, segments=16, rings=8),
                               "marker")
         marker.AddTranslateOp().Set(Gf.Vec3d(row["world_x"], row["world_y"], row["world_z"]))
-        scale = marker.AddScaleOp()
+        scale = marker.AddScaleOp()  # the radius while shown, else 0
         visibility = marker.CreateVisibilityAttr()
         for k, shown in _visibility_keys(k0, k1, frames.frame_count):
-            scale.Set(Gf.Vec3f(float(shown)), float(k))
+            scale.Set(Gf.Vec3f(float(r) if shown else 0.0), float(k))
             visibility.Set(UsdGeom.Tokens.inherited if shown else UsdGeom.Tokens.invisible, float(k))
         marker.GetPrim().SetCustomDataByKey("warp_percussion:strike", {
             k: _custom_value(value.item() if isinstance(value, np.generic) else value) for k, value in row.items()})
