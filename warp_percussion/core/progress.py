@@ -6,7 +6,7 @@ The long library calls (:func:`~warp_percussion.pipeline.run.run_scenario`, ``ru
 
 - ``None`` or ``False``: silent;
 - ``True``: a tqdm bar (``tqdm.auto``: a widget in a notebook, text in a terminal);
-- a callable ``progress(count)``: ``count`` more units of work are done. The first call comes
+- a callable ``progress(count)``: ``count`` more units of work are done (a sweep's may be fractions). The first call comes
   when the work itself starts (after the kernels compile) and carries the units already done before
   it (0, or the variants an interrupted sweep had finished); each later call carries the units
   finished since the one before. Calls may come from worker threads.
@@ -27,8 +27,10 @@ class ProgressBar:
 
     def __init__(self, total: int, unit: str, *, description: str | None = None):
         from tqdm.auto import tqdm  # a widget in a notebook, text elsewhere
-        self.bar = tqdm(total=total, unit=unit, unit_scale=total >= 10_000, desc=description, file=sys.stderr,
-                        leave=False, smoothing=0.1)  # 1.2M variant-steps, but 3/4 variants
+        large = total >= 10_000  # 1.2M variant-steps, but 3/4 variants (counted in fractions of one)
+        self.bar = tqdm(total=total, unit=unit, unit_scale=large, desc=description, file=sys.stderr, leave=False,
+                        smoothing=0.1, bar_format=None if large else
+                        "{l_bar}{bar}| {n:.0f}/{total} [{elapsed}<{remaining}, {rate_fmt}]")
         self._started = False
         self._lock = threading.Lock()
 
