@@ -67,7 +67,7 @@ def stick_bvh(tip, butt) -> JointAngleCapture:
     return JointAngleCapture(
         rate=RATE, joints=("stick",), parents=(-1,), offsets=np.zeros((1, 3)),
         channels=(("stick", "X"), ("stick", "Y"), ("stick", "Z")), angles=matrix_to_euler(rotation, "XYZ"),
-        root_translation=butt, end_sites={"stick": np.array([0.0, 0.0, length])},
+        translations={"stick": butt}, end_sites={"stick": np.array([0.0, 0.0, length])},
     )
 
 

@@ -74,7 +74,7 @@ def arm_skeleton(frames: int = 120, seed: int = 2) -> JointAngleCapture:
         offsets=np.array([[0.0, -0.2, 1.4], [0.28, 0.0, 0.0], [0.27, 0.0, 0.0], [0.08, 0.0, 0.0]]),
         channels=channels,
         angles=angles,
-        root_translation=0.01 * np.sin(2 * np.pi * t * np.array([1.0, 0.5, 0.2])),
+        translations={"shoulder": np.array([0.0, -0.2, 1.4]) + 0.01 * np.sin(2 * np.pi * t * np.array([1.0, 0.5, 0.2]))},
         end_sites={"stick": np.array([0.27, 0.0, 0.0])},
         source="synthetic",
     )
@@ -239,7 +239,7 @@ def test_y_up_bvh_rotation_about_vertical(tmp_path):
     )
     capture = read_bvh(path, units="cm", up_axis="y")
     assert capture.channels == (("hips", "X"), ("hips", "Z"), ("hips", "Y"))
-    np.testing.assert_allclose(capture.root_translation[0], [0.01, -0.03, 0.02])
+    np.testing.assert_allclose(capture.translations["hips"][0], [0.01, -0.03, 0.02])
     np.testing.assert_allclose(capture.positions().marker("hips:end")[0], [0.01, -0.03 + 0.1, 0.02], atol=1e-12)
 
 

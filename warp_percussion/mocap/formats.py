@@ -115,7 +115,9 @@ class JointAngleCapture:
     """A skeleton's joint angles (BVH) sampled at a uniform rate.
 
     Each joint's local rotation is the product of its channels' rotations in channel order,
-    ``R = R_a1(θ1) R_a2(θ2) ...`` (intrinsic), as in BVH.
+    ``R = R_a1(θ1) R_a2(θ2) ...`` (intrinsic), as in BVH. A joint's origin in its parent's frame
+    is its OFFSET, or its position channels where it has them: they replace the OFFSET (as Blender
+    writes and reads them: its exporter puts position channels on every unconnected bone).
 
     Attributes:
         rate: Capture rate [Hz].
@@ -125,7 +127,8 @@ class JointAngleCapture:
         end_sites: End-site offsets [m] by joint name, each shape (3,).
         channels: The rotation channels in column order, as (joint name, axis "X" | "Y" | "Z").
         angles: Channel angles [rad], shape (frame_count, channel_count).
-        root_translation: Root position channels [m], world axes, shape (frame_count, 3).
+        translations: Position channels [m] by joint name, world axes, each shape (frame_count, 3)
+            (an axis without a channel keeps the OFFSET's value).
         source: Where the capture came from (file path), for messages.
     """
 
@@ -135,7 +138,7 @@ class JointAngleCapture:
     offsets: np.ndarray
     channels: tuple[tuple[str, str], ...]
     angles: np.ndarray
-    root_translation: np.ndarray
+    translations: dict[str, np.ndarray] = field(default_factory=dict)
     end_sites: dict[str, np.ndarray] = field(default_factory=dict)
     source: str = "capture"
 
@@ -158,11 +161,11 @@ class JointAngleCapture:
         world_r, world_p, labels, points = [], [], [], []
         for j, (name, parent) in enumerate(zip(self.joints, self.parents)):
             local = self.rotation(name)
+            origin = np.broadcast_to(self.translations.get(name, self.offsets[j]), (frames, 3))
             if parent < 0:
-                p = self.root_translation + self.offsets[j]
-                r = local
+                p, r = origin, local
             else:
-                p = world_p[parent] + world_r[parent] @ self.offsets[j]
+                p = world_p[parent] + (world_r[parent] @ origin[..., None])[..., 0]
                 r = world_r[parent] @ local
             world_r.append(r)
             world_p.append(np.broadcast_to(p, (frames, 3)))
@@ -298,8 +301,9 @@ def _read_c3d_parameters(data: bytes, start: int, endian: str, source: str) -> d
             body = data[here + 4 + ndim : here + 4 + ndim + count * width]
             if kind == -1:
                 text = body.decode("latin-1")
-                if len(dims) >= 2:  # Fortran order: dims[0] characters per string
-                    value: object = [text[k : k + dims[0]].strip() for k in range(0, len(text), dims[0])]
+                if len(dims) >= 2:  # Fortran order: dims[0] characters per string (0: empty strings)
+                    strings = int(np.prod(dims[1:]))
+                    value: object = [text[k * dims[0] : (k + 1) * dims[0]].strip() for k in range(strings)]
                 else:
                     value = text.strip()
             else:
@@ -490,7 +494,7 @@ def write_c3d(
     params = struct.pack("<BBBB", 1, _C3D_KEY, blocks, 84) + section(data_start)
     header = np.zeros(256, dtype="<u2")
     header[:6] = [2 | (_C3D_KEY << 8), count, 0, 1, frames, 0]
-    header[8], header[9] = data_start, 0
+    header[8], header[9] = data_start, 1  # one analog sample per frame: ANALOG:RATE = POINT:RATE
     header = bytearray(header.tobytes())
     struct.pack_into("<f", header, 12, scale)
     struct.pack_into("<f", header, 20, capture.rate)
@@ -805,12 +809,11 @@ def read_bvh(
     capture_rate = _resolve_rate(1.0 / frame_time if frame_time > 0 else None, rate, source, "Frame Time")
     values = tokens.numbers(frame_count * len(columns)).reshape(frame_count, len(columns))
 
-    position_columns = [k for k, (j, ch) in enumerate(columns) if ch.endswith("position")]
-    if any(columns[k][0] != 0 for k in position_columns):
-        raise UserError(f"{source}: only the root joint may have position channels")
-    root = np.zeros((frame_count, 3))
-    for k in position_columns:
-        root[:, "XYZ".index(columns[k][1][0])] = values[:, k]
+    translations: dict[str, np.ndarray] = {}
+    for k, (j, channel) in enumerate(columns):
+        if channel.endswith("position"):
+            track = translations.setdefault(joints[j], np.tile(offsets[j], (frame_count, 1)))
+            track[:, "XYZ".index(channel[0])] = values[:, k]
     rotation_columns = [k for k, (j, ch) in enumerate(columns) if ch.endswith("rotation")]
     c = axes_matrix(up_axis, handedness)
     channels, angles = _relabel_channels(
@@ -823,7 +826,7 @@ def read_bvh(
         offsets=_to_world(np.array(offsets) * metres, c),
         channels=channels,
         angles=angles,
-        root_translation=_to_world(root * metres, c),
+        translations={name: _to_world(v * metres, c) for name, v in translations.items()},
         end_sites={name: _to_world(v * metres, c) for name, v in end_sites.items()},
         source=source,
     )
@@ -839,7 +842,7 @@ def write_bvh(
     up_axis: str = "y",
     handedness: str = "right",
 ) -> None:
-    """Write a skeleton and its joint angles as BVH (root position channels X, Y, Z first)."""
+    """Write a skeleton and its joint angles as BVH (position channels X, Y, Z first, on the joints that have them)."""
     source = str(path)
     c_inverse = axes_matrix(up_axis, handedness).T
     scale = 1.0 / unit_scale(units, source=source)
@@ -849,7 +852,7 @@ def write_bvh(
         return " ".join(f"{x:.6f}" for x in _to_world(v * scale, c_inverse))
 
     lines = ["HIERARCHY"]
-    order: list[int] = []  # motion columns follow the hierarchy, depth first
+    motion: list[np.ndarray] = []  # motion columns follow the hierarchy, depth first
 
     def emit(j: int, depth: int) -> None:
         pad = "  " * depth
@@ -857,11 +860,13 @@ def write_bvh(
         lines.append(f"{pad}{'ROOT' if capture.parents[j] < 0 else 'JOINT'} {name}")
         lines.append(f"{pad}{{")
         lines.append(f"{pad}  OFFSET {vec(capture.offsets[j])}")
-        names = (["Xposition", "Yposition", "Zposition"] if capture.parents[j] < 0 else []) + [
+        names = (["Xposition", "Yposition", "Zposition"] if name in capture.translations else []) + [
             f"{axis}rotation" for joint, axis in channels if joint == name
         ]
         lines.append(f"{pad}  CHANNELS {' '.join([str(len(names))] + names)}")
-        order.extend(k for k, (joint, _) in enumerate(channels) if joint == name)
+        if name in capture.translations:
+            motion.append(_to_world(capture.translations[name] * scale, c_inverse))
+        motion.append(np.rad2deg(angles[:, [k for k, (joint, _) in enumerate(channels) if joint == name]]))
         for child in (k for k, p in enumerate(capture.parents) if p == j):
             emit(child, depth + 1)
         if name in capture.end_sites:
@@ -869,9 +874,7 @@ def write_bvh(
         lines.append(f"{pad}}}")
 
     emit(capture.parents.index(-1), 0)
-    root = _to_world(capture.root_translation * scale, c_inverse)
-    motion = np.concatenate((root, np.rad2deg(angles[:, order])), axis=1)
     lines += ["MOTION", f"Frames: {capture.frame_count}", f"Frame Time: {1.0 / capture.rate:.9f}"]
-    lines += [" ".join(f"{x:.6f}" for x in row) for row in motion]
+    lines += [" ".join(f"{x:.6f}" for x in row) for row in np.concatenate(motion, axis=1)]
     text = "\n".join(lines) + "\n"
     atomic_write(path, lambda f: f.write(text.encode()))
