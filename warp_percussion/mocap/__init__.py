@@ -4,6 +4,15 @@ Readers give clean, time-uniform tracks in metres, z up, right-handed; aligning 
 and the character is a later step.
 """
 
+from .bvh import read_bvh, write_bvh
+from .c3d import read_c3d, write_c3d
+from .captures import (
+    JointAngleCapture,
+    MarkerCapture,
+    RigidBodyCapture,
+    euler_to_matrix,
+    matrix_to_euler,
+)
 from .cleaning import (
     MocapWarning,
     axes_matrix,
@@ -12,19 +21,7 @@ from .cleaning import (
     lowpass,
     smooth_preserving_impacts,
 )
-from .formats import (
-    JointAngleCapture,
-    MarkerCapture,
-    RigidBodyCapture,
-    euler_to_matrix,
-    matrix_to_euler,
-    read_bvh,
-    read_c3d,
-    read_csv,
-    write_bvh,
-    write_c3d,
-    write_csv,
-)
+from .csv import read_csv, write_csv
 from .strikes import Strikes, find_strikes
 
 __all__ = [

@@ -1,7 +1,7 @@
 """Cleaning of captured tracks: units, axes, unit sanity, gap filling and impact-preserving filtering.
 
-Every function works on plain arrays with time along axis 0, so the readers in
-:mod:`warp_percussion.mocap.formats` share them for markers, rigid bodies and skeletons.
+Every function works on plain arrays with time along axis 0, so the readers (:mod:`.c3d`,
+:mod:`.csv`, :mod:`.bvh`) share them for markers, rigid bodies and skeletons.
 """
 
 from __future__ import annotations

@@ -23,8 +23,11 @@ from ..core.enums import CaptureFormat
 from ..core.errors import UserError
 from ..gestures.ik import solve_ik_path
 from .alignment import AlignmentReport, align_capture
+from .bvh import read_bvh
+from .c3d import read_c3d
+from .captures import RigidBodyCapture
 from .cleaning import MocapWarning, smooth_preserving_impacts
-from .formats import RigidBodyCapture, read_bvh, read_c3d, read_csv
+from .csv import read_csv
 
 #: Largest IK miss [m] accepted without a warning (the target is out of the character's reach).
 IK_TOLERANCE = 1e-3
