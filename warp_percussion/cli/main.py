@@ -77,7 +77,9 @@ EXAMPLES = {
                     "  warp-percussion import-mocap take.csv --units mm --rate 250 --tip RT --tip LT --butt RB --butt LB \\\n"
                     "      --tip-offset 0.01 --drum tom --out rudiment.npz\n"
                     "  warp-percussion import-mocap take.bvh --units cm --tip stick:end --butt stick --shoulder 0,-0.2,1.4 \\\n"
-                    "      --out take.npz",
+                    "      --out take.npz\n"
+                    "  warp-percussion import-mocap motive.csv --tip Stick --tip-offset 0,0,0.2 --shoulder-marker Shoulder \\\n"
+                    "      --out take.npz     # a Motive or Vicon export says its rate, units and axes",
     "export-usd": "  warp-percussion export-usd runs/basic --out basic.usda            # every variant, recording rate\n"
                   "  warp-percussion export-usd runs/basic --out basic.usdc --variants 0,3,5-9 --fps 60 --skeleton\n"
                   "  warp-percussion export-usd runs/basic --out take.usd --variants first:8 --layout per-variant",
@@ -604,8 +606,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tip-offset", metavar="D|X,Y,Z",
                    help="tracked point to tip centre [m]: along the stick, or a vector (rigid-body frame)")
     p.add_argument("--format", choices=CaptureFormat.values(), help="default: from the suffix")
-    p.add_argument("--units", choices=("m", "cm", "mm", "in"), help="length units (required for CSV and BVH)")
-    p.add_argument("--up-axis", dest="up_axis", choices=("z", "y"), help="the file's up axis (default z; BVH y)")
+    p.add_argument("--units", choices=("m", "cm", "mm", "in"), help="length units (required for plain CSV and BVH; C3D "
+                   "files and Motive or Vicon exports say theirs)")
+    p.add_argument("--up-axis", dest="up_axis", choices=("z", "y"), help="the file's up axis (default z; BVH and Motive y)")
     p.add_argument("--handedness", choices=("right", "left"), default="right")
     p.add_argument("--rate", type=number(key="mocap.rate"), help="capture rate [Hz] where the file has none")
     p.add_argument("--columns", action="append", default=[], metavar="TRACK=C1,C2,C3",

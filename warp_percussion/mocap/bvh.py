@@ -64,6 +64,20 @@ class _Tokens:
         return values
 
 
+def _rate_of(frame_time: str, source: str) -> float | None:
+    """The rate [Hz] of a written ``Frame Time``: the whole number of Hz it rounds from, where there is one
+    (Blender writes 24 Hz as 0.041667 s), else its reciprocal; None for a time that is not positive."""
+    try:
+        seconds = float(frame_time)
+    except ValueError:
+        raise UserError(f"{source}: Frame Time must be a number of seconds, found {frame_time!r}") from None
+    if not seconds > 0:
+        return None
+    decimals = len(frame_time.partition(".")[2]) if "e" not in frame_time.lower() else 12
+    whole = round(1.0 / seconds)
+    return float(whole) if whole > 0 and abs(1.0 / whole - seconds) <= 0.5 * 10.0**-decimals else 1.0 / seconds
+
+
 def read_bvh(
     path: str | Path,
     *,
@@ -127,8 +141,8 @@ def read_bvh(
         raise UserError(f"{source}: 'Frames:': expected at least one frame of motion, found {frame_count}")
     tokens.next("Frame")
     tokens.next("Time:")
-    frame_time = float(tokens.numbers(1)[0])
-    capture_rate = resolve_rate(1.0 / frame_time if frame_time > 0 else None, rate, source, "Frame Time")
+    frame_time = tokens.next()
+    capture_rate = resolve_rate(_rate_of(frame_time, source), rate, source, "Frame Time")
     values = tokens.numbers(frame_count * len(columns)).reshape(frame_count, len(columns))
 
     translations: dict[str, np.ndarray] = {}

@@ -90,6 +90,10 @@ class RigidBodyCapture:
     def frame_count(self) -> int:
         return int(self.translation.shape[0])
 
+    def marker(self, body: str) -> np.ndarray:
+        """Track of a body's origin [m], shape (frame_count, 3): a marker in a file of rigid bodies."""
+        return self.translation[:, lookup(self.source, "rigid body or marker", body, self.names)]
+
     def point(self, body: str, offset: Sequence[float]) -> np.ndarray:
         """Track of a point fixed to ``body`` (e.g. the stick tip) [m], shape (frame_count, 3).
 

@@ -141,29 +141,56 @@ def read_csv(
         frame, capture_rate = _time_grid(times, rate, first_line, time_column, source)
         grid = np.full((frame[-1] + 1,) + values.shape[1:], np.nan)
         grid[frame] = values
-    grid = grid[frame_slice(frames, grid.shape[0], source)]
-
-    c = axes_matrix(up_axis, handedness)
-    translation = to_world(grid[..., :3] * unit_scale(units, source=source), c)
-    check_units(translation, capture_rate, source=source, units_hint=f"units={units!r}")
-    if width == 3:
-        tracks = translation
-    else:
+    rotation = None
+    if width == 6:
         angles = grid[..., 3:]
-        if width == 6:
-            rotation = euler_to_matrix(np.deg2rad(angles) if degrees else angles, rotation_order)
-        else:
-            rotation = quat_to_matrix(angles)
-        tracks = np.concatenate((translation, (c @ rotation @ c.T).reshape(grid.shape[:2] + (9,))), axis=2)
+        rotation = euler_to_matrix(np.deg2rad(angles) if degrees else angles, rotation_order)
+    elif width == 7:
+        rotation = quat_to_matrix(grid[..., 3:])
+    labels = [f"{name!r} (columns {', '.join(columns[name])})" for name in names]
+    return _capture(grid[..., :3], rotation, capture_rate, names, labels, units=units, up_axis=up_axis,
+                    handedness=handedness, frames=frames, max_gap=max_gap, gap_method=gap_method, source=source)
+
+
+def _capture(
+    position: np.ndarray,
+    rotation: np.ndarray | None,
+    rate: float,
+    names: Sequence[str],
+    labels: Sequence[str],
+    *,
+    units: str,
+    up_axis: str,
+    handedness: str,
+    frames: Frames | None,
+    max_gap: int | None,
+    gap_method: str,
+    source: str,
+) -> MarkerCapture | RigidBodyCapture:
+    """Tracks in the file's units and axes to a capture in metres and world axes, gaps filled.
+
+    Args:
+        position: Track positions in ``units``, file axes, shape (frames, tracks, 3); NaN = missing.
+        rotation: Body-to-file rotations, shape (frames, tracks, 3, 3), or None for markers.
+        rate: Capture rate [Hz].
+        names: Track names; ``labels`` name them in messages (e.g. with their columns).
+    """
+    window = frame_slice(frames, position.shape[0], source)
+    c = axes_matrix(up_axis, handedness)
+    translation = to_world(position[window] * unit_scale(units, source=source), c)
+    check_units(translation, rate, source=source, units_hint=f"units={units!r}")
+    tracks = translation
+    if rotation is not None:
+        world = c @ rotation[window] @ c.T
+        tracks = np.concatenate((translation, world.reshape(translation.shape[:2] + (9,))), axis=2)
     if max_gap is not None:
-        labels = [f"{name!r} (columns {', '.join(columns[name])})" for name in names]
-        tracks = fill_gaps(tracks, capture_rate, names=labels, max_gap=max_gap, method=gap_method, source=source)
-    if width == 3:
-        return MarkerCapture(capture_rate, tuple(names), tracks, source)
+        tracks = fill_gaps(tracks, rate, names=list(labels), max_gap=max_gap, method=gap_method, source=source)
+    if rotation is None:
+        return MarkerCapture(rate, tuple(names), tracks, source)
     rotation = tracks[..., 3:].reshape(tracks.shape[:2] + (3, 3))
     valid = np.isfinite(rotation).all(axis=(2, 3))
     rotation[valid] = nearest_rotation(rotation[valid])  # filled gaps interpolate matrix entries
-    return RigidBodyCapture(capture_rate, tuple(names), tracks[..., :3], rotation, source)
+    return RigidBodyCapture(rate, tuple(names), tracks[..., :3], rotation, source)
 
 
 def write_csv(
@@ -210,3 +237,176 @@ def write_csv(
     atomic_write_path(path, lambda tmp: table.to_csv(tmp, index=False, float_format="%.9g"))
     return columns
 
+
+
+# --------------------------------------------------------------------------------------------
+# Exports of capture systems: OptiTrack Motive and Vicon Nexus
+
+#: Exports recognised by the first cell of their first line: Motive's metadata, or a Vicon Nexus section title.
+EXPORT_LAYOUTS = {"motive": ("Format Version",), "vicon": ("Trajectories", "Devices", "Model Outputs", "Segments", "Joints")}
+_MOTIVE_UNITS = {"meters": "m", "centimeters": "cm", "millimeters": "mm", "inches": "in"}
+
+
+def csv_layout(path: str | Path) -> str:
+    """``"motive"``, ``"vicon"`` or ``"plain"`` (one header row), from the file's first line."""
+    try:
+        with open(path, encoding="utf-8-sig", errors="replace") as f:
+            first = f.readline().strip().split(",")[0]
+    except OSError as error:
+        raise UserError(f"{path}: cannot read the CSV file ({error.strerror})") from None
+    return next((layout for layout, cells in EXPORT_LAYOUTS.items() if first in cells), "plain")
+
+
+def _rows(path: str | Path) -> list[list[str]]:
+    """The file's rows as lists of stripped cells (trailing empty cells dropped)."""
+    import csv as stdlib_csv
+
+    with open(path, encoding="utf-8-sig", newline="") as f:
+        rows = [[cell.strip() for cell in row] for row in stdlib_csv.reader(f)]
+    for row in rows:
+        while row and not row[-1]:
+            row.pop()
+    return rows
+
+
+def _table(rows: list[list[str]], first: int, stop: int, columns: Sequence[int], source: str) -> np.ndarray:
+    """Cells ``rows[first:stop]`` of ``columns`` as floats, shape (stop - first, len(columns)); empty = NaN."""
+    out = np.full((stop - first, len(columns)), np.nan)
+    for i, row in enumerate(rows[first:stop]):
+        for k, column in enumerate(columns):
+            cell = row[column] if column < len(row) else ""
+            if cell:
+                try:
+                    out[i, k] = float(cell)
+                except ValueError:
+                    raise UserError(f"{source}: line {first + i + 1}, column {column + 1}: expected a number or an "
+                                    f"empty cell, found {cell!r}") from None
+    return out
+
+
+def _header_row(rows: list[list[str]], first_cell: str, source: str, start: int = 0) -> int:
+    """Index of the first row from ``start`` whose first cell is ``first_cell``."""
+    for i in range(start, len(rows)):
+        if rows[i] and rows[i][0] == first_cell:
+            return i
+    raise UserError(f"{source}: no header row starting with {first_cell!r}; is this an unedited export?")
+
+
+def read_motive_csv(
+    path: str | Path,
+    *,
+    up_axis: str = "y",
+    handedness: str = "right",
+    rotation_order: str | None = None,
+    frames: Frames | None = None,
+    max_gap: int | None = 10,
+    gap_method: str = "cubic",
+) -> MarkerCapture | RigidBodyCapture:
+    """Read an OptiTrack Motive CSV export: rate, units and rotation type come from its first line.
+
+    The header rows (type, name, ID, Rotation/Position, axis) name each column; every rigid body
+    and every marker (``Marker``, ``Rigid Body Marker``) becomes a track under its name. With
+    rigid bodies the result is a :class:`RigidBodyCapture` whose markers are bodies without
+    rotation (:meth:`RigidBodyCapture.marker` gives either); with markers only, a
+    :class:`MarkerCapture`.
+
+    Args:
+        path: The export.
+        up_axis, handedness: Motive's world is y up, right-handed.
+        rotation_order: Euler order of ``Rotation Type`` = XYZ, ... exports, default the header's
+            (read as intrinsic; lower case for extrinsic, see :func:`euler_to_matrix`); Motive
+            writes the angle columns by axis (X, Y, Z), in degrees.
+        frames, max_gap, gap_method: As :func:`read_csv`.
+    """
+    source = str(path)
+    rows = _rows(path)
+    meta = dict(zip(rows[0][0::2], rows[0][1::2]))
+    units = _MOTIVE_UNITS.get(meta.get("Length Units", "").lower())
+    if units is None:
+        raise UserError(f"{source}: 'Length Units' in the first line is {meta.get('Length Units')!r}; expected one of "
+                        f"{', '.join(u.title() for u in _MOTIVE_UNITS)}")
+    try:
+        rate = float(meta.get("Export Frame Rate") or meta["Capture Frame Rate"])
+    except (KeyError, ValueError):
+        raise UserError(f"{source}: the first line gives no 'Export Frame Rate' (Hz)") from None
+    rotation_type = meta.get("Rotation Type", "Quaternion")
+    quaternion = rotation_type.lower() == "quaternion"
+    order = rotation_order or rotation_type
+    axis_row = _header_row(rows, "Frame", source)
+    if axis_row < 5:
+        raise UserError(f"{source}: expected the type, name, ID and Rotation/Position rows above the 'Frame' row")
+    kinds, names, quantities, axes = rows[axis_row - 4], rows[axis_row - 3], rows[axis_row - 1], rows[axis_row]
+    def cell(row: list[str], k: int) -> str:
+        return row[k] if k < len(row) else ""
+
+    tracks: dict[str, dict[tuple[str, str], int]] = {}
+    body_names: set[str] = set()
+    for k in range(2, len(axes)):
+        kind, name, quantity = cell(kinds, k), cell(names, k), cell(quantities, k)
+        if kind == "Rigid Body":
+            body_names.add(name)
+        if quantity in ("Rotation", "Position") and name:
+            tracks.setdefault(name, {})[(quantity, axes[k].upper())] = k
+    if not tracks:
+        raise UserError(f"{source}: the header names no rigid body or marker with Position columns")
+    time_row = axis_row + 1
+    frame_numbers = _table(rows, time_row, len(rows), [0], source)[:, 0]
+    stop = time_row + int(np.flatnonzero(np.isfinite(frame_numbers)).max(initial=-1)) + 1
+    track_names = list(tracks)
+    position = np.stack([_table(rows, time_row, stop, [tracks[n][("Position", a)] for a in "XYZ"], source)
+                         for n in track_names], axis=1)
+    if not body_names:
+        return _capture(position, None, rate, track_names, [repr(n) for n in track_names], units=units,
+                        up_axis=up_axis, handedness=handedness, frames=frames, max_gap=max_gap,
+                        gap_method=gap_method, source=source)
+    rotation = np.broadcast_to(np.eye(3), position.shape + (3,)).copy()
+    for b, name in enumerate(track_names):
+        if name not in body_names:
+            continue
+        if quaternion:
+            rotation[:, b] = quat_to_matrix(_table(rows, time_row, stop, [tracks[name][("Rotation", a)] for a in "XYZW"], source))
+        else:
+            angle_axes = order.upper()
+            angles = _table(rows, time_row, stop, [tracks[name][("Rotation", a)] for a in angle_axes], source)
+            rotation[:, b] = euler_to_matrix(np.deg2rad(angles), order)
+    return _capture(position, rotation, rate, track_names, [repr(n) for n in track_names], units=units,
+                    up_axis=up_axis, handedness=handedness, frames=frames, max_gap=max_gap,
+                    gap_method=gap_method, source=source)
+
+
+def read_vicon_csv(
+    path: str | Path,
+    *,
+    up_axis: str = "z",
+    handedness: str = "right",
+    frames: Frames | None = None,
+    max_gap: int | None = 10,
+    gap_method: str = "cubic",
+) -> MarkerCapture:
+    """Read the ``Trajectories`` section of a Vicon Nexus CSV export (rate and units from its header).
+
+    The section is: its title, the rate [Hz], a row of ``Subject:Marker`` names (each over its X, Y,
+    Z columns), the ``Frame, Sub Frame, X, Y, Z, ...`` row, a units row, then one row per frame
+    (empty cells where a marker is missing); it ends at a blank line or the file's end. Markers
+    are named as in the file (``Subject:Marker``).
+    """
+    source = str(path)
+    rows = _rows(path)
+    title = _header_row(rows, "Trajectories", source)
+    try:
+        rate = float(rows[title + 1][0])
+    except (IndexError, ValueError):
+        raise UserError(f"{source}: line {title + 2}: expected the capture rate [Hz] under 'Trajectories'") from None
+    names_row, axes_row, units_row = rows[title + 2 : title + 5]
+    starts = [k for k in range(2, len(names_row)) if names_row[k]]
+    if not starts or axes_row[:2] != ["Frame", "Sub Frame"]:
+        raise UserError(f"{source}: lines {title + 3}-{title + 4}: expected marker names over 'Frame, Sub Frame, X, Y, Z'")
+    units = {units_row[k] for k in starts if k < len(units_row)}
+    if len(units) != 1:
+        raise UserError(f"{source}: line {title + 5}: expected one length unit for every marker, found {sorted(units)}")
+    first = title + 5
+    stop = next((i for i in range(first, len(rows)) if not rows[i]), len(rows))
+    position = np.stack([_table(rows, first, stop, [k, k + 1, k + 2], source) for k in starts], axis=1)
+    names = [names_row[k] for k in starts]
+    return _capture(position, None, rate, names, [repr(n) for n in names], units=units.pop(), up_axis=up_axis,
+                    handedness=handedness, frames=frames, max_gap=max_gap, gap_method=gap_method, source=source)

@@ -27,10 +27,13 @@ from .bvh import read_bvh
 from .c3d import read_c3d
 from .captures import RigidBodyCapture
 from .cleaning import MocapWarning, smooth_preserving_impacts
-from .csv import read_csv
+from .csv import csv_layout, read_csv, read_motive_csv, read_vicon_csv
 
 #: Largest IK miss [m] accepted without a warning (the target is out of the character's reach).
 IK_TOLERANCE = 1e-3
+#: Highest filter cutoff as a fraction of the capture rate; a higher one (e.g. the default 12 Hz on a
+#: 24 Hz BVH) is lowered to it with a warning.
+MAX_CUTOFF_RATIO = 0.4
 
 
 def _names(value, what: str) -> list:
@@ -56,7 +59,7 @@ def _per_hand(value, hands: int, what: str) -> list:
 
 def read_capture(path, *, format: str | None = None, units: str | None = None, up_axis: str | None = None,
                  handedness: str = "right", rate: float | None = None, columns: Mapping | None = None,
-                 time_column: str | None = None, rotation_order: str = "XYZ", degrees: bool = True,
+                 time_column: str | None = None, rotation_order: str | None = None, degrees: bool = True,
                  frames=None, max_gap: int = 10, names: Sequence[str] = ()):
     """Read a capture file into a :class:`MarkerCapture` (C3D, marker CSV, BVH joints) or a
     :class:`RigidBodyCapture` (rigid-body CSV). ``names`` are the tracks the import needs: a CSV
@@ -71,6 +74,12 @@ def read_capture(path, *, format: str | None = None, units: str | None = None, u
     if fmt == "c3d":
         return read_c3d(path, units=units, rate=rate, up_axis=up_axis or "z", handedness=handedness,
                         frames=frames, max_gap=max_gap)
+    layout = csv_layout(path) if fmt == "csv" else "plain"
+    if layout == "motive":
+        return read_motive_csv(path, up_axis=up_axis or "y", handedness=handedness, frames=frames, max_gap=max_gap,
+                               rotation_order=rotation_order)
+    if layout == "vicon":
+        return read_vicon_csv(path, up_axis=up_axis or "z", handedness=handedness, frames=frames, max_gap=max_gap)
     if units is None:
         raise UserError(f"{source}: {fmt.upper()} files do not say their length units; pass units= one of m, cm, mm, in")
     if fmt == "bvh":
@@ -79,7 +88,7 @@ def read_capture(path, *, format: str | None = None, units: str | None = None, u
     if columns is None:
         columns = {name: (f"{name}_x", f"{name}_y", f"{name}_z") for name in dict.fromkeys(names) if name}
     return read_csv(path, columns=columns, units=units, rate=rate, time_column=time_column,
-                    rotation_order=rotation_order, degrees=degrees, up_axis=up_axis or "z",
+                    rotation_order=rotation_order or "XYZ", degrees=degrees, up_axis=up_axis or "z",
                     handedness=handedness, frames=frames, max_gap=max_gap)
 
 
@@ -90,7 +99,9 @@ def stick_tracks(capture, *, tip, butt=None, shoulder=None, tip_offset=0.0, butt
     Markers and BVH joints: ``tip_offset`` is a distance [m] along the stick (from the butt toward
     the tip: positive moves the tracked point toward the tip's centre; needs ``butt``), or a
     3-vector [m] in capture axes. Rigid bodies: ``tip_offset`` and ``butt_offset`` are points in
-    the body frame [m] (3-vectors), ``tip`` / ``butt`` name the body.
+    the body frame [m] (3-vectors), ``tip`` / ``butt`` name the body. Without a butt, the body's
+    orientation gives the stick axis: the direction of ``tip_offset`` in the body frame, the butt
+    as far behind the body's origin as the tip is ahead of it (an origin at the stick's middle).
     """
     tips = _names(tip, "tip")
     hands = len(tips)
@@ -107,8 +118,11 @@ def stick_tracks(capture, *, tip, butt=None, shoulder=None, tip_offset=0.0, butt
                 raise UserError(f"{source}: tip_offset of a rigid body must be a point [x, y, z] in its frame [m], "
                                 f"got {offsets[h]!r}")
             tip_out.append(capture.point(tips[h], offset))
-            body = butts[h] or (tips[h] if butt_offsets[h] is not None else None)
-            butt_out.append(None if body is None else capture.point(body, butt_offsets[h] or [0.0, 0.0, 0.0]))
+            if butts[h] is None and butt_offsets[h] is None and offset.any():
+                butt_out.append(capture.point(tips[h], -offset))  # on the body's stick axis, behind its origin
+            else:
+                body = butts[h] or (tips[h] if butt_offsets[h] is not None else None)
+                butt_out.append(None if body is None else capture.point(body, butt_offsets[h] or [0.0, 0.0, 0.0]))
         else:
             point = capture.marker(tips[h])
             back = capture.marker(butts[h]) if butts[h] else None
@@ -144,7 +158,7 @@ def import_mocap_report(
     rate: float | None = None,
     columns: Mapping | None = None,
     time_column: str | None = None,
-    rotation_order: str = "XYZ",
+    rotation_order: str | None = None,
     degrees: bool = True,
     frames=None,
     max_gap: int = 10,
@@ -177,6 +191,12 @@ def import_mocap_report(
     if drum is None or isinstance(drum, str):
         drum = load_drum(drum or "snare")
     strike_options = {"min_interval": min_interval, "min_speed": min_speed}
+    if cutoff is not None and cutoff > MAX_CUTOFF_RATIO * capture.rate:
+        clamped = MAX_CUTOFF_RATIO * capture.rate
+        warnings.warn(f"{source}: a {capture.rate:g} Hz capture cannot be filtered at cutoff {cutoff:g} Hz (it must stay "
+                      f"below half the rate); filtered at {clamped:g} Hz instead (pass --cutoff / cutoff= a lower "
+                      f"value, or none)", MocapWarning, stacklevel=2)
+        cutoff = clamped
     if cutoff is not None:
         tips = smooth_preserving_impacts(tips, capture.rate, cutoff=cutoff)  # each hand cut at its own strikes
     shoulders = None

@@ -1,0 +1,337 @@
+"""Files from other tools: C3D written by ezc3d and by the ``c3d`` package, our C3D read by both, BVH
+exported and imported by Blender (bpy, in a child process), OptiTrack Motive and Vicon CSV exports.
+
+Every expected value comes from the other tool or from the numbers given to it, never from our own
+writer read back by our own reader.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from warp_percussion.errors import UserError
+from warp_percussion.mocap import MarkerCapture, MocapWarning, RigidBodyCapture, read_bvh, read_c3d, write_c3d
+from warp_percussion.mocap.csv import read_motive_csv, read_vicon_csv
+from warp_percussion.mocap.importer import read_capture, stick_tracks
+
+ezc3d = pytest.importorskip("ezc3d")
+c3d = pytest.importorskip("c3d")
+
+BLENDER_SCRIPT = Path(__file__).with_name("blender_bvh.py")
+#: Blender writes BVH numbers with 6 decimals and computes in float32.
+BLENDER_TOLERANCE = 3e-5
+
+
+def marker_tracks(frames: int, count: int, rate: float, seed: int) -> np.ndarray:
+    """Smooth marker paths [mm], shape (frames, count, 3), around a point 1 m up."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames)[:, None, None] / rate
+    phase = rng.uniform(0.0, 2.0 * np.pi, (1, count, 3))
+    return np.array([0.0, 0.0, 1000.0]) + rng.uniform(50.0, 400.0, (1, count, 3)) * np.sin(3.0 * t + phase)
+
+
+# --------------------------------------------------------------------------------------------
+# C3D
+
+
+@pytest.mark.parametrize("rate, analog_per_frame", [(100.0, 10), (250.0, 4)])
+def test_ezc3d_file_with_analogs_and_empty_text_parameters(tmp_path, rate, analog_per_frame):
+    """An ezc3d file (float data, 3 analog channels, empty text parameters, a missing marker) reads to the
+    points given to ezc3d, in metres, at its rate, with its labels; the missing samples are gaps."""
+    frames, labels = 60, ("tip", "butt", "shoulder")
+    mm = marker_tracks(frames, 3, rate, seed=1)
+    points = np.ones((4, 3, frames))
+    points[:3] = np.moveaxis(mm, 0, -1).transpose(1, 0, 2)
+    points[:3, 1, 20:23] = np.nan  # ezc3d writes NaN points as residual -1
+    capture = ezc3d.c3d()
+    capture["parameters"]["POINT"]["RATE"]["value"] = [rate]
+    capture["parameters"]["POINT"]["LABELS"]["value"] = labels
+    capture["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    capture["parameters"]["ANALOG"]["RATE"]["value"] = [rate * analog_per_frame]
+    capture["parameters"]["ANALOG"]["LABELS"]["value"] = ("fx", "fy", "fz")
+    capture["data"]["points"] = points
+    capture["data"]["analogs"] = np.random.default_rng(2).normal(size=(1, 3, frames * analog_per_frame))
+    capture.add_parameter("SUBJECTS", "NAMES", "")  # an empty text parameter
+    path = str(tmp_path / "ezc3d.c3d")
+    capture.write(path)
+
+    read = read_c3d(path, max_gap=None)
+    assert read.labels == labels and read.rate == rate and read.frame_count == frames
+    expected = mm / 1000.0
+    expected[20:23, 1] = np.nan
+    np.testing.assert_allclose(read.positions, expected, atol=1e-7)  # float32 data
+    with pytest.warns(MocapWarning, match="marker 'butt': 3 frame"):
+        filled = read_c3d(path)
+    assert np.isfinite(filled.positions).all()
+
+
+@pytest.mark.parametrize("point_scale, rate", [(-1.0, 120.0), (0.1, 480.0)])
+def test_c3d_package_float_and_integer_files(tmp_path, point_scale, rate):
+    """The ``c3d`` package's files (float, and 16-bit integers of 0.1 mm) with 2 analog channels at 4 samples
+    per frame read to the points given to it (integers within one 0.1 mm step), a masked point as a gap."""
+    frames, count = 40, 2
+    mm = marker_tracks(frames, count, rate, seed=3)
+    writer = c3d.Writer(point_rate=rate, analog_rate=4 * rate, point_scale=point_scale)
+    writer.set_point_labels(["TIP", "BUTT"])
+    writer.set_analog_labels(["A1", "A2"])
+    analog = np.random.default_rng(4).normal(size=(2, 4)).astype(np.float32)
+    pairs = np.empty((frames, 2), dtype=object)  # (points, analog) per frame, as add_frames takes them
+    for f in range(frames):
+        points = np.zeros((count, 5), np.float32)
+        points[:, :3] = mm[f]
+        points[:, 3] = -1.0 if f == 10 else 0.0  # frame 10: the points are invalid
+        pairs[f] = points, analog
+    writer.add_frames(pairs)
+    path = tmp_path / "c3dpkg.c3d"
+    with open(path, "wb") as handle:
+        writer.write(handle)
+
+    read = read_c3d(path, max_gap=None)
+    assert read.labels == ("TIP", "BUTT") and read.rate == rate and read.frame_count == frames
+    expected = mm / 1000.0
+    expected[10] = np.nan
+    step = 1e-4 if point_scale > 0 else 1e-7
+    np.testing.assert_allclose(read.positions, expected, atol=step * 1.01)
+
+
+@pytest.mark.parametrize("integer_scale", [None, 0.1])
+def test_our_c3d_files_read_by_ezc3d_and_the_c3d_package(tmp_path, integer_scale):
+    """Our float and 16-bit files: ezc3d and the c3d package read the same labels, rate and points (mm) as
+    were written, and both see the missing samples as invalid."""
+    rate, frames = 200.0, 30
+    mm = marker_tracks(frames, 2, rate, seed=5)
+    metres = mm / 1000.0
+    metres[5:7, 0] = np.nan
+    path = tmp_path / "ours.c3d"
+    write_c3d(path, MarkerCapture(rate, ("TIP", "BUTT"), metres), units="mm", integer_scale=integer_scale)
+    step = 0.1 if integer_scale else 1e-4
+
+    other = ezc3d.c3d(str(path))
+    assert tuple(other["parameters"]["POINT"]["LABELS"]["value"]) == ("TIP", "BUTT")
+    assert other["parameters"]["POINT"]["RATE"]["value"][0] == rate
+    ez_points = np.moveaxis(other["data"]["points"][:3], -1, 0).transpose(0, 2, 1)  # (frames, markers, 3)
+    assert np.isnan(ez_points[5:7, 0]).all()
+    np.testing.assert_allclose(np.nan_to_num(ez_points), np.nan_to_num(mm * np.isfinite(metres)), atol=step)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # no analog data, no POINT:DESCRIPTIONS
+        with open(path, "rb") as handle:
+            reader = c3d.Reader(handle)
+            assert [label.strip() for label in reader.point_labels] == ["TIP", "BUTT"]
+            assert reader.point_rate == rate
+            rows = [points for _, points, _ in reader.read_frames()]
+    pkg = np.stack(rows)
+    assert (pkg[5:7, 0, 3] < 0).all() and (pkg[np.r_[0:5, 7:frames], :, 3] >= 0).all()
+    valid = np.isfinite(metres).all(axis=2)
+    np.testing.assert_allclose(pkg[..., :3][valid], mm[valid], atol=step)
+
+
+# --------------------------------------------------------------------------------------------
+# BVH from and into Blender
+
+
+def blender(action: str, bvh: Path, out: Path) -> dict:
+    """Run Blender's exporter or importer (tests/blender_bvh.py) in a child process; its bone heads [m]."""
+    if importlib.util.find_spec("bpy") is None:
+        pytest.skip("bpy (Blender as a Python module) is not installed")
+    done = subprocess.run([sys.executable, str(BLENDER_SCRIPT), action, str(bvh), str(out)], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    data = np.load(out)
+    return {"names": [str(n) for n in data["names"]], "heads": data["heads"]}
+
+
+def joint_positions(path: Path, names, **options) -> np.ndarray:
+    """Our world positions of the named BVH joints, shape (frames, joints, 3) [m]."""
+    markers = read_bvh(path, **options).positions()
+    return np.stack([markers.marker(name) for name in names], axis=1)
+
+
+def test_blender_default_bvh_export_reads_to_blenders_positions(tmp_path):
+    """Blender's default export (position channels on every unconnected bone, a root offset of 1 m, rotation
+    orders XYZ, ZXY, quaternion-as-XYZ, YZX, z up as Blender is) reads to the bone heads Blender computes."""
+    expected = blender("export", tmp_path / "blender.bvh", tmp_path / "blender.npz")
+    ours = joint_positions(tmp_path / "blender.bvh", expected["names"], units="m", up_axis="z")
+    assert ours.shape == expected["heads"].shape
+    np.testing.assert_allclose(ours, expected["heads"], atol=BLENDER_TOLERANCE)
+
+
+YUP_BVH = """HIERARCHY
+ROOT Hips
+{
+\tOFFSET 0.0 142.33 0.0
+\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+\tJOINT Arm
+\t{
+\t\tOFFSET 15.0 20.0 -3.0
+\t\tCHANNELS 6 Xposition Yposition Zposition Yrotation Xrotation Zrotation
+\t\tJOINT Stick
+\t\t{
+\t\t\tOFFSET 30.0 0.0 0.0
+\t\t\tCHANNELS 3 Xrotation Zrotation Yrotation
+\t\t\tEnd Site
+\t\t\t{
+\t\t\t\tOFFSET 40.0 0.0 5.0
+\t\t\t}
+\t\t}
+\t}
+}
+MOTION
+Frames: 3
+Frame Time: 0.041667
+1 140 3 10 20 30 12 22 -1 5 10 15 30 -20 10
+2 145 -3 -40 25 60 14 21 1 50 -30 0 -5 10 70
+-3 139 8 10 -70 30 10 18 0 5 0 60 25 25 -25
+"""
+
+
+def test_y_up_bvh_with_positions_on_every_joint_reads_as_blender_imports_it(tmp_path):
+    """A y-up BVH in cm with a root OFFSET of 142.33 cm and position channels on two joints: Blender's
+    default import (y up, -z forward) and ours (up_axis y) place every joint at the same world point; the
+    root is not raised by its OFFSET (the position channels replace it)."""
+    path = tmp_path / "yup.bvh"
+    path.write_text(YUP_BVH)
+    expected = blender("import", path, tmp_path / "yup.npz")
+    ours = joint_positions(path, expected["names"], units="cm", up_axis="y")
+    np.testing.assert_allclose(100.0 * ours, expected["heads"], atol=100.0 * BLENDER_TOLERANCE)
+    np.testing.assert_allclose(ours[0, 0], [0.01, -0.03, 1.40], atol=1e-12)
+
+
+def test_low_rate_bvh_imports_with_the_cutoff_lowered_and_named(tmp_path):
+    """A 24 Hz BVH (Blender's default rate) imports with the default 12 Hz cutoff lowered to 9.6 Hz, with a
+    warning that names the file and --cutoff."""
+    rate, frames = 24.0, 72
+    t = np.arange(frames) / rate
+    lines = ["HIERARCHY", "ROOT stick", "{", " OFFSET 0 0 0", " CHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation Zrotation",
+             " End Site", " {", "  OFFSET 0 0 -40", " }", "}", "MOTION", f"Frames: {frames}", f"Frame Time: {1 / rate:.6f}"]
+    height = 120.0 + 30.0 * np.abs(np.sin(2.0 * np.pi * (t + 0.1)))  # the stick falls and rebounds twice a second
+    lines += [f"20 -10 {z:.4f} 10 0 0" for z in height]
+    path = tmp_path / "low.bvh"
+    path.write_text("\n".join(lines) + "\n")
+    from warp_percussion.mocap.importer import MAX_CUTOFF_RATIO, import_mocap_report
+
+    with pytest.warns(MocapWarning, match=r"low\.bvh: a 24 Hz capture cannot be filtered at cutoff 12 Hz.*9\.6 Hz.*--cutoff"):
+        reference, _ = import_mocap_report(path, tip="stick:end", butt="stick", units="cm", up_axis="z",
+                                           shoulder=[0.2, -0.1, 1.4], head_normal=[0, 0, 1], ik_iterations=5)
+    assert reference.rate == rate  # Blender's 0.041667 s frame time is 24 Hz
+    assert MAX_CUTOFF_RATIO * rate == pytest.approx(9.6)
+
+
+# --------------------------------------------------------------------------------------------
+# CSV exports of capture systems
+
+
+def motive_export(path: Path, rotation_type: str, units: str, rate: float, frames: int, seed: int):
+    """Write a Motive-style export (y up) of rigid body 'Stick' and marker 'Shoulder', with trailing commas
+    and a gap; returns the body's y-up poses (positions in ``units``, scipy rotations) and the marker."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames) / rate
+    scale = {"Meters": 1.0, "Millimeters": 1000.0}[units]
+    position = scale * np.stack((0.3 + 0.1 * np.sin(4 * t), 0.8 + 0.2 * np.abs(np.sin(6 * t)), -0.2 + 0.05 * t), axis=1)
+    rotvec = 0.6 * np.sin(np.outer(t, rng.uniform(1, 5, 3)) + rng.uniform(0, 3, 3))
+    rotation = Rotation.from_rotvec(rotvec)
+    shoulder = scale * np.array([0.1, 1.4, 0.05]) + 0.0 * position
+    if rotation_type == "Quaternion":
+        angles, axes = rotation.as_quat(), "XYZW"
+    else:
+        angles, axes = rotation.as_euler(rotation_type, degrees=True), rotation_type
+        order = {a: k for k, a in enumerate(axes)}
+        angles, axes = angles[:, [order[a] for a in "XYZ"]], "XYZ"  # Motive writes X, Y, Z columns
+    width = len(axes)
+    header = [
+        f"Format Version,1.23,Take Name,take,Capture Frame Rate,{rate:.6f},Export Frame Rate,{rate:.6f},"
+        f"Total Frames in Take,{frames},Rotation Type,{rotation_type},Length Units,{units},Coordinate Space,Global,",
+        "",
+        ",," + ",".join(["Rigid Body"] * (width + 4) + ["Marker"] * 3) + ",",
+        ",," + ",".join(["Stick"] * (width + 4) + ["Shoulder"] * 3) + ",",
+        ",," + ",".join(["1"] * (width + 4) + ["2"] * 3) + ",",
+        ",," + ",".join(["Rotation"] * width + ["Position"] * 3 + ["Mean Marker Error"] + ["Position"] * 3) + ",",
+        "Frame,Time (Seconds)," + ",".join(list(axes) + ["X", "Y", "Z", ""] + ["X", "Y", "Z"]) + ",",
+    ]
+    rows = []
+    for f in range(frames):
+        cells = [str(f), f"{t[f]:.6f}"]
+        if 30 <= f < 33:
+            cells += [""] * (width + 4)  # the body is lost for 3 frames
+        else:
+            cells += [f"{v:.8f}" for v in angles[f]] + [f"{v:.8f}" for v in position[f]] + ["0.0002"]
+        cells += [f"{v:.6f}" for v in shoulder[f]]
+        rows.append(",".join(cells) + ",")
+    path.write_text("\n".join(header + rows) + "\n")
+    return position / scale, rotation, shoulder / scale
+
+
+Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # y-up file axes -> world (x, -z, y)
+
+
+@pytest.mark.parametrize("rotation_type, units", [("Quaternion", "Meters"), ("XYZ", "Millimeters"), ("ZXY", "Meters")])
+def test_motive_export_reads_rigid_bodies_and_markers(tmp_path, rotation_type, units):
+    """A Motive export (quaternions or Euler angles by axis column, m or mm, y up, trailing commas, a 3-frame
+    gap) reads to the poses given, in world axes: positions within 1 µm, rotations within 1e-6 rad off the
+    gap; the marker is a body without rotation."""
+    rate, frames = 240.0, 90
+    path = tmp_path / "motive.csv"
+    position, rotation, shoulder = motive_export(path, rotation_type, units, rate, frames, seed=6)
+    with pytest.warns(MocapWarning, match="'Stick': 3 frame"):
+        capture = read_capture(path)
+    assert isinstance(capture, RigidBodyCapture) and capture.rate == rate and capture.names == ("Stick", "Shoulder")
+    keep = np.r_[0:30, 33:frames]
+    np.testing.assert_allclose(capture.marker("Stick")[keep], position[keep] @ Y_UP.T, atol=1e-6)
+    np.testing.assert_allclose(capture.marker("Shoulder"), shoulder @ Y_UP.T, atol=1e-6)
+    world = Y_UP @ rotation.as_matrix() @ Y_UP.T
+    np.testing.assert_allclose(capture.rotation[keep, 0], world[keep], atol=1e-6)
+    assert np.isfinite(capture.rotation).all()  # the gap is filled
+
+
+def test_rigid_body_orientation_gives_the_stick_axis_without_a_butt(tmp_path):
+    """With a stick body and no butt marker, the tip is the body point tip_offset and the butt lies on the
+    body's axis through it, as far behind the origin: tip - butt is 2·R·offset in world axes."""
+    path = tmp_path / "motive.csv"
+    position, rotation, _ = motive_export(path, "Quaternion", "Meters", 240.0, 60, seed=7)
+    with pytest.warns(MocapWarning, match="'Stick': 3 frame"):
+        capture = read_capture(path)
+    offset = np.array([0.0, 0.0, 0.2])  # the tip 20 cm along the body's z (body axes are converted like the world's)
+    tips, butts, shoulders = stick_tracks(capture, tip="Stick", shoulder="Shoulder", tip_offset=list(offset))
+    keep = np.r_[0:30, 33:60]
+    axis = (Y_UP @ rotation.as_matrix() @ Y_UP.T @ offset)[keep]
+    np.testing.assert_allclose(tips[keep, 0] - butts[keep, 0], 2.0 * axis, atol=1e-6)
+    np.testing.assert_allclose(tips[keep, 0], position[keep] @ Y_UP.T + axis, atol=1e-6)
+    assert shoulders.shape == (60, 1, 3)
+
+
+def test_vicon_export_reads_trajectories_after_a_devices_section(tmp_path):
+    """A Vicon Nexus export (Devices section at 1000 Hz, then Trajectories at 100 Hz in mm, trailing commas,
+    an empty cell run) reads the trajectories to the values written, in metres, z up, gaps filled."""
+    rate, frames = 100.0, 50
+    mm = marker_tracks(frames, 2, rate, seed=8)
+    lines = ["Devices", "1000", ",,Force Plate,,", "Frame,Sub Frame,Fx,Fy,", ",,N,N,"]
+    lines += [f"{f // 10 + 1},{f % 10},0.1,0.2," for f in range(30)] + [""]
+    lines += ["Trajectories", f"{rate:g}", ",,Player:TIP,,,Player:BUTT,,,", "Frame,Sub Frame,X,Y,Z,X,Y,Z,", ",,mm,mm,mm,mm,mm,mm,"]
+    for f in range(frames):
+        tip = ",,," if 20 <= f < 22 else ",".join(f"{v:.5f}" for v in mm[f, 0]) + ","
+        lines.append(f"{f + 1},0," + tip + ",".join(f"{v:.5f}" for v in mm[f, 1]) + ",")
+    path = tmp_path / "vicon.csv"
+    path.write_text("\n".join(lines) + "\n")
+    read = read_vicon_csv(path, max_gap=None)
+    assert read.labels == ("Player:TIP", "Player:BUTT") and read.rate == rate
+    expected = mm / 1000.0
+    expected[20:22, 0] = np.nan
+    np.testing.assert_allclose(read.positions, expected, atol=1e-8)
+    with pytest.warns(MocapWarning):
+        assert np.isfinite(read_capture(path).positions).all()
+
+
+def test_motive_file_without_units_is_refused_naming_the_key(tmp_path):
+    path = tmp_path / "bad.csv"
+    motive_export(path, "Quaternion", "Meters", 120.0, 10, seed=9)
+    path.write_text(path.read_text().replace("Length Units,Meters", "Length Units,Furlongs"))
+    with pytest.raises(UserError, match=r"bad\.csv: 'Length Units'.*'Furlongs'.*Meters"):
+        read_motive_csv(path)
