@@ -128,7 +128,8 @@ class Reference:
         if self.frame_count < 2 or self.duration + 1e-9 < duration:
             raise UserError(
                 f"{source}: reference lasts {max(self.duration, 0.0):.4f} s ({self.frame_count} frames at "
-                f"{self.rate:g} Hz) but the run needs {duration:.4f} s; shorten sim.duration or extend the reference"
+                f"{self.rate:g} Hz) but the run needs {duration:.4f} s; shorten sim.duration (or leave it out "
+                f"to play the whole reference) or extend the reference"
             )
 
 

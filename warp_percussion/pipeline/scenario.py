@@ -12,6 +12,7 @@ import copy
 import difflib
 import math
 import re
+import warnings
 from dataclasses import dataclass, field, is_dataclass, make_dataclass
 from dataclasses import fields as dataclass_fields
 from functools import cached_property
@@ -21,11 +22,14 @@ from pathlib import Path
 from ..bodies.character import GRIP_FOREARM_ROTATION, MAX_BODY_MASS, MAX_STATURE
 from ..bodies.character import PRESETS as CHARACTER_PRESETS
 from ..bodies.drum import PRESET_NAMES as DRUM_PRESETS
+from ..bodies.reference import load_reference
 from ..core.enums import CaptureFormat, Handedness, Location, Mode, ReferenceKind, UpAxis
 from ..core.errors import UserError
 from ..core.files import read_text
 from ..core.units import LENGTH_UNITS
 from ..gestures.performer import ARTICULATIONS, DYNAMICS
+from ..mocap.cleaning import MocapWarning
+from ..mocap.importer import read_capture
 
 try:
     import tomllib
@@ -253,7 +257,9 @@ SCHEMA: dict = {
     },
     "sim": {
         "dt": Field(NUMBER, 1.0e-3, "Simulation time step [s].", gt=0, le=0.01),
-        "duration": Field(NUMBER, 2.0, "Simulated time [s].", gt=0),
+        "duration": Field(NUMBER, None, "Simulated time [s] (default: the reference's length for file and mocap "
+                          "references, else reference.duration or 2 s; more than a reference holds is refused).",
+                          gt=0, nullable=True),
         "record_rate": Field(NUMBER, 250.0, "Recording rate of trajectories [Hz] (at least 10 frames a second; at "
                              "most one frame a step).", ge=10),
         "device": Field((str,), "cpu", "Warp device: cpu or cuda:N."),
@@ -499,7 +505,31 @@ def _overridden(data: dict, overrides: list[tuple[str, object]], source: str, te
     where = _namer(source, text, {key for key, _ in overrides})
     data = _validate(data, SCHEMA, where)
     _check_files(data, SCHEMA, base_dir, where)
+    if data["sim"]["duration"] is None:
+        data["sim"]["duration"] = _reference_length(data, base_dir, where)
     return Scenario(data=data, source=source, base_dir=base_dir, text=text)
+
+
+#: Simulated time [s] of a scenario whose reference has no length of its own.
+DEFAULT_DURATION = 2.0
+
+
+def _reference_length(data: dict, base_dir: Path, where) -> float:
+    """The run's length when ``sim.duration`` is left out: the whole reference file or capture [s]
+    (the capture only read, not imported), else ``reference.duration`` or :data:`DEFAULT_DURATION`."""
+    r, m = data["reference"], data["mocap"]
+    if r["kind"] == "file" and r["file"]:
+        return load_reference(base_dir / r["file"]).duration
+    if r["kind"] == "mocap" and m["file"] and m["tip"]:
+        reading = {k: m[k] for k in ("format", "units", "up_axis", "handedness", "rate", "columns", "time_column",
+                                     "max_gap")}
+        reading.update({k: v for k, v in m["options"].items() if k in ("frames", "rotation_order", "degrees")})
+        names = [n for key in ("tip", "butt", "shoulder_marker") for n in ([m[key]] if isinstance(m[key], str) else m[key] or [])]
+        with warnings.catch_warnings():  # the import that follows reports the capture's gaps
+            warnings.simplefilter("ignore", MocapWarning)
+            capture = read_capture(base_dir / m["file"], names=names, **reading)
+        return (capture.frame_count - 1) / capture.rate
+    return r["duration"] or DEFAULT_DURATION
 
 
 def bundled_files(folder: str = "") -> dict[str, Path]:
