@@ -1,14 +1,20 @@
-"""Strike detection in a stick-tip track: the stroke minima where the tip's fall turns into a rebound.
+"""Strike detection in a stick-tip track: the impacts, where the tip's approach to the head turns into a rebound.
 
-A strike is a local minimum of the tip height that is
+Heights are measured along the head normal (the track's z; :func:`~.alignment.align_capture` turns
+the capture so that z is the normal). An impact is a sample around which
 
-* the lowest point within ``min_interval`` on either side (so no stroke is counted twice),
-* sharp: over a short window around it, a "V" (two straight lines meeting at the impact) fits the
-  height better than a parabola (a smooth turnaround in the air), and
-* fast: the tip arrives at ``min_speed`` or more,
-* and, when the head height is known, at most ``height_tolerance`` above it.
+* a "V" (two straight lines meeting at the impact) fits the height better than a parabola (a
+  smooth turnaround in the air): the velocity along the normal reverses abruptly,
+* the normal velocity jumps by a deceleration of at least :data:`MIN_DECELERATION` averaged over
+  the fit window: the head stopped the tip (captured rebounds decelerate at 85-265 m/s², a turn
+  in the air at a few m/s²),
+* the tip arrives at ``min_speed`` or more *in any direction* (a stroke may arrive mostly
+  sideways, with a vertical speed of only 0.15 m/s), and moves toward the head just before,
+* and, when the head height is known, the tip is at most ``height_tolerance`` above it.
 
-The V fit also gives the impact time to a fraction of a frame and the approach speed.
+Of impacts closer than ``min_interval`` (chatter: the tip bouncing on the head) the one with the
+largest velocity jump is kept. The V fit also gives the impact time to a fraction of a frame and
+the approach speed along the normal; a line through the approach frames gives the approach velocity.
 """
 
 from __future__ import annotations
@@ -20,8 +26,12 @@ import numpy as np
 
 from ..core.errors import UserError
 
-#: Half-width of the window fitted around each candidate minimum [s].
+#: Half-width of the window fitted around each candidate impact [s].
 FIT_WINDOW = 0.012
+#: Least deceleration along the head normal of an impact [m/s²]: the jump of the normal velocity
+#: (approach + rebound speed) over twice :data:`FIT_WINDOW`. A tap of 0.5 m/s each way just passes;
+#: the turnaround of a stroke in the air (a smooth curve, far below) does not.
+MIN_DECELERATION = 25.0
 #: Sub-frame offsets (in frames) searched for the V's apex around the lowest sample.
 _APEX_OFFSETS = np.linspace(-1.5, 1.5, 61)
 
@@ -34,16 +44,25 @@ class Strikes:
         times: Impact times [s], shape (strike_count,), to a fraction of a frame.
         positions: Tip positions at impact [m], shape (strike_count, 3); z is the V fit's apex.
         indices: Frame nearest to each impact, shape (strike_count,).
-        speeds: Downward tip speed just before each impact [m/s], shape (strike_count,).
+        speeds: Approach speed along the normal (downward) just before each impact [m/s], shape (strike_count,).
+        velocities: Approach velocity just before each impact [m/s], shape (strike_count, 3).
+        rebounds: Rebound speed along the normal just after each impact [m/s], shape (strike_count,).
     """
 
     times: np.ndarray
     positions: np.ndarray
     indices: np.ndarray
     speeds: np.ndarray
+    velocities: np.ndarray
+    rebounds: np.ndarray
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return iter((self.times, self.positions, self.indices))
+
+    @staticmethod
+    def empty() -> Strikes:
+        return Strikes(np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 3)),
+                       np.zeros(0))
 
 
 def _fit_v(heights: np.ndarray, rate: float) -> tuple[np.ndarray, ...]:
@@ -78,6 +97,26 @@ def _parabola_residual(heights: np.ndarray) -> np.ndarray:
     return ((design @ coeffs - heights.T) ** 2).sum(axis=0)
 
 
+def _approach_velocity(tip: np.ndarray, centre: np.ndarray, offset: np.ndarray, half: int, rate: float) -> np.ndarray:
+    """Slope of a least-squares line through the frames from ``half`` before each centre to its apex
+    (``offset`` frames from the centre) [m/s], shape (candidates, 3)."""
+    out = np.empty((centre.size, 3))
+    for k, (c, a) in enumerate(zip(centre, offset)):
+        frames = np.arange(c - half, c + int(np.floor(a)) + 1)
+        t = (frames - frames.mean()) / rate
+        out[k] = t @ (tip[frames] - tip[frames].mean(axis=0)) / (t @ t)
+    return out
+
+
+def _keep_strongest(times: np.ndarray, strength: np.ndarray, min_interval: float) -> np.ndarray:
+    """Mask of the events kept when of any two closer than ``min_interval`` [s] only the stronger stays."""
+    keep = np.zeros(times.size, dtype=bool)
+    for k in np.argsort(-strength, kind="stable"):
+        if not np.any(keep & (np.abs(times - times[k]) < min_interval)):
+            keep[k] = True
+    return keep
+
+
 def find_strikes(
     tip_positions: np.ndarray,
     rate: float,
@@ -87,17 +126,17 @@ def find_strikes(
     min_speed: float = 0.3,
     height_tolerance: float = 0.02,
 ) -> Strikes:
-    """Find the strikes (stroke minima with a sharp velocity reversal) in a tip track.
+    """Find the impacts (abrupt reversals of the velocity along the head normal) in a tip track.
 
     Args:
-        tip_positions: Stick-tip positions [m], shape (frames, 3), z up, no NaN.
+        tip_positions: Stick-tip positions [m], shape (frames, 3), z along the head normal, no NaN.
         rate: Capture rate [Hz].
-        head_height: Height of the drum head [m]; when given, minima more than
-            ``height_tolerance`` above it (strokes in the air) are ignored.
+        head_height: Height of the drum head [m]; when given, impacts more than
+            ``height_tolerance`` above it are ignored.
         min_interval: Shortest time between two strikes [s].
-        min_speed: Slowest downward tip speed that counts as a strike [m/s].
+        min_speed: Slowest approach speed (in any direction) that counts as a strike [m/s].
         height_tolerance: How far above ``head_height`` an impact's tip may be [m] (tip radius,
-            marker offset).
+            marker offset, a head pressed in by a loud stroke).
 
     Returns:
         :class:`Strikes`; ``times, positions, indices = find_strikes(...)`` unpacks it.
@@ -111,28 +150,28 @@ def find_strikes(
         raise UserError(f"find_strikes: rate must be a positive number of Hz, got {rate}")
     z = tip[:, 2]
     frames = z.shape[0]
-    reach = max(1, round(min_interval * rate))
     half = max(2, round(FIT_WINDOW * rate))
     if frames < 2 * half + 1:
-        return Strikes(np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0))
+        return Strikes.empty()
 
-    # Lowest within `reach` frames each side: strictly below everything before, at most after.
-    padded = np.concatenate((np.full(reach, np.inf), z, np.full(reach, np.inf)))
-    windows = np.lib.stride_tricks.sliding_window_view(padded, reach)
-    before, after = windows[:frames].min(axis=1), windows[reach + 1 : reach + 1 + frames].min(axis=1)
-    candidate = (z < before) & (z <= after)
-    candidate[:half] = candidate[frames - half :] = False
-    centre = np.flatnonzero(candidate)
-
-    heights = np.lib.stride_tricks.sliding_window_view(z, 2 * half + 1)[centre - half]
+    # Candidates: samples lowest within the fit window (strictly below the samples before it).
+    windows = np.lib.stride_tricks.sliding_window_view(z, 2 * half + 1)
+    centre = half + np.flatnonzero((windows[:, half] < windows[:, :half].min(axis=1))
+                                   & (windows[:, half] <= windows[:, half + 1 :].min(axis=1)))
+    heights = windows[centre - half]
     offset, apex, v_down, v_up, residual = _fit_v(heights, rate)
-    keep = (v_down >= min_speed) & (v_up > 0.0) & (residual < _parabola_residual(heights))
+    velocity = _approach_velocity(tip, centre, offset, half, rate)
+    deceleration = (v_down + v_up) / (2.0 * FIT_WINDOW)  # the V's jump over the nominal window, at any rate
+    keep = ((v_down > 0.0) & (v_up > 0.0) & (residual < _parabola_residual(heights))
+            & (deceleration >= MIN_DECELERATION) & (np.linalg.norm(velocity, axis=1) >= min_speed))
     if head_height is not None:
         keep &= apex <= head_height + height_tolerance
-    time = (centre + offset)[keep] / rate
+    time = (centre + offset) / rate
+    keep[keep] = _keep_strongest(time[keep], (v_down + v_up)[keep], min_interval)
+    time = time[keep]
     frame_times = np.arange(frames) / rate
     position = np.stack(
         (np.interp(time, frame_times, tip[:, 0]), np.interp(time, frame_times, tip[:, 1]), apex[keep]), axis=1
     )
     index = np.clip(np.rint(time * rate).astype(np.int64), 0, frames - 1)
-    return Strikes(time, position, index, v_down[keep])
+    return Strikes(time, position, index, v_down[keep], velocity[keep], v_up[keep])
