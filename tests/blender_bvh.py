@@ -6,10 +6,8 @@ coordinates per frame, as Blender computes them, shape (frames, bones, 3) [m], w
 
 import sys
 
-import bpy  # first: it puts Blender's modules (addon_utils) on the path
+import bpy
 import numpy as np
-
-import addon_utils  # noqa: E402
 
 FRAMES = 12
 
@@ -63,6 +61,8 @@ def build_and_export(path: str):
 
 
 def main():
+    import addon_utils  # one of Blender's modules, importable once bpy is
+
     addon_utils.enable("io_anim_bvh", default_set=True)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     addon_utils.enable("io_anim_bvh", default_set=True)

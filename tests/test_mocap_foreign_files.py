@@ -18,9 +18,16 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from warp_percussion.errors import UserError
-from warp_percussion.mocap import MarkerCapture, MocapWarning, RigidBodyCapture, read_bvh, read_c3d, write_c3d
+from warp_percussion.mocap import (
+    MarkerCapture,
+    MocapWarning,
+    RigidBodyCapture,
+    read_bvh,
+    read_c3d,
+    write_c3d,
+)
 from warp_percussion.mocap.csv import read_motive_csv, read_vicon_csv
-from warp_percussion.mocap.importer import read_capture, stick_tracks
+from warp_percussion.mocap.importer import MAX_CUTOFF_RATIO, import_mocap_report, read_capture, stick_tracks
 
 ezc3d = pytest.importorskip("ezc3d")
 c3d = pytest.importorskip("c3d")
@@ -143,7 +150,7 @@ def blender(action: str, bvh: Path, out: Path) -> dict:
     if importlib.util.find_spec("bpy") is None:
         pytest.skip("bpy (Blender as a Python module) is not installed")
     done = subprocess.run([sys.executable, str(BLENDER_SCRIPT), action, str(bvh), str(out)], capture_output=True,
-                          text=True, timeout=300)
+                          text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stderr[-2000:]
     data = np.load(out)
     return {"names": [str(n) for n in data["names"]], "heads": data["heads"]}
@@ -216,8 +223,6 @@ def test_low_rate_bvh_imports_with_the_cutoff_lowered_and_named(tmp_path):
     lines += [f"20 -10 {z:.4f} 10 0 0" for z in height]
     path = tmp_path / "low.bvh"
     path.write_text("\n".join(lines) + "\n")
-    from warp_percussion.mocap.importer import MAX_CUTOFF_RATIO, import_mocap_report
-
     with pytest.warns(MocapWarning, match=r"low\.bvh: a 24 Hz capture cannot be filtered at cutoff 12 Hz.*9\.6 Hz.*--cutoff"):
         reference, _ = import_mocap_report(path, tip="stick:end", butt="stick", units="cm", up_axis="z",
                                            shoulder=[0.2, -0.1, 1.4], head_normal=[0, 0, 1], ik_iterations=5)
@@ -247,8 +252,8 @@ def motive_export(path: Path, rotation_type: str, units: str, rate: float, frame
         angles, axes = angles[:, [order[a] for a in "XYZ"]], "XYZ"  # Motive writes X, Y, Z columns
     width = len(axes)
     header = [
-        f"Format Version,1.23,Take Name,take,Capture Frame Rate,{rate:.6f},Export Frame Rate,{rate:.6f},"
-        f"Total Frames in Take,{frames},Rotation Type,{rotation_type},Length Units,{units},Coordinate Space,Global,",
+        (f"Format Version,1.23,Take Name,take,Capture Frame Rate,{rate:.6f},Export Frame Rate,{rate:.6f},"
+         f"Total Frames in Take,{frames},Rotation Type,{rotation_type},Length Units,{units},Coordinate Space,Global,"),
         "",
         ",," + ",".join(["Rigid Body"] * (width + 4) + ["Marker"] * 3) + ",",
         ",," + ",".join(["Stick"] * (width + 4) + ["Shoulder"] * 3) + ",",

@@ -3,11 +3,12 @@
 Heights are measured along the head normal (the track's z; :func:`~.alignment.align_capture` turns
 the capture so that z is the normal). An impact is a sample around which
 
-* a "V" (two straight lines meeting at the impact) fits the height better than a parabola (a
-  smooth turnaround in the air): the velocity along the normal reverses abruptly,
-* the normal velocity jumps by a deceleration of at least :data:`MIN_DECELERATION` averaged over
-  the fit window: the head stopped the tip (captured rebounds decelerate at 85-265 m/s², a turn
-  in the air at a few m/s²),
+* the velocity along the normal reverses (from toward the head to away from it) with a
+  deceleration of at least :data:`MIN_DECELERATION`: the head stopped the tip (captured rebounds
+  decelerate at 85-265 m/s², a turn in the air at a few m/s²). The deceleration is the larger of
+  a "V" fit's velocity jump (two straight lines meeting at the impact: a hard head, a reversal
+  within a frame) over twice :data:`FIT_WINDOW`, and a parabola's curvature (a compliant head and
+  mallet, a reversal over several frames),
 * the tip arrives at ``min_speed`` or more *in any direction* (a stroke may arrive mostly
   sideways, with a vertical speed of only 0.15 m/s), and moves toward the head just before,
 * and, when the head height is known, the tip is at most ``height_tolerance`` above it.
@@ -32,6 +33,8 @@ FIT_WINDOW = 0.012
 #: (approach + rebound speed) over twice :data:`FIT_WINDOW`. A tap of 0.5 m/s each way just passes;
 #: the turnaround of a stroke in the air (a smooth curve, far below) does not.
 MIN_DECELERATION = 25.0
+#: How long before the lowest point a contact may begin [s] (where the approach velocity is taken).
+APPROACH_WINDOW = 0.04
 #: Sub-frame offsets (in frames) searched for the V's apex around the lowest sample.
 _APEX_OFFSETS = np.linspace(-1.5, 1.5, 61)
 
@@ -44,8 +47,8 @@ class Strikes:
         times: Impact times [s], shape (strike_count,), to a fraction of a frame.
         positions: Tip positions at impact [m], shape (strike_count, 3); z is the V fit's apex.
         indices: Frame nearest to each impact, shape (strike_count,).
-        speeds: Approach speed along the normal (downward) just before each impact [m/s], shape (strike_count,).
-        velocities: Approach velocity just before each impact [m/s], shape (strike_count, 3).
+        speeds: Approach speed along the normal (downward) as each contact begins [m/s], shape (strike_count,).
+        velocities: Approach velocity as each contact begins [m/s], shape (strike_count, 3).
         rebounds: Rebound speed along the normal just after each impact [m/s], shape (strike_count,).
     """
 
@@ -88,23 +91,37 @@ def _fit_v(heights: np.ndarray, rate: float) -> tuple[np.ndarray, ...]:
     return tuple(best)
 
 
-def _parabola_residual(heights: np.ndarray) -> np.ndarray:
-    """Residual sum of squares of a least-squares parabola through each window, shape (candidates,)."""
+def _parabola_acceleration(heights: np.ndarray, rate: float) -> np.ndarray:
+    """Acceleration [m/s²] of a least-squares parabola through each window, shape (candidates,)."""
     half = heights.shape[1] // 2
     n = np.arange(-half, half + 1, dtype=np.float64)
     design = np.stack((np.ones_like(n), n, n * n), axis=1)
     coeffs = np.linalg.lstsq(design, heights.T, rcond=None)[0]
-    return ((design @ coeffs - heights.T) ** 2).sum(axis=0)
+    return 2.0 * coeffs[2] * rate**2
 
 
-def _approach_velocity(tip: np.ndarray, centre: np.ndarray, offset: np.ndarray, half: int, rate: float) -> np.ndarray:
-    """Slope of a least-squares line through the frames from ``half`` before each centre to its apex
-    (``offset`` frames from the centre) [m/s], shape (candidates, 3)."""
+def _approach_velocity(tip: np.ndarray, centre: np.ndarray, rate: float) -> np.ndarray:
+    """Tip velocity as each contact begins [m/s], shape (candidates, 3).
+
+    A compliant head and mallet decelerate the tip over tens of ms before its lowest sample
+    ``centre``: the contact began at the last sample before it (within :data:`APPROACH_WINDOW`)
+    whose upward acceleration along the normal was below :data:`MIN_DECELERATION`. Velocities and
+    accelerations are differences over ``step`` = 8 ms of frames (at least one), backward for the
+    velocity so that it never reaches into the contact.
+    """
+    step = max(1, round(0.008 * rate))
+    frames = tip.shape[0]
+    i = np.arange(frames)
+    back, ahead = np.clip(i - step, 0, frames - 1), np.clip(i + step, 0, frames - 1)
+    velocity = (tip - tip[back]) * rate / step
+    acceleration = (tip[ahead, 2] - 2.0 * tip[:, 2] + tip[back, 2]) * (rate / step) ** 2
+    reach = max(1, round(APPROACH_WINDOW * rate))
     out = np.empty((centre.size, 3))
-    for k, (c, a) in enumerate(zip(centre, offset)):
-        frames = np.arange(c - half, c + int(np.floor(a)) + 1)
-        t = (frames - frames.mean()) / rate
-        out[k] = t @ (tip[frames] - tip[frames].mean(axis=0)) / (t @ t)
+    for k, c in enumerate(centre):
+        onset = c
+        while onset > max(c - reach, 0) and acceleration[onset] >= MIN_DECELERATION:
+            onset -= 1
+        out[k] = velocity[onset]
     return out
 
 
@@ -159,11 +176,13 @@ def find_strikes(
     centre = half + np.flatnonzero((windows[:, half] < windows[:, :half].min(axis=1))
                                    & (windows[:, half] <= windows[:, half + 1 :].min(axis=1)))
     heights = windows[centre - half]
-    offset, apex, v_down, v_up, residual = _fit_v(heights, rate)
-    velocity = _approach_velocity(tip, centre, offset, half, rate)
-    deceleration = (v_down + v_up) / (2.0 * FIT_WINDOW)  # the V's jump over the nominal window, at any rate
-    keep = ((v_down > 0.0) & (v_up > 0.0) & (residual < _parabola_residual(heights))
-            & (deceleration >= MIN_DECELERATION) & (np.linalg.norm(velocity, axis=1) >= min_speed))
+    offset, apex, v_down, v_up, _ = _fit_v(heights, rate)
+    velocity = _approach_velocity(tip, centre, rate)
+    # a jump within a frame (the V's, over the nominal window at any rate) or a reversal over several
+    # (a compliant head and mallet, seen as the parabola's curvature)
+    deceleration = np.maximum((v_down + v_up) / (2.0 * FIT_WINDOW), _parabola_acceleration(heights, rate))
+    keep = ((v_down > 0.0) & (v_up > 0.0) & (deceleration >= MIN_DECELERATION)
+            & (np.linalg.norm(velocity, axis=1) >= min_speed))
     if head_height is not None:
         keep &= apex <= head_height + height_tolerance
     time = (centre + offset) / rate
@@ -174,4 +193,4 @@ def find_strikes(
         (np.interp(time, frame_times, tip[:, 0]), np.interp(time, frame_times, tip[:, 1]), apex[keep]), axis=1
     )
     index = np.clip(np.rint(time * rate).astype(np.int64), 0, frames - 1)
-    return Strikes(time, position, index, v_down[keep], velocity[keep], v_up[keep])
+    return Strikes(time, position, index, -velocity[keep, 2], velocity[keep], v_up[keep])
