@@ -24,6 +24,7 @@ from warp_percussion.mocap import (
 )
 from warp_percussion.mocap.alignment import fit_sphere
 from warp_percussion.mocap.importer import import_mocap_report
+from warp_percussion.mocap.intent import follow_weight
 
 RATE = 250.0
 POSITION_TOLERANCE = 1e-4  # [m] round trips through files
@@ -73,7 +74,7 @@ def stick_bvh(tip, butt) -> JointAngleCapture:
 
 def test_c3d_csv_and_bvh_import_to_the_same_reference(tmp_path):
     """One capture written as C3D (mm), CSV (mm) and BVH (cm, y up) imports, with the alignment given as
-    the identity, to the same reference: tips equal the captured ones within 0.1 mm, joint angles
+    the identity, to the same reference: tips equal the captured ones within 0.1 mm (away from the strikes), joint angles
     agree within 0.01 rad, and the same strikes are found."""
     character, drum = wpc.load_character(), load_drum("snare")
     tip, butt, impacts = played(character, drum)
@@ -89,7 +90,11 @@ def test_c3d_csv_and_bvh_import_to_the_same_reference(tmp_path):
         import_mocap_report(tmp_path / "take.bvh", tip="stick:end", butt="stick", units="cm", **identity)[0],
     ]
     for ref in refs:
-        np.testing.assert_allclose(ref.tip[:, 0], tip, atol=POSITION_TOLERANCE)
+        # away from the strikes the tips are the captured ones (near them they follow the approach through the head)
+        captured = np.all([follow_weight(ref.time, t, v) == 0.0 for t, v in zip(ref.strikes.time, ref.strikes.velocity)],
+                          axis=0)
+        assert captured.mean() > 0.4
+        np.testing.assert_allclose(ref.tip[captured, 0], tip[captured], atol=POSITION_TOLERANCE)
         np.testing.assert_allclose(ref.q, refs[0].q, atol=ANGLE_TOLERANCE)
         assert ref.strikes.count == impacts.size
         assert np.abs(ref.strikes.time - impacts).max() <= 1.0 / RATE

@@ -510,6 +510,21 @@ PRESETS = {"adult": _adult, "adult_two_hands": _adult_two_hands}
 """Character presets by name; each takes a dict of parameters."""
 
 
+TRAINED_SPRING_SCALE = {"ks": 4.0, "kd": 2.0}
+"""A trained player's arm (``control.player = "trained"``): the preset's joint stiffness ×4 and damping
+×2 (the damping ratio kept), on the actuated joints. With it the hybrid mode follows captured strokes
+of 1.5-3 m/s within about 7 mm in flight; the preset's springs lag them by 15-30 mm."""
+
+
+def trained_player(character: Character, keep: tuple[str, ...] = ()) -> Character:
+    """``character`` with a trained player's springs (:data:`TRAINED_SPRING_SCALE`), except the ``keep`` ones."""
+    for key, factor in TRAINED_SPRING_SCALE.items():
+        if key not in keep:
+            values = character.joint_values(key)
+            character = character.with_joint_values(key, np.where(character.actuated, factor * values, values))
+    return character
+
+
 def load_character(name: str = "adult", *, stature: float = 1.74, body_mass: float = 73.0, **params) -> Character:
     """Build a character preset.
 

@@ -299,6 +299,11 @@ def _print_strike_summary(result) -> None:
     if len(matched):
         print(f"  timing error RMS {1e3 * np.sqrt(np.mean(matched['time_error'] ** 2)):.2f} ms, "
               f"position error RMS {1e3 * np.sqrt(np.mean(matched['position_error'] ** 2)):.2f} mm")
+        ratio = matched["velocity_ratio"].dropna()
+        if len(ratio):
+            within = int((np.abs(ratio - 1.0) <= 0.2).sum())
+            print(f"  impact speed / intended (captured) {ratio.mean():.2f} (range {ratio.min():.2f}-{ratio.max():.2f}), "
+                  f"{within} of {len(ratio)} within 20 %")
 
 
 def _numbers(text: str, count: int, what: str) -> list[float]:

@@ -41,7 +41,7 @@ MIN_PLANE_SPREAD = 0.02
 #: A fitted head normal may lean this far from the capture's up axis [rad] before it is refused.
 MAX_PLANE_TILT = np.radians(45.0)
 #: A strike's tip may sit this far above the fitted contact plane [m] (the second detection pass).
-STRIKE_HEIGHT_TOLERANCE = 0.02
+STRIKE_HEIGHT_TOLERANCE = 0.04
 #: Plausible radius [m] of a butt path's fitted sphere (shoulder to stick butt).
 SPHERE_RADIUS_RANGE = (0.15, 1.5)
 
@@ -66,7 +66,10 @@ class AlignmentReport:
         strike_hand: Hand of each strike, shape (strike_count,).
         strike_capture: Tip centre at each strike [m], capture coordinates, shape (strike_count, 3).
         strike_world: Point on the simulated head at each strike [m], shape (strike_count, 3).
-        strike_speed: Captured approach speed at each strike [m/s], shape (strike_count,).
+        strike_speed: Captured approach speed along the head normal at each strike, in the world
+            (scaled) [m/s], shape (strike_count,).
+        strike_velocity: Captured approach velocity at each strike, in the world [m/s], shape
+            (strike_count, 3).
     """
 
     head_normal: np.ndarray
@@ -87,6 +90,7 @@ class AlignmentReport:
     strike_capture: np.ndarray
     strike_world: np.ndarray
     strike_speed: np.ndarray
+    strike_velocity: np.ndarray
 
     def apply(self, points) -> np.ndarray:
         """Capture points [m], shape (..., 3), in the world frame."""
@@ -265,7 +269,7 @@ def align_capture(
     order = np.argsort(times, kind="stable")
     hand, times = hand[order], times[order]
     points_local = np.concatenate([s.positions for s in strikes])[order]
-    speeds = np.concatenate([s.speeds for s in strikes])[order]
+    velocities = _in_frame(np.concatenate([s.velocities for s in strikes])[order], to_normal.T)
     if times.size == 0:
         raise UserError(f"{source}: no strikes near the head plane; pass head_normal / head_center")
     points = _in_frame(points_local, to_normal.T)
@@ -327,6 +331,7 @@ def align_capture(
     # strikes on the simulated head: the mapped tip centre, projected onto the head plane
     world_tip = s * points @ rotation.T + translation
     on_head = world_tip - ((world_tip - drum.center) @ drum.normal)[:, None] * drum.normal
+    world_velocity = s * velocities @ rotation.T
     return AlignmentReport(
         head_normal=normal, normal_source=normal_source,
         head_center=contact - cap_radius.mean() * normal, center_source=center_source,
@@ -334,5 +339,6 @@ def align_capture(
         scale=s, scale_source=scale_source, rotation=rotation, translation=translation,
         plane_residual=plane_residual, sphere_residual=sphere_residual,
         shoulder_error=np.linalg.norm(mapped_shoulder - sim_shoulder, axis=1),
-        strike_time=times, strike_hand=hand, strike_capture=points, strike_world=on_head, strike_speed=speeds * s,
+        strike_time=times, strike_hand=hand, strike_capture=points, strike_world=on_head,
+        strike_speed=-world_velocity @ drum.normal, strike_velocity=world_velocity,
     )

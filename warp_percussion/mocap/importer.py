@@ -28,6 +28,7 @@ from .c3d import read_c3d
 from .captures import RigidBodyCapture
 from .cleaning import MocapWarning, smooth_preserving_impacts
 from .csv import csv_layout, read_csv, read_motive_csv, read_vicon_csv
+from .intent import follow_through
 
 #: Largest IK miss [m] accepted without a warning (the target is out of the character's reach).
 IK_TOLERANCE = 1e-3
@@ -209,7 +210,10 @@ def import_mocap_report(
         shoulders=shoulders, scale=scale, target=target, capture_tip_radius=capture_tip_radius,
         strike_options=strike_options, source=source,
     )
-    world_tips = report.apply(tips)
+    captured_tips = report.apply(tips)
+    contacts = report.strike_world + character.sticks[0].tip_radius * drum.normal  # one stick size per character
+    world_tips = follow_through(captured_tips, capture.rate, times=report.strike_time, hands=report.strike_hand,
+                                contacts=contacts, velocities=report.strike_velocity, normal=drum.normal)
     ik = solve_ik_path(character, world_tips, iterations=ik_iterations, max_tip_error=None)
     worst = float(ik.tip_error.max())
     if worst > IK_TOLERANCE:

@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from ..bodies.character import Character, load_character
+from ..bodies.character import Character, load_character, trained_player
 from ..bodies.drum import Drum, load_drum
 from ..bodies.membrane import TUNING_KEYS, Membrane, drum_membrane
 from ..bodies.reference import Reference, load_reference
@@ -20,7 +20,7 @@ from .scenario import Scenario
 
 
 def scenario_character(scenario: Scenario) -> Character:
-    """The character a scenario describes."""
+    """The character a scenario describes, with the springs of its ``control.player``."""
     c = scenario["character"]
     params = dict(c["params"])
     for key in ("ks", "kd"):
@@ -28,9 +28,12 @@ def scenario_character(scenario: Scenario) -> Character:
         if value is not None:
             params[key] = value
     try:
-        return load_character(c["preset"], stature=c["stature"], body_mass=c["body_mass"], **params)
+        character = load_character(c["preset"], stature=c["stature"], body_mass=c["body_mass"], **params)
     except UserError as exc:
         raise UserError(f"{scenario.source}: [character]: {exc}") from None
+    if scenario["control.player"] == "trained":
+        character = trained_player(character, keep=tuple(k for k in ("ks", "kd") if k in params))
+    return character
 
 
 def scenario_drum(scenario: Scenario) -> Drum:

@@ -10,6 +10,7 @@ from ..bodies.reference import Reference
 STRIKE_COLUMNS = (
     "variant", "hand", "surface", "time", "x", "y", "r", "theta", "world_x", "world_y", "world_z", "velocity",
     "peak_force", "impulse", "duration", "bounces", "intended", "intended_time", "time_error", "position_error",
+    "intended_velocity", "velocity_ratio",
 )
 """Columns of the strike table, one row per event: ``variant``, ``hand`` (0 right, 1 left),
 ``surface`` ("head" | "rim"), ``time`` [s] onset, head coordinates ``x``, ``y`` [m] and polar
@@ -18,11 +19,13 @@ STRIKE_COLUMNS = (
 ``duration`` [s] of the first continuous contact, ``bounces`` (re-contacts merged in),
 ``intended`` (index of the matched intended strike of the variant's reference, −1 if none),
 ``intended_time`` [s], ``time_error`` [s] (onset − intended) and ``position_error`` [m] (distance
-in the head plane to the intended point); NaN where unmatched."""
+in the head plane to the intended point), ``intended_velocity`` [m/s] (the intended, e.g. captured,
+approach speed along the head normal) and ``velocity_ratio`` (``velocity`` / ``intended_velocity``);
+NaN where unmatched or the intended speed is unknown."""
 STRIKE_UNITS = {
     "time": "s", "x": "m", "y": "m", "r": "m", "theta": "rad", "world_x": "m", "world_y": "m", "world_z": "m",
     "velocity": "m/s", "peak_force": "N", "impulse": "N*s", "duration": "s", "intended_time": "s",
-    "time_error": "s", "position_error": "m",
+    "time_error": "s", "position_error": "m", "intended_velocity": "m/s",
 }
 """Units of the physical columns of :data:`STRIKE_COLUMNS` (the others are counts, indices or labels)."""
 
@@ -67,6 +70,8 @@ def strike_table(out, drums: list[Drum]):
         "intended_time": np.full(variant.size, np.nan),
         "time_error": np.full(variant.size, np.nan),
         "position_error": np.full(variant.size, np.nan),
+        "intended_velocity": np.full(variant.size, np.nan),
+        "velocity_ratio": np.full(variant.size, np.nan),
     })
     order = np.lexsort((table["time"].to_numpy(), table["variant"].to_numpy()))
     return table.iloc[order].reset_index(drop=True), forces[order]
@@ -80,6 +85,7 @@ def match_strikes(table, references: list[Reference], reference_index: np.ndarra
     intended_time = table["intended_time"].to_numpy().copy()
     time_error = table["time_error"].to_numpy().copy()
     position_error = table["position_error"].to_numpy().copy()
+    intended_velocity = table["intended_velocity"].to_numpy().copy()
     variants = table["variant"].to_numpy()
     hands = table["hand"].to_numpy()
     onsets = table["time"].to_numpy()
@@ -113,8 +119,11 @@ def match_strikes(table, references: list[Reference], reference_index: np.ndarra
                 intended_time[row] = s.time[k]
                 time_error[row] = onsets[row] - s.time[k]
                 position_error[row] = float(np.linalg.norm(xy[row] - target_xy[k]))
+                intended_velocity[row] = s.velocity[k]
     table["intended"] = intended_col
     table["intended_time"] = intended_time
     table["time_error"] = time_error
     table["position_error"] = position_error
+    table["intended_velocity"] = intended_velocity
+    table["velocity_ratio"] = table["velocity"].to_numpy() / intended_velocity
     return table
