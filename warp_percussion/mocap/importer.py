@@ -199,7 +199,9 @@ def import_mocap_report(
                       f"value, or none)", MocapWarning, stacklevel=2)
         cutoff = clamped
     if cutoff is not None:
-        tips = smooth_preserving_impacts(tips, capture.rate, cutoff=cutoff)  # each hand cut at its own strikes
+        smooth = smooth_preserving_impacts(tips, capture.rate, cutoff=cutoff)  # each hand cut at its own strikes
+    else:
+        smooth = tips
     shoulders = None
     if shoulder is not None:
         shoulders = np.asarray(_per_hand(shoulder, hands, "shoulder"), dtype=np.float64)
@@ -210,7 +212,7 @@ def import_mocap_report(
         shoulders=shoulders, scale=scale, target=target, capture_tip_radius=capture_tip_radius,
         strike_options=strike_options, source=source,
     )
-    captured_tips = report.apply(tips)
+    captured_tips = report.apply(smooth)  # the strikes (and their approach speeds) come from the unfiltered tips
     contacts = report.strike_world + character.sticks[0].tip_radius * drum.normal  # one stick size per character
     world_tips = follow_through(captured_tips, capture.rate, times=report.strike_time, hands=report.strike_hand,
                                 contacts=contacts, velocities=report.strike_velocity, normal=drum.normal)
