@@ -302,7 +302,7 @@ def _print_strike_summary(result) -> None:
         ratio = matched["velocity_ratio"].dropna()
         if len(ratio):
             within = int((np.abs(ratio - 1.0) <= 0.2).sum())
-            print(f"  impact speed / intended (captured) {ratio.mean():.2f} (range {ratio.min():.2f}-{ratio.max():.2f}), "
+            print(f"  impact speed / intended speed {ratio.mean():.2f} (range {ratio.min():.2f}-{ratio.max():.2f}), "
                   f"{within} of {len(ratio)} within 20 %")
 
 
