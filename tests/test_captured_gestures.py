@@ -125,7 +125,8 @@ def test_captured_strokes_are_struck_and_followed(tmp_path, style, rate, seed):
 
     hybrid, joint = played(tmp_path, "hybrid"), played(tmp_path, "joint")
     assert hybrid.scenario["sim.duration"] == pytest.approx(reference.duration)
-    assert hybrid.scenario["control.player"] == "trained"
+    assert hybrid.scenario["control.player"] == "trained" and hybrid.scenario["control.ik_gain"] == 4.0
+    assert hybrid.summary()["springs"]["ks"][:7] == [2400.0, 2400.0, 1280.0, 1600.0, 320.0, 320.0, 240.0]
     assert struck_in_time(hybrid).size == take.impact_time.size
     rms = {name: flight_rms(result, reference, captured) for name, result in (("hybrid", hybrid), ("joint", joint))}
     assert rms["hybrid"] < rms["joint"]  # the 10 mm is not reached yet: 15.2 mm staccato, 10.7 mm legato

@@ -93,6 +93,7 @@ class RunResult:
             "variants": self.variant_count,
             "dof_count": self.characters[0].dof_count,
             "joint_names": list(self.characters[0].joint_names),
+            "springs": {k: self.characters[0].joint_values(k).tolist() for k in ("ks", "kd")},  # after control.player
             "metrics": {k: np.asarray(v).tolist() for k, v in self.metrics.items()},
             "drum": {k: getattr(drum, k) for k in drum.__dataclass_fields__ if k != "params"},
             **({"variant_settings": [v.data for v in self.scenarios]} if self._variants_differ() else {}),
