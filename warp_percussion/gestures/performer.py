@@ -5,8 +5,11 @@ simulated one) plays a score of strokes on a drum. Each stroke has four phases �
 stick waits or lifts at its stroke height), down-stroke (it accelerates onto the head), impact and
 rebound — and is designed as a stick-tip path in the drum's head frame:
 
-* in the plane of the head the tip glides smoothly (quintic, at rest at every impact) from one
-  impact point to the next;
+* in the plane of the head the tip glides smoothly (quintic) from one impact point to the next,
+  and as it rises it moves on an arc about the grip (:func:`grip_arc`) and sideways: a stroke
+  arrives slanted, travels on sideways through the impact and swings back over the gap
+  (:func:`stroke_sway`; the articulation's slant times the grip's sway: French and American
+  strokes loop 50-80 mm sideways, German ones stay in the stick's plane), as captured strokes do;
 * along the head normal its height ``h`` above the contact position is a chain of quintic Hermite
   segments: at an impact ``h = 0`` and the tip arrives at the striking speed ``v`` of the note's
   dynamics, leaves at ``rebound · v``, rises to where the articulation lets it stop, holds, lifts
@@ -77,6 +80,9 @@ class Articulation:
         tap_level: Dynamic levels added to unaccented notes.
         accents: Accent pattern used when none is given.
         arm_drive: 0 for wrist/forearm strokes, 1 for piston strokes driven by shoulder and elbow.
+        slant: Sideways tip speed per unit of speed toward the head as a stroke arrives [-]: the
+            tangent of its approach angle from the normal; the tip travels on sideways through the
+            impact and swings back over the gap (see :func:`stroke_sway`).
     """
 
     rebound: float
@@ -86,22 +92,30 @@ class Articulation:
     tap_level: float
     accents: str
     arm_drive: float = 0.0
+    slant: float = 0.0
 
 
 ARTICULATIONS = {
-    "legato": Articulation(rebound=0.9, stop=1.0, late_lift=False, accent_level=1.0, tap_level=0.0, accents=""),
-    "staccato": Articulation(rebound=0.5, stop=0.2, late_lift=True, accent_level=1.0, tap_level=0.0, accents=""),
-    "tenuto": Articulation(rebound=0.35, stop=0.35, late_lift=False, accent_level=1.0, tap_level=0.0, accents=""),
+    "legato": Articulation(rebound=0.9, stop=1.0, late_lift=False, accent_level=1.0, tap_level=0.0, accents="",
+                           slant=0.4),
+    "staccato": Articulation(rebound=0.5, stop=0.2, late_lift=True, accent_level=1.0, tap_level=0.0, accents="",
+                             slant=1.0),
+    "tenuto": Articulation(rebound=0.35, stop=0.35, late_lift=False, accent_level=1.0, tap_level=0.0, accents="",
+                           slant=0.3),
     "accent": Articulation(rebound=0.85, stop=1.0, late_lift=True, accent_level=0.0, tap_level=-2.0,
-                           accents="x..."),
+                           accents="x...", slant=0.4),
     "marcato": Articulation(rebound=0.5, stop=0.25, late_lift=True, accent_level=0.5, tap_level=-2.0,
-                            accents="x..."),
+                            accents="x...", slant=0.7),
     "piston": Articulation(rebound=0.7, stop=1.0, late_lift=False, accent_level=1.0, tap_level=0.0, accents="",
-                           arm_drive=1.0),
+                           arm_drive=1.0, slant=0.2),
 }
 """Articulations: legato (full, free rebound), staccato (stopped low after the rebound), tenuto
 (pressed: little rebound, slow release), accent (accented notes from full height, the others low
-taps), marcato (accent played heavily and stopped low), piston (legato driven by the arm)."""
+taps), marcato (accent played heavily and stopped low), piston (legato driven by the arm).
+Their slants are set from captured takes: legato strokes arrive within about 20° of the normal
+(a timpanist's 1.4-1.9 m/s approaches), staccato ones partly sideways (0.15-0.7 m/s down of
+1.2-1.9 m/s in all; the performer keeps them at 45° so that a snare stroke still lands on its spot);
+the arm-driven piston stroke falls nearly straight."""
 
 
 # --- grips -----------------------------------------------------------------------------------
@@ -121,27 +135,30 @@ class Grip:
             rotation is set to :data:`~warp_percussion.bodies.character.GRIP_FOREARM_ROTATION`.
         pitch: Stick angle below the horizontal at impact [rad].
         pivot: Butt rise per tip rise [-] (0: the stick turns about its butt).
+        sway: How much of the articulation's sideways slant the grip plays [-]: a forearm rotation
+            (French) swings the tip sideways, a wrist flexion (German) lifts it in the stick's plane.
     """
 
     weights: dict
     posture: dict
     pitch: float
     pivot: float
+    sway: float
 
 
 GRIPS = {
     "german": Grip(weights={"shoulder_flexion": 6.0, "shoulder_abduction": 8.0, "shoulder_rotation": 8.0,
                             "elbow_flexion": 1.5, "forearm_rotation": 12.0, "wrist_flexion": 0.4,
                             "wrist_deviation": 4.0},
-                   posture={}, pitch=math.radians(12.0), pivot=0.15),
+                   posture={}, pitch=math.radians(12.0), pivot=0.15, sway=0.0),
     "american": Grip(weights={"shoulder_flexion": 4.0, "shoulder_abduction": 6.0, "shoulder_rotation": 6.0,
                               "elbow_flexion": 1.5, "forearm_rotation": 1.0, "wrist_flexion": 0.8,
                               "wrist_deviation": 2.0},
-                     posture={}, pitch=math.radians(12.0), pivot=0.15),
+                     posture={}, pitch=math.radians(12.0), pivot=0.15, sway=0.5),
     "french": Grip(weights={"shoulder_flexion": 3.0, "shoulder_abduction": 5.0, "shoulder_rotation": 5.0,
                             "elbow_flexion": 2.0, "forearm_rotation": 0.25, "wrist_flexion": 3.0,
                             "wrist_deviation": 3.0},
-                   posture={"wrist_flexion": 0.4}, pitch=math.radians(20.0), pivot=0.05),
+                   posture={"wrist_flexion": 0.4}, pitch=math.radians(20.0), pivot=0.05, sway=0.65),
 }
 """Grips (docs/physics.md §2): German (palms down; wrist flexion and elbow, shoulder nearly locked),
 American (forearm ≈ 35°; wrist and forearm), French (thumbs up, ≈ 85°; forearm rotation)."""
@@ -492,6 +509,28 @@ def height_segments(time, height, speed, articulation: Articulation, duration: f
     return np.array(segments, dtype=np.float64)
 
 
+def stroke_sway(lift: np.ndarray, time: np.ndarray, t: np.ndarray, slant: float) -> np.ndarray:
+    """Sideways tip offset [m] along the hand's sway direction, shape (len(t),): ``slant · lift``
+    times a side that swings from -1 just after each strike to +1 at the next. A stroke arrives
+    at ``slant`` times its normal speed sideways and, the head pushing only along its normal, goes
+    on sideways as it rebounds, to the other side; over the gap it swings back (an arc of
+    ``2 · slant`` times the stroke height per stroke)."""
+    i = np.searchsorted(time, t, side="right") - 1
+    inside = (i >= 0) & (i < len(time) - 1)
+    j = np.clip(i, 0, max(len(time) - 2, 0))
+    gap = time[j + 1] - time[j] if len(time) > 1 else np.ones_like(t)
+    side = np.where(inside, 2.0 * smootherstep((t - time[j]) / gap) - 1.0, np.where(i < 0, 1.0, -1.0))
+    return slant * lift * side
+
+
+def grip_arc(lift: np.ndarray, length: float, pitch: float, pivot: float) -> np.ndarray:
+    """How far [m] the tip moves away from the player in the head plane as it rises by ``lift``
+    [m]: the stick of ``length`` [m], at ``pitch`` below the horizontal at impact, turns about its
+    grip, which rises by ``pivot`` of the lift; the tip path is an arc about the grip."""
+    drop = length * math.sin(pitch) - (1.0 - pivot) * lift  # butt above tip
+    return np.sqrt(np.maximum(length**2 - drop**2, 0.0)) - length * math.cos(pitch)
+
+
 def rest_between(points: np.ndarray, time: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Positions gliding from ``points[k]`` (at ``time[k]``) to the next, at rest at each, shape
     (len(t), ...); held before the first and after the last."""
@@ -576,9 +615,16 @@ def perform(character: Character, drum: Drum, params: PerformerParams | None = N
             times, points = np.zeros(1), spot
             lift = np.full(frames, level_height_speed(DYNAMICS[params.dynamics])[0])
         contact = rest_between(points, times, t)
-        tip[:, h] = contact + lift[:, None] * n
-        # the butt's height: L·sin(pitch) above the tip at impact, rising by `pivot` of the tip's rise
         length = float(np.linalg.norm(character.sticks[h].tip - character.sticks[h].butt))
+        # in the head plane: away from the player along the grip arc, and sideways (the right hand
+        # to its right) as the stroke slants in
+        away = contact - character.root_position
+        away -= (away @ n)[:, None] * n
+        away /= np.linalg.norm(away, axis=1, keepdims=True)
+        right = np.cross(away, n) * (1.0 if character.sticks[h].hand == 0 else -1.0)
+        tip[:, h] = (contact + lift[:, None] * n + grip_arc(lift, length, style.pitch, pivot)[:, None] * away
+                     + stroke_sway(lift, times, t, art.slant * style.sway)[:, None] * right)
+        # the butt's height: L·sin(pitch) above the tip at impact, rising by `pivot` of the tip's rise
         butt[:, h] = tip[:, h] + (length * math.sin(style.pitch) - (1.0 - pivot) * lift)[:, None] * n
     weights, posture = grip_weights_and_posture(character, grip, art.arm_drive)
     poses = solve_ik_path(character, tip, butt_targets=butt, butt_axes=n[None], posture=posture, weights=weights,
