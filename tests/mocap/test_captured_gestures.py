@@ -8,10 +8,10 @@ import warnings
 
 import numpy as np
 import pytest
-from capture_fixtures import LEGATO, STACCATO, generate_take
 
 import warp_percussion as wpc
-from warp_percussion.drum import load_drum
+from tests.mocap.capture_fixtures import LEGATO, STACCATO, generate_take
+from warp_percussion.bodies.drum import load_drum
 from warp_percussion.mocap import (
     MarkerCapture,
     MocapWarning,

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from warp_percussion.errors import UserError
+from warp_percussion.core.errors import UserError
 from warp_percussion.mocap import (
     MarkerCapture,
     MocapWarning,
@@ -146,7 +146,7 @@ def test_our_c3d_files_read_by_ezc3d_and_the_c3d_package(tmp_path, integer_scale
 
 
 def blender(action: str, bvh: Path, out: Path) -> dict:
-    """Run Blender's exporter or importer (tests/blender_bvh.py) in a child process; its bone heads [m]."""
+    """Run Blender's exporter or importer (tests/mocap/blender_bvh.py) in a child process; its bone heads [m]."""
     if importlib.util.find_spec("bpy") is None:
         pytest.skip("bpy (Blender as a Python module) is not installed")
     done = subprocess.run([sys.executable, str(BLENDER_SCRIPT), action, str(bvh), str(out)], capture_output=True,
