@@ -8,8 +8,9 @@ rebound — and is designed as a stick-tip path in the drum's head frame:
 * in the plane of the head the tip glides smoothly (quintic) from one impact point to the next,
   and as it rises it moves on an arc about the grip (:func:`grip_arc`) and sideways: a stroke
   arrives slanted, travels on sideways through the impact and swings back over the gap
-  (:func:`stroke_sway`; the articulation's slant times the grip's sway: French and American
-  strokes loop 50-80 mm sideways, German ones stay in the stick's plane), as captured strokes do;
+  (:func:`stroke_sway`; the articulation's slant times the grip's sway: French (forearm-driven)
+  strokes loop 50-80 mm sideways; German and American ones, lifted by the wrist, stay in the
+  stick's plane), as captured strokes do;
 * along the head normal its height ``h`` above the contact position is a chain of quintic Hermite
   segments: at an impact ``h = 0`` and the tip arrives at the striking speed ``v`` of the note's
   dynamics, leaves at ``rebound · v``, rises to where the articulation lets it stop, holds, lifts
@@ -154,7 +155,7 @@ GRIPS = {
     "american": Grip(weights={"shoulder_flexion": 4.0, "shoulder_abduction": 6.0, "shoulder_rotation": 6.0,
                               "elbow_flexion": 1.5, "forearm_rotation": 1.0, "wrist_flexion": 0.8,
                               "wrist_deviation": 2.0},
-                     posture={}, pitch=math.radians(12.0), pivot=0.15, sway=0.5),
+                     posture={}, pitch=math.radians(12.0), pivot=0.15, sway=0.0),
     "french": Grip(weights={"shoulder_flexion": 3.0, "shoulder_abduction": 5.0, "shoulder_rotation": 5.0,
                             "elbow_flexion": 2.0, "forearm_rotation": 0.25, "wrist_flexion": 3.0,
                             "wrist_deviation": 3.0},
