@@ -146,10 +146,19 @@ def read_csv(
         angles = grid[..., 3:]
         rotation = euler_to_matrix(np.deg2rad(angles) if degrees else angles, rotation_order)
     elif width == 7:
-        rotation = quat_to_matrix(grid[..., 3:])
+        rotation = _quaternion_rotations(grid[..., 3:])
     labels = [f"{name!r} (columns {', '.join(columns[name])})" for name in names]
     return _capture(grid[..., :3], rotation, capture_rate, names, labels, units=units, up_axis=up_axis,
                     handedness=handedness, frames=frames, max_gap=max_gap, gap_method=gap_method, source=source)
+
+
+def _quaternion_rotations(quaternion: np.ndarray) -> np.ndarray:
+    """Rotation matrices of quaternions (x, y, z, w), shape (..., 4) -> (..., 3, 3); NaN where a quaternion
+    is missing (an empty or zero cell: a gap to fill)."""
+    out = np.full(quaternion.shape[:-1] + (3, 3), np.nan)
+    valid = np.isfinite(quaternion).all(axis=-1) & (np.linalg.norm(np.nan_to_num(quaternion), axis=-1) > 0.0)
+    out[valid] = quat_to_matrix(quaternion[valid])
+    return out
 
 
 def _capture(
@@ -249,20 +258,17 @@ _MOTIVE_UNITS = {"meters": "m", "centimeters": "cm", "millimeters": "mm", "inche
 
 def csv_layout(path: str | Path) -> str:
     """``"motive"``, ``"vicon"`` or ``"plain"`` (one header row), from the file's first line."""
-    try:
-        with open(path, encoding="utf-8-sig", errors="replace") as f:
-            first = f.readline().strip().split(",")[0]
-    except OSError as error:
-        raise UserError(f"{path}: cannot read the CSV file ({error.strerror})") from None
+    first = read_text(path, "CSV file").lstrip("\ufeff").partition("\n")[0].strip().split(",")[0]
     return next((layout for layout, cells in EXPORT_LAYOUTS.items() if first in cells), "plain")
 
 
 def _rows(path: str | Path) -> list[list[str]]:
     """The file's rows as lists of stripped cells (trailing empty cells dropped)."""
     import csv as stdlib_csv
+    import io
 
-    with open(path, encoding="utf-8-sig", newline="") as f:
-        rows = [[cell.strip() for cell in row] for row in stdlib_csv.reader(f)]
+    text = read_text(path, "CSV file").lstrip("\ufeff")
+    rows = [[cell.strip() for cell in row] for row in stdlib_csv.reader(io.StringIO(text, newline=""))]
     for row in rows:
         while row and not row[-1]:
             row.pop()
@@ -364,7 +370,8 @@ def read_motive_csv(
         if name not in body_names:
             continue
         if quaternion:
-            rotation[:, b] = quat_to_matrix(_table(rows, time_row, stop, [tracks[name][("Rotation", a)] for a in "XYZW"], source))
+            quaternion = _table(rows, time_row, stop, [tracks[name][("Rotation", a)] for a in "XYZW"], source)
+            rotation[:, b] = _quaternion_rotations(quaternion)
         else:
             angle_axes = order.upper()
             angles = _table(rows, time_row, stop, [tracks[name][("Rotation", a)] for a in angle_axes], source)
