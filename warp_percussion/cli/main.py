@@ -79,7 +79,9 @@ EXAMPLES = {
                     "  warp-percussion import-mocap take.csv --units mm --rate 250 --tip RT --tip LT --butt RB --butt LB \\\n"
                     "      --tip-offset 0.01 --drum tom --out rudiment.npz\n"
                     "  warp-percussion import-mocap take.bvh --units cm --tip stick:end --butt stick --shoulder 0,-0.2,1.4 \\\n"
-                    "      --out take.npz",
+                    "      --out take.npz\n"
+                    "  warp-percussion import-mocap motive.csv --tip Stick --tip-offset 0,0,0.2 --shoulder-marker Shoulder \\\n"
+                    "      --out take.npz     # a Motive or Vicon export says its rate, units and axes",
     "export-usd": "  warp-percussion export-usd runs/basic --out basic.usda            # every variant, 60 fps\n"
                   "  warp-percussion export-usd runs/basic --out basic.usdc --variants 0,3,5-9 --fps 24 --skeleton\n"
                   "  warp-percussion export-usd runs/basic --out take.usd --variants first:8 --layout per-variant",
@@ -327,6 +329,11 @@ def _print_strike_summary(result) -> None:
     if len(matched):
         print(f"  timing error RMS {1e3 * np.sqrt(np.mean(matched['time_error'] ** 2)):.2f} ms, "
               f"position error RMS {1e3 * np.sqrt(np.mean(matched['position_error'] ** 2)):.2f} mm")
+        ratio = matched["velocity_ratio"].dropna()
+        if len(ratio):
+            within = int((np.abs(ratio - 1.0) <= 0.2).sum())
+            print(f"  impact speed / intended speed {ratio.mean():.2f} (range {ratio.min():.2f}-{ratio.max():.2f}), "
+                  f"{within} of {len(ratio)} within 20 %")
 
 
 def _numbers(text: str, count: int, what: str) -> list[float]:
@@ -630,8 +637,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tip-offset", metavar="D|X,Y,Z",
                    help="tracked point to tip centre [m]: along the stick, or a vector (rigid-body frame)")
     p.add_argument("--format", choices=CaptureFormat.values(), help="default: from the suffix")
-    p.add_argument("--units", choices=("m", "cm", "mm", "in"), help="length units (required for CSV and BVH)")
-    p.add_argument("--up-axis", dest="up_axis", choices=("z", "y"), help="the file's up axis (default z; BVH y)")
+    p.add_argument("--units", choices=("m", "cm", "mm", "in"), help="length units (required for plain CSV and BVH; C3D "
+                   "files and Motive or Vicon exports say theirs)")
+    p.add_argument("--up-axis", dest="up_axis", choices=("z", "y"), help="the file's up axis (default z; BVH and Motive y)")
     p.add_argument("--handedness", choices=("right", "left"), default="right")
     p.add_argument("--rate", type=number(key="mocap.rate"), help="capture rate [Hz] where the file has none")
     p.add_argument("--columns", action="append", default=[], metavar="TRACK=C1,C2,C3",
