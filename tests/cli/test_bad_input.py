@@ -160,7 +160,7 @@ CASES = [
     # bench
     ("bench --threads 0", "argument --threads: expected an integer >= 1"),
     ("bench --threads -2", "argument --threads: expected an integer >= 1"),
-    ("bench --dt 0.1", "argument --dt: expected a finite number > 0 and <= 0.01 (as the scenario's sim.dt)"),
+    ("bench --dt 0.1", "argument --dt: expected a finite number >= 1e-06 and <= 0.01 (as the scenario's sim.dt)"),
     ("bench --dt inf", "argument --dt: expected a finite number"),
     ("bench --variants 0", "argument --variants: expected an integer >= 1"),
     ("bench --variants 100000000", "bench: would need about"),

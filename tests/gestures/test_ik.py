@@ -1,5 +1,6 @@
 """The batched path IK (one Warp thread per path): the solution it replaced, batching, optimality."""
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,16 +12,31 @@ from warp_percussion.gestures.performer import PerformerParams, design
 from warp_percussion.sim.kinematics import forward_kinematics
 
 BEFORE = Path(__file__).parent / "data" / "ik_before_issue12.npz"
-"""Joint angles [rad] that the NumPy ``solve_ik_path`` before issue 12 (commit eacae6c: coarse frames,
-then Jacobi refinement, one FK launch per iteration) gave for two well-posed performer paths."""
-CASES = {"german_pp_center": ("german", {"dynamics": "pp", "location": "center"}),
-         "american_piston": ("american", {"articulation": "piston"})}
+"""Two well-posed performer paths (``NAME_tip``, ``_butt``, ``_normal``, ``_posture``, ``_weights``) and
+the joint angles [rad] (``NAME_q``) that the NumPy ``solve_ik_path`` before issue 12 (commit eacae6c:
+coarse frames, then Jacobi refinement, one FK launch per iteration) gave for them. The paths are
+stored, so the comparison does not move when the performer's strokes change."""
+CASES = {"german_pp_center": "german", "american_piston": "american"}
+
+
+@dataclass(frozen=True)
+class StoredPath:
+    """One stored IK problem: what :func:`solve` reads of a performer design."""
+
+    character: object
+    tip: np.ndarray
+    butt: np.ndarray
+    normal: np.ndarray
+    posture: np.ndarray
+    weights: np.ndarray
 
 
 @pytest.fixture(scope="module")
-def designs(snare):
-    return {name: design(load_character("adult", grip=grip), snare, PerformerParams(strokes=3, duration=1.3, **kw))
-            for name, (grip, kw) in CASES.items()}
+def designs():
+    with np.load(BEFORE) as z:
+        return {name: StoredPath(load_character("adult", grip=grip),
+                                 *(z[f"{name}_{key}"] for key in ("tip", "butt", "normal", "posture", "weights")))
+                for name, grip in CASES.items()}
 
 
 def solve(designs_, settings=None):
@@ -31,7 +47,8 @@ def solve(designs_, settings=None):
 
 
 def test_batched_ik_matches_the_solver_it_replaced(designs):
-    before = np.load(BEFORE)
+    with np.load(BEFORE) as z:
+        before = {name: z[f"{name}_q"] for name in CASES}
     solved = solve(list(designs.values()))
     for (name, d), solution in zip(designs.items(), solved):
         assert np.abs(solution.q - before[name]).max() < 1.0e-3, name

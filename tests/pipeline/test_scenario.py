@@ -43,7 +43,7 @@ def test_bad_scenario_file_exits_2_without_output(tmp_path, capsys, text, fragme
 def test_override_errors_say_they_came_from_the_command_line(tmp_path, capsys):
     """A bad `-o key=value` is named as an override, not given a line of the file."""
     _check_refused(capsys, ["run", "basic-stroke", "-o", "sim.dt=-1", "--out", str(tmp_path / "o")], tmp_path / "o",
-                   "override 'sim.dt': expected a value > 0, found -1.0")
+                   "override 'sim.dt': expected a value >= 1e-06, found -1.0")
 
 
 def test_key_position_finds_tables_dotted_keys_and_inline_tables():

@@ -264,7 +264,7 @@ SCHEMA: dict = {
                                       ge=0, le=1),
     },
     "sim": {
-        "dt": Field(NUMBER, 1.0e-3, "Simulation time step [s].", gt=0, le=0.01),
+        "dt": Field(NUMBER, 1.0e-3, "Simulation time step [s] (1 µs to 10 ms).", ge=1.0e-6, le=0.01),
         "duration": Field(NUMBER, None, "Simulated time [s] (default: the reference's length for file and mocap "
                           "references, else reference.duration or 2 s; more than a reference holds is refused).",
                           gt=0, nullable=True),
