@@ -49,8 +49,8 @@ def _bad_reference(tmp_path, nan=False, frames=100):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["run", "basic-stroke", "-o", "sim.dt=0"], "'sim.dt': expected a value > 0"),
-        (["run", "basic-stroke", "-o", "sim.dt=-0.001"], "'sim.dt': expected a value > 0"),
+        (["run", "basic-stroke", "-o", "sim.dt=0"], "'sim.dt': expected a value >= 1e-06"),
+        (["run", "basic-stroke", "-o", "sim.dt=-0.001"], "'sim.dt': expected a value >= 1e-06"),
         (["run", "basic-stroke", "-o", "character.stature=0"], "'character.stature': expected a value > 0"),
         (["run", "basic-stroke", "-o", "character.body_mass=-70"], "'character.body_mass'"),
         (["run", "basic-stroke", "-o", "character.params.stick_length=-0.4"], "'stick_length' must be a positive"),
