@@ -78,7 +78,7 @@ def main() -> None:
 
     head = membrane.snare(fundamental=np.linspace(250.0, 400.0, args.variants), modes=args.modes)
     if args.run:
-        strikes = run_strikes(args.run, args.variants)
+        strikes = run_strikes(args.run, variants=args.variants)
     else:
         strikes = make_strikes(
             args.variants, strikes_per_variant=args.strikes, duration=args.duration, force_rate=args.force_rate

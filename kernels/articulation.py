@@ -19,6 +19,8 @@ import warp as wp
 
 from .math import inertia_about_origin, inertia_apply_angular, inertia_apply_linear, rotation_about_axis
 
+__all__ = ["ArticulationFuncs", "Topology", "articulation_funcs"]
+
 wp.set_module_options({"enable_backward": False})
 
 

@@ -12,6 +12,18 @@ The tip is a sphere of radius ``r_t``. The head is the disk ``|(x, y)| ≤ R`` o
 
 import warp as wp
 
+__all__ = [
+    "BELOW_HEAD",
+    "SURFACE_HEAD",
+    "SURFACE_RIM",
+    "drum_force",
+    "drum_gap",
+    "head_gap",
+    "hunt_crossley",
+    "rim_offset",
+    "surface_force",
+]
+
 wp.set_module_options({"enable_backward": False})
 
 BELOW_HEAD = 0.05

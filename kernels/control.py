@@ -5,6 +5,8 @@ import warp as wp
 
 from .articulation import ArticulationFuncs, Topology
 
+__all__ = ["limit_torque", "make_dls_step", "pd_torque", "reference_frame"]
+
 wp.set_module_options({"enable_backward": False})
 
 

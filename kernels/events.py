@@ -12,6 +12,8 @@ import warp as wp
 
 from .contact import SURFACE_HEAD, SURFACE_RIM
 
+__all__ = ["StrikeEvent", "StrikeTracker", "track_strike"]
+
 wp.set_module_options({"enable_backward": False})
 
 

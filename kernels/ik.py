@@ -19,6 +19,8 @@ import warp as wp
 from .articulation import Topology, articulation_funcs
 from .step import CPU_COMPILER_FLAGS
 
+__all__ = ["ik_path_kernel", "spd_funcs"]
+
 wp.set_module_options({"enable_backward": False})
 
 

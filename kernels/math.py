@@ -9,6 +9,8 @@ origin [kg·m²]. Sums of such triples are the composite inertias of the mass ma
 
 import warp as wp
 
+__all__ = ["inertia_about_origin", "inertia_apply_angular", "inertia_apply_linear", "rotation_about_axis"]
+
 wp.set_module_options({"enable_backward": False})
 
 

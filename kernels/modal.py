@@ -35,6 +35,18 @@ from typing import Any
 
 import warp as wp
 
+__all__ = [
+    "MODE_LANES",
+    "bessel_j",
+    "evaluate_displacement",
+    "evaluate_strike_gains",
+    "membrane_add_load",
+    "membrane_motion",
+    "membrane_step",
+    "step_membrane",
+    "synthesize_mode_lanes",
+]
+
 wp.set_module_options({"enable_backward": False})
 
 _RESCALE_ABOVE = wp.constant(wp.float64(1.0e100))

@@ -7,6 +7,8 @@ import warp as wp
 
 from .articulation import Topology, articulation_funcs
 
+__all__ = ["query_kernels"]
+
 wp.set_module_options({"enable_backward": False})
 
 

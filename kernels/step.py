@@ -30,6 +30,8 @@ from .events import StrikeEvent, StrikeTracker, track_strike
 from .math import rotation_about_axis
 from .modal import membrane_add_load, membrane_motion, membrane_step
 
+__all__ = ["CPU_COMPILER_FLAGS", "HEAD_TRAVEL", "MAX_TIP_SPEED", "NEAR_CONTACT", "SPEED_LIMIT", "step_kernel"]
+
 wp.set_module_options({"enable_backward": False})
 
 SPEED_LIMIT = 1.0e4
@@ -48,7 +50,7 @@ CPU_COMPILER_FLAGS = (wp.config.cpu_compiler_flags or "-march=native") + " -ffp-
 
 
 @functools.cache
-def step_kernel(topology: Topology, mode: str, coupled: bool = False) -> wp.Kernel:
+def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.Kernel:
     """The fused step kernel for ``topology`` in control ``mode`` (``"joint"`` or ``"hybrid"``), built once.
 
     ``coupled``: two-way coupling with the drum head's membrane modes (:mod:`.modal`). Every

@@ -9,7 +9,8 @@ import pytest
 
 from warp_percussion.bodies.reference import Reference, save_reference
 from warp_percussion.cli.main import main
-from warp_percussion.mocap import MarkerCapture, write_c3d
+from warp_percussion.mocap.c3d import write_c3d
+from warp_percussion.mocap.captures import MarkerCapture
 from warp_percussion.pipeline.scenario import DEFAULT_DURATION, load_scenario
 
 
@@ -83,13 +84,13 @@ def test_run_follows_the_reference_unless_told_otherwise(tmp_path):
     scenario = _bad_reference(tmp_path)
     scenario.write_text(scenario.read_text().replace("[sim]\nduration = 0.3\n", ""))
     assert load_scenario(scenario)["sim.duration"] == pytest.approx(99 / 250.0)
-    assert load_scenario(scenario, ["sim.duration=0.2"])["sim.duration"] == 0.2
+    assert load_scenario(scenario, overrides=["sim.duration=0.2"])["sim.duration"] == 0.2
     write_c3d(tmp_path / "take.c3d", MarkerCapture(120.0, ("TIP",), np.full((60, 1, 3), 0.5)))
     capture = tmp_path / "capture.toml"
     capture.write_text('[reference]\nkind = "mocap"\n[mocap]\nfile = "take.c3d"\ntip = "TIP"\n')
     assert load_scenario(capture)["sim.duration"] == pytest.approx(59 / 120.0)
-    assert load_scenario("basic-stroke", {"sim.duration": None})["sim.duration"] == DEFAULT_DURATION
-    assert load_scenario("french-legato", {"sim.duration": None, "reference.duration": 3.5})["sim.duration"] == 3.5
+    assert load_scenario("basic-stroke", overrides={"sim.duration": None})["sim.duration"] == DEFAULT_DURATION
+    assert load_scenario("french-legato", overrides={"sim.duration": None, "reference.duration": 3.5})["sim.duration"] == 3.5
 
 
 def test_export_model_writes_mjcf_that_mujoco_loads(tmp_path):

@@ -127,14 +127,14 @@ def test_scenario_builds_and_edits_the_performer_reference(snare):
     assert ref.strikes.count == 8 and ref.meta["grip"] == "french" and ref.duration >= scenario["sim.duration"]
     assert ref.strikes.time[-1] < scenario["sim.duration"] - 0.2
     again = scenario_reference(load_scenario("french-legato"), character)
-    other_seed = scenario_reference(load_scenario("french-legato", ["seed=1"]), character)
+    other_seed = scenario_reference(load_scenario("french-legato", overrides=["seed=1"]), character)
     assert np.array_equal(again.strikes.time, ref.strikes.time)
     assert not np.array_equal(other_seed.strikes.time, ref.strikes.time)  # the scenario's seed drives the jitter
-    moved = scenario_reference(load_scenario("french-legato", ["edit.offset_x=0.02", "edit.tempo_scale=1.1"]),
+    moved = scenario_reference(load_scenario("french-legato", overrides=["edit.offset_x=0.02", "edit.tempo_scale=1.1"]),
                                character)
     shift = snare.head_coordinates(moved.strikes.position) - snare.head_coordinates(ref.strikes.position)
     assert np.allclose(shift[:, 0], 0.02) and moved.strikes.count == 8
     with pytest.raises(UserError, match=r"french-legato.toml: \[performer\]:.*'pattern'"):
-        scenario_reference(load_scenario("french-legato", ["performer.pattern=RXL"]), character)
+        scenario_reference(load_scenario("french-legato", overrides=["performer.pattern=RXL"]), character)
     with pytest.raises(UserError, match="did you mean 'edit.tempo_scale'"):
-        load_scenario("french-legato", ["edit.tempo_scal=2"])
+        load_scenario("french-legato", overrides=["edit.tempo_scal=2"])

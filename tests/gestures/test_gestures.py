@@ -29,7 +29,7 @@ def gestures():
     cases = [{"performer.dynamics": d} for d in DYNAMICS]
     cases += [{"performer.location": loc} for loc in LOCATIONS]
     cases += [{"edit.impact_x": IMPACT[0], "edit.impact_y": IMPACT[1]}, {"edit.tempo_scale": TEMPO_SCALE}]
-    result = run_scenarios([load_scenario("french-legato", {**base, **c}) for c in cases])
+    result = run_scenarios([load_scenario("french-legato", overrides={**base, **c}) for c in cases])
     return result, cases
 
 

@@ -14,16 +14,12 @@ from warp_percussion.bodies.drum import load_drum
 from warp_percussion.cli import main
 from warp_percussion.core.errors import UserError
 from warp_percussion.gestures.ik import solve_ik
-from warp_percussion.mocap import (
-    JointAngleCapture,
-    MarkerCapture,
-    MocapWarning,
-    matrix_to_euler,
-    write_bvh,
-    write_c3d,
-    write_csv,
-)
 from warp_percussion.mocap.alignment import fit_sphere
+from warp_percussion.mocap.bvh import write_bvh
+from warp_percussion.mocap.c3d import write_c3d
+from warp_percussion.mocap.captures import JointAngleCapture, MarkerCapture, matrix_to_euler
+from warp_percussion.mocap.cleaning import MocapWarning
+from warp_percussion.mocap.csv import write_csv
 from warp_percussion.mocap.importer import import_mocap_report
 from warp_percussion.mocap.intent import follow_weight
 
@@ -68,7 +64,7 @@ def stick_bvh(tip, butt) -> JointAngleCapture:
     rotation = np.stack((x, np.cross(z, x), z), axis=-1)
     return JointAngleCapture(
         rate=RATE, joints=("stick",), parents=(-1,), offsets=np.zeros((1, 3)),
-        channels=(("stick", "X"), ("stick", "Y"), ("stick", "Z")), angles=matrix_to_euler(rotation, "XYZ"),
+        channels=(("stick", "X"), ("stick", "Y"), ("stick", "Z")), angles=matrix_to_euler(rotation, order="XYZ"),
         translations={"stick": butt}, end_sites={"stick": np.array([0.0, 0.0, length])},
     )
 

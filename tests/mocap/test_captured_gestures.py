@@ -12,16 +12,12 @@ import pytest
 import warp_percussion as wpc
 from tests.mocap.capture_fixtures import LEGATO, STACCATO, generate_take
 from warp_percussion.bodies.drum import load_drum
-from warp_percussion.mocap import (
-    MarkerCapture,
-    MocapWarning,
-    fill_gaps,
-    find_strikes,
-    smooth_preserving_impacts,
-    write_c3d,
-)
+from warp_percussion.mocap.c3d import write_c3d
+from warp_percussion.mocap.captures import MarkerCapture
+from warp_percussion.mocap.cleaning import MocapWarning, fill_gaps, smooth_preserving_impacts
 from warp_percussion.mocap.importer import import_mocap_report
 from warp_percussion.mocap.intent import follow_weight
+from warp_percussion.mocap.strikes import find_strikes
 
 #: Contact level (tip centre) of the fixtures' head [m]: the timpano's, a mallet's felt radius above it.
 HEAD = np.array([0.62, -0.12, 0.878])

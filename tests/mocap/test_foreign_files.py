@@ -18,14 +18,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from warp_percussion.core.errors import UserError
-from warp_percussion.mocap import (
-    MarkerCapture,
-    MocapWarning,
-    RigidBodyCapture,
-    read_bvh,
-    read_c3d,
-    write_c3d,
-)
+from warp_percussion.mocap.bvh import read_bvh
+from warp_percussion.mocap.c3d import read_c3d, write_c3d
+from warp_percussion.mocap.captures import MarkerCapture, RigidBodyCapture
+from warp_percussion.mocap.cleaning import MocapWarning
 from warp_percussion.mocap.csv import read_motive_csv, read_vicon_csv
 from warp_percussion.mocap.importer import MAX_CUTOFF_RATIO, import_mocap_report, read_capture, stick_tracks
 

@@ -9,23 +9,18 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from warp_percussion.core.errors import UserError
-from warp_percussion.mocap import (
+from warp_percussion.mocap.bvh import read_bvh, write_bvh
+from warp_percussion.mocap.c3d import read_c3d, write_c3d
+from warp_percussion.mocap.captures import (
     JointAngleCapture,
     MarkerCapture,
-    MocapWarning,
     RigidBodyCapture,
     euler_to_matrix,
-    find_strikes,
-    lowpass,
     matrix_to_euler,
-    read_bvh,
-    read_c3d,
-    read_csv,
-    smooth_preserving_impacts,
-    write_bvh,
-    write_c3d,
-    write_csv,
 )
+from warp_percussion.mocap.cleaning import MocapWarning, lowpass, smooth_preserving_impacts
+from warp_percussion.mocap.csv import read_csv, write_csv
+from warp_percussion.mocap.strikes import find_strikes
 
 #: Round-trip tolerance on positions [m] (0.1 mm).
 POSITION_TOLERANCE = 1e-4
@@ -199,9 +194,9 @@ def test_euler_conventions_match_scipy():
     """Every intrinsic and extrinsic Tait–Bryan order agrees with SciPy and inverts exactly."""
     angles = np.random.default_rng(4).uniform(-1.4, 1.4, (20, 3))
     for order in ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "xyz", "xzy", "yxz", "yzx", "zxy", "zyx"):
-        matrix = euler_to_matrix(angles, order)
+        matrix = euler_to_matrix(angles, order=order)
         np.testing.assert_allclose(matrix, Rotation.from_euler(order, angles).as_matrix(), atol=1e-12)
-        np.testing.assert_allclose(matrix_to_euler(matrix, order), angles, atol=1e-9)
+        np.testing.assert_allclose(matrix_to_euler(matrix, order=order), angles, atol=1e-9)
 
 
 def test_bvh_round_trip(tmp_path):

@@ -54,7 +54,7 @@ def test_still_shows_the_drum_and_the_arm_where_they_are(struck_run, tmp_path):
     image = np.asarray(Image.open(path).convert("RGB")).astype(float)
     assert image.shape == (HEIGHT, WIDTH, 3)
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 100
-    camera = camera_for(struck_run, 0, WIDTH / HEIGHT)
+    camera = camera_for(struck_run, 0, aspect=WIDTH / HEIGHT)
     drum = struck_run.drums[0]
     head = pixel(image, project(camera, drum.center))
     assert head.min() > 140 and head.max() - head.min() < 60, head  # light, nearly grey-beige
@@ -79,7 +79,7 @@ def test_grid_view_shows_each_variant(struck_run, tmp_path):
     image = np.asarray(Image.open(path).convert("RGB")).astype(float)
     assert image.shape == (HEIGHT, 2 * WIDTH, 3)
     for view in range(2):
-        camera = camera_for(struck_run, view, WIDTH / HEIGHT)
+        camera = camera_for(struck_run, view, aspect=WIDTH / HEIGHT)
         head = pixel(image, project(camera, struck_run.drums[view].center) + [view * WIDTH, 0])
         assert head.min() > 140, head
 

@@ -41,8 +41,8 @@ def test_a_mixed_batch_reads_back_with_each_variants_character_and_drum(tmp_path
     """run_scenarios with different statures and drums saves each variant's settings; load_run
     rebuilds them (not copies of the first variant)."""
     short = {"variants": 1, "sim.duration": 0.2}
-    scenarios = [load_scenario("basic-stroke", short),
-                 load_scenario("basic-stroke", {**short, "character.stature": 1.6, "drum.preset": "tom"})]
+    scenarios = [load_scenario("basic-stroke", overrides=short),
+                 load_scenario("basic-stroke", overrides={**short, "character.stature": 1.6, "drum.preset": "tom"})]
     run_scenarios(scenarios).save(tmp_path)
     back = load_run(tmp_path)
     assert [c.params["stature"] for c in back.characters] == [1.74, 1.6]

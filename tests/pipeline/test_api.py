@@ -53,7 +53,7 @@ def test_output_functions_are_exported_with_docstrings():
 def test_progress_callback_counts_every_variant_step():
     """The callback gets 0 when stepping starts, then increments that add up to variants × steps."""
     calls = []
-    run_scenario("basic-stroke", {"variants": 2, "sim.duration": 0.1, "sim.threads": 1}, device="cpu",
+    run_scenario("basic-stroke", overrides={"variants": 2, "sim.duration": 0.1, "sim.threads": 1}, device="cpu",
                  progress=calls.append)
     assert calls[0] == 0 and len(calls) > 2
     assert sum(calls) == 2 * 100

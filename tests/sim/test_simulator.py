@@ -144,7 +144,7 @@ def test_references_at_different_capture_rates_share_a_batch():
     from warp_percussion.pipeline.scenario import load_scenario
 
     short = {"variants": 1, "sim.duration": 1.0, "performer.strokes": 2}
-    scenarios = [load_scenario("french-legato", {**short, "reference.rate": rate}) for rate in (250.0, 200.0)]
+    scenarios = [load_scenario("french-legato", overrides={**short, "reference.rate": rate}) for rate in (250.0, 200.0)]
     together = run_scenarios(scenarios)
     assert [r.rate for r in together.references] == [250.0, 200.0]
     for v, s in enumerate(scenarios):

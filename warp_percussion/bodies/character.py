@@ -21,6 +21,29 @@ import numpy as np
 from ..core.errors import UserError
 from ..kernels.articulation import Topology
 
+__all__ = [
+    "ADULT_DEFAULTS",
+    "ADULT_JOINTS",
+    "Character",
+    "DE_LEVA",
+    "GRAVITY",
+    "GRIP_FOREARM_ROTATION",
+    "Joint",
+    "LINK_INERTIA",
+    "LINK_MASS",
+    "MAX_BODY_MASS",
+    "MAX_STATURE",
+    "PRESETS",
+    "REFERENCE_STATURE",
+    "SHOULDER_HEIGHT",
+    "STICK_PRESETS",
+    "Stick",
+    "TRAINED_SPRING_SCALE",
+    "TWO_HANDS_DEFAULTS",
+    "load_character",
+    "trained_player",
+]
+
 GRAVITY = np.array([0.0, 0.0, -9.81])
 """Gravity [m/s²] along world −z."""
 
@@ -516,7 +539,7 @@ TRAINED_SPRING_SCALE = {"ks": 4.0, "kd": 2.0}
 of 1.5-3 m/s within about 7 mm in flight; the preset's springs lag them by 15-30 mm."""
 
 
-def trained_player(character: Character, keep: tuple[str, ...] = ()) -> Character:
+def trained_player(character: Character, *, keep: tuple[str, ...] = ()) -> Character:
     """``character`` with a trained player's springs (:data:`TRAINED_SPRING_SCALE`), except the ``keep`` ones."""
     for key, factor in TRAINED_SPRING_SCALE.items():
         if key not in keep:

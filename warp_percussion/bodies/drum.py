@@ -23,6 +23,8 @@ from ..core.errors import UserError
 from ..core.units import INCH
 from ..kernels.contact import BELOW_HEAD
 
+__all__ = ["DEFAULT_CENTER", "Drum", "PRESET_NAMES", "effective_stiffness", "load_drum", "out_of_reach"]
+
 
 @dataclass(frozen=True)
 class Drum:

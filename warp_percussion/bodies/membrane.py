@@ -29,6 +29,27 @@ from ..core.errors import UserError
 from ..core.units import INCH
 from ..kernels import modal
 
+__all__ = [
+    "J01",
+    "MYLAR_HEAD_DENSITY",
+    "Membrane",
+    "MembraneModel",
+    "ModeTable",
+    "PRESETS",
+    "TIMPANO_MODES",
+    "TIMPANO_RATIOS_TO_PRINCIPAL",
+    "TUNING_KEYS",
+    "bessel_zero",
+    "drum_membrane",
+    "lowest_modes",
+    "membrane_model",
+    "mode_table",
+    "snare",
+    "step_coefficients",
+    "timpano",
+    "tom",
+]
+
 """One inch [m]."""
 
 J01 = 2.404825557695773

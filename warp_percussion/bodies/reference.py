@@ -18,6 +18,8 @@ import numpy as np
 from ..core.errors import UserError
 from ..core.files import atomic_write
 
+__all__ = ["IntendedStrikes", "Reference", "load_reference", "sample_frames", "save_reference"]
+
 
 def sample_frames(values: np.ndarray, rate: float, time) -> np.ndarray:
     """Frames ``values`` (frame_count, ...) sampled at ``rate`` [Hz], linearly interpolated at ``time``

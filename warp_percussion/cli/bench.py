@@ -31,6 +31,8 @@ from ..pipeline.sweep import Sweep, load_sweep
 from ..sim.io import build_model, build_reference_bank
 from ..sim.simulator import SimOptions, Simulator
 
+__all__ = ["RECORD_RATE", "STRIKE_CAPACITY", "bench", "bench_memory_estimate", "bench_sweep", "resized", "run_mujoco"]
+
 
 def _peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -164,9 +166,9 @@ def bench_sweep(name_or_path, *, variants: int | None = None, device=None) -> di
         summary = run_sweep(sweep, Path(folder) / "dataset", device=device, stages=stages)
         pipeline = time.perf_counter() - start
     base = sweep.base
-    steps = SimOptions(dt=base["sim.dt"], duration=base["sim.duration"]).step_count
-    kernel = bench(mode=base["control.mode"], variants=sweep.variant_count, steps=steps, dt=base["sim.dt"],
-                   device=device or base["sim.device"])
+    steps = SimOptions(dt=base.sim.dt, duration=base.sim.duration).step_count
+    kernel = bench(mode=base.control.mode, variants=sweep.variant_count, steps=steps, dt=base.sim.dt,
+                   device=device or base.sim.device)
     return {
         "sweep": Path(sweep.source).stem,
         "variants": sweep.variant_count,

@@ -53,6 +53,33 @@ from ..pipeline.scenario import bundled_scenarios, json_schema, load_scenario, l
 from ..pipeline.sweep import bundled_sweeps, load_sweep, sweep_description
 from .bench import bench, bench_memory_estimate, bench_sweep
 
+__all__ = [
+    "DEVICE",
+    "EPILOG",
+    "EXAMPLES",
+    "MAX_FPS",
+    "MAX_PIXELS",
+    "Parser",
+    "build_parser",
+    "check_device",
+    "cmd_audio",
+    "cmd_bench",
+    "cmd_export_model",
+    "cmd_export_usd",
+    "cmd_import_mocap",
+    "cmd_list",
+    "cmd_render",
+    "cmd_report",
+    "cmd_run",
+    "cmd_schema",
+    "cmd_sweep",
+    "device_name",
+    "main",
+    "number",
+    "user_error_message",
+    "user_path",
+]
+
 log = logging.getLogger("warp_percussion")
 
 EPILOG = """examples:
@@ -249,10 +276,10 @@ def _announce_kernels(quiet: bool) -> None:
 def cmd_run(args) -> int:
 
     overrides = list(args.override) + ([("seed", args.seed)] if args.seed is not None else [])
-    scenario = load_scenario(args.scenario, overrides)  # validate before any work
+    scenario = load_scenario(args.scenario, overrides=overrides)  # validate before any work
     _check_output_files(scenario)
     device = check_device(args.device, "--device") if args.device else check_device(
-        scenario["sim.device"], f"{scenario.source}: 'sim.device'")
+        scenario.sim.device, f"{scenario.source}: 'sim.device'")
     check_memory(memory_estimate(scenario), memory_limit(args.max_memory), f"run {scenario.name}")
     with atomic_folder(args.out, marker="summary.json", what="run") if args.out else contextlib.nullcontext() as tmp:
         _announce_kernels(args.quiet)
@@ -286,17 +313,17 @@ def _write_run_folder(result, out: Path) -> list[str]:
     """Save ``result`` and the ``[outputs]`` it asks for into ``out``; returns what was written."""
     result.save(out)
     written = ["summary.json", "trajectories.npz", "strikes.parquet", "strike_forces.npy"]
-    if result.scenario["outputs.audio"]:
+    if result.scenario.outputs.audio:
         sound = write_run_audio(result, out / "audio")
         written.append(f"audio/ ({len(sound['variants'])} WAV file(s) at {sound['sample_rate']} Hz, "
                        f"gain {sound['gain']:.6g}, audio.json)")
-    if result.scenario["outputs.usd"]:
-        stage = export_usd(result, out / result.scenario["outputs.usd"])
+    if result.scenario.outputs.usd:
+        stage = export_usd(result, out / result.scenario.outputs.usd)
         written.append(f"{result.scenario['outputs.usd']} ({len(stage.variants)} variant(s), "
                        f"{stage.frame_count} time codes)")
-    if result.scenario["outputs.render"]:
-        render(result, out / result.scenario["outputs.render"])
-        written.append(result.scenario["outputs.render"])
+    if result.scenario.outputs.render:
+        render(result, out / result.scenario.outputs.render)
+        written.append(result.scenario.outputs.render)
     return written
 
 
@@ -397,10 +424,10 @@ def cmd_import_mocap(args) -> int:
 
 def cmd_report(args) -> int:
 
-    scenario, given = report_target(args.target, args.override)
-    sizes = () if args.no_sizes or scenario["reference.kind"] not in SIZED_REFERENCES else SIZE_FACTORS
+    scenario, given = report_target(args.target, overrides=args.override)
+    sizes = () if args.no_sizes or scenario.reference.kind not in SIZED_REFERENCES else SIZE_FACTORS
     device = check_device(args.device, "--device") if args.device else None
-    check_memory(memory_estimate(scenario, variants=max(scenario["variants"], len(sizes))),
+    check_memory(memory_estimate(scenario, variants=max(scenario.variants, len(sizes))),
                  memory_limit(args.max_memory), f"report {scenario.name}")  # one run at a time
     with atomic_folder(args.out, marker="comparison.json", what="report") if args.out else \
             contextlib.nullcontext() as tmp:
@@ -481,7 +508,7 @@ def cmd_sweep(args) -> int:
 
     sweep = load_sweep(args.sweep, seed=args.seed)  # validate before any work
     if args.device or args.executor == "local":
-        check_device(args.device or sweep.base["sim.device"],
+        check_device(args.device or sweep.base.sim.device,
                      "--device" if args.device else f"{sweep.base.source}: 'sim.device'")
     if not args.quiet:
         log.info("sweep %s: %d variants (%s); kernels compile on first use, then load from Warp's cache",
@@ -544,8 +571,8 @@ def cmd_audio(args) -> int:
 
     result = load_run(args.run_dir)
     chosen = select_variants(args.variants, result.variant_count)
-    seconds = float(result.trajectories["time"][-1]) + (result.scenario["audio.tail"] if args.tail is None else args.tail)
-    estimate = audio_estimate(len(chosen), seconds, args.rate or result.scenario["audio.sample_rate"],
+    seconds = float(result.trajectories["time"][-1]) + (result.scenario.audio.tail if args.tail is None else args.tail)
+    estimate = audio_estimate(len(chosen), seconds, args.rate or result.scenario.audio.sample_rate,
                               args.modes or 200, "--variants, --rate, --tail")
     check_memory(estimate, memory_limit(args.max_memory), "audio")
     with atomic_folder(args.out, marker="audio.json", what="audio") as tmp:

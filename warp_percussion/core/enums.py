@@ -10,6 +10,18 @@ from __future__ import annotations
 
 from enum import Enum
 
+__all__ = [
+    "CaptureFormat",
+    "Choice",
+    "Handedness",
+    "Location",
+    "Mode",
+    "ReferenceKind",
+    "SampleFormat",
+    "SweepMethod",
+    "UpAxis",
+]
+
 
 class Choice(str, Enum):
     """A name from a closed set; formats as its value."""

@@ -27,6 +27,19 @@ import numpy as np
 
 from .errors import UserError
 
+__all__ = [
+    "LOCK_NAME",
+    "atomic_folder",
+    "atomic_write",
+    "atomic_write_path",
+    "check_output_folder",
+    "exclusive_lock",
+    "json_default",
+    "read_text",
+    "temporary_sibling",
+    "write_text",
+]
+
 LOCK_NAME = ".lock"
 """The lock file :func:`exclusive_lock` keeps inside a folder while it is held."""
 
@@ -83,7 +96,7 @@ def write_text(path, text: str) -> Path:
     return atomic_write(path, lambda f: f.write(data))
 
 
-def read_text(path, what: str = "text file") -> str:
+def read_text(path, *, what: str = "text file") -> str:
     """The UTF-8 text of ``path``; a binary or non-UTF-8 file is a :class:`UserError` naming it
     and the first bad byte."""
     path = Path(path)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["true_runs"]
+
 
 def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Inclusive (start, stop) of each run of True in a 1-D boolean array."""

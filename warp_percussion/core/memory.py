@@ -16,6 +16,24 @@ from dataclasses import dataclass
 
 from .errors import UserError
 
+__all__ = [
+    "DEFAULT_FRACTION",
+    "Estimate",
+    "FLOAT",
+    "RECORDED_FLOATS_PER_DOF",
+    "RECORDED_FLOATS_PER_HAND",
+    "RECORDING_COPIES",
+    "audio_estimate",
+    "available_memory",
+    "check_memory",
+    "format_bytes",
+    "image_estimate",
+    "memory_limit",
+    "parse_size",
+    "simulation_estimate",
+    "stage_estimate",
+]
+
 DEFAULT_FRACTION = 0.5
 """Share of the available memory (``MemAvailable``) a command may plan to use by default."""
 FLOAT = 4
@@ -106,7 +124,7 @@ def format_bytes(size: float) -> str:
 
 def simulation_estimate(variants: float, duration: float, dt: float, record_rate: float, dof: int, hands: int,
                         strike_capacity: float, force_window: float, contact_substeps: int,
-                        drivers: str = "variants, sim.duration, sim.record_rate", references: float = 1) -> Estimate:
+                        *, drivers: str = "variants, sim.duration, sim.record_rate", references: float = 1) -> Estimate:
     """A batch's state, recording, strike buffers and ``references`` distinct references [bytes],
     from the scenario's numbers (see :class:`~warp_percussion.types.Recording` and ``StrikeBuffers``)."""
     frames = duration * min(record_rate, 1.0 / dt) + 1

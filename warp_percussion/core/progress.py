@@ -20,6 +20,8 @@ import sys
 import threading
 from contextlib import contextmanager
 
+__all__ = ["ProgressBar", "progress_reporter"]
+
 
 class ProgressBar:
     """A tqdm bar driven by the progress convention above: its clock starts at the first call (so
@@ -49,7 +51,7 @@ class ProgressBar:
 
 
 @contextmanager
-def progress_reporter(progress, total: int, unit: str, description: str | None = None):
+def progress_reporter(progress, total: int, unit: str, *, description: str | None = None):
     """The callback for a ``progress`` argument (see the module docstring), or None: ``True`` opens a
     notebook-friendly bar of ``total`` ``unit`` that is closed when the block ends."""
     if progress is True:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["quat_conjugate", "quat_multiply", "quat_to_matrix"]
+
 
 def _rotations(q):
     from scipy.spatial.transform import Rotation

@@ -1,5 +1,7 @@
 """Length units: everything inside the package is SI (metres); these convert what comes in."""
 
+__all__ = ["INCH", "LENGTH_UNITS"]
+
 INCH = 0.0254
 """One inch [m] (drum sizes are given in inches)."""
 

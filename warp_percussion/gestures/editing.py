@@ -44,6 +44,8 @@ from .performer import (
     rest_between,
 )
 
+__all__ = ["Edit", "EditedGesture", "SPEED_WARP_WIDTH", "design_edit", "edit_reference", "solve_edits"]
+
 SPEED_WARP_WIDTH = 1.0 / 6.0
 """Width σ of the speed warp around a strike, as a fraction of the gap to the nearest strike of the
 same hand (the warp ``(s − 1)·τ·exp(−(τ/σ)²)`` has died out to 1e-4 at half the gap)."""
@@ -204,7 +206,7 @@ def design_edit(reference: Reference, drum: Drum, character: Character, edit: Ed
     grip = reference.meta.get("grip")
     articulation = ARTICULATIONS.get(reference.meta.get("articulation"))
     if grip in GRIPS:
-        weights, posture = grip_weights_and_posture(character, grip, articulation.arm_drive if articulation else 0.0)
+        weights, posture = grip_weights_and_posture(character, grip, arm_drive=articulation.arm_drive if articulation else 0.0)
     else:
         weights, posture = np.ones(character.dof_count), character.q_rest
     if reference.q.shape[1] == character.dof_count:  # keep the gesture's own joint style

@@ -42,6 +42,18 @@ from ..sim.io import build_model
 from ..sim.launch import kernel_arguments
 from ..sim.simulator import thread_shards
 
+__all__ = [
+    "IKSettings",
+    "IKSolution",
+    "LIMIT_MARGIN",
+    "PathTask",
+    "check_reach",
+    "solve_ik",
+    "solve_ik_path",
+    "solve_ik_paths",
+    "solve_tasks",
+]
+
 LIMIT_MARGIN = 0.02
 """Distance [rad] that solved angles keep from the soft joint limits."""
 
@@ -271,7 +283,7 @@ def solve_ik(
 
 
 def check_reach(solution: IKSolution, character: Character, tips: np.ndarray, what: str,
-                max_tip_error: float = 1.0e-4) -> None:
+                *, max_tip_error: float = 1.0e-4) -> None:
     """Raise :class:`UserError` naming the worst frame if a tip of ``solution`` misses its target
     ``tips`` [m] by more than ``max_tip_error`` [m]."""
     worst = solution.tip_error.max()
@@ -327,7 +339,7 @@ def solve_tasks(tasks: list[PathTask], *, settings: IKSettings = IKSettings(), m
                                 weights=[t.weights for t in group], settings=settings, device=device)
         for k, task, solution in zip(members, group, solved):
             if max_tip_error is not None:
-                check_reach(solution, task.character, np.asarray(task.tip), task.label, max_tip_error)
+                check_reach(solution, task.character, np.asarray(task.tip), task.label, max_tip_error=max_tip_error)
             solutions[k] = solution
     return solutions
 

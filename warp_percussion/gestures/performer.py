@@ -45,6 +45,45 @@ from ..core.enums import Location
 from ..core.errors import UserError
 from .ik import PathTask, solve_tasks
 
+__all__ = [
+    "ARTICULATIONS",
+    "Articulation",
+    "DYNAMICS",
+    "Design",
+    "FLAM_SPACING",
+    "GRACE_LEVEL",
+    "GRIPS",
+    "Grip",
+    "JOINT_ROLES",
+    "LEVEL_HEIGHT",
+    "LEVEL_SPEED",
+    "LOWEST_LEVEL",
+    "MIN_STROKE_INTERVAL",
+    "NORMAL_SPOT",
+    "PATTERNS",
+    "PISTON_PIVOT",
+    "PISTON_WEIGHTS",
+    "PerformerParams",
+    "RIM_AZIMUTH",
+    "Score",
+    "TAIL",
+    "contact_points",
+    "design",
+    "evaluate_segments",
+    "grip_arc",
+    "grip_weights_and_posture",
+    "height_segments",
+    "joint_role",
+    "level_height_speed",
+    "make_score",
+    "perform",
+    "perform_designs",
+    "quintic_hermite",
+    "rest_between",
+    "smootherstep",
+    "stroke_sway",
+]
+
 # --- dynamics -------------------------------------------------------------------------------
 
 DYNAMICS = {"pp": 0, "p": 1, "mp": 2, "mf": 3, "f": 4, "ff": 5}
@@ -552,7 +591,7 @@ def joint_role(name: str) -> str | None:
     return next((role for role in JOINT_ROLES if name.endswith(role)), None)
 
 
-def grip_weights_and_posture(character: Character, grip: str, arm_drive: float = 0.0):
+def grip_weights_and_posture(character: Character, grip: str, *, arm_drive: float = 0.0):
     """IK joint weights [-] and null-space posture [rad] of a grip, both shape (dof_count,)."""
     style = GRIPS[grip]
     weights, posture = np.ones(character.dof_count), character.q_rest.copy()
@@ -644,7 +683,7 @@ def design(character: Character, drum: Drum, params: PerformerParams) -> Design:
                      + stroke_sway(lift, times, t, art.slant * style.sway)[:, None] * right)
         # the butt's height: L·sin(pitch) above the tip at impact, rising by `pivot` of the tip's rise
         butt[:, h] = tip[:, h] + (length * math.sin(style.pitch) - (1.0 - pivot) * lift)[:, None] * n
-    weights, posture = grip_weights_and_posture(character, grip, art.arm_drive)
+    weights, posture = grip_weights_and_posture(character, grip, arm_drive=art.arm_drive)
     strikes = IntendedStrikes(time=score.time, position=surface, hand=score.hand.astype(np.int32), velocity=speed)
     return Design(character=character, params=params, grip=grip, tip=tip, butt=butt, normal=np.asarray(n),
                   weights=weights, posture=posture, strikes=strikes, drum_name=drum.name)
@@ -682,7 +721,7 @@ def perform_designs(designs: list[Design], *, labels: list[str] | None = None, d
     return references
 
 
-def perform(character: Character, drum: Drum, params: PerformerParams | None = None, **values) -> Reference:
+def perform(character: Character, drum: Drum, *, params: PerformerParams | None = None, **values) -> Reference:
     """A synthetic reference: ``character`` plays ``drum`` as ``params`` (or keyword values) say.
 
     Args:

@@ -7,6 +7,8 @@ import numpy as np
 from ..bodies.reference import Reference
 from ..sim.kinematics import forward_kinematics
 
+__all__ = ["smooth_stroke"]
+
 
 def smooth_stroke(
     character,

@@ -34,7 +34,19 @@ from ..bodies.character import Character
 from ..bodies.drum import Drum
 from ..core.errors import UserError
 from ..sim.kinematics import forward_kinematics
-from .strikes import Strikes, find_strikes
+from .strikes import CaptureStrikes, find_strikes
+
+__all__ = [
+    "AlignmentReport",
+    "MAX_PLANE_TILT",
+    "MIN_PLANE_SPREAD",
+    "SPHERE_RADIUS_RANGE",
+    "STRIKE_HEIGHT_TOLERANCE",
+    "align_capture",
+    "fit_plane",
+    "fit_sphere",
+    "simulated_shoulders",
+]
 
 #: Strike points must spread this far [m] (RMS along their second principal axis) for a plane fit.
 MIN_PLANE_SPREAD = 0.02
@@ -189,7 +201,7 @@ def simulated_shoulders(character: Character) -> np.ndarray:
     return fk.body_pos[0, roots]
 
 
-def _find_all_strikes(tips: np.ndarray, rate: float, head_height: float | None, options: dict) -> list[Strikes]:
+def _find_all_strikes(tips: np.ndarray, rate: float, head_height: float | None, options: dict) -> list[CaptureStrikes]:
     return [find_strikes(tips[:, h], rate, head_height=head_height, **options) for h in range(tips.shape[1])]
 
 

@@ -13,6 +13,8 @@ from ..core.files import atomic_write, read_text
 from .captures import JointAngleCapture, resolve_rate, to_world
 from .cleaning import axes_matrix, check_units, unit_scale
 
+__all__ = ["read_bvh", "write_bvh"]
+
 
 def _relabel_channels(
     channels: Sequence[tuple[str, str]], angles: np.ndarray, c: np.ndarray
@@ -96,7 +98,7 @@ def read_bvh(
     """
     source = str(path)
     try:
-        tokens = _Tokens(read_text(path, "BVH file"), source)
+        tokens = _Tokens(read_text(path, what="BVH file"), source)
     except OSError as error:
         raise UserError(f"{source}: cannot read the BVH file ({error.strerror})") from None
     metres = unit_scale(units, source=source)
@@ -151,7 +153,7 @@ def read_bvh(
             track = translations.setdefault(joints[j], np.tile(offsets[j], (frame_count, 1)))
             track[:, "XYZ".index(channel[0])] = values[:, k]
     rotation_columns = [k for k, (j, ch) in enumerate(columns) if ch.endswith("rotation")]
-    c = axes_matrix(up_axis, handedness)
+    c = axes_matrix(up_axis=up_axis, handedness=handedness)
     channels, angles = _relabel_channels(
         [(joints[columns[k][0]], columns[k][1][0]) for k in rotation_columns], np.deg2rad(values[:, rotation_columns]), c
     )
@@ -180,7 +182,7 @@ def write_bvh(
 ) -> None:
     """Write a skeleton and its joint angles as BVH (position channels X, Y, Z first, on the joints that have them)."""
     source = str(path)
-    c_inverse = axes_matrix(up_axis, handedness).T
+    c_inverse = axes_matrix(up_axis=up_axis, handedness=handedness).T
     scale = 1.0 / unit_scale(units, source=source)
     channels, angles = _relabel_channels(capture.channels, capture.angles, c_inverse)
 

@@ -15,6 +15,8 @@ from ..core.files import atomic_write
 from .captures import Frames, MarkerCapture, frame_slice, lookup, resolve_rate, to_world
 from .cleaning import axes_matrix, check_units, fill_gaps, unit_scale
 
+__all__ = ["read_c3d", "write_c3d"]
+
 _C3D_KEY = 0x50
 _PROCESSORS = {84: "<", 86: ">"}  # Intel (little endian), MIPS (big endian); 85 = DEC floats
 _C3D_TYPES = {-1: "S1", 1: "i1", 2: "i2", 4: "f4"}
@@ -159,7 +161,7 @@ def read_c3d(
     keep = list(range(point_count)) if markers is None else [lookup(source, "marker", m, labels) for m in markers]
     xyz = xyz[frame_slice(frames, frame_count, source)][:, keep]
     kept = tuple(labels[i] for i in keep)
-    positions = to_world(xyz * metres, axes_matrix(up_axis, handedness))
+    positions = to_world(xyz * metres, axes_matrix(up_axis=up_axis, handedness=handedness))
     check_units(positions, capture_rate, source=source, units_hint=units_hint)
     if max_gap is not None:
         names = [f"marker {label!r}" for label in kept]
@@ -203,7 +205,7 @@ def write_c3d(
     frames, count = capture.positions.shape[:2]
     if frames > 65535 or count > 255:
         raise UserError(f"{source}: write_c3d writes at most 65535 frames and 255 markers, the capture has {frames} and {count}")
-    xyz = capture.positions @ axes_matrix(up_axis, handedness) / unit_scale(units, source=source)
+    xyz = capture.positions @ axes_matrix(up_axis=up_axis, handedness=handedness) / unit_scale(units, source=source)
     missing = ~np.isfinite(xyz).all(axis=2)
     scale = -1.0 if integer_scale is None else float(integer_scale)
     if integer_scale is not None:

@@ -19,6 +19,21 @@ import numpy as np
 
 from ..core.errors import UserError
 
+__all__ = [
+    "Frames",
+    "JointAngleCapture",
+    "MarkerCapture",
+    "RigidBodyCapture",
+    "axis_rotation",
+    "euler_to_matrix",
+    "frame_slice",
+    "lookup",
+    "matrix_to_euler",
+    "nearest_rotation",
+    "resolve_rate",
+    "to_world",
+]
+
 Frames = tuple[int, int | None]
 
 
@@ -198,7 +213,7 @@ def _parse_order(order: str) -> tuple[list[int], bool]:
     return ["XYZ".index(a) for a in order.upper()], order.isupper()
 
 
-def euler_to_matrix(angles: np.ndarray, order: str = "XYZ") -> np.ndarray:
+def euler_to_matrix(angles: np.ndarray, *, order: str = "XYZ") -> np.ndarray:
     """Rotation matrices from Euler angles [rad], shape (..., 3) -> (..., 3, 3).
 
     ``angles[..., k]`` is the k-th rotation of ``order``: intrinsic ``"XYZ"`` is
@@ -211,11 +226,11 @@ def euler_to_matrix(angles: np.ndarray, order: str = "XYZ") -> np.ndarray:
     return first @ second @ third
 
 
-def matrix_to_euler(rotation: np.ndarray, order: str = "XYZ") -> np.ndarray:
+def matrix_to_euler(rotation: np.ndarray, *, order: str = "XYZ") -> np.ndarray:
     """Euler angles [rad] of rotation matrices, shape (..., 3, 3) -> (..., 3); inverse of :func:`euler_to_matrix`."""
     axes, intrinsic = _parse_order(order)
     if not intrinsic:
-        return matrix_to_euler(rotation, order.upper()[::-1])[..., ::-1]
+        return matrix_to_euler(rotation, order=order.upper()[::-1])[..., ::-1]
     i, j, k = axes
     sign = 1.0 if (j - i) % 3 == 1 else -1.0  # even (cyclic) or odd permutation
     r = np.asarray(rotation, dtype=np.float64)

@@ -17,6 +17,19 @@ from ..core.masks import true_runs
 from ..core.units import LENGTH_UNITS
 from .strikes import find_strikes
 
+__all__ = [
+    "MAX_PLAUSIBLE_SPAN",
+    "MAX_PLAUSIBLE_SPEED",
+    "MocapWarning",
+    "axes_matrix",
+    "check_units",
+    "fill_gaps",
+    "frame_span",
+    "lowpass",
+    "smooth_preserving_impacts",
+    "unit_scale",
+]
+
 #: Length units a capture may be written in, as metres per unit.
 
 #: A capture whose positions (read as metres) span more than this is not a human performance [m].
@@ -39,7 +52,7 @@ def unit_scale(units: str, *, source: str) -> float:
         ) from None
 
 
-def axes_matrix(up_axis: str = "z", handedness: str = "right") -> np.ndarray:
+def axes_matrix(*, up_axis: str = "z", handedness: str = "right") -> np.ndarray:
     """The signed permutation C, shape (3, 3), with ``world = C @ capture`` for a capture's axes.
 
     World axes are z up and right-handed. A left-handed capture has its third axis (y for z-up,

@@ -25,6 +25,8 @@ from .captures import (
 )
 from .cleaning import axes_matrix, check_units, fill_gaps, unit_scale
 
+__all__ = ["EXPORT_LAYOUTS", "csv_layout", "read_csv", "read_motive_csv", "read_vicon_csv", "write_csv"]
+
 if TYPE_CHECKING:  # pandas is imported where a table is built (it is slow to import)
     import pandas as pd
 
@@ -124,7 +126,7 @@ def read_csv(
     import pandas as pd
 
     try:
-        text = read_text(path, "CSV file")
+        text = read_text(path, what="CSV file")
         table = pd.read_csv(io.StringIO(text), skiprows=skip_rows, sep=delimiter, dtype=str)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
         raise UserError(f"{source}: cannot read the CSV file: {error}") from None
@@ -144,7 +146,7 @@ def read_csv(
     rotation = None
     if width == 6:
         angles = grid[..., 3:]
-        rotation = euler_to_matrix(np.deg2rad(angles) if degrees else angles, rotation_order)
+        rotation = euler_to_matrix(np.deg2rad(angles) if degrees else angles, order=rotation_order)
     elif width == 7:
         rotation = _quaternion_rotations(grid[..., 3:])
     labels = [f"{name!r} (columns {', '.join(columns[name])})" for name in names]
@@ -185,7 +187,7 @@ def _capture(
         names: Track names; ``labels`` name them in messages (e.g. with their columns).
     """
     window = frame_slice(frames, position.shape[0], source)
-    c = axes_matrix(up_axis, handedness)
+    c = axes_matrix(up_axis=up_axis, handedness=handedness)
     translation = to_world(position[window] * unit_scale(units, source=source), c)
     check_units(translation, rate, source=source, units_hint=f"units={units!r}")
     tracks = translation
@@ -220,7 +222,7 @@ def write_csv(
         The ``columns`` mapping that :func:`read_csv` needs to read the file back.
     """
     source = str(path)
-    c = axes_matrix(up_axis, handedness)
+    c = axes_matrix(up_axis=up_axis, handedness=handedness)
     metres = unit_scale(units, source=source)
     time = np.arange(capture.frame_count) / capture.rate
     frame: dict[str, np.ndarray] = {"time": time}
@@ -236,7 +238,7 @@ def write_csv(
         block = [track @ c / metres]
         if rotations is not None:
             cols += [f"{name}_r{k}" for k in (1, 2, 3)]
-            angles = matrix_to_euler(rotations[b], rotation_order)
+            angles = matrix_to_euler(rotations[b], order=rotation_order)
             block.append(np.rad2deg(angles) if degrees else angles)
         frame.update(zip(cols, np.concatenate(block, axis=1).T))
         columns[name] = tuple(cols)
@@ -258,7 +260,7 @@ _MOTIVE_UNITS = {"meters": "m", "centimeters": "cm", "millimeters": "mm", "inche
 
 def csv_layout(path: str | Path) -> str:
     """``"motive"``, ``"vicon"`` or ``"plain"`` (one header row), from the file's first line."""
-    first = read_text(path, "CSV file").lstrip("\ufeff").partition("\n")[0].strip().split(",")[0]
+    first = read_text(path, what="CSV file").lstrip("\ufeff").partition("\n")[0].strip().split(",")[0]
     return next((layout for layout, cells in EXPORT_LAYOUTS.items() if first in cells), "plain")
 
 
@@ -267,7 +269,7 @@ def _rows(path: str | Path) -> list[list[str]]:
     import csv as stdlib_csv
     import io
 
-    text = read_text(path, "CSV file").lstrip("\ufeff")
+    text = read_text(path, what="CSV file").lstrip("\ufeff")
     rows = [[cell.strip() for cell in row] for row in stdlib_csv.reader(io.StringIO(text, newline=""))]
     for row in rows:
         while row and not row[-1]:
@@ -375,7 +377,7 @@ def read_motive_csv(
         else:
             angle_axes = order.upper()
             angles = _table(rows, time_row, stop, [tracks[name][("Rotation", a)] for a in angle_axes], source)
-            rotation[:, b] = euler_to_matrix(np.deg2rad(angles), order)
+            rotation[:, b] = euler_to_matrix(np.deg2rad(angles), order=order)
     return _capture(position, rotation, rate, track_names, [repr(n) for n in track_names], units=units,
                     up_axis=up_axis, handedness=handedness, frames=frames, max_gap=max_gap,
                     gap_method=gap_method, source=source)

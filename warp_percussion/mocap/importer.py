@@ -30,6 +30,8 @@ from .cleaning import MocapWarning, smooth_preserving_impacts
 from .csv import csv_layout, read_csv, read_motive_csv, read_vicon_csv
 from .intent import follow_through
 
+__all__ = ["IK_TOLERANCE", "MAX_CUTOFF_RATIO", "import_mocap", "import_mocap_report", "read_capture", "stick_tracks"]
+
 #: Largest IK miss [m] accepted without a warning (the target is out of the character's reach).
 IK_TOLERANCE = 1e-3
 #: Highest filter cutoff as a fraction of the capture rate; a higher one (e.g. the default 12 Hz on a

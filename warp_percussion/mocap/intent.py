@@ -15,6 +15,17 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = [
+    "APPROACH_TIME",
+    "BLEND_TIME",
+    "FOLLOW_TIME",
+    "MIN_DEPTH",
+    "approach_speed",
+    "follow_depth",
+    "follow_through",
+    "follow_weight",
+]
+
 #: Time before the impact over which the reference is the approach line [s] (real strokes are set in
 #: their last 12 ms).
 APPROACH_TIME = 0.012

@@ -27,6 +27,8 @@ import numpy as np
 
 from ..core.errors import UserError
 
+__all__ = ["APPROACH_WINDOW", "CaptureStrikes", "FIT_WINDOW", "MIN_DECELERATION", "find_strikes"]
+
 #: Half-width of the window fitted around each candidate impact [s].
 FIT_WINDOW = 0.012
 #: Least deceleration along the head normal of an impact [m/s²]: the jump of the normal velocity
@@ -40,7 +42,7 @@ _APEX_OFFSETS = np.linspace(-1.5, 1.5, 61)
 
 
 @dataclass(frozen=True)
-class Strikes:
+class CaptureStrikes:
     """Detected strikes, in time order; unpacks as ``times, positions, indices``.
 
     Attributes:
@@ -63,8 +65,8 @@ class Strikes:
         return iter((self.times, self.positions, self.indices))
 
     @staticmethod
-    def empty() -> Strikes:
-        return Strikes(np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 3)),
+    def empty() -> CaptureStrikes:
+        return CaptureStrikes(np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 3)),
                        np.zeros(0))
 
 
@@ -142,7 +144,7 @@ def find_strikes(
     min_interval: float = 0.08,
     min_speed: float = 0.3,
     height_tolerance: float = 0.02,
-) -> Strikes:
+) -> CaptureStrikes:
     """Find the impacts (abrupt reversals of the velocity along the head normal) in a tip track.
 
     Args:
@@ -156,7 +158,7 @@ def find_strikes(
             marker offset, a head pressed in by a loud stroke).
 
     Returns:
-        :class:`Strikes`; ``times, positions, indices = find_strikes(...)`` unpacks it.
+        :class:`CaptureStrikes`; ``times, positions, indices = find_strikes(...)`` unpacks it.
     """
     tip = np.asarray(tip_positions, dtype=np.float64)
     if tip.ndim != 2 or tip.shape[1] != 3:
@@ -169,7 +171,7 @@ def find_strikes(
     frames = z.shape[0]
     half = max(2, round(FIT_WINDOW * rate))
     if frames < 2 * half + 1:
-        return Strikes.empty()
+        return CaptureStrikes.empty()
 
     # Candidates: samples lowest within the fit window (strictly below the samples before it).
     windows = np.lib.stride_tricks.sliding_window_view(z, 2 * half + 1)
@@ -193,4 +195,4 @@ def find_strikes(
         (np.interp(time, frame_times, tip[:, 0]), np.interp(time, frame_times, tip[:, 1]), apex[keep]), axis=1
     )
     index = np.clip(np.rint(time * rate).astype(np.int64), 0, frames - 1)
-    return Strikes(time, position, index, -velocity[keep, 2], velocity[keep], v_up[keep])
+    return CaptureStrikes(time, position, index, -velocity[keep, 2], velocity[keep], v_up[keep])

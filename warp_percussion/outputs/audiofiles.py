@@ -17,6 +17,17 @@ from ..core.files import temporary_sibling
 from ..pipeline.build import scenario_membrane
 from ..sound.synthesis import DEFAULT_PEAK, HeadStrikes, normalize, sample_count, strike_clips, synthesize
 
+__all__ = [
+    "AUDIO_SUMMARY",
+    "SIGNAL_UNITS",
+    "render_run",
+    "run_membranes",
+    "run_strike_clips",
+    "run_strikes",
+    "write_run_audio",
+    "write_wav",
+]
+
 
 def write_wav(path: str | os.PathLike, signal: np.ndarray, sample_rate: int, *, sample_format: str = "int16") -> Path:
     """Write a mono signal in full-scale units (±1) as a WAV file.
@@ -61,7 +72,7 @@ SIGNAL_UNITS = "modal surface velocity [m/s] (sum over modes of readout x modal 
 """Units of unnormalised signals (:func:`synthesize`, :func:`render_run`, :func:`run_strike_clips`)."""
 
 
-def run_strikes(result, variants: Sequence[int] | None = None) -> tuple[HeadStrikes, np.ndarray]:
+def run_strikes(result, *, variants: Sequence[int] | None = None) -> tuple[HeadStrikes, np.ndarray]:
     """The head strikes of a run's variants as a :class:`HeadStrikes` batch.
 
     Each strike row of ``result.strikes`` on the head (rim shots do not drive the membrane; the
@@ -97,7 +108,7 @@ def run_strikes(result, variants: Sequence[int] | None = None) -> tuple[HeadStri
     return strikes, rows
 
 
-def run_membranes(result, variants: Sequence[int] | None = None, **overrides) -> list[Membrane]:
+def run_membranes(result, *, variants: Sequence[int] | None = None, **overrides) -> list[Membrane]:
     """One membrane per chosen variant: its drum's membrane preset at the drum's radius, tuned by
     the variant's ``[drum]`` keys (see :func:`warp_percussion.pipeline.run.scenario_membrane`).
 
@@ -188,7 +199,7 @@ def run_strike_clips(
     strikes, rows = run_strikes(result)
     membranes = _chosen_membranes(result, None, membranes, membrane_overrides)
     options = _synthesis_options(result, sample_rate, listener_azimuth, device, thread_count)
-    clip_duration = clip_duration or result.scenario["audio.clip_duration"]
+    clip_duration = clip_duration or result.scenario.audio.clip_duration
     clips = np.zeros((len(result.strikes), sample_count(clip_duration, options["sample_rate"])), dtype=np.float32)
     if strikes.count:
         clips[rows] = strike_clips(
@@ -280,11 +291,11 @@ def write_run_audio(
 def _synthesis_options(result, sample_rate=None, listener_azimuth=None, device=None, thread_count=None) -> dict:
     """Keywords of :func:`synthesize` / :func:`strike_clips` for a run's sound: None takes the
     scenario's ``audio.sample_rate``, ``audio.listener_azimuth`` and ``sim.device``."""
-    settings = result.scenario["audio"]
+    settings = result.scenario.audio
     return {
-        "sample_rate": sample_rate or settings["sample_rate"],
-        "listener_azimuth": settings["listener_azimuth"] if listener_azimuth is None else listener_azimuth,
-        "device": device or result.scenario["sim.device"],
+        "sample_rate": sample_rate or settings.sample_rate,
+        "listener_azimuth": settings.listener_azimuth if listener_azimuth is None else listener_azimuth,
+        "device": device or result.scenario.sim.device,
         "thread_count": thread_count,
     }
 
@@ -293,7 +304,7 @@ def _chosen_membranes(result, variants, membranes, overrides: dict) -> list[Memb
     """The given ``membranes``, or the scenario's heads of ``variants`` retuned by ``overrides``
     (:data:`~warp_percussion.bodies.membrane.TUNING_KEYS`; None keeps the scenario's value)."""
     if membranes is None:
-        return run_membranes(result, variants, **overrides)
+        return run_membranes(result, variants=variants, **overrides)
     if any(value is not None for value in overrides.values()):
         raise UserError("give membranes or membrane overrides, not both")
     return list(membranes)
@@ -302,9 +313,9 @@ def _chosen_membranes(result, variants, membranes, overrides: dict) -> list[Memb
 def _render_variants(result, variants: list[int], membranes: list[Membrane], *, tail: float | None,
                      **options) -> tuple[np.ndarray, HeadStrikes]:
     """:func:`render_run` for resolved variants, membranes and synthesis options; also returns the strikes."""
-    strikes, _ = run_strikes(result, variants)
-    tail = result.scenario["audio.tail"] if tail is None else tail
-    duration = float(result.scenario["sim.duration"]) + tail
+    strikes, _ = run_strikes(result, variants=variants)
+    tail = result.scenario.audio.tail if tail is None else tail
+    duration = float(result.scenario.sim.duration) + tail
     return synthesize(membranes, strikes, duration=duration, **options), strikes
 
 

@@ -48,6 +48,26 @@ from ..sim.simulator import SimOptions
 from ..sim.strikes import STRIKE_COLUMNS, STRIKE_UNITS
 from .audiofiles import SIGNAL_UNITS, run_strike_clips
 
+__all__ = [
+    "CPU_BATCH_BYTES",
+    "CUDA_BATCH_BYTES",
+    "FORMAT",
+    "FORMAT_VERSION",
+    "KINDS",
+    "MANIFEST",
+    "MANIFEST_BYTES_PER_SHARD",
+    "MARKERS",
+    "STAGE_COUNT",
+    "build_manifest",
+    "build_shard",
+    "default_batch_size",
+    "load_dataset",
+    "load_variants",
+    "run_sweep",
+    "shard_files",
+    "sweep_memory_estimate",
+]
+
 log = logging.getLogger("warp_percussion")
 
 FORMAT = "warp-percussion-dataset"
@@ -78,7 +98,7 @@ def default_batch_size(sweep: Sweep, device: str) -> int:
     """Variants per shard: as many as fit the recording into :data:`CPU_BATCH_BYTES` (or
     :data:`CUDA_BATCH_BYTES` on a GPU), at least 16 and at most 4096 (CPU) or 65536 (CUDA)."""
     s = sweep.base
-    frames = int(s["sim.duration"] * s["sim.record_rate"]) + 1
+    frames = int(s.sim.duration * s.sim.record_rate) + 1
     dof, hands = 16, 2  # sized for the largest preset, so the figure holds for any character
     floats = frames * (dof * (4 + 3 + 4) + hands * 3 * 4)
     cuda = str(device).startswith("cuda")
@@ -92,9 +112,9 @@ def build_manifest(sweep: Sweep, batch_size: int) -> dict:
 
     base = sweep.base
     shard_count = -(-sweep.variant_count // batch_size)
-    outputs = base["outputs"]
-    written = {"strikes": outputs["strikes"], "variants": True, "trajectories": outputs["trajectories"],
-               "forces": outputs["force_windows"], "audio": outputs["strike_audio"]}
+    outputs = base.outputs
+    written = {"strikes": outputs.strikes, "variants": True, "trajectories": outputs.trajectories,
+               "forces": outputs.force_windows, "audio": outputs.strike_audio}
     kinds = [kind for kind, on in written.items() if on]
     parameters = {a.path: _dtype_name(a) for a in sweep.axes} | {"seed": "int64"}
     versions = {name: _version(name) for name in ("warp-percussion", "warp-lang", "numpy", "pandas", "pyarrow")}
@@ -118,21 +138,21 @@ def build_manifest(sweep: Sweep, batch_size: int) -> dict:
             "strikes": {"columns": list(STRIKE_COLUMNS) + list(parameters),
                         "doc": "strike columns of warp_percussion.sim.strikes.STRIKE_COLUMNS (variant = global "
                                "variant index), then the variant's parameters", "parameters": parameters}
-            if outputs["strikes"] else None,
+            if outputs.strikes else None,
             "variants": {"columns": ["variant", *parameters, "<metrics of warp_percussion.pipeline.run.RunResult>"],
                          "parameters": parameters},
             "trajectories": {"doc": "npz: time (frames,) [s], variant (V,), and each trajectory of "
                                     "warp_percussion.pipeline.run.TRAJECTORY_KEYS as float32 (V, frames, ...)",
-                             "rate": outputs["trajectory_rate"] or base["sim.record_rate"]}
-            if outputs["trajectories"] else None,
+                             "rate": outputs.trajectory_rate or base.sim.record_rate}
+            if outputs.trajectories else None,
             "forces": {"doc": "npy float32 (strikes, window): normal force [N] of each strike row from its "
                               "onset, at the run's force rate (variants/part-*.parquet: force_rate)"}
-            if outputs["force_windows"] else None,
+            if outputs.force_windows else None,
             "audio": {"doc": "npy float32 (strikes, samples): each strike row's sound alone on a head at rest, "
                              "from its onset (warp_percussion.sound.synthesis.run_strike_clips; rim shots silent), "
-                             "unnormalised: " + SIGNAL_UNITS, "sample_rate": base["audio.sample_rate"],
-                      "clip_duration": base["audio.clip_duration"]}
-            if outputs["strike_audio"] else None,
+                             "unnormalised: " + SIGNAL_UNITS, "sample_rate": base.audio.sample_rate,
+                      "clip_duration": base.audio.clip_duration}
+            if outputs.strike_audio else None,
         },
         "versions": versions,
     }
@@ -218,7 +238,7 @@ def run_sweep(
 def _run_locked(sweep, out: Path, batch_size, resume, executor, address, device, progress, memory_limit,
                 stages) -> dict:
     """:func:`run_sweep` once the folder is locked."""
-    local_device = device or sweep.base["sim.device"]
+    local_device = device or sweep.base.sim.device
     old_manifest = _resumable_manifest(out) if resume else None
     if not resume and any(p.name != LOCK_NAME for p in out.iterdir()):
         raise UserError(f"--out {str(out)!r}: exists and is not empty; pass --resume to finish an interrupted run of "
@@ -250,7 +270,7 @@ def _run_locked(sweep, out: Path, batch_size, resume, executor, address, device,
     done_variants = sum(s["variants"][1] - s["variants"][0] for s in shards if s["index"] not in todo)
     start = time.perf_counter()
     strike_count = 0
-    with progress_reporter(progress, sweep.variant_count, "variant", Path(sweep.source).stem) as report:
+    with progress_reporter(progress, sweep.variant_count, "variant", description=Path(sweep.source).stem) as report:
         if report:
             report(done_variants)
         if executor == "local":
@@ -294,8 +314,8 @@ def _preflight(sweep: Sweep) -> None:
 
     scenario = sweep.scenario(0)
     scenario_reference(scenario, scenario_character(scenario), scenario_drum(scenario))
-    outputs = sweep.base["outputs"]
-    if outputs["trajectories"] and any(a.path == "sim.duration" for a in sweep.axes):
+    outputs = sweep.base.outputs
+    if outputs.trajectories and any(a.path == "sim.duration" for a in sweep.axes):
         raise UserError(f"{sweep.source}: 'axes.sim.duration': trajectories need one time grid; set "
                         "\"outputs.trajectories\" = false in [set] to sweep the duration")
 
@@ -311,7 +331,7 @@ def _resumable_manifest(out: Path) -> dict | None:
                             "dataset folder that --resume can finish: choose a new folder")
         return None  # killed before (or while) its manifest was written: start afresh
     try:
-        manifest = json.loads(read_text(path, "JSON file"))
+        manifest = json.loads(read_text(path, what="JSON file"))
     except json.JSONDecodeError as exc:
         raise UserError(f"{path}: not a readable JSON file ({exc}); choose a new folder") from None
     _check_format(manifest, path)
@@ -421,8 +441,8 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str, *, progr
 
     lo, hi = index * batch_size, min((index + 1) * batch_size, sweep.variant_count)
     params = [sweep.variant(i) for i in range(lo, hi)]
-    scenarios = sweep.scenarios(lo, hi, params)
-    outputs = sweep.base["outputs"]
+    scenarios = sweep.scenarios(lo, hi, variants=params)
+    outputs = sweep.base.outputs
     strikes, forces, variants, trajectories, clips = [], [], [], [], []
     for members in batch_groups(scenarios):
         batch = [scenarios[i] for i in members]
@@ -441,9 +461,9 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str, *, progr
                                 **{k: np.asarray(v) for k, v in result.metrics.items()}})
         metrics["force_rate"] = float(result.info.get("force_rate", np.nan))
         variants.append(metrics)
-        if outputs["trajectories"]:
-            trajectories.append((global_index, _downsample(result, outputs["trajectory_rate"])))
-        if outputs["strike_audio"]:
+        if outputs.trajectories:
+            trajectories.append((global_index, _downsample(result, outputs.trajectory_rate)))
+        if outputs.strike_audio:
             clips.append(run_strike_clips(result))
     serialising = time.perf_counter()
     variants_table = pd.concat(variants, ignore_index=True)
@@ -451,13 +471,13 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str, *, progr
     files = {"variants": _parquet_bytes(_typed(variants_table.iloc[order], sweep), sweep)}
     strike_table = pd.concat(strikes, ignore_index=True)
     strike_order = np.argsort(strike_table["variant"].to_numpy(), kind="stable")
-    if outputs["strikes"]:
+    if outputs.strikes:
         files["strikes"] = _parquet_bytes(_typed(strike_table.iloc[strike_order], sweep), sweep)
-    if outputs["force_windows"]:
+    if outputs.force_windows:
         files["forces"] = _npy_bytes(_pad_concat(forces)[strike_order])
-    if outputs["trajectories"]:
+    if outputs.trajectories:
         files["trajectories"] = _npz_bytes(_merge_trajectories(trajectories, sweep))
-    if outputs["strike_audio"]:
+    if outputs.strike_audio:
         files["audio"] = _npy_bytes(_pad_concat(clips)[strike_order])
     files["_strike_count"] = len(strike_table)
     if stages:
@@ -615,7 +635,7 @@ def _read_manifest(path: Path) -> dict:
     if not manifest_path.is_file():
         raise UserError(f"{path}: not a dataset folder (no {MANIFEST})")
     try:
-        manifest = json.loads(read_text(manifest_path, "JSON file"))
+        manifest = json.loads(read_text(manifest_path, what="JSON file"))
     except json.JSONDecodeError as exc:
         raise UserError(f"{manifest_path}: not a readable JSON file ({exc})") from None
     _check_format(manifest, manifest_path)
@@ -627,7 +647,7 @@ def _read_manifest(path: Path) -> dict:
     return manifest
 
 
-def load_variants(path, columns: list[str] | None = None):
+def load_variants(path, *, columns: list[str] | None = None):
     """The per-variant table of a dataset (parameters and summary metrics), all shards; ``columns``
     picks some (default: all)."""
     import pandas as pd
@@ -638,7 +658,7 @@ def load_variants(path, columns: list[str] | None = None):
                       for s in manifest["shards"]], ignore_index=True)
 
 
-def load_dataset(path, arrays: bool = False):
+def load_dataset(path, *, arrays: bool = False):
     """The strike table of a dataset folder: one row per strike, all shards, with the parameters.
 
     Args:

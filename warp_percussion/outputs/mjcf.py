@@ -6,6 +6,8 @@ import numpy as np
 
 from ..bodies.character import GRAVITY, LINK_INERTIA, LINK_MASS, Character
 
+__all__ = ["RIM_SEGMENTS", "character_to_mjcf", "drum_geoms"]
+
 
 def _fmt(values) -> str:
     return " ".join(f"{float(x):.10g}" for x in np.ravel(values))

@@ -18,6 +18,17 @@ import numpy as np
 from ..core.errors import UserError
 from ..core.files import atomic_write_path
 
+__all__ = [
+    "PLOT_SUFFIXES",
+    "TICK_LABEL_GAP",
+    "crowded_axes",
+    "histogram_bins",
+    "joint_angle",
+    "strike_distributions",
+    "tip_error_over_time",
+    "tip_trajectories",
+]
+
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 TICK_LABEL_GAP = 6.0
 """Least space [display pixels] between neighbouring tick labels."""
@@ -43,7 +54,7 @@ def _figure(title: str, rows: int = 1, columns: int = 1, size=(7.0, 4.0)):
     return fig, axes
 
 
-def histogram_bins(values: np.ndarray, min_width: float, min_bins: int = 10, max_bins: int = 30) -> np.ndarray:
+def histogram_bins(values: np.ndarray, min_width: float, *, min_bins: int = 10, max_bins: int = 30) -> np.ndarray:
     """Bin edges for ``values`` (any shape, NaNs ignored) spanning their range: the Freedman–Diaconis
     count of bins, within ``min_bins`` … ``max_bins``, but no bin narrower than ``min_width`` (in the
     values' unit; near-identical values get one bin that wide, centred on them); shape (bins + 1,)."""

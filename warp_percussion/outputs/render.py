@@ -36,6 +36,18 @@ from .shapes import (
     rim_mesh,
 )
 
+__all__ = [
+    "ANIMATION_SUFFIXES",
+    "BACKGROUND",
+    "Camera",
+    "DEFAULT_ANIMATION_FPS",
+    "STILL_SUFFIXES",
+    "VIEW_ANGLE",
+    "VIEW_DIRECTION",
+    "camera_for",
+    "render",
+]
+
 STILL_SUFFIXES = (".png",)
 ANIMATION_SUFFIXES = (".mp4", ".gif")
 BACKGROUND = (0.12, 0.13, 0.16)
@@ -59,7 +71,7 @@ class Camera:
     view_angle: float = VIEW_ANGLE
 
 
-def camera_for(result, variant: int, aspect: float = 4 / 3) -> Camera:
+def camera_for(result, variant: int, *, aspect: float = 4 / 3) -> Camera:
     """A camera that sees the shoulder, the drum and the whole tip path of ``variant``."""
     drum = result.drums[variant]
     tip = result.trajectories["tip"][variant].reshape(-1, 3)
@@ -108,7 +120,7 @@ def render(result, path=None, *, variants=None, time: float | None = None, fps: 
     if time is not None and not (time_axis[0] <= time <= time_axis[-1]):
         raise UserError(f"--time {time!r}: expected a time within the run, {time_axis[0]:g} to {time_axis[-1]:g} s")
     if suffix in ANIMATION_SUFFIXES:
-        frames = playback(time_axis, fps or DEFAULT_ANIMATION_FPS)
+        frames = playback(time_axis, fps=fps or DEFAULT_ANIMATION_FPS)
     else:
         if time is None:
             onsets = result.strikes["time"][result.strikes["variant"].isin(chosen)]
@@ -221,7 +233,7 @@ class _Scene:
             markers.append((plotter.add_mesh(sphere, color=COLORS["marker"], **style), row["time"]))
         self.markers.append(markers)
         self.labels.append(plotter.add_text("", position="upper_left", font_size=10, color="white"))
-        camera = camera_for(result, v, aspect)
+        camera = camera_for(result, v, aspect=aspect)
         plotter.camera.position = tuple(camera.position)
         plotter.camera.focal_point = tuple(camera.focal_point)
         plotter.camera.up = tuple(camera.view_up)

@@ -27,6 +27,18 @@ from ..pipeline.scenario import Scenario, load_scenario
 from . import plots
 from .rundir import load_run
 
+__all__ = [
+    "Comparison",
+    "SIZED_REFERENCES",
+    "SIZE_FACTORS",
+    "compare_modes",
+    "comparison_table",
+    "format_table",
+    "report_target",
+    "verdict",
+    "write_report",
+]
+
 SIZE_FACTORS = (0.85, 1.15)
 """Statures of the simulated character in the size case, relative to the performer's."""
 SIZED_REFERENCES = ("performer", "mocap", "file")
@@ -60,7 +72,7 @@ class Comparison:
 
 def _sized_scenarios(scenario: Scenario, mode: str, factors) -> list[Scenario]:
     """Copies whose simulated character is ``factor`` × the performer's stature (the performer kept)."""
-    performer_stature = scenario["character.stature"]
+    performer_stature = scenario.character.stature
     changes = {"control.mode": mode, "variants": 1}
     if "performer" in scenario.data and scenario.data["performer"].get("stature") is None:
         changes["performer.stature"] = performer_stature  # pin the performer before scaling the character
@@ -81,11 +93,11 @@ def compare_modes(scenario: Scenario, *, size_factors=SIZE_FACTORS, given: RunRe
         progress: ``True`` for one progress bar over all the runs, or a callback
             ``progress(variant_steps)`` (see :mod:`warp_percussion.core.progress`).
     """
-    factors = tuple(size_factors) if scenario["reference.kind"] in SIZED_REFERENCES else ()
-    reused = scenario["variants"] if given is not None else 0
-    total = int(round(scenario["sim.duration"] / scenario["sim.dt"])) * (
-        len(Mode.values()) * (scenario["variants"] + len(factors)) - reused)
-    with progress_reporter(progress, total, "variant-step", f"{scenario.name}: both modes") as progress:
+    factors = tuple(size_factors) if scenario.reference.kind in SIZED_REFERENCES else ()
+    reused = scenario.variants if given is not None else 0
+    total = int(round(scenario.sim.duration / scenario.sim.dt)) * (
+        len(Mode.values()) * (scenario.variants + len(factors)) - reused)
+    with progress_reporter(progress, total, "variant-step", description=f"{scenario.name}: both modes") as progress:
         runs = {}
         for mode in Mode.values():
             if given is not None and given.info.get("mode") == mode:
@@ -186,7 +198,7 @@ def write_report(comparison: Comparison, out_dir) -> list[Path]:
     return paths + [csv, out / "comparison.json"]
 
 
-def report_target(target: str, overrides=None):
+def report_target(target: str, *, overrides=None):
     """What ``warp-percussion report TARGET`` compares: a run folder's scenario (its run reused) or a
     scenario name/path. Returns ``(scenario, given_run_or_None)``."""
 
@@ -197,4 +209,4 @@ def report_target(target: str, overrides=None):
             raise UserError("report: -o overrides apply to scenarios, not to a run folder")
         given = load_run(path)
         return given.scenario, given
-    return load_scenario(target, overrides), None
+    return load_scenario(target, overrides=overrides), None

@@ -23,6 +23,8 @@ from ..pipeline.run import RunResult, variant_scenarios
 from ..pipeline.scenario import scenario_from_settings
 from ..sim.strikes import STRIKE_COLUMNS
 
+__all__ = ["REQUIRED_METRICS", "REQUIRED_TRAJECTORIES", "load_run", "select_variants", "variant_parameters"]
+
 REQUIRED_TRAJECTORIES = ("time", "tip", "tip_ref", "body_pos", "body_rot")
 """Arrays the outputs need from ``trajectories.npz``."""
 REQUIRED_METRICS = ("tip_rms_error", "tip_max_error", "joint_rms_error", "diverged")
@@ -90,7 +92,7 @@ def load_run(run_dir):
         scenarios = [scenario_from_settings(d, source=f"{summary_path} variant {v}", base_dir=scenario.base_dir)
                      for v, d in enumerate(summary["variant_settings"])]
     else:
-        scenarios = variant_scenarios(scenario) if scenario["variants"] == variants else [scenario] * variants
+        scenarios = variant_scenarios(scenario) if scenario.variants == variants else [scenario] * variants
     characters, drums, _, _ = build_variants(scenarios, with_references=False)
     if characters[0].dof_count != trajectories["body_pos"].shape[2]:
         raise UserError(f"{folder / 'trajectories.npz'}: body_pos has {trajectories['body_pos'].shape[2]} bodies but "
@@ -116,7 +118,7 @@ def _read_summary(path: Path) -> dict:
     if not path.is_file():
         raise UserError(f"{path}: missing; a run folder has summary.json and trajectories.npz")
     try:
-        summary = json.loads(read_text(path, "JSON file"))
+        summary = json.loads(read_text(path, what="JSON file"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"{path}: not a readable JSON file ({exc})") from None
     if not isinstance(summary, dict):

@@ -15,6 +15,28 @@ import numpy as np
 from ..core.errors import UserError
 from ..core.rotations import quat_to_matrix
 
+__all__ = [
+    "ARM_SEGMENT_NAMES",
+    "COLORS",
+    "HAND_NAMES",
+    "HEAD_THICKNESS",
+    "MARKER_RADIUS_AT_100N",
+    "Playback",
+    "SHELL_RADIUS_SCALE",
+    "Shape",
+    "body_matrices",
+    "character_shapes",
+    "drum_pose",
+    "marker_radius",
+    "playback",
+    "playback_at",
+    "rim_mesh",
+    "rotation_to_axis",
+    "solid_mesh",
+    "strike_frames",
+    "torus_mesh",
+]
+
 ARM_SEGMENT_NAMES = {"shoulder_rotation": "UpperArm", "forearm_rotation": "Forearm", "wrist_deviation": "Hand"}
 """Display names of the bodies that carry a limb segment (the others are massless links)."""
 
@@ -125,7 +147,7 @@ class Playback:
         return np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), 0, axis)
 
 
-def playback(time: np.ndarray, fps: float | None = None) -> Playback:
+def playback(time: np.ndarray, *, fps: float | None = None) -> Playback:
     """Resample a recording with frame times ``time`` [s] (uniform) to ``fps`` [Hz] from its start
     (default: the recording rate, i.e. every recorded frame)."""
     time = np.asarray(time, float)
@@ -136,10 +158,10 @@ def playback(time: np.ndarray, fps: float | None = None) -> Playback:
     if not np.isfinite(fps) or fps <= 0:
         raise UserError(f"--fps must be a positive number, got {fps!r}")
     count = int(np.floor((time[-1] - time[0]) * fps + 1e-6)) + 1
-    return playback_at(time, time[0] + np.arange(count) / fps, fps)
+    return playback_at(time, time[0] + np.arange(count) / fps, fps=fps)
 
 
-def playback_at(time: np.ndarray, at, fps: float = 0.0) -> Playback:
+def playback_at(time: np.ndarray, at, *, fps: float = 0.0) -> Playback:
     """A :class:`Playback` of the recording with frame times ``time`` [s] at the instants ``at`` [s]
     (clamped to the recording); ``fps`` is recorded as given."""
     time = np.asarray(time, float)
@@ -162,7 +184,7 @@ def body_matrices(body_pos: np.ndarray, body_rot: np.ndarray) -> np.ndarray:
     return out
 
 
-def torus_mesh(major: float, minor: float, segments: int = 48, sides: int = 8):
+def torus_mesh(major: float, minor: float, *, segments: int = 48, sides: int = 8):
     """A torus about the z axis: points (segments·sides, 3) [m] and quad indices (segments·sides, 4)."""
     u = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
     v = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
@@ -178,7 +200,7 @@ def torus_mesh(major: float, minor: float, segments: int = 48, sides: int = 8):
 
 
 @functools.lru_cache(maxsize=256)
-def solid_mesh(kind: str, radius: float, length: float = 0.0, segments: int = 24, rings: int = 12):
+def solid_mesh(kind: str, radius: float, *, length: float = 0.0, segments: int = 24, rings: int = 12):
     """A closed mesh of a solid of revolution about the z axis, centred on the origin (for tools
     that need meshes, e.g. to carry materials): ``"sphere"`` of ``radius``, ``"cylinder"`` of
     ``radius`` and height ``length`` (flat caps), or ``"capsule"`` (a cylinder of height ``length``

@@ -65,6 +65,18 @@ from .shapes import (
     strike_frames,
 )
 
+__all__ = [
+    "DEFAULT_FPS",
+    "GRID_SPACING",
+    "LOOKS",
+    "PATH_WIDTH",
+    "USD_SUFFIXES",
+    "UsdExport",
+    "export_usd",
+    "grid_offsets",
+    "variant_names",
+]
+
 USD_SUFFIXES = (".usda", ".usdc", ".usd")
 GRID_SPACING = 1.5
 """Distance [m] between neighbouring variants of a grid layout."""
@@ -96,7 +108,7 @@ class UsdExport:
     fps: float
     frame_count: int
 
-    def tip_prim(self, index: int, hand: int = 0) -> str:
+    def tip_prim(self, index: int, *, hand: int = 0) -> str:
         """Prim path of the stick tip of exported variant ``index`` (hand 0 = right, 1 = left)."""
         return f"{self.prims[index]}/Arm/{HAND_NAMES[hand]}StickBody/{HAND_NAMES[hand]}Tip"
 
@@ -129,9 +141,9 @@ def export_usd(result, path, *, variants=None, fps: float = DEFAULT_FPS, layout:
     if not path.parent.is_dir():
         raise UserError(f"{str(path)!r}: folder {str(path.parent)!r} does not exist")
     chosen = select_variants(variants, result.variant_count)
-    frames = playback(result.trajectories["time"], DEFAULT_FPS if fps is None else fps)
+    frames = playback(result.trajectories["time"], fps=DEFAULT_FPS if fps is None else fps)
     params = variant_parameters(result)
-    names = variant_names(result, params)
+    names = variant_names(result, params=params)
     offsets = grid_offsets(len(chosen)) if layout == "grid" else np.zeros((len(chosen), 3))
     groups = [list(range(len(chosen)))] if layout == "grid" else [[i] for i in range(len(chosen))]
     paths = []
@@ -153,7 +165,7 @@ def export_usd(result, path, *, variants=None, fps: float = DEFAULT_FPS, layout:
                      fps=frames.fps, frame_count=frames.frame_count)
 
 
-def variant_names(result, params: list[dict] | None = None) -> list[str]:
+def variant_names(result, *, params: list[dict] | None = None) -> list[str]:
     """Prim name of each variant: ``v<index>`` plus up to three of the settings that vary across
     the run (``params``, default :func:`~warp_percussion.outputs.rundir.variant_parameters`), e.g.
     ``v0003_stature_1p8_ks_600``."""
@@ -170,7 +182,7 @@ def variant_names(result, params: list[dict] | None = None) -> list[str]:
     return names
 
 
-def grid_offsets(count: int, spacing: float = GRID_SPACING) -> np.ndarray:
+def grid_offsets(count: int, *, spacing: float = GRID_SPACING) -> np.ndarray:
     """Offsets [m] of ``count`` variants on a near-square grid: columns along −y, rows along +x."""
     columns = max(1, math.ceil(math.sqrt(count)))
     index = np.arange(count)
@@ -300,7 +312,7 @@ def _author_shape(stage, prim_path: str, shape):
     """A body's solid as a Mesh placed in the body frame (translate, then orient +z onto its axis)."""
     from pxr import Gf
 
-    mesh = _author_mesh(stage, prim_path, *solid_mesh(shape.kind, float(shape.radius), float(shape.length)),
+    mesh = _author_mesh(stage, prim_path, *solid_mesh(shape.kind, float(shape.radius), length=float(shape.length)),
                         shape.role)
     mesh.AddTranslateOp().Set(Gf.Vec3d(*map(float, shape.center)))
     if shape.kind != "sphere":
@@ -321,7 +333,7 @@ def _author_drum(stage, prim_path: str, drum) -> None:
             ("Head", drum.radius, HEAD_THICKNESS, -0.5 * HEAD_THICKNESS, "head"),
             ("Shell", SHELL_RADIUS_SCALE * drum.radius, drum.shell_depth, -HEAD_THICKNESS - 0.5 * drum.shell_depth,
              "shell")):
-        cylinder = _author_mesh(stage, f"{prim_path}/{key}", *solid_mesh("cylinder", radius, thickness, 48), role)
+        cylinder = _author_mesh(stage, f"{prim_path}/{key}", *solid_mesh("cylinder", radius, length=thickness, segments=48), role)
         cylinder.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, float(z)))
     points, quads = rim_mesh(drum)
     _author_mesh(stage, f"{prim_path}/Rim", points, np.full(len(quads), 4), quads.ravel(), "rim")

@@ -19,6 +19,21 @@ from ..gestures.stroke import smooth_stroke
 from ..mocap.importer import import_mocap
 from .scenario import Scenario
 
+__all__ = [
+    "SHARED_KEYS",
+    "batch_groups",
+    "build_variants",
+    "scenario_character",
+    "scenario_drum",
+    "scenario_edited_gesture",
+    "scenario_membrane",
+    "scenario_mocap_reference",
+    "scenario_performer",
+    "scenario_performer_design",
+    "scenario_reference",
+    "scenario_references",
+]
+
 
 def scenario_character(scenario: Scenario) -> Character:
     """The character a scenario describes, with the springs of its ``control.player``."""
@@ -32,7 +47,7 @@ def scenario_character(scenario: Scenario) -> Character:
         character = load_character(c["preset"], stature=c["stature"], body_mass=c["body_mass"], **params)
     except UserError as exc:
         raise UserError(f"{scenario.source}: [character]: {exc}") from None
-    if scenario["control.player"] == "trained":
+    if scenario.control.player == "trained":
         character = trained_player(character, keep=tuple(k for k in ("ks", "kd") if k in params))
     return character
 
@@ -77,19 +92,19 @@ def scenario_references(scenarios: list[Scenario], characters: list[Character], 
     references: list[Reference | None] = [None] * len(scenarios)
     designs: dict[tuple, list[tuple[int, Design]]] = {}
     for k, (scenario, character, drum) in enumerate(zip(scenarios, characters, drums)):
-        r = scenario["reference"]
-        if r["kind"] == "file":
-            if not r["file"]:
+        r = scenario.reference
+        if r.kind == "file":
+            if not r.file:
                 raise UserError(f"{scenario.source}: 'reference.file' is required when reference.kind = \"file\"")
-            references[k] = load_reference(scenario.base_dir / r["file"])
-        elif r["kind"] == "mocap":
+            references[k] = load_reference(scenario.base_dir / r.file)
+        elif r.kind == "mocap":
             references[k] = scenario_mocap_reference(scenario, character, drum)
-        elif r["kind"] == "performer":
+        elif r.kind == "performer":
             d = scenario_performer_design(scenario, character, drum)
             designs.setdefault(d.character.topology, []).append((k, d))
         else:
-            references[k] = smooth_stroke(character, rate=r["rate"], duration=r["duration"] or scenario["sim.duration"],
-                                          period=r["period"])
+            references[k] = smooth_stroke(character, rate=r.rate, duration=r.duration or scenario.sim.duration,
+                                          period=r.period)
     for group in designs.values():
         solved = perform_designs([d for _, d in group],
                                  labels=[f"{scenarios[k].source}: [performer]: performer" for k, _ in group])
@@ -102,7 +117,7 @@ def scenario_references(scenarios: list[Scenario], characters: list[Character], 
     for (k, _), reference in zip(edited, solved):
         references[k] = reference
     for scenario, character, reference in zip(scenarios, characters, references):
-        reference.validate(dof_count=character.dof_count, duration=scenario["sim.duration"],
+        reference.validate(dof_count=character.dof_count, duration=scenario.sim.duration,
                            source=f"{scenario.source}: reference")
     return references
 
@@ -126,8 +141,8 @@ def scenario_performer_design(scenario: Scenario, character: Character, drum: Dr
     values = {k: p[k] for k in ("articulation", "dynamics", "tempo", "subdivision", "strokes", "lead_in",
                                 "location", "x", "y", "accents", "jitter", "scatter", "pattern", "grip")}
     try:
-        params = PerformerParams(**values, seed=scenario["seed"] + p["seed_offset"], rate=scenario["reference.rate"],
-                                 duration=scenario["reference.duration"] or scenario["sim.duration"])
+        params = PerformerParams(**values, seed=scenario.seed + p["seed_offset"], rate=scenario.reference.rate,
+                                 duration=scenario.reference.duration or scenario.sim.duration)
         return design(scenario_performer(scenario, character), drum, params)
     except UserError as exc:
         raise UserError(f"{scenario.source}: [performer]: {exc}") from None
@@ -147,7 +162,7 @@ def scenario_edited_gesture(scenario: Scenario, reference: Reference, character:
         if edit == Edit() and not e["retarget"]:
             return None
         player = character
-        if scenario["reference.kind"] == "performer" and not e["retarget"]:
+        if scenario.reference.kind == "performer" and not e["retarget"]:
             player = scenario_performer(scenario, character)
         return design_edit(reference, drum, player, edit)
     except UserError as exc:
@@ -178,7 +193,7 @@ def _reference_is_seeded(scenario: Scenario) -> bool:
     """Whether the reference draws random numbers from the scenario's seed (the performer's timing
     jitter and spatial scatter)."""
     p = scenario["performer"]
-    return scenario["reference.kind"] == "performer" and (p["jitter"] > 0 or p["scatter"] > 0)
+    return scenario.reference.kind == "performer" and (p["jitter"] > 0 or p["scatter"] > 0)
 
 
 def _reference_key(scenario: Scenario) -> str:
@@ -202,7 +217,7 @@ def build_variants(scenarios: list[Scenario], *, with_references: bool = True, w
             built[key] = make()
         return built[key]
 
-    characters = [once(["character", s["character"], s["control.ks"], s["control.kd"]],
+    characters = [once(["character", s["character"], s.control.ks, s.control.kd],
                        lambda s=s: scenario_character(s)) for s in scenarios]
     drums = [once(["drum", s["drum"]], lambda s=s: scenario_drum(s)) for s in scenarios] if with_drums else []
     references: list[Reference] = []

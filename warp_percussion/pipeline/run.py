@@ -29,6 +29,20 @@ from ..sim.strikes import match_strikes, strike_table
 from .build import SHARED_KEYS, build_variants, scenario_character, scenario_membrane
 from .scenario import Scenario, load_scenario
 
+__all__ = [
+    "METRIC_UNITS",
+    "RunResult",
+    "STRIKES_PER_SECOND",
+    "TRAJECTORY_KEYS",
+    "memory_estimate",
+    "run_scenario",
+    "run_scenarios",
+    "simulate",
+    "start_postures",
+    "tracking_metrics",
+    "variant_scenarios",
+]
+
 if TYPE_CHECKING:
     import pandas as pd
 
@@ -164,7 +178,7 @@ def tracking_metrics(trajectories: dict[str, np.ndarray], actuated: np.ndarray, 
     }
 
 
-def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None, stages=None) -> RunResult:
+def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stages=None) -> RunResult:
     """Run one variant per scenario, all in one batch.
 
     Each scenario brings its own character, drum, reference (at any capture rate) and control
@@ -194,22 +208,22 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None, stag
                 )
     characters, drums, references, reference_index = build_variants(scenarios)
     clock.done("references")
-    sim = base["sim"]
+    sim = base.sim
     intended = max((int(np.bincount(r.strikes.hand, minlength=1).max()) if r.strikes.count else 0)
                    for r in references)
     options = SimOptions(
-        mode=base["control.mode"], dt=sim["dt"], duration=sim["duration"], record_rate=sim["record_rate"],
-        thread_count=sim["threads"], chunk_count=8 if progress else 1, contact_substeps=sim["contact_substeps"],
-        merge_gap=sim["merge_gap"], force_window=sim["force_window"],
-        strike_capacity=sim["strike_capacity"] or max(16, 2 * intended * characters[0].hand_count + 8),
+        mode=base.control.mode, dt=sim.dt, duration=sim.duration, record_rate=sim.record_rate,
+        thread_count=sim.threads, chunk_count=8 if progress else 1, contact_substeps=sim.contact_substeps,
+        merge_gap=sim.merge_gap, force_window=sim.force_window,
+        strike_capacity=sim.strike_capacity or max(16, 2 * intended * characters[0].hand_count + 8),
     )
     control = {k: np.array([s[f"control.{k}"] for s in scenarios], np.float32) for k in
                ("ik_gain", "ik_damping", "ik_nullspace_gain", "ik_nullspace_reference", "gravity_compensation")}
     membranes = ([scenario_membrane(s, d) for s, d in zip(scenarios, drums)]
-                 if base["drum.membrane_coupling"] else None)
-    with progress_reporter(progress, len(scenarios) * options.step_count, "variant-step", base.name) as report:
+                 if base.drum.membrane_coupling else None)
+    with progress_reporter(progress, len(scenarios) * options.step_count, "variant-step", description=base.name) as report:
         out = simulate(characters, references, reference_index, options, drums=drums, control=control,
-                       membranes=membranes, device=device or sim["device"], progress=report, clock=clock)
+                       membranes=membranes, device=device or sim.device, progress=report, clock=clock)
     rec = out.recording
     trajectories = {"time": out.time, **{k: rec[k] for k in TRAJECTORY_KEYS if k in rec}}
     metrics = tracking_metrics(trajectories, characters[0].actuated, out.diverged)
@@ -230,9 +244,9 @@ def run_scenarios(scenarios: list[Scenario], device=None, *, progress=None, stag
         strike_forces=forces,
         scenarios=list(scenarios),
         wall_time=out.wall_time,
-        info={"mode": base["control.mode"], "dt": sim["dt"], "record_rate": 1.0 / (options.record_every * sim["dt"]),
+        info={"mode": base.control.mode, "dt": sim.dt, "record_rate": 1.0 / (options.record_every * sim.dt),
               "force_rate": options.force_rate, "contact_substeps": options.contact_substeps,
-              "membrane_coupling": bool(base["drum.membrane_coupling"])},
+              "membrane_coupling": bool(base.drum.membrane_coupling)},
     )
 
 
@@ -326,23 +340,23 @@ STRIKES_PER_SECOND = 20.0
 """Most strikes a hand plays per second, for sizing strike buffers before the reference is built."""
 
 
-def memory_estimate(scenario: Scenario, variants: int | None = None) -> Estimate:
+def memory_estimate(scenario: Scenario, *, variants: int | None = None) -> Estimate:
     """What running ``variants`` (default: the scenario's) of ``scenario`` allocates (see
     :mod:`warp_percussion.memory`), and its sound when ``outputs.audio`` is on."""
     character = scenario_character(scenario)
-    sim = scenario["sim"]
-    variants = scenario["variants"] if variants is None else variants
+    sim = scenario.sim
+    variants = scenario.variants if variants is None else variants
     hands = character.hand_count
-    capacity = sim["strike_capacity"] or 16 + 2 * STRIKES_PER_SECOND * sim["duration"] * hands
-    seeded = scenario["reference.kind"] == "performer" and (scenario["performer.jitter"] or scenario["performer.scatter"])
-    estimate = simulation_estimate(variants, sim["duration"], sim["dt"], sim["record_rate"], character.dof_count,
-                                   hands, capacity, sim["force_window"], sim["contact_substeps"],
+    capacity = sim.strike_capacity or 16 + 2 * STRIKES_PER_SECOND * sim.duration * hands
+    seeded = scenario.reference.kind == "performer" and (scenario.performer.jitter or scenario.performer.scatter)
+    estimate = simulation_estimate(variants, sim.duration, sim.dt, sim.record_rate, character.dof_count,
+                                   hands, capacity, sim.force_window, sim.contact_substeps,
                                    drivers="variants, sim.duration, sim.record_rate"
-                                   + (", sim.strike_capacity" if sim["strike_capacity"] else ""),
+                                   + (", sim.strike_capacity" if sim.strike_capacity else ""),
                                    references=variants if seeded else 1)
-    if scenario["outputs.audio"]:
-        estimate += audio_estimate(variants, sim["duration"] + scenario["audio.tail"], scenario["audio.sample_rate"],
-                                   scenario["drum.modes"] or 200, "outputs.audio, audio.tail, audio.sample_rate")
+    if scenario.outputs.audio:
+        estimate += audio_estimate(variants, sim.duration + scenario.audio.tail, scenario.audio.sample_rate,
+                                   scenario.drum.modes or 200, "outputs.audio, audio.tail, audio.sample_rate")
     return estimate
 
 
@@ -401,11 +415,11 @@ def _clear_start(character: Character, reference: Reference, drum: Drum, variant
 
 def variant_scenarios(scenario: Scenario) -> list[Scenario]:
     """The ``variants`` copies of a scenario; copy ``i`` has seed ``seed + i`` (its own jitter)."""
-    return [replace(scenario, data={**scenario.data, "seed": scenario["seed"] + i, "variants": 1})
-            for i in range(scenario["variants"])]
+    return [replace(scenario, data={**scenario.data, "seed": scenario.seed + i, "variants": 1})
+            for i in range(scenario.variants)]
 
 
-def run_scenario(name_or_path, overrides=None, device=None, *, progress=None) -> RunResult:
+def run_scenario(name_or_path, *, overrides=None, device=None, progress=None) -> RunResult:
     """Run a bundled scenario (by name) or a scenario file, all its variants in one batch.
 
     Args:
@@ -420,7 +434,7 @@ def run_scenario(name_or_path, overrides=None, device=None, *, progress=None) ->
         result = run_scenario("french-legato", {"variants": 2}, progress=True)
         result.metrics["tip_rms_error"]    # [m], one row per variant
     """
-    scenario = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(name_or_path, overrides)
+    scenario = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(name_or_path, overrides=overrides)
     result = run_scenarios(variant_scenarios(scenario), device=device, progress=progress)
     result.scenario = scenario
     return result

@@ -36,6 +36,27 @@ try:
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
+__all__ = [
+    "DEFAULT_DURATION",
+    "Field",
+    "NUMBER",
+    "PLAYER_IK_GAIN",
+    "SCHEMA",
+    "Scenario",
+    "ScenarioConfig",
+    "bundled_files",
+    "bundled_scenarios",
+    "field_unit",
+    "find_bundled_or_file",
+    "json_schema",
+    "key_position",
+    "load_scenario",
+    "lookup_field",
+    "parse_override",
+    "parse_toml",
+    "scenario_from_settings",
+]
+
 
 @dataclass(frozen=True)
 class Field:
@@ -589,7 +610,7 @@ def find_bundled_or_file(name_or_path, bundled: dict[str, Path], what: str) -> P
     return path
 
 
-def load_scenario(name_or_path, overrides: dict | list | None = None) -> Scenario:
+def load_scenario(name_or_path, *, overrides: dict | list | None = None) -> Scenario:
     """Read, override and validate a scenario.
 
     Args:
@@ -597,7 +618,7 @@ def load_scenario(name_or_path, overrides: dict | list | None = None) -> Scenari
         overrides: ``{"sim.dt": 5e-4}`` or a list of ``"key.path=value"`` strings.
     """
     path = find_bundled_or_file(name_or_path, bundled_scenarios(), "scenario")
-    source, text = str(path), read_text(path, "scenario file (TOML)")
+    source, text = str(path), read_text(path, what="scenario file (TOML)")
     if isinstance(overrides, dict):
         overrides = list(overrides.items())
     else:
@@ -621,7 +642,7 @@ def parse_toml(text: str, source: str) -> dict:
         raise UserError(f"{source}: not valid TOML: {message}") from None
 
 
-def scenario_from_settings(data: dict, source: str, base_dir=None) -> Scenario:
+def scenario_from_settings(data: dict, source: str, *, base_dir=None) -> Scenario:
     """A scenario from already parsed settings (e.g. the ``settings`` of a run's summary.json),
     validated like a file; ``source`` names where they came from in error messages."""
     return Scenario(data=_validate(data, SCHEMA, _namer(source, "")), source=source,

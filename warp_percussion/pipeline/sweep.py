@@ -50,6 +50,20 @@ from .scenario import (
     parse_toml,
 )
 
+__all__ = [
+    "Axis",
+    "NOT_SWEPT",
+    "SECTIONS",
+    "SPEC_KEYS",
+    "SWEEP_KEYS",
+    "Sweep",
+    "bundled_sweeps",
+    "expand",
+    "load_sweep",
+    "sweep_description",
+    "variant_seed",
+]
+
 SPEC_KEYS = ("values", "choices", "low", "high", "log", "count")
 SWEEP_KEYS = ("scenario", "method", "samples", "seed", "batch_size", "description")
 SECTIONS = ("sweep", "set", "axes")
@@ -152,7 +166,7 @@ class Sweep:
         """The validated scenario of variant ``index``."""
         return self.scenarios(index, index + 1)[0]
 
-    def scenarios(self, start: int, stop: int, variants: list[dict] | None = None) -> list[Scenario]:
+    def scenarios(self, start: int, stop: int, *, variants: list[dict] | None = None) -> list[Scenario]:
         """The validated scenarios of variants ``start`` to ``stop`` (``variants``: their overrides, if
         already drawn). The base was validated once; each axis's values are checked here together by
         the axis's own rule, so a variant is not validated again as a whole."""
@@ -201,14 +215,14 @@ def bundled_sweeps() -> dict[str, Path]:
 
 def sweep_description(path) -> str:
     """The ``sweep.description`` line of a sweep file (for ``warp-percussion list``)."""
-    return str(parse_toml(read_text(path, "sweep file (TOML)"), str(path)).get("sweep", {}).get("description", ""))
+    return str(parse_toml(read_text(path, what="sweep file (TOML)"), str(path)).get("sweep", {}).get("description", ""))
 
 
 def load_sweep(name_or_path, *, seed: int | None = None) -> Sweep:
     """Read and validate a sweep: a bundled name (see ``warp-percussion list``) or a TOML file
     (see the module docstring); ``seed`` replaces the file's ``sweep.seed``."""
     path = find_bundled_or_file(name_or_path, bundled_sweeps(), "sweep")
-    source, text = str(path), read_text(path, "sweep file (TOML)")
+    source, text = str(path), read_text(path, what="sweep file (TOML)")
     data = parse_toml(text, source)
     for key in data:
         if key not in SECTIONS:
@@ -233,7 +247,7 @@ def load_sweep(name_or_path, *, seed: int | None = None) -> Sweep:
     fixed = _flatten(data.get("set", {}))
     try:
         base = load_scenario(base_path if base_path.is_file() or base_name not in bundled_scenarios() else base_name,
-                             fixed)
+                             overrides=fixed)
     except UserError as exc:
         raise UserError(f"{source}: 'sweep.scenario' = {base_name!r}: {exc}") from None
     axes = [_axis(p, spec, method, source) for p, spec in _flatten(data.get("axes", {}), spec_leaves=True).items()]

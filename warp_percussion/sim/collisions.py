@@ -15,6 +15,8 @@ import numpy as np
 
 from ..core.masks import true_runs
 
+__all__ = ["StickCollisions", "find_stick_collisions", "segment_distance"]
+
 if TYPE_CHECKING:  # pandas is imported where a table is built (it is slow to import)
     import pandas as pd
 

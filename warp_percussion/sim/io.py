@@ -13,6 +13,8 @@ from ..bodies.reference import Reference
 from ..core.errors import UserError
 from .types import Model, ReferenceBank
 
+__all__ = ["build_model", "build_reference_bank"]
+
 
 class _Distinct:
     """The distinct objects (by identity) of a per-variant list, and each variant's index among them,
@@ -132,7 +134,7 @@ def build_model(
     )
 
 
-def build_reference_bank(references: list[Reference], index: np.ndarray, device=None) -> ReferenceBank:
+def build_reference_bank(references: list[Reference], index: np.ndarray, *, device=None) -> ReferenceBank:
     """Pad ``references`` (same DOF and hand count, any capture rates) to one bank; ``index`` maps
     variants to them."""
     frames = max(r.frame_count for r in references)

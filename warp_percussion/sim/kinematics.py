@@ -13,6 +13,8 @@ from ..kernels.queries import query_kernels
 from .io import build_model
 from .launch import kernel_arguments
 
+__all__ = ["Kinematics", "forward_dynamics", "forward_kinematics"]
+
 
 @dataclass(frozen=True)
 class Kinematics:

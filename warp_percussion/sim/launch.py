@@ -17,6 +17,8 @@ import warp as wp
 
 from .types import Model
 
+__all__ = ["MODEL_FIELDS", "kernel_arguments", "kernel_parameter_groups", "kernel_parameters"]
+
 MODEL_FIELDS = tuple(f.name for f in dataclasses.fields(Model) if f.name not in ("topology", "variant_count"))
 """The Model fields a kernel can take as arguments (its per-variant parameters and gravity)."""
 

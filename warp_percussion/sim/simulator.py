@@ -24,6 +24,8 @@ from ..kernels.step import step_kernel
 from .launch import kernel_arguments
 from .types import Model, Recording, ReferenceBank, StrikeBuffers
 
+__all__ = ["SimOptions", "SimOutput", "Simulator", "thread_shards"]
+
 
 @dataclass(frozen=True)
 class SimOptions:

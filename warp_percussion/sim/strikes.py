@@ -7,6 +7,8 @@ import numpy as np
 from ..bodies.drum import Drum
 from ..bodies.reference import Reference
 
+__all__ = ["MATCH_WINDOW", "STRIKE_COLUMNS", "STRIKE_UNITS", "match_strikes", "strike_table"]
+
 STRIKE_COLUMNS = (
     "variant", "hand", "surface", "time", "x", "y", "r", "theta", "world_x", "world_y", "world_z", "velocity",
     "peak_force", "impulse", "duration", "bounces", "intended", "intended_time", "time_error", "position_error",

@@ -14,6 +14,8 @@ import warp as wp
 from ..kernels.articulation import Topology
 from ..kernels.events import StrikeEvent, StrikeTracker
 
+__all__ = ["Model", "Recording", "ReferenceBank", "State", "StrikeBuffers"]
+
 
 @dataclass
 class Model:

@@ -28,6 +28,19 @@ from ..bodies.membrane import Membrane, ModeTable, mode_table, step_coefficients
 from ..core.errors import UserError
 from ..kernels.modal import MODE_LANES, evaluate_strike_gains, synthesize_mode_lanes
 
+__all__ = [
+    "DEFAULT_PEAK",
+    "HeadStrikes",
+    "SAMPLE_RATE",
+    "half_sine_pulse",
+    "normalize",
+    "sample_count",
+    "strike_clips",
+    "strike_gains",
+    "synthesize",
+    "synthesize_modes",
+]
+
 SAMPLE_RATE = 48000
 """Default audio rate [Hz]."""
 
