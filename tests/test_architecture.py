@@ -125,3 +125,13 @@ def test_code_cites_only_the_projects_own_docs():
         outside += [f"{path.relative_to(ROOT)}: {m}" for m in re.findall(r"DESIGN ?§?\d*", text)]
     assert not outside, outside
     assert cited and all((ROOT / "docs" / name).is_file() for name in cited), cited
+
+
+def test_every_test_says_what_it_proves():
+    """Each test function has a docstring (one line saying what it proves)."""
+    bare = []
+    for path in sorted((ROOT / "tests").rglob("test_*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef) and node.name.startswith("test_") and not ast.get_docstring(node):
+                bare.append(f"{path.relative_to(ROOT)}::{node.name}")
+    assert not bare, bare

@@ -47,6 +47,7 @@ def solve(designs_, settings=None):
 
 
 def test_batched_ik_matches_the_solver_it_replaced(designs):
+    """The batched kernel gives the old NumPy solver's joint angles within 1e-3 rad on two stored paths, with tips (by the independent FK kernel) and butts on target within 0.1 mm."""
     with np.load(BEFORE) as z:
         before = {name: z[f"{name}_q"] for name in CASES}
     solved = solve(list(designs.values()))
@@ -58,6 +59,7 @@ def test_batched_ik_matches_the_solver_it_replaced(designs):
 
 
 def test_a_path_solves_to_the_same_bits_alone_or_in_a_batch(snare, designs):
+    """A path solved in a batch with others gives bitwise the angles it gets alone."""
     tall = design(load_character("adult", grip="french", stature=1.85), snare,
                   PerformerParams(strokes=2, duration=1.0, dynamics="f", tempo=130.0))
     batch = solve([designs["german_pp_center"], tall, designs["american_piston"]])
