@@ -331,7 +331,7 @@ def test_vicon_export_reads_trajectories_after_a_devices_section(tmp_path):
 
 
 def test_motive_file_without_units_is_refused_naming_the_key(tmp_path):
-    """A Motive export that does not say its length units is refused, naming the header key to add."""
+    """A Motive export in length units the reader does not know is refused, naming the header key."""
     path = tmp_path / "bad.csv"
     motive_export(path, "Quaternion", "Meters", 120.0, 10, seed=9)
     path.write_text(path.read_text().replace("Length Units,Meters", "Length Units,Furlongs"))
