@@ -33,7 +33,7 @@ def _sources():
 def _imports(path, module):
     """(target module parts, line, inside a function) of every import in a file."""
     tree = ast.parse(path.read_text(), filename=str(path))
-    package = module[:-1] if module[-1] != "__init__" else module[:-1]
+    package = module[:-1]  # a module's package, or for an __init__ the package itself
     functions = {id(n) for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
                  for n in ast.walk(f) if n is not f}
     for node in ast.walk(tree):

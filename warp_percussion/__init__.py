@@ -4,7 +4,7 @@ In a notebook::
 
     import warp_percussion as wp_perc
 
-    result = wp_perc.run_scenario("french-legato", {"variants": 4}, progress=True)
+    result = wp_perc.run_scenario("french-legato", overrides={"variants": 4}, progress=True)
     result                                  # <RunResult 'french-legato': 4 variant(s), mode hybrid, ...>
     result.metrics                          # DataFrame, one row per variant
     result.strikes                          # DataFrame, one row per strike

@@ -29,7 +29,6 @@ def _model_kernels():
 MODEL_KERNELS = dict(_model_kernels())
 MODAL_KERNELS = {k.key: k for k in (modal.evaluate_strike_gains, modal.synthesize_mode_lanes, modal.step_membrane,
                                     modal.evaluate_displacement)}
-SCALARS = (int, float, wp.float64, wp.int32)
 
 
 def _suffix_problems(kernel):

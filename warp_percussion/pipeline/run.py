@@ -391,20 +391,21 @@ def start_postures(characters: list[Character], references: list[Reference], ref
                 continue
             key = (id(character), int(reference_index[v]), id(drums[v]))
             if key not in solved:
-                solved[key] = _clear_start(character, references[reference_index[v]], drums[v], v, gap)
+                solved[key] = _clear_start(character, references[reference_index[v]], drums[v], v, gap, radius)
             q0[v] = solved[key]
     return q0
 
 
-def _clear_start(character: Character, reference: Reference, drum: Drum, variant: int, gap: np.ndarray) -> np.ndarray:
+def _clear_start(character: Character, reference: Reference, drum: Drum, variant: int, gap: np.ndarray,
+                 radius: np.ndarray) -> np.ndarray:
     """The posture of :func:`start_postures` for a variant whose first angles leave its sticks ``gap``
-    [m] from the drum, shape (hand_count,), some negative."""
+    [m] from the drum, shape (hand_count,), some negative; ``radius``: the tips' radii [m]."""
     hand = int(np.argmin(gap))
     log.info("variant %d: the reference's first posture puts stick %d %.1f mm inside the drum; starting from the "
              "posture solved for this body", variant, hand, -1e3 * gap[hand])
     q = np.asarray(reference.q[0], dtype=np.float64)
     q = solve_ik(character, reference.tip[:1], posture=q).q[0]
-    gap, on_rim = drum.gap(forward_kinematics(character, q).tip, [s.tip_radius for s in character.sticks])
+    gap, on_rim = drum.gap(forward_kinematics(character, q).tip, radius)
     if gap.min() < 0.0:
         hand = int(np.argmin(gap))
         raise UserError(f"variant {variant}: stick {hand} starts {-1e3 * gap[hand]:.1f} mm inside the drum's "
@@ -431,7 +432,7 @@ def run_scenario(name_or_path, *, overrides=None, device=None, progress=None) ->
 
     Example::
 
-        result = run_scenario("french-legato", {"variants": 2}, progress=True)
+        result = run_scenario("french-legato", overrides={"variants": 2}, progress=True)
         result.metrics["tip_rms_error"]    # [m], one row per variant
     """
     scenario = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(name_or_path, overrides=overrides)
