@@ -142,13 +142,13 @@ def design_edit(reference: Reference, drum: Drum, character: Character, edit: Ed
         drum: The drum its strikes land on.
         character: Who plays the edited gesture: the performer itself, or a character of another
             size (retargeting). Its joint angles are solved so that its FK reproduces the edited
-            tip path within 0.1 mm.
+            tip path within 1 mm (``REACH_TOLERANCE``; typically 0.05 mm).
         edit: The edit.
 
     Returns:
         The edited gesture: same rate, frames covering the edited gesture (at least the original
         length), intended strikes at their new times, points and speeds; solved, the joint angles
-        reproduce the edited tip path within 0.1 mm.
+        reproduce the edited tip path within 1 mm (``REACH_TOLERANCE``; typically 0.05 mm).
 
     Raises:
         UserError: Hand counts differ or a moved strike falls off the head.

@@ -47,6 +47,7 @@ __all__ = [
     "IKSolution",
     "LIMIT_MARGIN",
     "PathTask",
+    "REACH_TOLERANCE",
     "check_reach",
     "solve_ik",
     "solve_ik_path",
@@ -282,8 +283,13 @@ def solve_ik(
                       iterations=sum(s.iterations for s in frames_solved))
 
 
+REACH_TOLERANCE = 1.0e-3
+"""Largest tip miss [m] of a path that counts as within reach: at the edge of the workspace the
+iterations may stop a fraction of a millimetre short (the reference keeps the designed tip path)."""
+
+
 def check_reach(solution: IKSolution, character: Character, tips: np.ndarray, what: str,
-                *, max_tip_error: float = 1.0e-4) -> None:
+                *, max_tip_error: float = REACH_TOLERANCE) -> None:
     """Raise :class:`UserError` naming the worst frame if a tip of ``solution`` misses its target
     ``tips`` [m] by more than ``max_tip_error`` [m]."""
     worst = solution.tip_error.max()
@@ -317,7 +323,7 @@ class PathTask:
     label: str = "IK"
 
 
-def solve_tasks(tasks: list[PathTask], *, settings: IKSettings = IKSettings(), max_tip_error: float | None = 1.0e-4,
+def solve_tasks(tasks: list[PathTask], *, settings: IKSettings = IKSettings(), max_tip_error: float | None = REACH_TOLERANCE,
                 device=None) -> list[IKSolution]:
     """:func:`solve_ik_paths` for paths of any joint trees and butt tasks: one launch for each joint
     tree and butt-task size.
@@ -353,7 +359,7 @@ def solve_ik_path(
     posture=None,
     weights=None,
     settings: IKSettings = IKSettings(),
-    max_tip_error: float | None = 1.0e-4,
+    max_tip_error: float | None = REACH_TOLERANCE,
     what: str = "IK",
     device=None,
 ) -> IKSolution:

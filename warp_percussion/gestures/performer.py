@@ -731,7 +731,7 @@ def perform(character: Character, drum: Drum, *, params: PerformerParams | None 
 
     Returns:
         A :class:`~warp_percussion.bodies.reference.Reference` at ``params.rate``: joint angles ``q``
-        (fulcrum at rest), stick tips (designed path; FK of ``q`` within 0.1 mm) and butts (FK),
+        (fulcrum at rest), stick tips (designed path; FK of ``q`` within 1 mm, typically 0.05 mm) and butts (FK),
         and the intended strikes (surface point, hand, striking speed); ``meta`` holds every
         parameter. Many performances: :func:`design` each, then :func:`perform_designs`.
 

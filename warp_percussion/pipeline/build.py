@@ -202,6 +202,23 @@ def _reference_key(scenario: Scenario) -> str:
     return json.dumps({k: v for k, v in scenario.data.items() if k not in exclude}, sort_keys=True, default=str)
 
 
+_CHARACTERS: dict[str, Character] = {}
+_CHARACTERS_KEPT = 4096
+"""Characters kept between calls (a sweep's batches are grouped, then built, from the same scenarios)."""
+
+
+def _character(scenario: Scenario) -> Character:
+    """:func:`scenario_character`, built once per distinct description in this process."""
+    key = json.dumps([scenario["character"], scenario.control.ks, scenario.control.kd, scenario.control.player],
+                     sort_keys=True, default=str)
+    character = _CHARACTERS.get(key)
+    if character is None:
+        if len(_CHARACTERS) >= _CHARACTERS_KEPT:
+            _CHARACTERS.pop(next(iter(_CHARACTERS)))
+        character = _CHARACTERS[key] = scenario_character(scenario)
+    return character
+
+
 def build_variants(scenarios: list[Scenario], *, with_references: bool = True, with_drums: bool = True):
     """Each scenario's character, drum and reference, each distinct one built once.
 
@@ -217,8 +234,7 @@ def build_variants(scenarios: list[Scenario], *, with_references: bool = True, w
             built[key] = make()
         return built[key]
 
-    characters = [once(["character", s["character"], s.control.ks, s.control.kd],
-                       lambda s=s: scenario_character(s)) for s in scenarios]
+    characters = [_character(s) for s in scenarios]
     drums = [once(["drum", s["drum"]], lambda s=s: scenario_drum(s)) for s in scenarios] if with_drums else []
     references: list[Reference] = []
     reference_index = np.zeros(len(scenarios), dtype=np.int32)

@@ -23,9 +23,10 @@ from ..core.progress import progress_reporter
 from ..gestures.ik import solve_ik
 from ..sim.collisions import find_stick_collisions
 from ..sim.io import build_model, build_reference_bank
-from ..sim.kinematics import forward_kinematics
+from ..sim.kinematics import forward_kinematics, model_forward_kinematics
 from ..sim.simulator import SimOptions, SimOutput, Simulator
 from ..sim.strikes import match_strikes, strike_table
+from ..sim.types import Model
 from .build import SHARED_KEYS, build_variants, scenario_character, scenario_membrane
 from .scenario import Scenario, load_scenario
 
@@ -325,7 +326,7 @@ def simulate(
     with wp.ScopedDevice(device):
         model = build_model(characters, drums, **control)
         bank = build_reference_bank(references, reference_index)
-        q0 = start_postures(characters, references, reference_index, drums)
+        q0 = start_postures(model, characters, references, reference_index, drums)
         head = None
         if membranes is not None:
             head = membrane_model(membranes, variant_count=len(reference_index),
@@ -360,15 +361,16 @@ def memory_estimate(scenario: Scenario, *, variants: int | None = None) -> Estim
     return estimate
 
 
-def start_postures(characters: list[Character], references: list[Reference], reference_index: np.ndarray,
-                   drums: list[Drum] | None) -> np.ndarray:
+def start_postures(model: Model, characters: list[Character], references: list[Reference],
+                   reference_index: np.ndarray, drums: list[Drum] | None) -> np.ndarray:
     """Each variant's joint angles at t = 0 [rad], shape (variants, dof_count): no run starts in contact.
 
     A variant starts at its reference's first frame, unless those angles put a stick inside the
     drum's head or rim (a reference recorded on another body: a smaller character given the
     performer's angles reaches lower). Then it starts from the posture solved for its own body
     (:func:`~warp_percussion.gestures.ik.solve_ik`, from those angles) that puts each tip where the
-    reference's first frame has it, in both control modes alike.
+    reference's first frame has it, in both control modes alike. The first tips of the whole batch
+    are one forward-kinematics launch on its ``model``.
 
     Raises:
         UserError: A variant whose solved posture still touches the drum, naming the variant, the
@@ -377,22 +379,17 @@ def start_postures(characters: list[Character], references: list[Reference], ref
     q0 = np.stack([references[k].q[0] for k in reference_index]).astype(np.float64)
     if drums is None:
         return q0
-    by_character: dict[int, list[int]] = {}
-    for v, character in enumerate(characters):
-        by_character.setdefault(id(character), []).append(v)
+    tips = model_forward_kinematics(model, q0).tip
     solved: dict[tuple[int, int, int], np.ndarray] = {}
-    for members in by_character.values():
-        character = characters[members[0]]
+    for v, (character, drum, tip) in enumerate(zip(characters, drums, tips)):
         radius = np.array([s.tip_radius for s in character.sticks])
-        tips = forward_kinematics(character, q0[members]).tip  # one batched query per character
-        for v, tip in zip(members, tips):
-            gap, _ = drums[v].gap(tip, radius)
-            if gap.min() >= 0.0:
-                continue
-            key = (id(character), int(reference_index[v]), id(drums[v]))
-            if key not in solved:
-                solved[key] = _clear_start(character, references[reference_index[v]], drums[v], v, gap, radius)
-            q0[v] = solved[key]
+        gap, _ = drum.gap(tip, radius)
+        if gap.min() >= 0.0:
+            continue
+        key = (id(character), int(reference_index[v]), id(drum))
+        if key not in solved:
+            solved[key] = _clear_start(character, references[reference_index[v]], drum, v, gap, radius)
+        q0[v] = solved[key]
     return q0
 
 

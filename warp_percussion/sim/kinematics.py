@@ -12,8 +12,9 @@ from ..core.errors import UserError
 from ..kernels.queries import query_kernels
 from .io import build_model
 from .launch import kernel_arguments
+from .types import Model
 
-__all__ = ["Kinematics", "forward_dynamics", "forward_kinematics"]
+__all__ = ["Kinematics", "forward_dynamics", "forward_kinematics", "model_forward_kinematics"]
 
 
 @dataclass(frozen=True)
@@ -64,23 +65,33 @@ def forward_kinematics(character: Character, q, *, device=None) -> Kinematics:
     """Body poses, stick tips and tip Jacobians at joint angles ``q`` [rad], shape (..., dof_count)."""
     lead = np.shape(q)[:-1]
     q2 = _batch(character, "q", q)
-    v, n, h = q2.shape[0], character.dof_count, character.hand_count
     with wp.ScopedDevice(device):
-        model = _model(character, v)
-        kinematics, _ = query_kernels(model.topology)
-        out = {
-            "body_pos": wp.zeros((v, n), dtype=wp.vec3),
-            "body_rot": wp.zeros((v, n), dtype=wp.mat33),
-            "joint_axis": wp.zeros((v, n), dtype=wp.vec3),
-            "tip": wp.zeros((v, h), dtype=wp.vec3),
-            "butt": wp.zeros((v, h), dtype=wp.vec3),
-            "tip_jacobian": wp.zeros((v, h, n), dtype=wp.vec3),
-        }
-        values = {"q_in": wp.array(q2.astype(np.float32), dtype=float), **{f"{k}_out": a for k, a in out.items()}}
-        wp.launch(kinematics, dim=v, inputs=kernel_arguments(kinematics, values, model=model))
+        fk = model_forward_kinematics(_model(character, q2.shape[0]), q2)
+    return Kinematics(**{k: getattr(fk, k).reshape(lead + getattr(fk, k).shape[1:]) for k in fk.__dataclass_fields__})
+
+
+def model_forward_kinematics(model: Model, q: np.ndarray) -> Kinematics:
+    """:func:`forward_kinematics` of each variant of a built ``model`` (its own body) at its joint
+    angles ``q`` [rad], shape (variant_count, dof_count): one launch for the whole batch."""
+    v, n, h = model.variant_count, model.dof_count, model.hand_count
+    if np.shape(q) != (v, n):
+        raise UserError(f"q must have shape {(v, n)} (variant_count, dof_count), got {np.shape(q)}")
+    device = model.root_position.device
+    kinematics, _ = query_kernels(model.topology)
+    out = {
+        "body_pos": wp.zeros((v, n), dtype=wp.vec3, device=device),
+        "body_rot": wp.zeros((v, n), dtype=wp.mat33, device=device),
+        "joint_axis": wp.zeros((v, n), dtype=wp.vec3, device=device),
+        "tip": wp.zeros((v, h), dtype=wp.vec3, device=device),
+        "butt": wp.zeros((v, h), dtype=wp.vec3, device=device),
+        "tip_jacobian": wp.zeros((v, h, n), dtype=wp.vec3, device=device),
+    }
+    values = {"q_in": wp.array(np.asarray(q, np.float32), dtype=float, device=device),
+              **{f"{k}_out": a for k, a in out.items()}}
+    wp.launch(kinematics, dim=v, inputs=kernel_arguments(kinematics, values, model=model), device=device)
     res = {k: a.numpy().astype(np.float64) for k, a in out.items()}
     res["tip_jacobian"] = np.swapaxes(res["tip_jacobian"], -1, -2)
-    return Kinematics(**{k: a.reshape(lead + a.shape[1:]) for k, a in res.items()})
+    return Kinematics(**res)
 
 
 def forward_dynamics(character: Character, q, qd, tau, *, device=None) -> np.ndarray:
