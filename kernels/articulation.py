@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import warp as wp
 
-from .math import inertia_about_origin, inertia_apply_angular, inertia_apply_linear, rotation_about_axis
+from .math import inertia_about_origin, inertia_apply_angular, inertia_apply_linear, rotate_about_axis
 
 __all__ = ["ArticulationFuncs", "Topology", "articulation_funcs"]
 
@@ -33,12 +33,15 @@ class Topology(NamedTuple):
         actuated: Whether each joint is driven by the controller (False: a passive DOF, e.g. the
             grip fulcrum, which only has its spring to a rest angle).
         stick_bodies: The body that carries each hand's stick, length hand_count.
+        massive: Whether each body has mass (False: a massless link between co-located joints,
+            such as the shoulder's first two; the dynamics skip its inertia).
     """
 
     parents: tuple[int, ...]
     axes: tuple[tuple[int, int], ...]
     actuated: tuple[bool, ...]
     stick_bodies: tuple[int, ...]
+    massive: tuple[bool, ...]
 
     @property
     def dof_count(self) -> int:
@@ -90,6 +93,7 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
     """Build (once per topology) the kinematics and dynamics functions for ``topology``."""
     n = topology.dof_count
     parents = topology.parents
+    massive = topology.massive
     axis_index = tuple(a for a, _ in topology.axes)
     axis_sign = tuple(float(s) for _, s in topology.axes)
     ancestors = tuple(topology.ancestors(i) for i in range(n))
@@ -138,7 +142,7 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
                 r_joint[1, wp.static(axis_index[i])],
                 r_joint[2, wp.static(axis_index[i])],
             )
-            r_body = r_joint * rotation_about_axis(wp.static(axis_index[i]), wp.static(axis_sign[i]), q[i])
+            r_body = rotate_about_axis(r_joint, wp.static(axis_index[i]), wp.static(axis_sign[i]), q[i])
             rot_rows[3 * i] = r_body[0]
             rot_rows[3 * i + 1] = r_body[1]
             rot_rows[3 * i + 2] = r_body[2]
@@ -192,15 +196,16 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         force_n = mat_n3()
         force_f = mat_n3()
         for i in range(wp.static(n)):
-            r_body = body_rotation(rot_rows, i)
-            m = body_mass[v, i]
-            com = pos[i] + r_body * body_com[v, i]
-            inertia_o = inertia_about_origin(m, com, r_body * body_inertia[v, i] * wp.transpose(r_body))
-            mass[i] = m
-            first_moment[i] = m * com
-            inertia_rows[3 * i] = inertia_o[0]
-            inertia_rows[3 * i + 1] = inertia_o[1]
-            inertia_rows[3 * i + 2] = inertia_o[2]
+            if wp.static(massive[i]):
+                r_body = body_rotation(rot_rows, i)
+                m = body_mass[v, i]
+                com = pos[i] + r_body * body_com[v, i]
+                inertia_o = inertia_about_origin(m, com, r_body * body_inertia[v, i] * wp.transpose(r_body))
+                mass[i] = m
+                first_moment[i] = m * com
+                inertia_rows[3 * i] = inertia_o[0]
+                inertia_rows[3 * i + 1] = inertia_o[1]
+                inertia_rows[3 * i + 2] = inertia_o[2]
             # joint motion S_i q̇_i with S_i = (a_i, p_i × a_i)
             s_w = axis[i]
             s_v = wp.cross(pos[i], axis[i])
@@ -225,13 +230,13 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
             vel_v[i] = vv
             acc_w[i] = aw
             acc_v[i] = av
-            # f_i = I a + v ×f (I v)
-            iv_n = inertia_apply_angular(m * com, inertia_o, w, vv)
-            iv_f = inertia_apply_linear(m, m * com, w, vv)
-            force_n[i] = (
-                inertia_apply_angular(m * com, inertia_o, aw, av) + wp.cross(w, iv_n) + wp.cross(vv, iv_f)
-            )
-            force_f[i] = inertia_apply_linear(m, m * com, aw, av) + wp.cross(w, iv_f)
+            if wp.static(massive[i]):  # f_i = I a + v ×f (I v); a massless link's is zero
+                h = first_moment[i]
+                inertia_o = wp.matrix_from_rows(inertia_rows[3 * i], inertia_rows[3 * i + 1], inertia_rows[3 * i + 2])
+                iv_n = inertia_apply_angular(h, inertia_o, w, vv)
+                iv_f = inertia_apply_linear(mass[i], h, w, vv)
+                force_n[i] = inertia_apply_angular(h, inertia_o, aw, av) + wp.cross(w, iv_n) + wp.cross(vv, iv_f)
+                force_f[i] = inertia_apply_linear(mass[i], h, aw, av) + wp.cross(w, iv_f)
         bias = vec_n()
         for k in range(wp.static(n)):
             i = wp.static(n - 1 - k)

@@ -1,4 +1,4 @@
-"""Small math used by every kernel: axis rotations and spatial algebra in world-origin coordinates.
+"""Small math used by every kernel: coordinate-axis rotations and spatial algebra in world-origin coordinates.
 
 Spatial vectors are kept as pairs of ``vec3``. A motion ``(w, v)`` is an angular velocity and the
 velocity of the body point that coincides with the world origin; a force ``(n, f)`` is a moment
@@ -9,21 +9,25 @@ origin [kg·m²]. Sums of such triples are the composite inertias of the mass ma
 
 import warp as wp
 
-__all__ = ["inertia_about_origin", "inertia_apply_angular", "inertia_apply_linear", "rotation_about_axis"]
+__all__ = ["inertia_about_origin", "inertia_apply_angular", "inertia_apply_linear", "rotate_about_axis"]
 
 wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
-def rotation_about_axis(axis: int, sign: float, angle: float) -> wp.mat33:
-    """Rotation by ``sign · angle`` [rad] about coordinate axis ``axis`` (0 = x, 1 = y, 2 = z)."""
+def rotate_about_axis(r: wp.mat33, axis: int, sign: float, angle: float) -> wp.mat33:
+    """``r · Rot(axis, sign · angle)`` for coordinate axis ``axis`` (0 = x, 1 = y, 2 = z) and angle [rad]:
+    the product only mixes two columns of ``r`` (12 multiplies instead of a 3×3 product's 27)."""
     s = wp.sin(sign * angle)
     c = wp.cos(sign * angle)
+    c0 = wp.vec3(r[0, 0], r[1, 0], r[2, 0])
+    c1 = wp.vec3(r[0, 1], r[1, 1], r[2, 1])
+    c2 = wp.vec3(r[0, 2], r[1, 2], r[2, 2])
     if axis == 0:
-        return wp.mat33(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+        return wp.matrix_from_cols(c0, c * c1 + s * c2, c * c2 - s * c1)
     if axis == 1:
-        return wp.mat33(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
-    return wp.mat33(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+        return wp.matrix_from_cols(c * c0 - s * c2, c1, s * c0 + c * c2)
+    return wp.matrix_from_cols(c * c0 + s * c1, c * c1 - s * c0, c2)
 
 
 @wp.func

@@ -27,7 +27,7 @@ from .articulation import Topology, articulation_funcs
 from .contact import drum_force, drum_gap
 from .control import limit_torque, make_dls_step, pd_torque, reference_frame
 from .events import StrikeEvent, StrikeTracker, track_strike
-from .math import rotation_about_axis
+from .math import rotate_about_axis
 from .modal import membrane_add_load, membrane_motion, membrane_step
 
 __all__ = ["CPU_COMPILER_FLAGS", "HEAD_TRAVEL", "MAX_TIP_SPEED", "NEAR_CONTACT", "SPEED_LIMIT", "step_kernel"]
@@ -226,12 +226,13 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                             # steer the stick as held: its passive grip joint at rest (docs/physics.md §4: the
                             # fulcrum's own fast swing is the stick's, not something the arm chases)
                             b = wp.static(stick_bodies[hand])
-                            turn = rotation_about_axis(
+                            held = rotate_about_axis(
+                                funcs.body_rotation(rot_rows, b),
                                 wp.static(topology.axes[stick_bodies[hand]][0]),
                                 wp.static(float(topology.axes[stick_bodies[hand]][1])),
                                 q_rest[b] - q[b],
                             )
-                            held_tip = pos[b] + funcs.body_rotation(rot_rows, b) * turn * stick_tip[v, hand]
+                            held_tip = pos[b] + held * stick_tip[v, hand]
                         delta = wp.static(dls_steps[hand])(
                             pos, axis, held_tip, tip_refs[hand], q, posture, ik_gain[v], ik_damping[v],
                             ik_nullspace_gain[v],

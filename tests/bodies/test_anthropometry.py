@@ -55,4 +55,4 @@ def test_the_arm_weighs_de_levas_share_of_the_body():
                                                                 "elbow_flexion", "wrist_flexion"))
     arm = sum(j.mass for j in character.joints) - stick - links
     assert arm == pytest.approx(0.0494 * 80.0, rel=1e-9)
-    assert links < 0.005 and stick == pytest.approx(0.047)
+    assert links == 0.0 and stick == pytest.approx(0.047)

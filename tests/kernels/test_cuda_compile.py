@@ -28,9 +28,10 @@ COVERING_TOPOLOGY = Topology(
     axes=((1, -1), (1, 1), (0, -1), (2, 1)),
     actuated=(True, False, False, True),
     stick_bodies=(1, 2),
+    massive=(False, True, True, True),
 )
-"""Hand 0: an actuated joint holding its stick through a passive fulcrum; hand 1: a stick on a passive
-joint of its own; and an actuated joint in neither hand's chain."""
+"""Hand 0: an actuated massless link holding its stick through a passive fulcrum; hand 1: a stick on a
+passive joint of its own; and an actuated joint in neither hand's chain."""
 OPTIMIZATION_LEVEL = 1
 GROUPS = (("step",), ("path_ik", "forward_kinematics", "forward_dynamics", "modal"))
 """What each worker compiles (the step kernel alone takes about as long as the rest)."""

@@ -29,8 +29,6 @@ __all__ = [
     "GRAVITY",
     "GRIP_FOREARM_ROTATION",
     "Joint",
-    "LINK_INERTIA",
-    "LINK_MASS",
     "MAX_BODY_MASS",
     "MAX_STATURE",
     "PRESETS",
@@ -68,12 +66,6 @@ DE_LEVA = {
 GRIP_FOREARM_ROTATION = {"german": 0.0, "american": math.radians(35.0), "french": math.radians(85.0)}
 """Rest forearm rotation [rad] of each grip (supination from palms-down)."""
 
-LINK_MASS = 1.0e-3
-"""Mass [kg] of the massless links between co-located joints (shoulder, wrist): keeps every
-moving body's inertia positive, as MuJoCo requires, at a negligible effect on the dynamics."""
-LINK_INERTIA = 1.0e-7
-"""Principal inertia [kg·m²] of those links."""
-
 
 @dataclass(frozen=True)
 class Joint:
@@ -94,7 +86,8 @@ class Joint:
         upper: Soft anatomical upper limit [rad].
         limit_stiffness: Stiffness of the soft limit spring [N·m/rad].
         rest: Rest angle [rad]: the null-space posture of the IK and the passive spring's zero.
-        mass: Body mass [kg].
+        mass: Body mass [kg]; 0 for a massless link between co-located joints (the shoulder's first two
+            bodies, the elbow's and the wrist's first), which the dynamics skip.
         com: Body centre of mass in the body frame [m], shape (3,).
         inertia: Body inertia about its centre of mass, body axes [kg·m²], shape (3, 3).
         length: Segment length along the body's −z [m] (geometry for outputs).
@@ -194,6 +187,7 @@ class Character:
             axes=tuple(j.axis for j in self.joints),
             actuated=tuple(j.actuated for j in self.joints),
             stick_bodies=tuple(s.body for s in self.sticks),
+            massive=tuple(j.mass > 0.0 for j in self.joints),
         )
 
     def joint_values(self, name: str) -> np.ndarray:
@@ -362,7 +356,7 @@ def _adult(params: dict, preset: str = "adult", own_keys: tuple[str, ...] = ()) 
     upper_len, upper_mass, upper_com, upper_inertia = segment("upper_arm", p["upper_arm_scale"])
     fore_len, fore_mass, fore_com, fore_inertia = segment("forearm", p["forearm_scale"])
     hand_len, hand_mass, hand_com, hand_inertia = segment("hand", p["hand_scale"])
-    link = (LINK_MASS, np.zeros(3), np.eye(3) * LINK_INERTIA)
+    link = (0.0, np.zeros(3), np.zeros((3, 3)))  # the massless links between co-located joints
     bodies = [
         (np.zeros(3), link, 0.0),
         (np.zeros(3), link, 0.0),

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..bodies.character import GRAVITY, LINK_INERTIA, LINK_MASS, Character
+from ..bodies.character import GRAVITY, Character
 
-__all__ = ["RIM_SEGMENTS", "character_to_mjcf", "drum_geoms"]
+__all__ = ["RIM_SEGMENTS", "ROOT_MASS", "character_to_mjcf", "drum_geoms"]
 
 
 def _fmt(values) -> str:
@@ -56,15 +56,23 @@ def drum_geoms(drum) -> list[str]:
     return lines
 
 
+ROOT_MASS = 1.0e-3
+"""Mass [kg] of the fixed body that carries several chains (two arms): Pinocchio wants an inertia on
+every body it reads; a fixed body does not move, so it never enters the dynamics."""
+
+
 def character_to_mjcf(character: Character, *, timestep: float = 1.0e-3, drum=None) -> str:
     """An MJCF model of ``character`` with the same kinematics, inertias, armature, damping, limits
     and springs.
 
-    Every body has an explicit ``<inertial>`` (Pinocchio does not derive masses from geoms); each
-    actuated joint gets a ``position`` actuator with ``kp = ks`` and ``kv = kd``; passive joints
-    (the grip fulcrum) get their spring as joint ``stiffness`` / ``springref``. With a
-    :class:`~warp_percussion.bodies.drum.Drum`, its head and rim are static geoms that collide with
-    the stick tips (MuJoCo's own soft contact, not this package's Hunt–Crossley law).
+    Every body has an explicit ``<inertial>`` (Pinocchio does not derive masses from geoms). A
+    massless link between co-located joints (zero offset and frame to its one child) is no body of
+    its own, as MuJoCo requires moving bodies to have mass: its joint goes into its child's body,
+    before the child's own (MuJoCo and Pinocchio apply a body's joints in order, which is the same
+    chain). Each actuated joint gets a ``position`` actuator with ``kp = ks`` and ``kv = kd``;
+    passive joints (the grip fulcrum) get their spring as joint ``stiffness`` / ``springref``. With
+    a :class:`~warp_percussion.bodies.drum.Drum`, its head and rim are static geoms that collide
+    with the stick tips (MuJoCo's own soft contact, not this package's Hunt–Crossley law).
     """
     joints = character.joints
     children: dict[int, list[int]] = {}
@@ -72,22 +80,33 @@ def character_to_mjcf(character: Character, *, timestep: float = 1.0e-3, drum=No
         children.setdefault(joint.parent, []).append(i)
     stick_of = {s.body: s for s in character.sticks}
 
-    def body_xml(i: int, depth: int) -> list[str]:
-        j = joints[i]
-        pad = "  " * depth
-        roots_in_world = len(children.get(-1, [])) == 1
-        offset = j.offset + (character.root_position if j.parent < 0 and roots_in_world else 0.0)
+    def merges(i: int) -> bool:
+        """Whether massless body ``i`` is a link that its one child's body absorbs."""
+        kids = children.get(i, [])
+        return (joints[i].mass == 0.0 and i not in stick_of and len(kids) == 1
+                and not np.any(joints[kids[0]].offset) and np.array_equal(joints[kids[0]].frame, np.eye(3)))
+
+    def joint_xml(j, pad: str) -> str:
         axis = np.zeros(3)
         axis[j.axis[0]] = j.axis[1]
+        spring = "" if j.actuated else f' stiffness="{j.ks:.10g}" springref="{j.rest:.10g}"'
+        return (f'{pad}  <joint name="{j.name}" type="hinge" axis="{_fmt(axis)}" range="{j.lower:.10g} {j.upper:.10g}"'
+                f' limited="true" armature="{j.armature:.10g}" damping="{j.damping + (0.0 if j.actuated else j.kd):.10g}"'
+                f"{spring}/>")
+
+    def body_xml(i: int, depth: int) -> list[str]:
+        first = joints[i]
+        chain = [i]
+        while merges(chain[-1]):
+            chain.append(children[chain[-1]][0])
+        i, j = chain[-1], joints[chain[-1]]
+        pad = "  " * depth
+        roots_in_world = len(children.get(-1, [])) == 1
+        offset = first.offset + (character.root_position if first.parent < 0 and roots_in_world else 0.0)
         inertia = j.inertia
         full = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
-        lines = [f'{pad}<body name="{j.name}" pos="{_fmt(offset)}" quat="{_fmt(_quat_wxyz(j.frame))}">']
-        spring = "" if j.actuated else f' stiffness="{j.ks:.10g}" springref="{j.rest:.10g}"'
-        lines.append(
-            f'{pad}  <joint name="{j.name}" type="hinge" axis="{_fmt(axis)}" range="{j.lower:.10g} {j.upper:.10g}"'
-            f' limited="true" armature="{j.armature:.10g}" damping="{j.damping + (0.0 if j.actuated else j.kd):.10g}"'
-            f"{spring}/>"
-        )
+        lines = [f'{pad}<body name="{j.name}" pos="{_fmt(offset)}" quat="{_fmt(_quat_wxyz(first.frame))}">']
+        lines.extend(joint_xml(joints[k], pad) for k in chain)
         lines.append(f'{pad}  <inertial pos="{_fmt(j.com)}" mass="{j.mass:.10g}" fullinertia="{_fmt(full)}"/>')
         if j.length > 0 and i not in stick_of:
             lines.append(
@@ -119,7 +138,7 @@ def character_to_mjcf(character: Character, *, timestep: float = 1.0e-3, drum=No
     else:  # several chains (two arms): one fixed body at the root position carries them all, as
         # Pinocchio's MJCF parser only follows the first body of the worldbody
         world = [f'    <body name="root" pos="{_fmt(character.root_position)}">',  # fixed: no joint
-                 f'      <inertial pos="0 0 0" mass="{LINK_MASS:.10g}" diaginertia="{_fmt([LINK_INERTIA] * 3)}"/>']
+                 f'      <inertial pos="0 0 0" mass="{ROOT_MASS:.10g}" diaginertia="{_fmt([ROOT_MASS * 1e-4] * 3)}"/>']
         for root in roots:
             world.extend(body_xml(root, 3))
         world.append("    </body>")
