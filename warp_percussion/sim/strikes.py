@@ -81,51 +81,85 @@ def strike_table(out, drums: list[Drum]):
 
 def match_strikes(table, references: list[Reference], reference_index: np.ndarray, drums: list[Drum]):
     """Fill the match columns: each intended strike takes at most one event of the same hand and
-    each event at most one intended strike, closest onsets first, within :data:`MATCH_WINDOW`."""
+    each event at most one intended strike, closest onsets first, within :data:`MATCH_WINDOW`.
+
+    Vectorised over the batch: an event's candidates are the intended strikes of its variant's
+    reference and hand on either side of its onset (the window is at most half their spacing, so
+    no other can be within it); only the greedy pass over those candidate pairs loops.
+    """
     table = table.copy()
-    intended_col = table["intended"].to_numpy().copy()
-    intended_time = table["intended_time"].to_numpy().copy()
-    time_error = table["time_error"].to_numpy().copy()
-    position_error = table["position_error"].to_numpy().copy()
-    intended_velocity = table["intended_velocity"].to_numpy().copy()
     variants = table["variant"].to_numpy()
     hands = table["hand"].to_numpy()
     onsets = table["time"].to_numpy()
-    xy = table[["x", "y"]].to_numpy()
-    starts = np.searchsorted(variants, np.arange(len(reference_index) + 1))
-    for v in range(len(reference_index)):
-        rows = np.arange(starts[v], starts[v + 1])
-        s = references[reference_index[v]].strikes
-        if rows.size == 0 or s.count == 0:
-            continue
-        target_xy = drums[v].head_coordinates(s.position)[:, :2]
-        for hand in np.unique(s.hand):
-            want = np.flatnonzero(s.hand == hand)
-            have = rows[hands[rows] == hand]
-            if have.size == 0:
+    intended = np.full(len(table), -1, np.int64)
+    intended_time, time_error, position_error, intended_velocity = (np.full(len(table), np.nan) for _ in range(4))
+    strikes = [r.strikes for r in references]
+    first = np.concatenate([[0], np.cumsum([s.count for s in strikes])])  # each reference's first strike
+    if len(table) and first[-1]:
+        # every reference's intended strikes in one list, ordered by (reference, hand, time)
+        ref_of = np.repeat(np.arange(len(strikes)), np.diff(first))
+        hand_of = np.concatenate([s.hand for s in strikes]).astype(np.int64)
+        time_of = np.concatenate([s.time for s in strikes]).astype(np.float64)
+        order = np.lexsort((time_of, hand_of, ref_of))
+        group_of = ref_of[order] * (int(hand_of.max()) + 1) + hand_of[order]  # (reference, hand) groups
+        group_start = np.searchsorted(group_of, np.arange(group_of[-1] + 2))
+        spacing = np.diff(time_of[order])
+        same = np.diff(group_of) == 0
+        window = np.full(group_start.size - 1, MATCH_WINDOW)
+        np.minimum.at(window, group_of[1:][same], 0.5 * spacing[same])
+        # each event's neighbours below and above its onset within its group
+        group = reference_index[variants].astype(np.int64) * (int(hand_of.max()) + 1) + hands
+        valid = (hands <= hand_of.max()) & (group < group_start.size - 1)
+        group = np.where(valid, group, 0)
+        lo, hi = group_start[group], group_start[group + 1]
+        key = time_of[order]
+        span = max(float(key.max()), float(onsets.max()), 0.0) + 1.0  # (group, time) as one ascending number
+        above = np.searchsorted(group_of * span + key, group * span + onsets)
+        rows, cands = [], []
+        for shift in (-1, 0):
+            c = above + shift
+            ok = valid & (c >= lo) & (c < hi)
+            rows.append(np.flatnonzero(ok))
+            cands.append(c[ok])
+        rows, cands = np.concatenate(rows), np.concatenate(cands)
+        gap = np.abs(onsets[rows] - key[cands])
+        keep = gap <= window[group[rows]]
+        rows, cands, gap = rows[keep], cands[keep], gap[keep]
+        k_of = order[cands] - first[ref_of[order[cands]]]  # index within its reference
+        taken_rows, taken = set(), set()
+        for i in np.lexsort((k_of, rows, gap)):  # closest first; ties by event row, then strike
+            row = int(rows[i])
+            strike = (int(variants[row]), int(order[cands[i]]))  # one event per variant takes a strike
+            if row in taken_rows or strike in taken:
                 continue
-            spacing = np.diff(np.sort(s.time[want]))
-            window = min(MATCH_WINDOW, 0.5 * spacing.min()) if spacing.size else MATCH_WINDOW
-            gap = np.abs(onsets[have][:, None] - s.time[want][None, :])
-            taken_rows, taken_want = set(), set()
-            for flat in np.argsort(gap, axis=None, kind="stable"):
-                i, j = np.unravel_index(flat, gap.shape)
-                if gap[i, j] > window:
-                    break
-                if i in taken_rows or j in taken_want:
-                    continue
-                taken_rows.add(i)
-                taken_want.add(j)
-                row, k = have[i], want[j]
-                intended_col[row] = k
-                intended_time[row] = s.time[k]
-                time_error[row] = onsets[row] - s.time[k]
-                position_error[row] = float(np.linalg.norm(xy[row] - target_xy[k]))
-                intended_velocity[row] = s.velocity[k]
-    table["intended"] = intended_col
+            taken_rows.add(row)
+            taken.add(strike)
+            intended[row] = k_of[i]
+        matched = np.flatnonzero(intended >= 0)
+        strike = first[reference_index[variants[matched]]] + intended[matched]
+        position = np.concatenate([s.position for s in strikes]).astype(np.float64)[strike]
+        velocity = np.concatenate([s.velocity for s in strikes]).astype(np.float64)[strike]
+        intended_time[matched] = time_of[strike]
+        time_error[matched] = onsets[matched] - time_of[strike]
+        target = _head_coordinates(drums, variants[matched], position)
+        position_error[matched] = np.linalg.norm(table[["x", "y"]].to_numpy()[matched] - target[:, :2], axis=1)
+        intended_velocity[matched] = velocity
+    table["intended"] = intended
     table["intended_time"] = intended_time
     table["time_error"] = time_error
     table["position_error"] = position_error
     table["intended_velocity"] = intended_velocity
     table["velocity_ratio"] = table["velocity"].to_numpy() / intended_velocity
     return table
+
+
+def _head_coordinates(drums: list[Drum], variants: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Head coordinates [m] of world ``points`` (k, 3) on the drums of ``variants`` (k,): one
+    frame per distinct drum."""
+    out = np.empty_like(points)
+    by_drum: dict[int, list[int]] = {}
+    for i, v in enumerate(variants):
+        by_drum.setdefault(id(drums[v]), []).append(i)
+    for members in by_drum.values():
+        out[members] = drums[variants[members[0]]].head_coordinates(points[members])
+    return out
