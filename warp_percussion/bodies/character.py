@@ -535,11 +535,10 @@ of 1.5-3 m/s within about 7 mm in flight; the preset's springs lag them by 15-30
 
 def trained_player(character: Character, *, keep: tuple[str, ...] = ()) -> Character:
     """``character`` with a trained player's springs (:data:`TRAINED_SPRING_SCALE`), except the ``keep`` ones."""
-    for key, factor in TRAINED_SPRING_SCALE.items():
-        if key not in keep:
-            values = character.joint_values(key)
-            character = character.with_joint_values(key, np.where(character.actuated, factor * values, values))
-    return character
+    scale = {key: factor for key, factor in TRAINED_SPRING_SCALE.items() if key not in keep}
+    joints = tuple(replace(j, **{key: factor * getattr(j, key) for key, factor in scale.items()}) if j.actuated else j
+                   for j in character.joints)
+    return replace(character, joints=joints)
 
 
 def load_character(name: str = "adult", *, stature: float = 1.74, body_mass: float = 73.0, **params) -> Character:

@@ -14,6 +14,7 @@ drumstick's contact lasts 3–8 ms over the range of striking speeds (pp … ff)
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -65,16 +66,22 @@ class Drum:
     params: dict = field(default_factory=dict)
 
     def frame(self) -> np.ndarray:
-        """Head frame: rows are the in-plane axes ``u``, ``v`` and the normal, shape (3, 3).
+        """Head frame: rows are the in-plane axes ``u``, ``v`` and the normal, shape (3, 3), read-only.
 
         ``u`` is the world ``+x`` projected onto the head plane (``+y`` if the normal is along x),
         so head coordinates ``(x, y)`` and the azimuth θ follow the world's x and y for a flat drum.
         """
+        return self._frame
+
+    @functools.cached_property
+    def _frame(self) -> np.ndarray:
         n = self.normal
         seed = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
         u = seed - np.dot(seed, n) * n
         u /= np.linalg.norm(u)
-        return np.stack([u, np.cross(n, u), n])
+        frame = np.stack([u, np.cross(n, u), n])
+        frame.flags.writeable = False
+        return frame
 
     def head_point(self, x, y) -> np.ndarray:
         """World point [m] at head coordinates ``(x, y)`` [m] on the head surface, shape (..., 3)."""
