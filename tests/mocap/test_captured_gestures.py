@@ -16,7 +16,7 @@ from warp_percussion.mocap.c3d import write_c3d
 from warp_percussion.mocap.captures import MarkerCapture
 from warp_percussion.mocap.cleaning import MocapWarning, fill_gaps, smooth_preserving_impacts
 from warp_percussion.mocap.importer import import_mocap_report
-from warp_percussion.mocap.intent import follow_weight
+from warp_percussion.mocap.intent import strike_weights
 from warp_percussion.mocap.strikes import find_strikes
 
 #: Contact level (tip centre) of the fixtures' head [m]: the timpano's, a mallet's felt radius above it.
@@ -92,8 +92,7 @@ def flight_rms(result, reference, captured) -> float:
     """RMS distance [m] of the simulated tip from the captured path where the reference is the captured path
     (away from the strikes, whose rebound is the simulated contact's)."""
     t = result.trajectories["time"]
-    away = np.all([follow_weight(t, s, v) == 0.0 for s, v in zip(reference.strikes.time, reference.strikes.velocity)],
-                  axis=0)
+    away = np.all([strike_weights(t, s)[0] == 0.0 for s in reference.strikes.time], axis=0)
     path = np.stack([np.interp(t, reference.time, captured[:, 0, d]) for d in range(3)], axis=1)
     return float(np.sqrt(np.mean(np.sum((result.trajectories["tip"][0, away, 0] - path[away]) ** 2, axis=-1))))
 

@@ -36,10 +36,10 @@ __all__ = [
     "SHOULDER_HEIGHT",
     "STICK_PRESETS",
     "Stick",
-    "TRAINED_SPRING_SCALE",
+    "PLAYER_SPRING_SCALE",
     "TWO_HANDS_DEFAULTS",
     "load_character",
-    "trained_player",
+    "player_arm",
 ]
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -527,16 +527,31 @@ PRESETS = {"adult": _adult, "adult_two_hands": _adult_two_hands}
 """Character presets by name; each takes a dict of parameters."""
 
 
-TRAINED_SPRING_SCALE = {"ks": 4.0, "kd": 2.0}
-"""A trained player's arm (``control.player = "trained"``): the preset's joint stiffness ×4 and damping
-×2 (the damping ratio kept), on the actuated joints. With it the hybrid mode follows captured strokes
-of 1.5-3 m/s within about 7 mm in flight; the preset's springs lag them by 15-30 mm."""
+PLAYER_SPRING_SCALE = {
+    "preset": {"ks": 1.0, "kd": 1.0},
+    "trained": {"ks": 4.0, "kd": 2.0},
+    "capture": {"ks": 4.0, "kd": 2.0 * math.sqrt(2.0)},
+}
+"""Factors on the preset's joint stiffness and damping (actuated joints) of each ``control.player``:
+
+* ``preset``: the character's own springs.
+* ``trained``: a trained player's arm, stiffness ×4 and damping ×2 (the joint loop's damping ratio
+  kept). With λ = 4 the hybrid loop's stiffness is λ·ks, so its damping ratio is half the preset's.
+* ``capture``: the trained stiffness with λ = 8 (the default for captured references) and damping
+  ×2√2, so that the hybrid loop keeps the trained player's damping ratio at twice its gain
+  (ζ ∝ kd / √(λ·ks)). Captured strokes meet the head at 0.15-2 m/s along the normal; with the
+  trained springs at λ = 4 the tip rings after each rebound (a period of about 30 ms) and meets
+  the head at 0.15-1.75 × the captured normal speed (the capture-like takes of
+  tests/mocap/test_captured_gestures.py); with these, 0.90-1.21 × and 5-7 mm RMS away from the
+  contacts (README, "Captured gestures"). Joint mode gets the same springs, which damp its loop
+  more than the preset's.
+"""
 
 
-def trained_player(character: Character, *, keep: tuple[str, ...] = ()) -> Character:
-    """``character`` with a trained player's springs (:data:`TRAINED_SPRING_SCALE`), except the ``keep`` ones."""
-    for key, factor in TRAINED_SPRING_SCALE.items():
-        if key not in keep:
+def player_arm(character: Character, player: str, *, keep: tuple[str, ...] = ()) -> Character:
+    """``character`` with the springs of ``player`` (:data:`PLAYER_SPRING_SCALE`), except the ``keep`` ones."""
+    for key, factor in PLAYER_SPRING_SCALE[player].items():
+        if key not in keep and factor != 1.0:
             values = character.joint_values(key)
             character = character.with_joint_values(key, np.where(character.actuated, factor * values, values))
     return character

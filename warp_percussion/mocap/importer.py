@@ -217,7 +217,8 @@ def import_mocap_report(
     captured_tips = report.apply(smooth)  # the strikes (and their approach speeds) come from the unfiltered tips
     contacts = report.strike_world + character.sticks[0].tip_radius * drum.normal  # one stick size per character
     world_tips = follow_through(captured_tips, capture.rate, times=report.strike_time, hands=report.strike_hand,
-                                contacts=contacts, velocities=report.strike_velocity, normal=drum.normal)
+                                lowest=report.apply(report.strike_capture), contacts=contacts,
+                                velocities=report.strike_velocity, normal=drum.normal)
     ik = solve_ik_path(character, world_tips, settings=IKSettings(first_iterations=ik_iterations), max_tip_error=None)
     worst = float(ik.tip_error.max())
     if worst > IK_TOLERANCE:

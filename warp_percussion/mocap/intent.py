@@ -3,12 +3,26 @@
 A capture's lowest point is where the mallet pressed the head in and was thrown back: the rebound
 is the head's doing, not the player's. A reference that tracks it well only grazes the simulated
 head (and where the captured lowest points spread over centimetres, some never reach it). So
-near each strike the tip reference is replaced by the captured approach carried on through the
-head: the straight line through the strike's point at the contact level (the tip centre touching
-the simulated head) with the captured approach velocity, from :data:`APPROACH_TIME` before the
-impact until it lies :func:`follow_depth` below the contact level. Smooth blends of
-:data:`BLEND_TIME` join it to the captured path on both sides. The simulated contact then stops
-the tip and makes the rebound, at the captured speed, where the capture struck.
+near each strike the tip reference is changed in two ways:
+
+* **Level.** Each stroke is carried along the head normal by its lowest point's height above the
+  simulated contact level (the tip centre touching the head), so that it meets the simulated head
+  where and when the capture struck. The shift rises over :data:`LEVEL_TIME` before the approach
+  line's blend and falls over :data:`LEVEL_TIME` after it (quintics: no velocity or acceleration
+  added at either end), so the approach keeps its captured speed at the head; where two strikes'
+  ramps overlap, the shift passes from one stroke's to the next's.
+* **Through the head.** From :data:`APPROACH_TIME` before the impact the reference is the captured
+  approach carried on through the head: the straight line through the strike's point at the
+  contact level with the captured approach velocity, until :data:`FOLLOW_TIME` after the impact
+  (the controller's lag plus the part of a contact that stops the tip), then back to the
+  captured rebound. Blends of :data:`BLEND_TIME` join the line to the (shifted) captured path.
+  The line starts early enough for the tip's transient from the blend to die out before the head:
+  a stroke arriving at 0.2 m/s along the normal is within 20 % of it only if the tip's normal
+  velocity is right to 4 cm/s.
+
+The simulated contact then stops the tip and makes the rebound, at the captured speed, where
+the capture struck; away from the strikes (:func:`strike_weights` both 0) the reference is the
+captured path.
 """
 
 from __future__ import annotations
@@ -19,30 +33,20 @@ __all__ = [
     "APPROACH_TIME",
     "BLEND_TIME",
     "FOLLOW_TIME",
-    "MIN_DEPTH",
-    "approach_speed",
-    "follow_depth",
+    "LEVEL_TIME",
     "follow_through",
-    "follow_weight",
+    "strike_weights",
 ]
 
-#: Time before the impact over which the reference is the approach line [s] (real strokes are set in
-#: their last 12 ms).
-APPROACH_TIME = 0.012
-#: Time the reference keeps following the approach past the contact level [s]: the controller's lag
-#: plus half a contact, so that the tip meets the head at the approach speed instead of being
-#: slowed by its springs on the way.
-FOLLOW_TIME = 0.025
-#: Least depth below the contact level the reference reaches [m] (a stroke arriving mostly sideways
-#: still presses the head).
-MIN_DEPTH = 0.01
+#: Time before the impact from which the reference is the approach line [s] (real strokes are set
+#: in their last 12 ms; the tip settles on the line over the rest).
+APPROACH_TIME = 0.03
+#: Time after the impact the reference keeps following the approach line [s].
+FOLLOW_TIME = 0.010
 #: Length of each blend between the captured path and the approach line [s].
 BLEND_TIME = 0.03
-
-
-def follow_depth(normal_speed: np.ndarray) -> np.ndarray:
-    """How far below the contact level [m] the reference follows an approach at ``normal_speed`` [m/s]."""
-    return np.maximum(np.asarray(normal_speed, dtype=np.float64) * FOLLOW_TIME, MIN_DEPTH)
+#: Length of each ramp of the level shift [s], before the approach line's blend and after it.
+LEVEL_TIME = 0.1
 
 
 def _smoothstep(s: np.ndarray) -> np.ndarray:
@@ -51,13 +55,17 @@ def _smoothstep(s: np.ndarray) -> np.ndarray:
     return s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
 
 
-def follow_weight(t: np.ndarray, time: float, normal_speed: float) -> np.ndarray:
-    """How much of the approach line the reference of a strike at ``time`` [s], approaching at
-    ``normal_speed`` [m/s], takes at times ``t`` [s]: 0 (the captured path) to 1 (the line)."""
-    follow = follow_depth(normal_speed) / normal_speed
-    rise = _smoothstep((t - (time - APPROACH_TIME - BLEND_TIME)) / BLEND_TIME)
-    fall = 1.0 - _smoothstep((t - (time + follow)) / BLEND_TIME)
-    return np.minimum(rise, fall)
+def _window(t: np.ndarray, start: float, end: float, ramp: float) -> np.ndarray:
+    """1 on [start, end], quintic ramps of ``ramp`` [s] outside it, 0 beyond."""
+    return np.minimum(_smoothstep((t - (start - ramp)) / ramp), 1.0 - _smoothstep((t - end) / ramp))
+
+
+def strike_weights(t: np.ndarray, time: float) -> tuple[np.ndarray, np.ndarray]:
+    """How much of a strike at ``time`` [s] changes the reference at times ``t`` [s]: the weight of
+    its level shift and the weight of its approach line, each 0 (the captured path) to 1."""
+    start, end = time - APPROACH_TIME - BLEND_TIME, time + FOLLOW_TIME + BLEND_TIME
+    line = _window(t, time - APPROACH_TIME, time + FOLLOW_TIME, BLEND_TIME)
+    return _window(t, start, end, LEVEL_TIME), line
 
 
 def follow_through(
@@ -66,35 +74,39 @@ def follow_through(
     *,
     times: np.ndarray,
     hands: np.ndarray,
+    lowest: np.ndarray,
     contacts: np.ndarray,
     velocities: np.ndarray,
     normal: np.ndarray,
 ) -> np.ndarray:
-    """Tip paths whose strikes follow the approach through the head (see the module's description).
+    """Tip paths whose strikes meet the simulated head and follow the approach through it (see the
+    module's description).
 
     Args:
         tips: Tip-centre paths [m], world frame, shape (frames, hand_count, 3).
         rate: Sampling rate [Hz].
         times: Strike (impact) times [s], shape (strike_count,).
         hands: Hand of each strike, shape (strike_count,).
+        lowest: The captured tip centre at each impact (its lowest point) [m], shape (strike_count, 3).
         contacts: Tip centre touching the head at each strike [m], shape (strike_count, 3).
         velocities: Approach velocity at each strike [m/s], shape (strike_count, 3).
         normal: The head's outward normal, shape (3,).
 
     Returns:
-        The new paths, shape (frames, hand_count, 3); frames where every :func:`follow_weight` is 0
-        are the captured ones.
+        The new paths, shape (frames, hand_count, 3); frames where both :func:`strike_weights`
+        are 0 for every strike are the captured ones.
     """
     out = np.array(tips, dtype=np.float64)
     t = np.arange(out.shape[0]) / rate
+    for hand in np.unique(hands):
+        mine = hands == hand
+        weights = np.array([strike_weights(t, time)[0] for time in times[mine]]).reshape(-1, t.size)
+        heights = (lowest[mine] - contacts[mine]) @ normal  # each stroke's lowest point above the contact level
+        shift = heights @ weights / np.maximum(weights.sum(axis=0), 1.0)
+        out[:, hand] -= np.outer(shift, normal)
     for time, hand, contact, velocity in zip(times, hands, contacts, velocities):
-        weight = follow_weight(t, time, approach_speed(velocity, normal))[:, None]
+        _, weight = strike_weights(t, time)
         line = contact + np.outer(t - time, velocity)
-        out[:, hand] = (1.0 - weight) * out[:, hand] + weight * line
+        out[:, hand] = (1.0 - weight[:, None]) * out[:, hand] + weight[:, None] * line
     return out
 
-
-def approach_speed(velocity: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Speed toward the head along its ``normal`` [m/s] of approach velocities, shape (..., 3) -> (...);
-    at least 1 mm/s (a stroke that does not approach still presses the head :data:`MIN_DEPTH`)."""
-    return np.maximum(-(np.asarray(velocity) @ normal), 1e-3)

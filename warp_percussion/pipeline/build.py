@@ -8,7 +8,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from ..bodies.character import Character, load_character, trained_player
+from ..bodies.character import Character, load_character, player_arm
 from ..bodies.drum import Drum, load_drum
 from ..bodies.membrane import TUNING_KEYS, Membrane, drum_membrane
 from ..bodies.reference import Reference, load_reference
@@ -47,9 +47,7 @@ def scenario_character(scenario: Scenario) -> Character:
         character = load_character(c["preset"], stature=c["stature"], body_mass=c["body_mass"], **params)
     except UserError as exc:
         raise UserError(f"{scenario.source}: [character]: {exc}") from None
-    if scenario.control.player == "trained":
-        character = trained_player(character, keep=tuple(k for k in ("ks", "kd") if k in params))
-    return character
+    return player_arm(character, scenario.control.player, keep=tuple(k for k in ("ks", "kd") if k in params))
 
 
 def scenario_drum(scenario: Scenario) -> Drum:

@@ -272,10 +272,11 @@ SCHEMA: dict = {
                     ge=0, list_of_numbers=True, nullable=True),
         "kd": Field(NUMBER, None, "Joint damping [N·m·s/rad]: one value or one per actuated DOF (default: preset).",
                     ge=0, list_of_numbers=True, nullable=True),
-        "player": Field((str,), "auto", "Whose arm: the character preset's springs with λ = 1 (preset), or a trained "
-                        "player's, springs ×4 / ×2 and λ = 4 (trained; joint mode gets the same springs); auto: "
-                        "trained for file and mocap references, else preset. ks, kd, ik_gain given win.",
-                        choices=("auto", "preset", "trained")),
+        "player": Field((str,), "auto", "Whose arm: the character preset's springs with λ = 1 (preset); a trained "
+                        "player's, springs ×4 / ×2 and λ = 4 (trained); the trained stiffness with λ = 8 and "
+                        "damping ×2√2 (capture, the hybrid loop's damping ratio kept at the higher gain); joint "
+                        "mode gets the same springs. auto: capture for file and mocap references, else preset. "
+                        "ks, kd, ik_gain given win.", choices=("auto", "preset", "trained", "capture")),
         "ik_gain": Field(NUMBER, None, "DLS IK gain λ of eq. 1 (default: the player's, 1 or 4).", ge=0, nullable=True),
         "ik_damping": Field(NUMBER, 0.05, "DLS IK damping μ of eq. 1 [m].", ge=0),
         "ik_nullspace_gain": Field(NUMBER, 0.02, "Null-space pull per step toward the posture.", ge=0, le=1),
@@ -552,15 +553,17 @@ def _overridden(data: dict, overrides: list[tuple[str, object]], source: str, te
         data["sim"]["duration"] = _reference_length(data, base_dir, where)
     control = data["control"]
     if control["player"] == "auto":
-        control["player"] = "trained" if data["reference"]["kind"] in ("file", "mocap") else "preset"
+        control["player"] = "capture" if data["reference"]["kind"] in ("file", "mocap") else "preset"
     if control["ik_gain"] is None:
         control["ik_gain"] = PLAYER_IK_GAIN[control["player"]]
     return Scenario(data=data, source=source, base_dir=base_dir, text=text)
 
 
-#: DLS IK gain λ of each ``control.player``: a trained player's stiffer arm takes λ = 4, which closes
-#: most of its springs' lag (strikes within ~2 ms and ~3 mm of the reference's on french-legato).
-PLAYER_IK_GAIN = {"preset": 1.0, "trained": 4.0}
+#: DLS IK gain λ of each ``control.player`` (its springs: ``bodies.character.PLAYER_SPRING_SCALE``): a
+#: trained player's stiffer arm takes λ = 4, which closes most of its springs' lag (strikes within
+#: ~3 ms and ~3 mm of the reference's on french-legato); the capture player λ = 8 (captured strokes
+#: meet the head at their captured normal speed, 0.15-2 m/s, only from a well-damped loop).
+PLAYER_IK_GAIN = {"preset": 1.0, "trained": 4.0, "capture": 8.0}
 #: Simulated time [s] of a scenario whose reference has no length of its own.
 DEFAULT_DURATION = 2.0
 
