@@ -87,8 +87,9 @@ def test_c3d_csv_and_bvh_import_to_the_same_reference(tmp_path):
         import_mocap_report(tmp_path / "take.bvh", tip="stick:end", butt="stick", units="cm", **identity)[0],
     ]
     for ref in refs:
-        # away from the strikes the tips are the captured ones (near them they follow the approach through the head)
-        captured = np.all([strike_weights(ref.time, t)[0] == 0.0 for t in ref.strikes.time], axis=0)
+        # away from the approach lines through the head the tips are the captured ones (these strikes lie on the
+        # head plane: their level shift is nil)
+        captured = np.all([strike_weights(ref.time, t)[1] == 0.0 for t in ref.strikes.time], axis=0)
         assert captured.mean() > 0.4
         np.testing.assert_allclose(ref.tip[captured, 0], tip[captured], atol=POSITION_TOLERANCE)
         np.testing.assert_allclose(ref.q, refs[0].q, atol=ANGLE_TOLERANCE)

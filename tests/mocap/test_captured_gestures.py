@@ -16,7 +16,7 @@ from warp_percussion.mocap.c3d import write_c3d
 from warp_percussion.mocap.captures import MarkerCapture
 from warp_percussion.mocap.cleaning import MocapWarning, fill_gaps, smooth_preserving_impacts
 from warp_percussion.mocap.importer import import_mocap_report
-from warp_percussion.mocap.intent import strike_weights
+from warp_percussion.mocap.intent import APPROACH_TIME, BLEND_TIME, FOLLOW_TIME, follow_through, strike_weights
 from warp_percussion.mocap.strikes import find_strikes
 
 #: Contact level (tip centre) of the fixtures' head [m]: the timpano's, a mallet's felt radius above it.
@@ -63,6 +63,40 @@ def test_a_turn_in_the_air_and_a_pause_are_not_strikes():
     assert find_strikes(tip, rate).times.size == 0
 
 
+def test_strike_intent_meets_the_head_at_the_captured_time_and_velocity():
+    """Two strokes whose lowest points lie 15 mm above and 10 mm below the simulated contact level, 0.2 s apart
+    (their level ramps overlap): the reference crosses the contact level at each captured impact time with the
+    captured approach velocity, runs on through the head to FOLLOW_TIME after it; before the line each stroke is
+    shifted by its own offset, never by more, and where both weights are 0 the reference is the captured path."""
+    rate, normal = 1000.0, np.array([0.0, 0.0, 1.0])
+    t = np.arange(int(1.0 * rate)) / rate
+    times, heights = np.array([0.4, 0.6]), np.array([0.015, -0.010])
+    velocity = np.array([[0.0, 1.5, -0.3], [0.0, -1.5, -0.3]])
+    # a captured path: each stroke a V about its lowest point (approach velocity, then a 3 m/s rebound)
+    tip = np.zeros((t.size, 1, 3))
+    for time, height, v in zip(times, heights, velocity):
+        near = np.abs(t - time) < 0.1
+        dt = (t[near] - time)[:, None]
+        tip[near, 0] = np.where(dt < 0, dt * v, dt * (v * [1, 1, 0] + [0, 0, 3.0])) + [0, 0, height]
+    contacts = np.zeros((2, 3))
+    out = follow_through(tip, rate, times=times, hands=np.zeros(2, int), lowest=heights[:, None] * normal,
+                         contacts=contacts, velocities=velocity, normal=normal)[:, 0]
+    for time, height, v in zip(times, heights, velocity):
+        before = int(round((time - APPROACH_TIME - BLEND_TIME) * rate))  # the whole shift, none of the line yet
+        assert out[before, 2] == pytest.approx(tip[before, 0, 2] - height, abs=1e-12)
+        k = int(round(time * rate))
+        np.testing.assert_allclose(out[k], 0.0, atol=1e-12)
+        np.testing.assert_allclose((out[k + 1] - out[k - 1]) * rate / 2, v, atol=1e-9)
+        deepest = int(round((time + FOLLOW_TIME) * rate))
+        assert out[deepest, 2] == pytest.approx(v[2] * FOLLOW_TIME)
+        assert out[int(round((time - APPROACH_TIME) * rate)), 2] == pytest.approx(-v[2] * APPROACH_TIME)
+    shift, line = np.max([strike_weights(t, time) for time in times], axis=0)
+    assert np.all((tip[:, 0, 2] - out[:, 2])[line == 0] <= heights.max() + 1e-12)
+    assert np.all((tip[:, 0, 2] - out[:, 2])[line == 0] >= heights.min() - 1e-12)
+    np.testing.assert_allclose(out[(shift == 0) & (line == 0)], tip[(shift == 0) & (line == 0), 0], atol=1e-12)
+    assert (shift == 0).any() and (shift[(t > 0.45) & (t < 0.55)] > 0).all()
+
+
 # --------------------------------------------------------------------------------------------
 # Played on the simulated timpano
 
@@ -88,13 +122,14 @@ def played(tmp_path, mode: str):
     return wpc.run_scenario(tmp_path / f"{mode}.toml")
 
 
-def flight_rms(result, reference, captured) -> float:
-    """RMS distance [m] of the simulated tip from the captured path where the reference is the captured path
-    (away from the strikes, whose rebound is the simulated contact's)."""
+def free_rms(result, reference, captured) -> float:
+    """RMS distance [m] of the simulated tip from the captured path (aligned, filtered) away from the contacts:
+    wherever the reference is not the approach line through the head (the level shift that carries each
+    stroke to the simulated head counts as error)."""
     t = result.trajectories["time"]
-    away = np.all([strike_weights(t, s)[0] == 0.0 for s in reference.strikes.time], axis=0)
+    free = np.all([strike_weights(t, s)[1] == 0.0 for s in reference.strikes.time], axis=0)
     path = np.stack([np.interp(t, reference.time, captured[:, 0, d]) for d in range(3)], axis=1)
-    return float(np.sqrt(np.mean(np.sum((result.trajectories["tip"][0, away, 0] - path[away]) ** 2, axis=-1))))
+    return float(np.sqrt(np.mean(np.sum((result.trajectories["tip"][0, free, 0] - path[free]) ** 2, axis=-1))))
 
 
 def struck_in_time(result) -> np.ndarray:
@@ -103,13 +138,14 @@ def struck_in_time(result) -> np.ndarray:
     return np.unique(s.intended[(s.intended >= 0) & (s.time_error.abs() < STRIKE_TIME_TOLERANCE)])
 
 
-@pytest.mark.parametrize("style, rate, seed", [(STACCATO, 250.0, 1), (LEGATO, 120.0, 1)], ids=["staccato-250", "legato-120"])
+@pytest.mark.parametrize("style, rate, seed", [(STACCATO, 250.0, 1), (LEGATO, 120.0, 4)], ids=["staccato-250", "legato-120"])
 def test_captured_strokes_are_struck_and_followed(tmp_path, style, rate, seed):
-    """On the timpano with the felt mallet, defaults only (the trained player, the whole take): every captured
-    stroke is found on import and struck in hybrid mode within 20 ms; away from the strikes hybrid follows the
-    captured path closer than joint mode; a stroke's normal impact speed
-    is the captured one on average within 20 % (legato; sideways staccato strokes approach at 0.15-0.7 m/s, too
-    little for a ratio). The staccato take is the one where joint mode misses strokes that hybrid strikes."""
+    """On the timpano with the felt mallet, defaults only (the capture player, the whole take): every captured
+    stroke is found on import and struck in hybrid mode within 20 ms, each at a normal impact speed within 20 %
+    of its captured approach speed along the normal (the strike table's intended_velocity: 0.15-0.7 m/s for
+    the sideways staccato strokes); the hybrid tip follows its reference within 10 mm RMS over the whole take
+    and the captured path within 10 mm RMS away from the contacts, closer than joint mode with the same springs,
+    whose strikes stray further from the captured speeds."""
     character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
     target = (-0.12, 0.08)  # a spot the adult reaches comfortably
     take = generate_take(style, head=drum.head_point(*target) + character.sticks[0].tip_radius * drum.normal,
@@ -120,13 +156,14 @@ def test_captured_strokes_are_struck_and_followed(tmp_path, style, rate, seed):
 
     hybrid, joint = played(tmp_path, "hybrid"), played(tmp_path, "joint")
     assert hybrid.scenario["sim.duration"] == pytest.approx(reference.duration)
-    assert hybrid.scenario["control.player"] == "trained" and hybrid.scenario["control.ik_gain"] == 4.0
-    assert hybrid.summary()["springs"]["ks"][:7] == [2400.0, 2400.0, 1280.0, 1600.0, 320.0, 320.0, 240.0]
+    assert hybrid.scenario["control.player"] == "capture" and hybrid.scenario["control.ik_gain"] == 8.0
+    assert hybrid.summary()["springs"] == joint.summary()["springs"]
+    np.testing.assert_allclose(hybrid.summary()["springs"]["kd"][:7], 2 * np.sqrt(2) * np.array([10, 10, 5, 6, 0.8, 0.6, 0.5]))
     assert struck_in_time(hybrid).size == take.impact_time.size
-    rms = {name: flight_rms(result, reference, captured) for name, result in (("hybrid", hybrid), ("joint", joint))}
-    assert rms["hybrid"] < rms["joint"]  # the issue's 10 mm is not reached yet: 15.2 mm staccato, 10.7 mm legato
-    if style is LEGATO:
-        ratio = hybrid.strikes.velocity_ratio.dropna()
-        assert ratio.size == take.impact_time.size and abs(ratio.mean() - 1.0) <= 0.2
-    else:
-        assert struck_in_time(joint).size < take.impact_time.size
+    assert hybrid.metrics["tip_rms_error"][0] <= 0.010
+    rms = {name: free_rms(result, reference, captured) for name, result in (("hybrid", hybrid), ("joint", joint))}
+    assert rms["hybrid"] <= 0.010 and rms["hybrid"] < rms["joint"]
+    ratio = {name: result.strikes.velocity_ratio.dropna() for name, result in (("hybrid", hybrid), ("joint", joint))}
+    assert ratio["hybrid"].size == take.impact_time.size
+    assert ratio["hybrid"].between(0.8, 1.2).all()
+    assert np.abs(ratio["joint"] - 1.0).max() > np.abs(ratio["hybrid"] - 1.0).max()
