@@ -103,11 +103,11 @@ def test_export_model_writes_mjcf_that_mujoco_loads(tmp_path):
 
 
 def test_bench_sweep_times_a_sweep_end_to_end_against_the_kernel(capsys):
-    """`bench --sweep gains --variants 4 --format json`: the stages fit inside the end-to-end time, and
-    the efficiency is the kernel's time over it."""
-    assert main(["--quiet", "bench", "--sweep", "gains", "--variants", "4", "--format", "json"]) == 0
+    """`bench --sweep gains --variants 4 --repeat 2 --format json`: the stages of the best run fit inside its
+    end-to-end time, and the efficiency is the kernel's time over it."""
+    assert main(["--quiet", "bench", "--sweep", "gains", "--variants", "4", "--repeat", "2", "--format", "json"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert result["variants"] == 4 and result["steps"] == 1200
+    assert result["variants"] == 4 and result["steps"] == 1200 and result["repeat"] == 2
     assert set(result["stage_seconds"]) == {"references", "model", "simulation", "results", "writing"}
     assert 0 < sum(result["stage_seconds"].values()) <= result["pipeline_seconds"]
     assert result["variants_per_s"] == pytest.approx(4 / result["pipeline_seconds"])

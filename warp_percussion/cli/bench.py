@@ -44,8 +44,8 @@ def _model_bytes_per_variant(model, state) -> float:
     return sum(a.capacity for a in arrays) / model.variant_count
 
 
-def run_mujoco(character, reference, variants: int, steps: int, dt: float) -> float:
-    """Seconds that ``mujoco.rollout`` takes for ``variants`` × ``steps`` on all cores."""
+def run_mujoco(character, reference, variants: int, steps: int, dt: float, repeat: int = 1) -> float:
+    """Seconds that ``mujoco.rollout`` takes for ``variants`` × ``steps`` on all cores (the best of ``repeat``)."""
     import mujoco
     from mujoco import rollout
 
@@ -66,9 +66,12 @@ def run_mujoco(character, reference, variants: int, steps: int, dt: float) -> fl
     initial = np.tile(state0, (variants, 1))
     control = np.broadcast_to(ctrl, (variants, steps, ctrl.shape[1])).copy()
     rollout.rollout(m, datas, initial[:1], control[:1, :10])  # warm the pool
-    start = time.perf_counter()
-    rollout.rollout(m, datas, initial, control)
-    return time.perf_counter() - start
+    best = np.inf
+    for _ in range(repeat):
+        start = time.perf_counter()
+        rollout.rollout(m, datas, initial, control)
+        best = min(best, time.perf_counter() - start)
+    return best
 
 
 RECORD_RATE = 100.0
@@ -96,9 +99,11 @@ def bench_memory_estimate(variants: int, steps: int, dt: float) -> Estimate:
 
 def bench(
     *, mode: str = "joint", variants: int = 512, steps: int = 2000, dt: float = 1.0e-3, device=None,
-    against: str | None = None, threads: int | None = None,
+    against: str | None = None, threads: int | None = None, repeat: int = 3,
 ) -> dict:
-    """Measure the fused step. Returns a JSON-ready dict (see ``warp-percussion bench --help``)."""
+    """Measure the fused step: the best of ``repeat`` runs (each from the same start), and with
+    ``against="mujoco"`` the best of as many ``mujoco.rollout`` runs. Returns a JSON-ready dict
+    (see ``warp-percussion bench --help``)."""
     t0 = time.perf_counter()
     character = load_character()
     duration = steps * dt
@@ -112,6 +117,9 @@ def bench(
         sim = Simulator(model, bank, options, q0)  # compiles or loads the kernel
         t_loaded = time.perf_counter()
         out = sim.run()
+        for _ in range(repeat - 1):  # on two shared cores one run in a few is slowed by the host
+            again = Simulator(model, bank, options, q0).run()
+            out = again if again.wall_time < out.wall_time else out
     result = {
         "mode": mode,
         "variants": variants,
@@ -119,6 +127,7 @@ def bench(
         "dt": dt,
         "device": str(device),
         "threads": threads or (os.cpu_count() if device.is_cpu else 1),
+        "repeat": repeat,
         "seconds": out.wall_time,
         "variant_steps_per_s": variants * steps / out.wall_time,
         "us_per_variant_step": 1e6 * out.wall_time / (variants * steps),
@@ -129,7 +138,7 @@ def bench(
         "diverged": int(out.diverged.sum()),
     }
     if against == "mujoco":
-        seconds = run_mujoco(character, ref, variants, steps, dt)
+        seconds = run_mujoco(character, ref, variants, steps, dt, repeat=repeat)
         result["mujoco_seconds"] = seconds
         result["mujoco_variant_steps_per_s"] = variants * steps / seconds
         result["ratio"] = result["variant_steps_per_s"] / result["mujoco_variant_steps_per_s"]
@@ -144,36 +153,42 @@ def resized(sweep: Sweep, variants: int) -> Sweep:
     return replace(sweep, variant_count=variants)
 
 
-def bench_sweep(name_or_path, *, variants: int | None = None, device=None) -> dict:
+def bench_sweep(name_or_path, *, variants: int | None = None, device=None, repeat: int = 3) -> dict:
     """Run a sweep end to end into a temporary dataset (after a two-variant warm-up that compiles or
-    loads the kernels) and the fused step alone for the same variants and steps.
+    loads the kernels) and the fused step alone for the same variants and steps, each the best of
+    ``repeat`` runs.
 
     Returns a JSON-ready dict: ``variants_per_s``, ``pipeline_seconds`` (end to end),
     ``kernel_seconds`` (:func:`bench` of the sweep's mode, variants, steps and time step),
     ``pipeline_efficiency`` (their ratio), ``stage_seconds`` (references, model, simulation,
-    results, writing) and ``peak_rss_mib``.
+    results, writing; of the best run) and ``peak_rss_mib``.
     """
     sweep = load_sweep(name_or_path)
     sweep = resized(sweep, variants) if variants is not None else sweep
-    stage_seconds: dict[str, float] = {}
-
-    def stages(name: str, seconds: float) -> None:
-        stage_seconds[name] = stage_seconds.get(name, 0.0) + seconds
-
+    pipeline, stage_seconds = np.inf, {}
     with tempfile.TemporaryDirectory() as folder:
         run_sweep(resized(sweep, min(2, sweep.variant_count)), Path(folder) / "warm-up", device=device)
-        start = time.perf_counter()
-        summary = run_sweep(sweep, Path(folder) / "dataset", device=device, stages=stages)
-        pipeline = time.perf_counter() - start
+        for k in range(repeat):
+            split: dict[str, float] = {}
+
+            def stages(name: str, seconds: float, split=split) -> None:
+                split[name] = split.get(name, 0.0) + seconds
+
+            start = time.perf_counter()
+            summary = run_sweep(sweep, Path(folder) / f"dataset-{k}", device=device, stages=stages)
+            seconds = time.perf_counter() - start
+            if seconds < pipeline:
+                pipeline, stage_seconds = seconds, split
     base = sweep.base
     steps = SimOptions(dt=base.sim.dt, duration=base.sim.duration).step_count
     kernel = bench(mode=base.control.mode, variants=sweep.variant_count, steps=steps, dt=base.sim.dt,
-                   device=device or base.sim.device)
+                   device=device or base.sim.device, repeat=repeat)
     return {
         "sweep": Path(sweep.source).stem,
         "variants": sweep.variant_count,
         "steps": steps,
         "shards": summary["shard_count"],
+        "repeat": repeat,
         "device": kernel["device"],
         "variants_per_s": sweep.variant_count / pipeline,
         "pipeline_seconds": pipeline,

@@ -468,16 +468,17 @@ def cmd_bench(args) -> int:
 
     device = check_device(args.device or "cpu", "--device")
     if args.sweep:
-        return _print_sweep_bench(bench_sweep(args.sweep, variants=args.variants, device=device), args.format)
+        return _print_sweep_bench(bench_sweep(args.sweep, variants=args.variants, device=device, repeat=args.repeat),
+                                  args.format)
     variants = args.variants or 512
     check_memory(bench_memory_estimate(variants, args.steps, args.dt), memory_limit(args.max_memory), "bench")
     result = bench(mode=args.mode, variants=variants, steps=args.steps, dt=args.dt, device=device,
-                   against=args.against, threads=args.threads)
+                   against=args.against, threads=args.threads, repeat=args.repeat)
     if args.format == "json":
         print(json.dumps(result, indent=2))
         return 0
     print(f"mode {result['mode']}: {result['variants']} variants x {result['steps']} steps at dt {result['dt']:g} s "
-          f"on {result['device']} ({result['threads']} thread(s))")
+          f"on {result['device']} ({result['threads']} thread(s), best of {result['repeat']})")
     print(f"  {result['variant_steps_per_s'] / 1e6:.3f} M variant-steps/s ({result['us_per_variant_step']:.3f} us "
           f"per variant-step), startup to first step {result['startup_to_first_step_s']:.2f} s")
     print(f"  state + parameters {result['state_and_parameters_bytes_per_variant']:.0f} B/variant, "
@@ -494,7 +495,7 @@ def _print_sweep_bench(result: dict, format: str) -> int:
         return 0
     split = ", ".join(f"{name} {seconds:.2f} s" for name, seconds in result["stage_seconds"].items())
     print(f"sweep {result['sweep']}: {result['variants']} variants in {result['shards']} shard(s), "
-          f"{result['steps']} steps each, on {result['device']}")
+          f"{result['steps']} steps each, on {result['device']} (best of {result['repeat']})")
     print(f"  end to end {result['pipeline_seconds']:.2f} s, {result['variants_per_s']:.0f} variants/s ({split})")
     print(f"  kernel alone, same variant-steps: {result['kernel_seconds']:.2f} s; pipeline efficiency "
           f"{result['pipeline_efficiency']:.3f} (kernel / end to end)")
@@ -755,6 +756,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=number(int, key="sim.threads"), default=None,
                    help="CPU threads (default: one per core)")
     p.add_argument("--against", choices=("mujoco",), default=None, help="also time mujoco.rollout in this run")
+    p.add_argument("--repeat", type=number(int, ge=1), default=3,
+                   help="runs of each side; the best counts (default 3: on shared cores one run in a few is slowed)")
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(func=cmd_bench)
     return parser
