@@ -186,3 +186,21 @@ def test_two_hand_patterns_assign_strikes_to_the_right_hands(snare):
     assert np.linalg.norm(forward_kinematics(character, ref.q).tip - ref.tip, axis=-1).max() < 1e-3
     flam = perform(character, snare, tempo=80, subdivision=1, strokes=2, pattern="flam")
     assert flam.strikes.count == 4 and np.isclose(np.diff(flam.strikes.time)[0], 0.032, atol=0.005)
+
+
+def test_every_grip_swings_its_strokes_sideways(snare):
+    """Strokes travel sideways between impacts, as captured ones do: mf staccato French strokes 80-150 mm per
+    stroke, American ones about sin 35° / sin 85° of that and German ones (swung by the wrist's deviation)
+    about a third; the joint angles stay smooth (< 0.1 rad per 4 ms frame) and reproduce the path."""
+    travel = {}
+    for grip in ("french", "american", "german"):
+        character = load_character("adult", grip=grip)
+        ref = perform(character, snare, tempo=100, subdivision=2, strokes=6, dynamics="mf", articulation="staccato")
+        frames = strike_frames(ref)
+        side = ref.tip[:, 0, 1]  # the snare is ahead of the player: the sway runs along world y
+        travel[grip] = np.mean([np.ptp(side[a:b + 1]) for a, b in zip(frames[:-1], frames[1:])])
+        assert np.abs(np.diff(ref.q, axis=0)).max() < 0.1, grip
+        assert np.linalg.norm(forward_kinematics(character, ref.q).tip - ref.tip, axis=-1).max() < 1e-3, grip
+    assert 0.08 < travel["french"] < 0.15
+    assert travel["american"] / travel["french"] == pytest.approx(np.sin(np.radians(35)) / np.sin(np.radians(85)), abs=0.06)
+    assert travel["german"] / travel["french"] == pytest.approx(1.0 / 3.0, abs=0.06)

@@ -8,9 +8,9 @@ rebound — and is designed as a stick-tip path in the drum's head frame:
 * in the plane of the head the tip glides smoothly (quintic) from one impact point to the next,
   and as it rises it moves on an arc about the grip (:func:`grip_arc`) and sideways: a stroke
   arrives slanted, travels on sideways through the impact and swings back over the gap
-  (:func:`stroke_sway`; the articulation's slant times the grip's sway: French (forearm-driven)
-  strokes loop 50-80 mm sideways; German and American ones, lifted by the wrist, stay in the
-  stick's plane), as captured strokes do;
+  (:func:`stroke_sway`; the articulation's slant times the grip's sway, :func:`grip_sway`: French
+  (forearm-driven) mf strokes loop 68-108 mm sideways, American ones about 0.58 of that, German
+  ones, lifted by the wrist and swung by its deviation, a third), as captured strokes do;
 * along the head normal its height ``h`` above the contact position is a chain of quintic Hermite
   segments: at an impact ``h = 0`` and the tip arrives at the striking speed ``v`` of the note's
   dynamics, leaves at ``rebound · v``, rises to where the articulation lets it stop, holds, lifts
@@ -52,6 +52,7 @@ __all__ = [
     "Design",
     "FLAM_SPACING",
     "GRACE_LEVEL",
+    "FRENCH_SWAY",
     "GRIPS",
     "Grip",
     "JOINT_ROLES",
@@ -67,10 +68,12 @@ __all__ = [
     "RIM_AZIMUTH",
     "Score",
     "TAIL",
+    "WRIST_DEVIATION_SHARE",
     "contact_points",
     "design",
     "evaluate_segments",
     "grip_arc",
+    "grip_sway",
     "grip_weights_and_posture",
     "height_segments",
     "joint_role",
@@ -176,8 +179,9 @@ class Grip:
             rotation is set to :data:`~warp_percussion.bodies.character.GRIP_FOREARM_ROTATION`.
         pitch: Stick angle below the horizontal at impact [rad].
         pivot: Butt rise per tip rise [-] (0: the stick turns about its butt).
-        sway: How much of the articulation's sideways slant the grip plays [-]: a forearm rotation
-            (French) swings the tip sideways, a wrist flexion (German) lifts it in the stick's plane.
+        sway: How much of the articulation's sideways slant the grip plays [-] (:func:`grip_sway`): a
+            forearm rotation (French) swings the tip sideways, a wrist flexion (German) lifts it in
+            the stick's plane and its deviation swings it a third as far.
     """
 
     weights: dict
@@ -187,22 +191,47 @@ class Grip:
     sway: float
 
 
+FRENCH_SWAY = 0.65
+"""The French grip's sway, set from captured takes (a timpanist's strokes travel 100-200 mm sideways
+per stroke): mf legato strokes travel about 68 mm per stroke, mf staccato about 108 mm, ff
+staccato about 233 mm (snare, adult; docs/physics.md §8)."""
+WRIST_DEVIATION_SHARE = 50.0 / 150.0
+"""Range of the wrist's radial + ulnar deviation over its flexion + extension (20° + 30° over
+80° + 70°, the AAOS average ranges of motion): how far a palms-down wrist swings the tip sideways
+per unit it can lift it."""
+
+
+def grip_sway(forearm_rotation: float) -> float:
+    """The sway [-] of a grip whose forearm rests ``forearm_rotation`` [rad] supinated from palms-down:
+    a wrist stroke's plane turns with the forearm, so a share ``sin(rotation)`` of the French grip's
+    sideways swing (thumbs up, 85°: forearm-driven strokes that loop sideways) is played, and at
+    least the wrist's deviation share (:data:`WRIST_DEVIATION_SHARE`) of it, as palms-down
+    (German) strokes swing sideways by radial and ulnar deviation."""
+    share = max(math.sin(forearm_rotation) / math.sin(GRIP_FOREARM_ROTATION["french"]), WRIST_DEVIATION_SHARE)
+    return FRENCH_SWAY * share
+
+
 GRIPS = {
     "german": Grip(weights={"shoulder_flexion": 6.0, "shoulder_abduction": 8.0, "shoulder_rotation": 8.0,
                             "elbow_flexion": 1.5, "forearm_rotation": 12.0, "wrist_flexion": 0.4,
-                            "wrist_deviation": 4.0},
-                   posture={}, pitch=math.radians(12.0), pivot=0.15, sway=0.0),
+                            "wrist_deviation": 1.0},
+                   posture={}, pitch=math.radians(12.0), pivot=0.15, sway=grip_sway(GRIP_FOREARM_ROTATION["german"])),
     "american": Grip(weights={"shoulder_flexion": 4.0, "shoulder_abduction": 6.0, "shoulder_rotation": 6.0,
                               "elbow_flexion": 1.5, "forearm_rotation": 1.0, "wrist_flexion": 0.8,
-                              "wrist_deviation": 2.0},
-                     posture={}, pitch=math.radians(12.0), pivot=0.15, sway=0.0),
+                              "wrist_deviation": 1.0},
+                     posture={}, pitch=math.radians(12.0), pivot=0.15,
+                     sway=grip_sway(GRIP_FOREARM_ROTATION["american"])),
     "french": Grip(weights={"shoulder_flexion": 3.0, "shoulder_abduction": 5.0, "shoulder_rotation": 5.0,
                             "elbow_flexion": 2.0, "forearm_rotation": 0.25, "wrist_flexion": 3.0,
                             "wrist_deviation": 3.0},
-                   posture={"wrist_flexion": 0.4}, pitch=math.radians(20.0), pivot=0.05, sway=0.65),
+                   posture={"wrist_flexion": 0.4}, pitch=math.radians(20.0), pivot=0.05,
+                   sway=grip_sway(GRIP_FOREARM_ROTATION["french"])),
 }
-"""Grips (docs/physics.md §2): German (palms down; wrist flexion and elbow, shoulder nearly locked),
-American (forearm ≈ 35°; wrist and forearm), French (thumbs up, ≈ 85°; forearm rotation)."""
+"""Grips (docs/physics.md §2): German (palms down; wrist flexion and elbow, shoulder nearly locked, the
+sway from the wrist's deviation), American (forearm ≈ 35°; wrist and forearm), French (thumbs up,
+≈ 85°; forearm rotation). The wrist's deviation weighs 1 in the German and American grips: at 4 and 2
+the IK left their sway to the elbow and shoulder, whose angles then swung 0.14-0.24 rad per 4 ms
+frame before each impact."""
 
 PISTON_WEIGHTS = {"shoulder_flexion": 0.1, "shoulder_abduction": 0.5, "shoulder_rotation": 0.5,
                   "elbow_flexion": 0.2, "forearm_rotation": 8.0, "wrist_flexion": 8.0, "wrist_deviation": 8.0}
