@@ -35,6 +35,8 @@ class Topology(NamedTuple):
         stick_bodies: The body that carries each hand's stick, length hand_count.
         massive: Whether each body has mass (False: a massless link between co-located joints,
             such as the shoulder's first two; the dynamics skip its inertia).
+        aligned: Whether each joint's frame is its parent body's (an identity ``joint_frame``;
+            the kinematics skip the product with it).
     """
 
     parents: tuple[int, ...]
@@ -42,6 +44,7 @@ class Topology(NamedTuple):
     actuated: tuple[bool, ...]
     stick_bodies: tuple[int, ...]
     massive: tuple[bool, ...]
+    aligned: tuple[bool, ...]
 
     @property
     def dof_count(self) -> int:
@@ -94,6 +97,7 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
     n = topology.dof_count
     parents = topology.parents
     massive = topology.massive
+    aligned = topology.aligned
     axis_index = tuple(a for a, _ in topology.axes)
     axis_sign = tuple(float(s) for _, s in topology.axes)
     ancestors = tuple(topology.ancestors(i) for i in range(n))
@@ -131,12 +135,17 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         for i in range(wp.static(n)):
             if wp.static(parents[i] >= 0):
                 r_parent = body_rotation(rot_rows, wp.static(parents[i]))
-                p_parent = pos[wp.static(parents[i])]
+                pos[i] = pos[wp.static(parents[i])] + r_parent * joint_offset[v, i]
+                if wp.static(aligned[i]):
+                    r_joint = r_parent
+                else:
+                    r_joint = r_parent * joint_frame[v, i]
             else:
-                r_parent = wp.identity(3, dtype=float)
-                p_parent = root_position
-            r_joint = r_parent * joint_frame[v, i]
-            pos[i] = p_parent + r_parent * joint_offset[v, i]
+                pos[i] = root_position + joint_offset[v, i]
+                if wp.static(aligned[i]):
+                    r_joint = wp.identity(3, dtype=float)
+                else:
+                    r_joint = joint_frame[v, i]
             axis[i] = wp.static(axis_sign[i]) * wp.vec3(
                 r_joint[0, wp.static(axis_index[i])],
                 r_joint[1, wp.static(axis_index[i])],
