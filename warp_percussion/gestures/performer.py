@@ -584,12 +584,17 @@ def stroke_sway(lift: np.ndarray, time: np.ndarray, t: np.ndarray, slant: float)
     times a side that swings from -1 just after each strike to +1 at the next. A stroke arrives
     at ``slant`` times its normal speed sideways and, the head pushing only along its normal, goes
     on sideways as it rebounds, to the other side; over the gap it swings back (an arc of
-    ``2 · slant`` times the stroke height per stroke)."""
+    ``2 · slant`` times the stroke height per stroke). Before the first strike and after the last
+    the side glides from and back to 0 over one mean gap: the hand rests on its line (two hands'
+    sticks held at rest stay apart)."""
     i = np.searchsorted(time, t, side="right") - 1
     inside = (i >= 0) & (i < len(time) - 1)
     j = np.clip(i, 0, max(len(time) - 2, 0))
     gap = time[j + 1] - time[j] if len(time) > 1 else np.ones_like(t)
-    side = np.where(inside, 2.0 * smootherstep((t - time[j]) / gap) - 1.0, np.where(i < 0, 1.0, -1.0))
+    mean_gap = float(np.mean(np.diff(time))) if len(time) > 1 else TAIL
+    before = 1.0 - smootherstep((time[0] - t) / mean_gap)
+    after = smootherstep((t - time[-1]) / mean_gap) - 1.0
+    side = np.where(inside, 2.0 * smootherstep((t - time[j]) / gap) - 1.0, np.where(i < 0, before, after))
     return slant * lift * side
 
 
