@@ -592,9 +592,9 @@ def stroke_sway(lift: np.ndarray, time: np.ndarray, t: np.ndarray, slant: float)
     j = np.clip(i, 0, max(len(time) - 2, 0))
     gap = time[j + 1] - time[j] if len(time) > 1 else np.ones_like(t)
     mean_gap = float(np.mean(np.diff(time))) if len(time) > 1 else TAIL
-    before = 1.0 - smootherstep((time[0] - t) / mean_gap)
-    after = smootherstep((t - time[-1]) / mean_gap) - 1.0
-    side = np.where(inside, 2.0 * smootherstep((t - time[j]) / gap) - 1.0, np.where(i < 0, before, after))
+    s = smootherstep(np.where(inside, (t - time[j]) / gap,
+                              np.where(i < 0, time[0] - t, t - time[-1]) / mean_gap))
+    side = np.where(inside, 2.0 * s - 1.0, np.where(i < 0, 1.0 - s, s - 1.0))
     return slant * lift * side
 
 
