@@ -19,16 +19,16 @@ from warp_percussion.pipeline.scenario import bundled_scenarios, load_scenario
 from warp_percussion.sim.kinematics import forward_kinematics
 
 # case, mode: tip RMS [mm], strike timing RMS [ms], strike position RMS [mm], matched, intended, missed,
-# extra, diverged. Measured after issue 13 (the performer's strokes arc about the grip and arrive
-# slanted, which both modes track less closely than the old vertical strokes), dt 1 ms, 10 contact
-# sub-steps, CPU.
+# extra, diverged. Measured with package 0.3.0 (massless links between co-located joints, the sway
+# resting on the hand's line before the first and after the last stroke), dt 1 ms, 10 contact
+# sub-steps, CPU: `warp-percussion report french-legato`.
 PINNED = {
-    ("as given", "joint"): (18.54, 10.07, 3.65, 32, 32, 0, 0, 0),
-    ("as given", "hybrid"): (8.57, 2.60, 2.97, 32, 32, 0, 0, 0),
-    ("character 0.85 x performer", "joint"): (148.91, np.nan, np.nan, 0, 8, 8, 1, 0),
-    ("character 1.15 x performer", "joint"): (172.48, np.nan, np.nan, 0, 8, 8, 0, 0),
-    ("character 0.85 x performer", "hybrid"): (8.90, 2.60, 1.10, 8, 8, 0, 0, 0),
-    ("character 1.15 x performer", "hybrid"): (18.86, 2.65, 5.03, 8, 8, 0, 0, 0),
+    ("as given", "joint"): (18.55, 10.07, 3.65, 32, 32, 0, 0, 0),
+    ("as given", "hybrid"): (8.58, 2.60, 3.04, 32, 32, 0, 0, 0),
+    ("character 0.85 x performer", "joint"): (149.07, np.nan, np.nan, 0, 8, 8, 1, 0),
+    ("character 1.15 x performer", "joint"): (172.49, np.nan, np.nan, 0, 8, 8, 0, 0),
+    ("character 0.85 x performer", "hybrid"): (8.90, 2.60, 1.13, 8, 8, 0, 0, 0),
+    ("character 1.15 x performer", "hybrid"): (18.91, 2.65, 5.13, 8, 8, 0, 0, 0),
 }
 TIP_RTOL = 0.02
 """Relative tolerance of the tip RMS errors."""

@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from ..core.errors import UserError
 from ..core.files import LOCK_NAME, atomic_write, exclusive_lock, json_default, read_text
 from ..core.memory import Estimate, check_memory
@@ -117,7 +118,8 @@ def build_manifest(sweep: Sweep, batch_size: int) -> dict:
                "forces": outputs.force_windows, "audio": outputs.strike_audio}
     kinds = [kind for kind, on in written.items() if on]
     parameters = {a.path: _dtype_name(a) for a in sweep.axes} | {"seed": "int64"}
-    versions = {name: _version(name) for name in ("warp-percussion", "warp-lang", "numpy", "pandas", "pyarrow")}
+    versions = {"warp-percussion": __version__,  # this tree's, installed or not
+                **{name: _version(name) for name in ("warp-lang", "numpy", "pandas", "pyarrow")}}
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
