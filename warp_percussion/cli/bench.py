@@ -116,10 +116,14 @@ def bench(
         q0 = np.tile(ref.q[0], (variants, 1))
         sim = Simulator(model, bank, options, q0)  # compiles or loads the kernel
         t_loaded = time.perf_counter()
-        out = sim.run()
-        for _ in range(repeat - 1):  # on two shared cores one run in a few is slowed by the host
-            again = Simulator(model, bank, options, q0).run()
-            out = again if again.wall_time < out.wall_time else out
+        seconds, diverged = np.inf, 0
+        for k in range(repeat):  # on two shared cores one run in a few is slowed by the host
+            if k:
+                sim.state = model.state(q0)  # the same start again, in the same buffers (memory stays flat)
+            out = sim.run()
+            if out.wall_time < seconds:
+                seconds, diverged = out.wall_time, int(out.diverged.sum())
+            del out
     result = {
         "mode": mode,
         "variants": variants,
@@ -128,19 +132,19 @@ def bench(
         "device": str(device),
         "threads": threads or (os.cpu_count() if device.is_cpu else 1),
         "repeat": repeat,
-        "seconds": out.wall_time,
-        "variant_steps_per_s": variants * steps / out.wall_time,
-        "us_per_variant_step": 1e6 * out.wall_time / (variants * steps),
+        "seconds": seconds,
+        "variant_steps_per_s": variants * steps / seconds,
+        "us_per_variant_step": 1e6 * seconds / (variants * steps),
         "startup_to_first_step_s": t_loaded - t0,
         "state_and_parameters_bytes_per_variant": _model_bytes_per_variant(model, sim.state),
         "recording_bytes": sum(getattr(sim.recording, f).capacity for f in sim.recording.__dataclass_fields__),
         "peak_rss_mib": _peak_rss_mib(),
-        "diverged": int(out.diverged.sum()),
+        "diverged": diverged,
     }
     if against == "mujoco":
-        seconds = run_mujoco(character, ref, variants, steps, dt, repeat=repeat)
-        result["mujoco_seconds"] = seconds
-        result["mujoco_variant_steps_per_s"] = variants * steps / seconds
+        mujoco_seconds = run_mujoco(character, ref, variants, steps, dt, repeat=repeat)
+        result["mujoco_seconds"] = mujoco_seconds
+        result["mujoco_variant_steps_per_s"] = variants * steps / mujoco_seconds
         result["ratio"] = result["variant_steps_per_s"] / result["mujoco_variant_steps_per_s"]
     return result
 
