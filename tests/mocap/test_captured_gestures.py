@@ -167,3 +167,19 @@ def test_captured_strokes_are_struck_and_followed(tmp_path, style, rate, seed):
     assert ratio["hybrid"].size == take.impact_time.size
     assert ratio["hybrid"].between(0.8, 1.2).all()
     assert np.abs(ratio["joint"] - 1.0).max() > np.abs(ratio["hybrid"] - 1.0).max()
+
+
+def test_on_a_take_where_joint_mode_loses_a_stroke_hybrid_mode_strikes_them_all(tmp_path):
+    """The paper's claim on capture-like data: of the twelve staccato and legato takes that
+    benchmarks/capture_figures.py plays (seeds 1-4, 11-14, 21-24), joint mode loses a stroke on one, a
+    sideways staccato take at 100 Hz (seed 12), whose every stroke hybrid mode strikes within 20 ms with the
+    same springs, tracking the captured path away from the contacts over twice as closely."""
+    character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
+    target = (-0.12, 0.08)
+    take = generate_take(STACCATO, head=drum.head_point(*target) + character.sticks[0].tip_radius * drum.normal,
+                         strokes=8, rate=100.0, seed=12)
+    reference, captured = imported(tmp_path, take, character, drum, target)
+    hybrid, joint = played(tmp_path, "hybrid"), played(tmp_path, "joint")
+    assert struck_in_time(hybrid).size == take.impact_time.size
+    assert struck_in_time(joint).size < take.impact_time.size
+    assert 2.0 * free_rms(hybrid, reference, captured) < free_rms(joint, reference, captured)
