@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 import warp_percussion as wpc
+from warp_percussion.sim.io import build_model
+from warp_percussion.sim.kinematics import model_forward_kinematics
 
 FK_TOL = 2e-5  # [m] float32 kernels vs float64 NumPy
 JACOBIAN_TOL = 2e-3  # relative, float32 finite differences
@@ -51,3 +53,15 @@ def test_tip_jacobian_matches_central_differences(device):
         h = 1e-6
         fd = np.stack([(numpy_tip(c, q + h * e) - numpy_tip(c, q - h * e)) / (2 * h) for e in np.eye(c.dof_count)], 1)
         assert np.linalg.norm(jac - fd) / np.linalg.norm(fd) < JACOBIAN_TOL
+
+
+def test_one_launch_on_a_batch_model_gives_each_variant_its_own_bodys_tips():
+    """``model_forward_kinematics`` on a Model of three bodies (statures 1.55, 1.74, 1.92 m) puts each variant's
+    tip where the independent NumPy chain of its own character does."""
+    characters = [wpc.load_character(stature=s) for s in (1.55, 1.74, 1.92)]
+    rng = np.random.default_rng(3)
+    q = np.stack([c.q_rest + rng.uniform(-0.5, 0.5, c.dof_count) for c in characters])
+    tips = model_forward_kinematics(build_model(characters), q).tip[:, 0]
+    expected = np.stack([numpy_tip(c, qi) for c, qi in zip(characters, q)])
+    assert np.abs(tips - expected).max() < FK_TOL
+    assert np.linalg.norm(expected[2] - expected[0]) > 0.02  # the bodies really differ
