@@ -5,6 +5,7 @@ stroke by capture_fixtures.py."""
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -138,23 +139,47 @@ def struck_in_time(result) -> np.ndarray:
     return np.unique(s.intended[(s.intended >= 0) & (s.time_error.abs() < STRIKE_TIME_TOLERANCE)])
 
 
-@pytest.mark.parametrize("style, rate, seed", [(STACCATO, 250.0, 1), (LEGATO, 120.0, 4)], ids=["staccato-250", "legato-120"])
-def test_captured_strokes_are_struck_and_followed(tmp_path, style, rate, seed):
-    """On the timpano with the felt mallet, defaults only (the capture player, the whole take): every captured
-    stroke is found on import and struck in hybrid mode within 20 ms, each at a normal impact speed within 20 %
-    of its captured approach speed along the normal (the strike table's intended_velocity: 0.15-0.7 m/s for
-    the sideways staccato strokes); the hybrid tip follows its reference within 10 mm RMS over the whole take
-    and the captured path within 10 mm RMS away from the contacts, closer than joint mode with the same springs,
-    whose strikes stray further from the captured speeds."""
+FIXTURES = {"staccato-250": (STACCATO, 250.0, 1), "staccato-100": (STACCATO, 100.0, 2),
+            "legato-250": (LEGATO, 250.0, 3), "legato-120": (LEGATO, 120.0, 4)}
+"""The four capture-like takes played on the timpano (style, capture rate [Hz], seed)."""
+
+
+@dataclass
+class Played:
+    """A fixture take imported and played in both modes with the defaults."""
+
+    take: object
+    reference: object
+    captured: np.ndarray
+    hybrid: object
+    joint: object
+
+
+def play_take(folder, style, rate, seed) -> Played:
+    """Generate, import and play one take on the timpano with the felt mallet, defaults only."""
     character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
     target = (-0.12, 0.08)  # a spot the adult reaches comfortably
     take = generate_take(style, head=drum.head_point(*target) + character.sticks[0].tip_radius * drum.normal,
                          strokes=8, rate=rate, seed=seed)
-    reference, captured = imported(tmp_path, take, character, drum, target)
+    reference, captured = imported(folder, take, character, drum, target)
+    return Played(take, reference, captured, played(folder, "hybrid"), played(folder, "joint"))
+
+
+@pytest.fixture(scope="module", params=list(FIXTURES))
+def fixture_take(request, tmp_path_factory) -> Played:
+    """Each fixture take, played once for the tests below."""
+    return play_take(tmp_path_factory.mktemp(request.param), *FIXTURES[request.param])
+
+
+def test_captured_strokes_are_struck_and_followed(fixture_take):
+    """On the timpano with the felt mallet, defaults only (the capture player, the whole take): every captured
+    stroke is found on import and struck in hybrid mode within 20 ms; the hybrid tip follows its reference within
+    10 mm RMS over the whole take and the captured path within 10 mm RMS away from the contacts, closer than joint
+    mode with the same springs."""
+    take, reference, captured, hybrid, joint = (fixture_take.take, fixture_take.reference, fixture_take.captured,
+                                                fixture_take.hybrid, fixture_take.joint)
     assert reference.strikes.count == take.impact_time.size
     assert np.abs(reference.strikes.time - take.impact_time).max() <= IMPACT_TIME_TOLERANCE
-
-    hybrid, joint = played(tmp_path, "hybrid"), played(tmp_path, "joint")
     assert hybrid.scenario["sim.duration"] == pytest.approx(reference.duration)
     assert hybrid.scenario["control.player"] == "capture" and hybrid.scenario["control.ik_gain"] == 8.0
     assert hybrid.summary()["springs"] == joint.summary()["springs"]
@@ -163,10 +188,20 @@ def test_captured_strokes_are_struck_and_followed(tmp_path, style, rate, seed):
     assert hybrid.metrics["tip_rms_error"][0] <= 0.010
     rms = {name: free_rms(result, reference, captured) for name, result in (("hybrid", hybrid), ("joint", joint))}
     assert rms["hybrid"] <= 0.010 and rms["hybrid"] < rms["joint"]
+
+
+def test_impact_speeds_follow_the_captured_approach(request, fixture_take):
+    """Each struck stroke meets the head at a normal speed within 20 % of its captured approach speed along the
+    normal (the strike table's intended_velocity: 0.15-0.7 m/s for the sideways staccato strokes), closer than
+    joint mode's. Not yet on the 100 Hz staccato take: its slow sideways strokes arrive up to 1.21x too fast
+    (the tip rings after the captured vertical deceleration; issue 13 stays open on it)."""
+    if request.node.callspec.id == "staccato-100":
+        request.applymarker(pytest.mark.xfail(strict=True, reason="slow sideways strokes at 100 Hz: up to 1.21x"))
+    hybrid, joint = fixture_take.hybrid, fixture_take.joint
     ratio = {name: result.strikes.velocity_ratio.dropna() for name, result in (("hybrid", hybrid), ("joint", joint))}
-    assert ratio["hybrid"].size == take.impact_time.size
-    assert ratio["hybrid"].between(0.8, 1.2).all()
+    assert ratio["hybrid"].size == fixture_take.take.impact_time.size
     assert np.abs(ratio["joint"] - 1.0).max() > np.abs(ratio["hybrid"] - 1.0).max()
+    assert ratio["hybrid"].between(0.8, 1.2).all()
 
 
 def test_on_a_take_where_joint_mode_loses_a_stroke_hybrid_mode_strikes_them_all(tmp_path):
@@ -174,12 +209,7 @@ def test_on_a_take_where_joint_mode_loses_a_stroke_hybrid_mode_strikes_them_all(
     benchmarks/capture_figures.py plays (seeds 1-4, 11-14, 21-24), joint mode loses a stroke on one, a
     sideways staccato take at 100 Hz (seed 12), whose every stroke hybrid mode strikes within 20 ms with the
     same springs, tracking the captured path away from the contacts over twice as closely."""
-    character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
-    target = (-0.12, 0.08)
-    take = generate_take(STACCATO, head=drum.head_point(*target) + character.sticks[0].tip_radius * drum.normal,
-                         strokes=8, rate=100.0, seed=12)
-    reference, captured = imported(tmp_path, take, character, drum, target)
-    hybrid, joint = played(tmp_path, "hybrid"), played(tmp_path, "joint")
-    assert struck_in_time(hybrid).size == take.impact_time.size
-    assert struck_in_time(joint).size < take.impact_time.size
-    assert 2.0 * free_rms(hybrid, reference, captured) < free_rms(joint, reference, captured)
+    run = play_take(tmp_path, STACCATO, 100.0, 12)
+    assert struck_in_time(run.hybrid).size == run.take.impact_time.size
+    assert struck_in_time(run.joint).size < run.take.impact_time.size
+    assert 2.0 * free_rms(run.hybrid, run.reference, run.captured) < free_rms(run.joint, run.reference, run.captured)
