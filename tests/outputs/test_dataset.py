@@ -281,3 +281,19 @@ def test_own_gestures_in_one_shard_report_each_stage_and_equal_a_sharded_run(tmp
     three, three_arrays = load_dataset(tmp_path / "three", arrays=True)
     assert len(one) >= 12 and one.equals(three)
     assert np.array_equal(one_arrays["forces"], three_arrays["forces"])
+
+
+def test_a_variant_out_of_reach_is_flagged_and_the_sweep_carries_on(tmp_path, caplog):
+    """A sweep whose second performer (1.0 m tall, the drum placed for an adult) cannot reach the drum: the sweep
+    finishes, the variant is named in a warning and flagged in ``reach_error`` (over 10 cm off), and the adult
+    variant beside it is untouched (within 1 mm of its path, every stroke struck); the same performer in a single
+    run is refused with exit status 2, naming the reach."""
+    (tmp_path / "reach.toml").write_text(
+        '[sweep]\nscenario = "french-legato"\nmethod = "grid"\n[set]\n"sim.duration" = 1.0\n'
+        '"performer.strokes" = 2\n[axes]\n"performer.stature" = [1.74, 1.0]\n')
+    run_sweep(load_sweep(tmp_path / "reach.toml"), tmp_path / "out")
+    variants = load_variants(tmp_path / "out").set_index("variant")
+    assert variants.loc[0, "reach_error"] < 1e-3 and variants.loc[1, "reach_error"] > 0.1
+    assert variants.loc[0, "missed_strikes"] == 0 and variants.loc[0, "strike_count"] == 2
+    assert "variant(s) 1: the gesture is out of the body's reach" in caplog.text
+    assert main(["--quiet", "run", "french-legato", "-o", "performer.stature=1.0", "-o", "variants=1"]) == 2

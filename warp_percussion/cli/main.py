@@ -416,7 +416,7 @@ def cmd_import_mocap(args) -> int:
     )
     print(f"{args.file}: {reference.frame_count} frames at {reference.rate:g} Hz ({reference.duration:.3f} s), "
           f"{reference.hand_count} hand(s), retargeted to {character.name!r}; joint angles miss the tip path by "
-          f"at most {1e3 * reference.meta['ik_max_error']:.2f} mm")
+          f"at most {1e3 * reference.meta['ik_tip_error_max']:.2f} mm")
     print(report.describe())
     print(f"wrote {save_reference(reference, args.out)}")
     return 0

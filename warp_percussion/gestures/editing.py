@@ -36,7 +36,7 @@ from ..bodies.character import Character
 from ..bodies.drum import Drum
 from ..bodies.reference import IntendedStrikes, Reference, sample_frames
 from ..core.errors import UserError
-from .ik import PathTask, solve_tasks
+from .ik import REACH_TOLERANCE, PathTask, solve_tasks
 from .performer import (
     ARTICULATIONS,
     GRIPS,
@@ -121,16 +121,21 @@ def edit_reference(reference: Reference, drum: Drum, character: Character, edit:
     return solve_edits([design_edit(reference, drum, character, edit)])[0]
 
 
-def solve_edits(gestures: list[EditedGesture], *, labels: list[str] | None = None) -> list[Reference]:
-    """The references of edited gestures, their joint angles solved in one batched IK per joint tree.
+def solve_edits(gestures: list[EditedGesture], *, labels: list[str] | None = None,
+                strict: bool = True) -> list[Reference]:
+    """The references of edited gestures, their joint angles solved in one batched IK per joint tree;
+    each records its largest tip miss as ``meta["ik_tip_error_max"]`` [m].
 
     Raises:
-        UserError: A path out of its character's reach, the message starting with the gesture's
-            label (default ``edit``).
+        UserError: ``strict`` and a path out of its character's reach (see
+            :func:`~warp_percussion.gestures.performer.perform_designs`), the message starting with
+            the gesture's label (default ``edit``).
     """
     labels = labels or ["edit"] * len(gestures)
-    solved = solve_tasks([replace(g.task, label=label) for g, label in zip(gestures, labels)])
-    return [Reference(rate=g.rate, q=s.q, tip=g.task.tip, butt=s.butt, strikes=g.strikes, name=g.name, meta=g.meta)
+    solved = solve_tasks([replace(g.task, label=label) for g, label in zip(gestures, labels)],
+                         max_tip_error=REACH_TOLERANCE if strict else None)
+    return [Reference(rate=g.rate, q=s.q, tip=g.task.tip, butt=s.butt, strikes=g.strikes, name=g.name,
+                      meta={**g.meta, "ik_tip_error_max": float(s.tip_error.max())})
             for g, s in zip(gestures, solved)]
 
 

@@ -43,7 +43,7 @@ from ..bodies.drum import Drum
 from ..bodies.reference import IntendedStrikes, Reference
 from ..core.enums import Location
 from ..core.errors import UserError
-from .ik import PathTask, solve_tasks
+from .ik import REACH_TOLERANCE, PathTask, solve_tasks
 
 __all__ = [
     "ARTICULATIONS",
@@ -723,17 +723,23 @@ def design(character: Character, drum: Drum, params: PerformerParams) -> Design:
                   weights=weights, posture=posture, strikes=strikes, drum_name=drum.name)
 
 
-def perform_designs(designs: list[Design], *, labels: list[str] | None = None, device=None) -> list[Reference]:
+def perform_designs(designs: list[Design], *, labels: list[str] | None = None, strict: bool = True,
+                    device=None) -> list[Reference]:
     """The references of many designed performances, their joint angles all solved in one batched IK
     (:func:`~warp_percussion.gestures.ik.solve_tasks`: one launch per joint tree).
 
+    ``strict``: a tip path out of its performer's reach (by more than
+    :data:`~warp_percussion.gestures.ik.REACH_TOLERANCE`) is an error; otherwise its reference keeps
+    the closest angles the IK found and records the miss as ``meta["ik_tip_error_max"]`` [m].
+
     Raises:
-        UserError: A tip path out of its performer's reach, the message starting with the design's
-            label (default ``performer``).
+        UserError: ``strict`` and a tip path out of its performer's reach, the message starting
+            with the design's label (default ``performer``).
     """
     labels = labels or ["performer"] * len(designs)
     poses = solve_tasks([PathTask(d.character, d.tip, d.butt, d.normal[None], d.posture, d.weights, label=label)
-                         for d, label in zip(designs, labels)], device=device)
+                         for d, label in zip(designs, labels)], max_tip_error=REACH_TOLERANCE if strict else None,
+                        device=device)
     references = []
     for d, solution in zip(designs, poses):
         params = d.params

@@ -233,7 +233,7 @@ def import_mocap_report(
         rate=capture.rate, q=ik.q, tip=world_tips, butt=ik.butt, strikes=strikes,
         name=name or Path(source).stem,
         meta={"source": source, "character": character.name, "drum": drum.name,
-              "ik_max_error": worst, "alignment": report.to_dict()},
+              "ik_tip_error_max": worst, "alignment": report.to_dict()},
     )
     return reference, report
 

@@ -449,7 +449,7 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str, *, progr
     for members in batch_groups(scenarios):
         batch = [scenarios[i] for i in members]
         on_steps, on_stage = _batch_reports(batch, progress, stages)
-        result = run_scenarios(batch, device=device, progress=on_steps, stages=on_stage)
+        result = run_scenarios(batch, device=device, progress=on_steps, stages=on_stage, strict_reach=False)
         global_index = np.asarray(members, np.int64) + lo
         table = result.strikes.copy()
         local_variant = table["variant"].to_numpy()

@@ -83,10 +83,13 @@ def scenario_reference(scenario: Scenario, character: Character, drum: Drum | No
     return scenario_references([scenario], [character], [drum])[0]
 
 
-def scenario_references(scenarios: list[Scenario], characters: list[Character], drums: list[Drum]) -> list[Reference]:
+def scenario_references(scenarios: list[Scenario], characters: list[Character], drums: list[Drum], *,
+                        strict_reach: bool = True) -> list[Reference]:
     """The reference of each scenario (with its character and drum), checked against the character and
     the run's length; the synthetic performers' joint angles are solved together, one batched IK
-    per joint tree."""
+    per joint tree. Without ``strict_reach`` a performance or edit out of reach is not an error: its
+    reference records the miss (``meta["ik_tip_error_max"]``, see
+    :func:`~warp_percussion.gestures.performer.perform_designs`)."""
     references: list[Reference | None] = [None] * len(scenarios)
     designs: dict[tuple, list[tuple[int, Design]]] = {}
     for k, (scenario, character, drum) in enumerate(zip(scenarios, characters, drums)):
@@ -104,14 +107,15 @@ def scenario_references(scenarios: list[Scenario], characters: list[Character], 
             references[k] = smooth_stroke(character, rate=r.rate, duration=r.duration or scenario.sim.duration,
                                           period=r.period)
     for group in designs.values():
-        solved = perform_designs([d for _, d in group],
+        solved = perform_designs([d for _, d in group], strict=strict_reach,
                                  labels=[f"{scenarios[k].source}: [performer]: performer" for k, _ in group])
         for (k, _), reference in zip(group, solved):
             references[k] = reference
     edited = [(k, scenario_edited_gesture(s, references[k], c, d))
               for k, (s, c, d) in enumerate(zip(scenarios, characters, drums))]
     edited = [(k, gesture) for k, gesture in edited if gesture is not None]
-    solved = solve_edits([g for _, g in edited], labels=[f"{scenarios[k].source}: [edit]: edit" for k, _ in edited])
+    solved = solve_edits([g for _, g in edited], labels=[f"{scenarios[k].source}: [edit]: edit" for k, _ in edited],
+                         strict=strict_reach)
     for (k, _), reference in zip(edited, solved):
         references[k] = reference
     for scenario, character, reference in zip(scenarios, characters, references):
@@ -217,8 +221,10 @@ def _character(scenario: Scenario) -> Character:
     return character
 
 
-def build_variants(scenarios: list[Scenario], *, with_references: bool = True, with_drums: bool = True):
-    """Each scenario's character, drum and reference, each distinct one built once.
+def build_variants(scenarios: list[Scenario], *, with_references: bool = True, with_drums: bool = True,
+                   strict_reach: bool = True):
+    """Each scenario's character, drum and reference, each distinct one built once (``strict_reach``:
+    see :func:`scenario_references`).
 
     Returns ``(characters, drums, references, reference_index)``: one character and drum per
     scenario (drums empty without ``with_drums``), the distinct references (empty without
@@ -246,7 +252,7 @@ def build_variants(scenarios: list[Scenario], *, with_references: bool = True, w
                 firsts.append(v)
             reference_index[v] = index[key]
         references = scenario_references([scenarios[v] for v in firsts], [characters[v] for v in firsts],
-                                         [drums[v] for v in firsts])
+                                         [drums[v] for v in firsts], strict_reach=strict_reach)
     return characters, drums, references, reference_index
 
 

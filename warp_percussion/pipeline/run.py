@@ -20,7 +20,7 @@ from ..core.errors import UserError
 from ..core.files import atomic_write, json_default
 from ..core.memory import Estimate, audio_estimate, simulation_estimate
 from ..core.progress import progress_reporter
-from ..gestures.ik import solve_ik
+from ..gestures.ik import REACH_TOLERANCE, solve_ik
 from ..sim.collisions import find_stick_collisions
 from ..sim.io import build_model, build_reference_bank
 from ..sim.kinematics import forward_kinematics, model_forward_kinematics
@@ -61,7 +61,7 @@ drum's force on each tip at the frame instant; ``body_pos`` (variants, frames, d
 
 METRIC_UNITS = {
     "tip_rms_error": "m", "tip_max_error": "m", "joint_rms_error": "rad", "strike_time_rms": "s",
-    "strike_position_rms": "m",
+    "strike_position_rms": "m", "reach_error": "m",
 }
 """Units of the physical metrics of :class:`RunResult` (the others are counts or flags)."""
 
@@ -78,7 +78,9 @@ class RunResult:
             ``joint_rms_error`` [rad] (actuated DOF), ``diverged`` (bool), ``strike_count``,
             ``strike_overflow``, ``missed_strikes`` (intended strikes with no event),
             ``extra_strikes`` (events matching no intended strike), ``strike_time_rms`` [s] and
-            ``strike_position_rms`` [m] over the matched strikes (NaN when none).
+            ``strike_position_rms`` [m] over the matched strikes (NaN when none), ``stick_collisions``,
+            ``reach_error`` [m] (how far the reference's joint angles miss its tip path; over
+            :data:`~warp_percussion.gestures.ik.REACH_TOLERANCE`: out of reach, NaN: not solved here).
         scenario: The validated (base) scenario.
         characters: One character per variant.
         drums: One drum per variant.
@@ -179,7 +181,8 @@ def tracking_metrics(trajectories: dict[str, np.ndarray], actuated: np.ndarray, 
     }
 
 
-def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stages=None) -> RunResult:
+def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stages=None,
+                  strict_reach: bool = True) -> RunResult:
     """Run one variant per scenario, all in one batch.
 
     Each scenario brings its own character, drum, reference (at any capture rate) and control
@@ -195,6 +198,9 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
         stages: Optional callback ``stages(name, seconds)`` as each stage ends: ``"references"``
             (characters, drums, references), ``"model"``, ``"simulation"``, ``"results"`` (strike
             tables, metrics).
+        strict_reach: A synthetic performance or edit out of its body's reach is an error
+            (:class:`UserError`); otherwise (a sweep) it is simulated from the closest angles, flagged
+            in the ``reach_error`` metric and named in a warning, and the other variants carry on.
     """
     clock = _StageClock(stages)
     if not scenarios:
@@ -207,7 +213,7 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
                     f"{s.source}: {key!r} = {s[key]!r} differs from {base[key]!r} of {base.source}; "
                     "variants of one batch must share it (run them as separate batches)"
                 )
-    characters, drums, references, reference_index = build_variants(scenarios)
+    characters, drums, references, reference_index = build_variants(scenarios, strict_reach=strict_reach)
     clock.done("references")
     sim = base.sim
     intended = max((int(np.bincount(r.strikes.hand, minlength=1).max()) if r.strikes.count else 0)
@@ -232,6 +238,7 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
     table = match_strikes(table, references, reference_index, drums)
     metrics.update(_strike_metrics(table, references, reference_index, out))
     metrics["stick_collisions"] = _stick_collision_count(trajectories, characters)
+    metrics["reach_error"] = _reach_errors(references, reference_index)
     clock.done("results")
     return RunResult(
         trajectories=trajectories,
@@ -263,6 +270,19 @@ class _StageClock:
         if self.stages:
             self.stages(name, now - self.last)
         self.last = now
+
+
+def _reach_errors(references: list[Reference], reference_index: np.ndarray) -> np.ndarray:
+    """Each variant's reference's largest tip miss by its joint angles [m] (NaN: not solved here), with a
+    warning naming the variants whose gesture is out of reach."""
+    miss = np.array([references[k].meta.get("ik_tip_error_max", np.nan) for k in reference_index], dtype=np.float64)
+    far = np.flatnonzero(miss > REACH_TOLERANCE)
+    if far.size:
+        log.warning("variant(s) %s: the gesture is out of the body's reach (up to %.1f mm); simulated from the "
+                    "closest angles, flagged in reach_error", ", ".join(map(str, far[:10])) + (" ..." if far.size > 10
+                                                                                           else ""),
+                    1e3 * miss[far].max())
+    return miss
 
 
 def _stick_collision_count(trajectories: dict, characters: list[Character]) -> np.ndarray:
