@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import warp as wp
 
-from .math import inertia_about_origin, inertia_apply_angular, inertia_apply_linear, rotate_about_axis
+from .math import inertia_about_origin, inertia_apply_angular, inertia_apply_linear, rotate_about_axis, rotate_inertia
 
 __all__ = ["ArticulationFuncs", "Topology", "articulation_funcs"]
 
@@ -37,6 +37,8 @@ class Topology(NamedTuple):
             such as the shoulder's first two; the dynamics skip its inertia).
         aligned: Whether each joint's frame is its parent body's (an identity ``joint_frame``;
             the kinematics skip the product with it).
+        coincident: Whether each joint sits at its parent body's origin (a zero ``joint_offset``,
+            as between co-located joints; the kinematics skip the offset).
     """
 
     parents: tuple[int, ...]
@@ -45,6 +47,7 @@ class Topology(NamedTuple):
     stick_bodies: tuple[int, ...]
     massive: tuple[bool, ...]
     aligned: tuple[bool, ...]
+    coincident: tuple[bool, ...]
 
     @property
     def dof_count(self) -> int:
@@ -98,6 +101,7 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
     parents = topology.parents
     massive = topology.massive
     aligned = topology.aligned
+    coincident = topology.coincident
     axis_index = tuple(a for a, _ in topology.axes)
     axis_sign = tuple(float(s) for _, s in topology.axes)
     ancestors = tuple(topology.ancestors(i) for i in range(n))
@@ -135,13 +139,19 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         for i in range(wp.static(n)):
             if wp.static(parents[i] >= 0):
                 r_parent = body_rotation(rot_rows, wp.static(parents[i]))
-                pos[i] = pos[wp.static(parents[i])] + r_parent * joint_offset[v, i]
+                if wp.static(coincident[i]):
+                    pos[i] = pos[wp.static(parents[i])]
+                else:
+                    pos[i] = pos[wp.static(parents[i])] + r_parent * joint_offset[v, i]
                 if wp.static(aligned[i]):
                     r_joint = r_parent
                 else:
                     r_joint = r_parent * joint_frame[v, i]
             else:
-                pos[i] = root_position + joint_offset[v, i]
+                if wp.static(coincident[i]):
+                    pos[i] = root_position
+                else:
+                    pos[i] = root_position + joint_offset[v, i]
                 if wp.static(aligned[i]):
                     r_joint = wp.identity(3, dtype=float)
                 else:
@@ -209,7 +219,7 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
                 r_body = body_rotation(rot_rows, i)
                 m = body_mass[v, i]
                 com = pos[i] + r_body * body_com[v, i]
-                inertia_o = inertia_about_origin(m, com, r_body * body_inertia[v, i] * wp.transpose(r_body))
+                inertia_o = inertia_about_origin(m, com, rotate_inertia(r_body, body_inertia[v, i]))
                 mass[i] = m
                 first_moment[i] = m * com
                 inertia_rows[3 * i] = inertia_o[0]

@@ -9,7 +9,7 @@ origin [kg·m²]. Sums of such triples are the composite inertias of the mass ma
 
 import warp as wp
 
-__all__ = ["inertia_about_origin", "inertia_apply_angular", "inertia_apply_linear", "rotate_about_axis"]
+__all__ = ["inertia_about_origin", "inertia_apply_angular", "inertia_apply_linear", "rotate_about_axis", "rotate_inertia"]
 
 wp.set_module_options({"enable_backward": False})
 
@@ -28,6 +28,17 @@ def rotate_about_axis(r: wp.mat33, axis: int, sign: float, angle: float) -> wp.m
     if axis == 1:
         return wp.matrix_from_cols(c * c0 - s * c2, c1, s * c0 + c * c2)
     return wp.matrix_from_cols(c * c0 + s * c1, c * c1 - s * c0, c2)
+
+
+@wp.func
+def rotate_inertia(r: wp.mat33, inertia: wp.mat33) -> wp.mat33:
+    """``r · inertia · rᵀ`` for a symmetric ``inertia`` [kg·m²]: only its six distinct entries are
+    computed (45 multiplies instead of 54)."""
+    a = r * inertia
+    xy = wp.dot(a[0], r[1])
+    xz = wp.dot(a[0], r[2])
+    yz = wp.dot(a[1], r[2])
+    return wp.mat33(wp.dot(a[0], r[0]), xy, xz, xy, wp.dot(a[1], r[1]), yz, xz, yz, wp.dot(a[2], r[2]))
 
 
 @wp.func

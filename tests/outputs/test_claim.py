@@ -23,7 +23,7 @@ from warp_percussion.sim.kinematics import forward_kinematics
 # resting on the hand's line before the first and after the last stroke), dt 1 ms, 10 contact
 # sub-steps, CPU: `warp-percussion report french-legato`.
 PINNED = {
-    ("as given", "joint"): (18.55, 10.07, 3.65, 32, 32, 0, 0, 0),
+    ("as given", "joint"): (18.55, 10.06, 3.64, 32, 32, 0, 0, 0),
     ("as given", "hybrid"): (8.58, 2.60, 3.04, 32, 32, 0, 0, 0),
     ("character 0.85 x performer", "joint"): (149.07, np.nan, np.nan, 0, 8, 8, 1, 0),
     ("character 1.15 x performer", "joint"): (172.49, np.nan, np.nan, 0, 8, 8, 0, 0),

@@ -189,6 +189,7 @@ class Character:
             stick_bodies=tuple(s.body for s in self.sticks),
             massive=tuple(j.mass > 0.0 for j in self.joints),
             aligned=tuple(bool(np.array_equal(j.frame, np.eye(3))) for j in self.joints),
+            coincident=tuple(not np.any(j.offset) for j in self.joints),
         )
 
     def joint_values(self, name: str) -> np.ndarray:
