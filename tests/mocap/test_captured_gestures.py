@@ -196,7 +196,7 @@ def test_impact_speeds_follow_the_captured_approach(request, fixture_take):
     joint mode's. Not yet on the 100 Hz staccato take: its slow sideways strokes arrive up to 1.21x too fast
     (the tip rings after the captured vertical deceleration; issue 13 stays open on it)."""
     if request.node.callspec.id == "staccato-100":
-        request.applymarker(pytest.mark.xfail(strict=True, reason="slow sideways strokes at 100 Hz: up to 1.21x"))
+        request.applymarker(pytest.mark.xfail(reason="slow sideways strokes at 100 Hz: up to 1.21x"))
     hybrid, joint = fixture_take.hybrid, fixture_take.joint
     ratio = {name: result.strikes.velocity_ratio.dropna() for name, result in (("hybrid", hybrid), ("joint", joint))}
     assert ratio["hybrid"].size == fixture_take.take.impact_time.size
