@@ -4,10 +4,14 @@ import numpy as np
 import pytest
 
 import warp_percussion as wpc
+from warp_percussion.bodies.character import player_arm
+from warp_percussion.bodies.drum import load_drum
 from warp_percussion.bodies.reference import Reference
+from warp_percussion.gestures.performer import perform
 from warp_percussion.outputs.mjcf import character_to_mjcf
 from warp_percussion.pipeline.run import simulate
-from warp_percussion.sim.simulator import SimOptions
+from warp_percussion.sim.io import build_model, build_reference_bank
+from warp_percussion.sim.simulator import SimOptions, Simulator
 
 REACH_TOL = 1e-3  # [m] hybrid mode's final tip error on static targets
 
@@ -163,3 +167,20 @@ def test_batch_groups_split_only_what_cannot_share_a_kernel():
     scenarios = [base, base.with_overrides({"character.params": {"fulcrum": False}}),
                  base.with_overrides({"character.stature": 1.6}), base.with_overrides({"control.mode": "joint"})]
     assert batch_groups(scenarios) == [[0, 2], [1], [3]]
+
+
+def test_a_reset_simulator_runs_again_exactly_as_a_fresh_one():
+    """After ``reset(q0)`` a Simulator repeats its run bit for bit: the same recording and the same strike
+    events (strike buffers emptied), where a second run without it would go on from the end state."""
+    c, drum = player_arm(wpc.load_character(grip="french"), "trained"), load_drum("snare")  # french-legato's arm
+    ref = perform(c, drum, tempo=120, strokes=2, dynamics="f")
+    options = SimOptions(mode="hybrid", duration=1.0, record_rate=250.0)
+    model = build_model([c] * 2, [drum] * 2, ik_gain=4.0)
+    sim = Simulator(model, build_reference_bank([ref], np.zeros(2, np.int32)), options, np.tile(ref.q[0], (2, 1)))
+    first = sim.run()
+    assert first.event_count.min() == 2
+    first_q, first_events = first.recording["q"].copy(), first.events.copy()
+    sim.reset(np.tile(ref.q[0], (2, 1)))
+    again = sim.run()
+    assert np.array_equal(again.recording["q"], first_q)
+    assert np.array_equal(again.event_count, first.event_count) and np.array_equal(again.events, first_events)

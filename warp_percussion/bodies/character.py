@@ -13,6 +13,7 @@ local −z.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -179,9 +180,10 @@ class Character:
         """Rest posture [rad], shape (dof_count,)."""
         return np.array([j.rest for j in self.joints])
 
-    @property
+    @functools.cached_property
     def topology(self) -> Topology:
-        """The compile-time shape that the kernels are specialised for."""
+        """The compile-time shape that the kernels are specialised for (computed once: batching and
+        model building ask for it per variant)."""
         return Topology(
             parents=tuple(j.parent for j in self.joints),
             axes=tuple(j.axis for j in self.joints),

@@ -119,7 +119,7 @@ def bench(
         seconds, diverged = np.inf, 0
         for k in range(repeat):  # on two shared cores one run in a few is slowed by the host
             if k:
-                sim.state = model.state(q0)  # the same start again, in the same buffers (memory stays flat)
+                sim.reset(q0)  # the same start again, in the same recording (memory stays flat)
             out = sim.run()
             if out.wall_time < seconds:
                 seconds, diverged = out.wall_time, int(out.diverged.sum())

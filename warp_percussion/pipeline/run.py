@@ -278,10 +278,9 @@ def _reach_errors(references: list[Reference], reference_index: np.ndarray) -> n
     miss = np.array([references[k].meta.get("ik_tip_error_max", np.nan) for k in reference_index], dtype=np.float64)
     far = np.flatnonzero(miss > REACH_TOLERANCE)
     if far.size:
+        named = ", ".join(map(str, far[:10])) + (" ..." if far.size > 10 else "")
         log.warning("variant(s) %s: the gesture is out of the body's reach (up to %.1f mm); simulated from the "
-                    "closest angles, flagged in reach_error", ", ".join(map(str, far[:10])) + (" ..." if far.size > 10
-                                                                                           else ""),
-                    1e3 * miss[far].max())
+                    "closest angles, flagged in reach_error", named, 1e3 * miss[far].max())
     return miss
 
 
@@ -400,9 +399,10 @@ def start_postures(model: Model, characters: list[Character], references: list[R
     if drums is None:
         return q0
     tips = model_forward_kinematics(model, q0).tip
+    radii = {id(c): np.array([s.tip_radius for s in c.sticks]) for c in characters}  # per distinct body
     solved: dict[tuple[int, int, int], np.ndarray] = {}
     for v, (character, drum, tip) in enumerate(zip(characters, drums, tips)):
-        radius = np.array([s.tip_radius for s in character.sticks])
+        radius = radii[id(character)]
         gap, _ = drum.gap(tip, radius)
         if gap.min() >= 0.0:
             continue

@@ -153,13 +153,21 @@ class Simulator:
                                 wp.zeros((0, 0), dtype=wp.vec4, device=self.device))
         self.kernel = step_kernel(model.topology, options.mode, coupled=head is not None)
         wp.load_module(self.kernel.module, device=self.device)  # compile once, before the threads start
-        self.state = model.state(q0)
         self.recording = Recording.allocate(
             model.variant_count, options.frame_count, model.dof_count, model.hand_count, self.device
         )
-        self.strikes = StrikeBuffers.allocate(
-            model.variant_count, model.hand_count, options.strike_capacity, options.window_length, self.device
-        )
+        self.reset(q0)
+
+    def reset(self, q0: np.ndarray) -> None:
+        """Start over for the next :meth:`run`: the batch at rest at joint angles ``q0`` [rad], shape
+        (variant_count, dof_count), no strike events yet, the heads at rest. The recording's buffers
+        are kept (a run overwrites every frame)."""
+        m, o = self.model, self.options
+        self.state = m.state(q0)
+        self.strikes = StrikeBuffers.allocate(m.variant_count, m.hand_count, o.strike_capacity, o.window_length,
+                                              self.device)
+        if self.head_state is not None:
+            self.head_state.zero_()
 
     def _launch(self, offset: int, count: int, step_begin: int, step_end: int) -> None:
         b, o, s, r, e = self.bank, self.options, self.state, self.recording, self.strikes
