@@ -7,8 +7,10 @@ one :class:`Topology`, with every loop over bodies unrolled by ``wp.static``. Pe
 
 Conventions: body ``i`` is moved by joint ``i``; ``parents[i] < i`` (-1 is the fixed root). Body
 frame ``i`` is ``R_parent · joint_frame_i · Rot(axis_i, q_i)`` placed at
-``p_parent + R_parent · joint_offset_i``. Spatial quantities are in world-origin coordinates
-(see :mod:`.math`).
+``p_parent + R_parent · joint_offset_i``. The dynamics take body positions relative to the root
+joint (:func:`relative_positions`): spatial quantities are about the root, in world axes (see
+:mod:`.math`), so the joints that sit at the root (a shoulder's three) move about the origin and
+their terms in ``p × a`` are known to vanish at compile time.
 """
 
 
@@ -17,7 +19,14 @@ from typing import NamedTuple
 
 import warp as wp
 
-from .math import inertia_about_origin, inertia_apply_angular, inertia_apply_linear, rotate_about_axis, rotate_inertia
+from .math import (
+    inertia_about_origin,
+    inertia_apply_angular,
+    inertia_apply_linear,
+    rotate_about_axis,
+    rotate_inertia,
+    rotate_principal_inertia,
+)
 
 __all__ = ["ArticulationFuncs", "Topology", "articulation_funcs"]
 
@@ -39,6 +48,9 @@ class Topology(NamedTuple):
             the kinematics skip the product with it).
         coincident: Whether each joint sits at its parent body's origin (a zero ``joint_offset``,
             as between co-located joints; the kinematics skip the offset).
+        principal: Whether each body's inertia is diagonal in its frame (its principal axes are
+            the body's, as for the limb segments and the stick; the dynamics rotate three moments
+            instead of a full tensor).
     """
 
     parents: tuple[int, ...]
@@ -48,6 +60,7 @@ class Topology(NamedTuple):
     massive: tuple[bool, ...]
     aligned: tuple[bool, ...]
     coincident: tuple[bool, ...]
+    principal: tuple[bool, ...]
 
     @property
     def dof_count(self) -> int:
@@ -90,6 +103,8 @@ class ArticulationFuncs(NamedTuple):
     bias_forces: wp.Function
     composite_inertias: wp.Function
     mass_matrix: wp.Function
+    relative_positions: wp.Function
+    joint_moments: wp.Function
     gravity_torques: wp.Function
     solve_spd: wp.Function
 
@@ -102,6 +117,13 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
     massive = topology.massive
     aligned = topology.aligned
     coincident = topology.coincident
+    principal = topology.principal
+    # joints at the root's position (the dynamics' origin), and bodies whose origin point stands
+    # still: their motion axes are (a, 0)
+    at_origin = []
+    for i in range(n):
+        at_origin.append(coincident[i] and (parents[i] < 0 or at_origin[parents[i]]))
+    at_origin = tuple(at_origin)
     axis_index = tuple(a for a, _ in topology.axes)
     axis_sign = tuple(float(s) for _, s in topology.axes)
     ancestors = tuple(topology.ancestors(i) for i in range(n))
@@ -199,11 +221,13 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         rot_rows: mat_3n3,
         pos: mat_n3,
         axis: mat_n3,
+        moment: mat_n3,
     ):
         """Recursive Newton–Euler bias ``c(q, q̇)``: Coriolis, centrifugal and gravity torques [N·m].
 
-        Also returns the bodies' spatial inertias about the origin (mass, first moment rows,
-        inertia rows), which the mass matrix reuses.
+        ``pos`` and ``moment`` are relative to the root (:func:`relative_positions`,
+        :func:`joint_moments`). Also returns the bodies' spatial inertias about the root (mass,
+        first moment rows, inertia rows), which the mass matrix reuses.
         """
         mass = vec_n()
         first_moment = mat_n3()
@@ -219,17 +243,18 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
                 r_body = body_rotation(rot_rows, i)
                 m = body_mass[v, i]
                 com = pos[i] + r_body * body_com[v, i]
-                inertia_o = inertia_about_origin(m, com, rotate_inertia(r_body, body_inertia[v, i]))
+                if wp.static(principal[i]):
+                    inertia_w = rotate_principal_inertia(r_body, body_inertia[v, i])
+                else:
+                    inertia_w = rotate_inertia(r_body, body_inertia[v, i])
+                inertia_o = inertia_about_origin(m, com, inertia_w)
                 mass[i] = m
                 first_moment[i] = m * com
                 inertia_rows[3 * i] = inertia_o[0]
                 inertia_rows[3 * i + 1] = inertia_o[1]
                 inertia_rows[3 * i + 2] = inertia_o[2]
             # joint motion S_i q̇_i with S_i = (a_i, p_i × a_i)
-            s_w = axis[i]
-            s_v = wp.cross(pos[i], axis[i])
-            jw = s_w * qd[i]
-            jv = s_v * qd[i]
+            jw = axis[i] * qd[i]
             if wp.static(parents[i] >= 0):
                 pw = vel_w[wp.static(parents[i])]
                 pv = vel_v[wp.static(parents[i])]
@@ -241,10 +266,15 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
                 paw = wp.vec3(0.0)
                 pav = -gravity
             w = pw + jw
-            vv = pv + jv
             # a_i = a_parent + v_i ×m (S_i q̇_i)
             aw = paw + wp.cross(w, jw)
-            av = pav + wp.cross(w, jv) + wp.cross(vv, jw)
+            if wp.static(at_origin[i]):  # S_i = (a_i, 0) and the body's origin point stands still
+                vv = wp.vec3(0.0)
+                av = pav
+            else:
+                jv = moment[i] * qd[i]
+                vv = pv + jv
+                av = pav + wp.cross(w, jv) + wp.cross(vv, jw)
             vel_w[i] = w
             vel_v[i] = vv
             acc_w[i] = aw
@@ -252,14 +282,22 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
             if wp.static(massive[i]):  # f_i = I a + v ×f (I v); a massless link's is zero
                 h = first_moment[i]
                 inertia_o = wp.matrix_from_rows(inertia_rows[3 * i], inertia_rows[3 * i + 1], inertia_rows[3 * i + 2])
-                iv_n = inertia_apply_angular(h, inertia_o, w, vv)
-                iv_f = inertia_apply_linear(mass[i], h, w, vv)
-                force_n[i] = inertia_apply_angular(h, inertia_o, aw, av) + wp.cross(w, iv_n) + wp.cross(vv, iv_f)
+                if wp.static(at_origin[i]):
+                    iv_n = inertia_o * w
+                    iv_f = wp.cross(w, h)
+                    force_n[i] = inertia_apply_angular(h, inertia_o, aw, av) + wp.cross(w, iv_n)
+                else:
+                    iv_n = inertia_apply_angular(h, inertia_o, w, vv)
+                    iv_f = inertia_apply_linear(mass[i], h, w, vv)
+                    force_n[i] = inertia_apply_angular(h, inertia_o, aw, av) + wp.cross(w, iv_n) + wp.cross(vv, iv_f)
                 force_f[i] = inertia_apply_linear(mass[i], h, aw, av) + wp.cross(w, iv_f)
         bias = vec_n()
         for k in range(wp.static(n)):
             i = wp.static(n - 1 - k)
-            bias[i] = wp.dot(axis[i], force_n[i]) + wp.dot(wp.cross(pos[i], axis[i]), force_f[i])
+            if wp.static(at_origin[i]):
+                bias[i] = wp.dot(axis[i], force_n[i])
+            else:
+                bias[i] = wp.dot(axis[i], force_n[i]) + wp.dot(moment[i], force_f[i])
             if wp.static(parents[i] >= 0):
                 force_n[wp.static(parents[i])] = force_n[wp.static(parents[i])] + force_n[i]
                 force_f[wp.static(parents[i])] = force_f[wp.static(parents[i])] + force_f[i]
@@ -282,30 +320,59 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         return mass_c, first_moment_c, inertia_rows_c
 
     @wp.func
-    def mass_matrix(mass_c: vec_n, first_moment_c: mat_n3, inertia_rows_c: mat_3n3, pos: mat_n3, axis: mat_n3) -> mat_nn:
-        """Joint-space mass matrix ``M(q)`` [kg·m²] from composite inertias (armature not included)."""
+    def mass_matrix(mass_c: vec_n, first_moment_c: mat_n3, inertia_rows_c: mat_3n3, axis: mat_n3, moment: mat_n3) -> mat_nn:
+        """Joint-space mass matrix ``M(q)`` [kg·m²] from composite inertias about the root (armature not
+        included)."""
         m_out = mat_nn()
         for j in range(wp.static(n)):
             inertia_o = wp.matrix_from_rows(
                 inertia_rows_c[3 * j], inertia_rows_c[3 * j + 1], inertia_rows_c[3 * j + 2]
             )
-            s_w = axis[j]
-            s_v = wp.cross(pos[j], axis[j])
-            f_n = inertia_apply_angular(first_moment_c[j], inertia_o, s_w, s_v)
-            f_f = inertia_apply_linear(mass_c[j], first_moment_c[j], s_w, s_v)
+            if wp.static(at_origin[j]):
+                f_n = inertia_o * axis[j]
+                f_f = wp.cross(axis[j], first_moment_c[j])
+            else:
+                f_n = inertia_apply_angular(first_moment_c[j], inertia_o, axis[j], moment[j])
+                f_f = inertia_apply_linear(mass_c[j], first_moment_c[j], axis[j], moment[j])
             for a in range(wp.static(len(ancestors[j]))):
                 i = wp.static(ancestors[j][a])
-                value = wp.dot(axis[i], f_n) + wp.dot(wp.cross(pos[i], axis[i]), f_f)
+                if wp.static(at_origin[i]):
+                    value = wp.dot(axis[i], f_n)
+                else:
+                    value = wp.dot(axis[i], f_n) + wp.dot(moment[i], f_f)
                 m_out[i, j] = value
                 m_out[j, i] = value
         return m_out
+
+    @wp.func
+    def relative_positions(pos: mat_n3, root: wp.vec3) -> mat_n3:
+        """Body origins relative to the root joint [m] (the dynamics' origin; the rows of the joints
+        at the root stay zero), shape (dof_count, 3)."""
+        rel = mat_n3()
+        for i in range(wp.static(n)):
+            if wp.static(not at_origin[i]):
+                rel[i] = pos[i] - root
+        return rel
+
+    @wp.func
+    def joint_moments(rel: mat_n3, axis: mat_n3) -> mat_n3:
+        """Linear part ``p_i × a_i`` of each joint's motion axis ``S_i = (a_i, p_i × a_i)`` about the root
+        [m] (zero for the joints at the root), from root-relative positions ``rel``."""
+        moment = mat_n3()
+        for i in range(wp.static(n)):
+            if wp.static(not at_origin[i]):
+                moment[i] = wp.cross(rel[i], axis[i])
+        return moment
 
     @wp.func
     def gravity_torques(gravity: wp.vec3, mass_c: vec_n, first_moment_c: mat_n3, pos: mat_n3, axis: mat_n3) -> vec_n:
         """Joint torques [N·m] that hold the tree still against gravity (the gravity part of ``c``)."""
         g = vec_n()
         for i in range(wp.static(n)):
-            g[i] = -wp.dot(axis[i], wp.cross(first_moment_c[i] - mass_c[i] * pos[i], gravity))
+            if wp.static(at_origin[i]):
+                g[i] = -wp.dot(axis[i], wp.cross(first_moment_c[i], gravity))
+            else:
+                g[i] = -wp.dot(axis[i], wp.cross(first_moment_c[i] - mass_c[i] * pos[i], gravity))
         return g
 
     @wp.func
@@ -360,6 +427,8 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         bias_forces=bias_forces,
         composite_inertias=composite_inertias,
         mass_matrix=mass_matrix,
+        relative_positions=relative_positions,
+        joint_moments=joint_moments,
         gravity_torques=gravity_torques,
         solve_spd=solve_spd,
     )

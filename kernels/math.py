@@ -9,7 +9,8 @@ origin [kg·m²]. Sums of such triples are the composite inertias of the mass ma
 
 import warp as wp
 
-__all__ = ["inertia_about_origin", "inertia_apply_angular", "inertia_apply_linear", "rotate_about_axis", "rotate_inertia"]
+__all__ = ["inertia_about_origin", "inertia_apply_angular", "inertia_apply_linear", "rotate_about_axis", "rotate_inertia",
+           "rotate_principal_inertia"]
 
 wp.set_module_options({"enable_backward": False})
 
@@ -39,6 +40,19 @@ def rotate_inertia(r: wp.mat33, inertia: wp.mat33) -> wp.mat33:
     xz = wp.dot(a[0], r[2])
     yz = wp.dot(a[1], r[2])
     return wp.mat33(wp.dot(a[0], r[0]), xy, xz, xy, wp.dot(a[1], r[1]), yz, xz, yz, wp.dot(a[2], r[2]))
+
+
+@wp.func
+def rotate_principal_inertia(r: wp.mat33, inertia: wp.mat33) -> wp.mat33:
+    """``r · inertia · rᵀ`` for a diagonal ``inertia`` [kg·m²] (principal axes along the frame's): the
+    three principal moments scale ``r``'s columns (27 multiplies instead of 45)."""
+    d = wp.vec3(inertia[0, 0], inertia[1, 1], inertia[2, 2])
+    a0 = wp.cw_mul(r[0], d)
+    a1 = wp.cw_mul(r[1], d)
+    xy = wp.dot(a0, r[1])
+    xz = wp.dot(a0, r[2])
+    yz = wp.dot(a1, r[2])
+    return wp.mat33(wp.dot(a0, r[0]), xy, xz, xy, wp.dot(a1, r[1]), yz, xz, yz, wp.dot(wp.cw_mul(r[2], d), r[2]))
 
 
 @wp.func

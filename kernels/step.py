@@ -45,8 +45,12 @@ HEAD_TRAVEL = 0.01
 """Largest displacement [m] of a vibrating head toward the stick that the coupled contact check
 allows for."""
 
-CPU_COMPILER_FLAGS = (wp.config.cpu_compiler_flags or "-march=native") + " -ffp-contract=fast"
-"""Warp's default CPU flags plus fused multiply-add contraction (measured ≈ 18 % faster, docs/performance.md)."""
+CPU_COMPILER_FLAGS = (wp.config.cpu_compiler_flags or "-march=native") + (
+    " -ffp-contract=fast -mreassociate -fno-signed-zeros -freciprocal-math"
+)
+"""Warp's default CPU flags plus fused multiply-add contraction and the algebra of fast-math that keeps
+infinities and NaNs (the divergence check needs ``isfinite``): reassociation, unsigned zeros and
+reciprocals (together ≈ 25 % faster, docs/performance.md)."""
 
 
 @functools.cache
@@ -191,12 +195,14 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                 for i in range(wp.static(n)):
                     q_ref[i] = (1.0 - blend) * ref_q[r, i0, i] + blend * ref_q[r, i0 + 1, i]
                 rot_rows, pos, axis = fk(root_position[v], joint_offset, joint_frame, v, q)
+                rel = funcs.relative_positions(pos, root_position[v])
+                moment = funcs.joint_moments(rel, axis)
                 bias, mass, first_moment, inertia_rows = funcs.bias_forces(
-                    gravity, body_mass, body_com, body_inertia, v, qd, rot_rows, pos, axis
+                    gravity, body_mass, body_com, body_inertia, v, qd, rot_rows, rel, axis, moment
                 )
                 mass_c, first_moment_c, inertia_rows_c = funcs.composite_inertias(mass, first_moment, inertia_rows)
                 feedforward = gravity_compensation[v] * funcs.gravity_torques(
-                    gravity, mass_c, first_moment_c, pos, axis
+                    gravity, mass_c, first_moment_c, rel, axis
                 )
                 # targets θ_T
                 target = vec_n()
@@ -298,7 +304,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                             )
                             contact_force_out[v, fr, hand] = forces[hand]
                 if step < step_total and diverged == 0:
-                    m = funcs.mass_matrix(mass_c, first_moment_c, inertia_rows_c, pos, axis)
+                    m = funcs.mass_matrix(mass_c, first_moment_c, inertia_rows_c, axis, moment)
                     rhs = vec_n()
                     for i in range(wp.static(n)):
                         ks = joint_ks[v, i]

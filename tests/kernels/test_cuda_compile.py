@@ -31,6 +31,7 @@ COVERING_TOPOLOGY = Topology(
     massive=(False, True, True, True),
     aligned=(True, False, True, False),
     coincident=(False, False, True, False),
+    principal=(True, True, False, True),
 )
 """Hand 0: an actuated massless link holding its stick through a passive fulcrum; hand 1: a stick on a
 passive joint of its own; and an actuated joint in neither hand's chain."""

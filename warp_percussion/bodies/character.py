@@ -192,6 +192,7 @@ class Character:
             massive=tuple(j.mass > 0.0 for j in self.joints),
             aligned=tuple(bool(np.array_equal(j.frame, np.eye(3))) for j in self.joints),
             coincident=tuple(not np.any(j.offset) for j in self.joints),
+            principal=tuple(bool(np.count_nonzero(j.inertia - np.diag(np.diag(j.inertia))) == 0) for j in self.joints),
         )
 
     def joint_values(self, name: str) -> np.ndarray:
