@@ -36,6 +36,7 @@ __all__ = [
     "LEVEL_TIME",
     "follow_through",
     "strike_weights",
+    "window",
 ]
 
 #: Time before the impact from which the reference is the approach line [s] (real strokes are set
@@ -55,7 +56,7 @@ def _smoothstep(s: np.ndarray) -> np.ndarray:
     return s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
 
 
-def _window(t: np.ndarray, start: float, end: float, ramp: float) -> np.ndarray:
+def window(t: np.ndarray, start: float, end: float, ramp: float) -> np.ndarray:
     """1 on [start, end], quintic ramps of ``ramp`` [s] outside it, 0 beyond."""
     return np.minimum(_smoothstep((t - (start - ramp)) / ramp), 1.0 - _smoothstep((t - end) / ramp))
 
@@ -64,8 +65,8 @@ def strike_weights(t: np.ndarray, time: float) -> tuple[np.ndarray, np.ndarray]:
     """How much of a strike at ``time`` [s] changes the reference at times ``t`` [s]: the weight of
     its level shift and the weight of its approach line, each 0 (the captured path) to 1."""
     start, end = time - APPROACH_TIME - BLEND_TIME, time + FOLLOW_TIME + BLEND_TIME
-    line = _window(t, time - APPROACH_TIME, time + FOLLOW_TIME, BLEND_TIME)
-    return _window(t, start, end, LEVEL_TIME), line
+    line = window(t, time - APPROACH_TIME, time + FOLLOW_TIME, BLEND_TIME)
+    return window(t, start, end, LEVEL_TIME), line
 
 
 def follow_through(

@@ -28,6 +28,7 @@ from ..sim.simulator import SimOptions, SimOutput, Simulator
 from ..sim.strikes import match_strikes, strike_table
 from ..sim.types import Model
 from .build import SHARED_KEYS, build_variants, scenario_character, scenario_membrane
+from .rehearsal import Rehearsal
 from .scenario import Scenario, load_scenario
 
 __all__ = [
@@ -228,14 +229,26 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
                ("ik_gain", "ik_damping", "ik_nullspace_gain", "ik_nullspace_reference", "gravity_compensation")}
     membranes = ([scenario_membrane(s, d) for s, d in zip(scenarios, drums)]
                  if base.drum.membrane_coupling else None)
-    with progress_reporter(progress, len(scenarios) * options.step_count, "variant-step", description=base.name) as report:
-        out = simulate(characters, references, reference_index, options, drums=drums, control=control,
-                       membranes=membranes, device=device or sim.device, progress=report, clock=clock)
+    counts = _rehearsal_counts(scenarios, references)
+    rehearsals = int(counts.max())
+    plays = rehearsals + 1
+    with progress_reporter(progress, plays * len(scenarios) * options.step_count, "variant-step",
+                           description=base.name) as report:
+        def play(played, index):
+            out = simulate(characters, played, index, options, drums=drums, control=control, membranes=membranes,
+                           device=device or sim.device, progress=report, clock=clock)
+            table, forces = strike_table(out, drums)
+            return out, match_strikes(table, references, reference_index, drums), forces
+
+        out, table, forces = play(references, reference_index)
+        rehearsal = Rehearsal.start(out.time, references, reference_index, drums, counts) if rehearsals else None
+        for _ in range(rehearsals):
+            out, table, forces = play(*rehearsal.update(out.recording, table))
     rec = out.recording
     trajectories = {"time": out.time, **{k: rec[k] for k in TRAJECTORY_KEYS if k in rec}}
+    if rehearsal:  # tracked against what was asked, not the rehearsed command
+        trajectories["tip_ref"] = rehearsal.intended_tips().astype(rec["tip_ref"].dtype)
     metrics = tracking_metrics(trajectories, characters[0].actuated, out.diverged)
-    table, forces = strike_table(out, drums)
-    table = match_strikes(table, references, reference_index, drums)
     metrics.update(_strike_metrics(table, references, reference_index, out))
     metrics["stick_collisions"] = _stick_collision_count(trajectories, characters)
     metrics["reach_error"] = _reach_errors(references, reference_index)
@@ -254,8 +267,17 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
         wall_time=out.wall_time,
         info={"mode": base.control.mode, "dt": sim.dt, "record_rate": 1.0 / (options.record_every * sim.dt),
               "force_rate": options.force_rate, "contact_substeps": options.contact_substeps,
-              "membrane_coupling": bool(base.drum.membrane_coupling)},
+              "membrane_coupling": bool(base.drum.membrane_coupling),
+              **({"rehearsal": rehearsal.final(table)} if rehearsal else {})},
     )
+
+
+def _rehearsal_counts(scenarios: list[Scenario], references: list[Reference]) -> np.ndarray:
+    """Rehearsals of each variant (:mod:`.rehearsal`), shape (variants,): its ``control.rehearsals`` in hybrid
+    mode where a reference has intended strikes with known speeds, else 0."""
+    if scenarios[0].control.mode != "hybrid" or not any(np.isfinite(r.strikes.velocity).any() for r in references):
+        return np.zeros(len(scenarios), int)
+    return np.array([int(s["control.rehearsals"]) for s in scenarios])
 
 
 class _StageClock:

@@ -37,6 +37,7 @@ except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
 __all__ = [
+    "CAPTURE_REHEARSALS",
     "DEFAULT_DURATION",
     "Field",
     "NUMBER",
@@ -278,6 +279,10 @@ SCHEMA: dict = {
                         "mode gets the same springs. auto: capture for file and mocap references, else preset. "
                         "ks, kd, ik_gain given win.", choices=("auto", "preset", "trained", "capture")),
         "ik_gain": Field(NUMBER, None, "DLS IK gain λ of eq. 1 (default: the player's, 1 or 4).", ge=0, nullable=True),
+        "rehearsals": Field((int,), None, "Hybrid mode: plays of the take before the one kept, each learning the "
+                            "approach feed-forward and line speeds that make the strikes meet the head at the "
+                            "intended normal speed (0 = off; default: 3 for file and mocap references, else 0; "
+                            "joint mode is never rehearsed).", ge=0, le=10, nullable=True),
         "ik_damping": Field(NUMBER, 0.05, "DLS IK damping μ of eq. 1 [m].", ge=0),
         "ik_nullspace_gain": Field(NUMBER, 0.02, "Null-space pull per step toward the posture.", ge=0, le=1),
         "ik_nullspace_reference": Field(NUMBER, 1.0, "Null-space posture: 0 = rest, 1 = the reference angles.",
@@ -556,6 +561,8 @@ def _overridden(data: dict, overrides: list[tuple[str, object]], source: str, te
         control["player"] = "capture" if data["reference"]["kind"] in ("file", "mocap") else "preset"
     if control["ik_gain"] is None:
         control["ik_gain"] = PLAYER_IK_GAIN[control["player"]]
+    if control["rehearsals"] is None:
+        control["rehearsals"] = CAPTURE_REHEARSALS if data["reference"]["kind"] in ("file", "mocap") else 0
     return Scenario(data=data, source=source, base_dir=base_dir, text=text)
 
 
@@ -564,6 +571,9 @@ def _overridden(data: dict, overrides: list[tuple[str, object]], source: str, te
 #: ~3 ms and ~3 mm of the reference's on french-legato); the capture player λ = 8 (captured strokes
 #: meet the head at their captured normal speed, 0.15-2 m/s, only from a well-damped loop).
 PLAYER_IK_GAIN = {"preset": 1.0, "trained": 4.0, "capture": 8.0}
+#: Rehearsals of a captured take by default (``control.rehearsals``): the first takes most of the
+#: ring out of the approach, the next two set the line speeds (pipeline/rehearsal.py).
+CAPTURE_REHEARSALS = 3
 #: Simulated time [s] of a scenario whose reference has no length of its own.
 DEFAULT_DURATION = 2.0
 

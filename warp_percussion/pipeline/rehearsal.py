@@ -1,0 +1,196 @@
+"""Rehearsal: a captured take played again with the approach feed-forward learned from the last play.
+
+Near each captured strike the reference is the approach line through the head
+(:mod:`~warp_percussion.mocap.intent`), and the strike meets the head at the captured normal speed only if
+the tip is on that line in the last few milliseconds. After the captured path's sharp vertical
+deceleration 20-60 ms before a slow sideways stroke, the hybrid loop rings (about 40 Hz) and the tip
+arrives 0.03-0.1 m/s off a 0.15-0.4 m/s line; no fixed reference or gain removes it (docs/physics.md §4).
+A player rehearses; so does the simulator. Each rehearsal plays the whole batch again with two
+corrections of the commanded tip path along the head normal, learned from the previous play
+(iterative learning control, per variant, all variants in one batch):
+
+* **Approach feed-forward** (every rehearsal): over each strike's approach window
+  (:func:`approach_windows`: from :data:`WINDOW_LEAD` before the impact to the impact, quintic ramps of
+  :data:`WINDOW_RAMP` outside) the command moves by :data:`LEARNING_GAIN` times the tip's normal error
+  :data:`PHASE_LEAD` later, out of contact (phase-lead ILC). The lead is a third of the ring's 25 ms
+  period, the gain a half: the update then shrinks the error at every frequency up to the ring's even
+  where the loop lags it by up to 60°, at the cost of a few rehearsals.
+* **Approach speed** (from the second rehearsal, once the feed-forward has taken out the ring): each
+  strike matched within :data:`MATCH_TIME` moves its line's normal speed by (captured − simulated):
+  the tip tracks a ramp with unit velocity gain, so the error at the head is the step (a secant
+  through the origin would divide by a ring-dominated speed). Before the ring is gone a slower line
+  brings the overshooting tip onto the head early.
+
+Both corrections are zero outside the approach windows, so the rest of the take plays the captured
+path. The rehearsed references are sampled at the recording's frames (``sim.record_rate``), where
+the errors are measured. Joint mode is not rehearsed: it replays the reference's joint angles as
+they are, the baseline the hybrid mode is compared with.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..bodies.drum import Drum
+from ..bodies.reference import Reference, sample_frames
+from ..mocap.intent import APPROACH_TIME, BLEND_TIME, strike_weights, window
+
+__all__ = [
+    "LEARNING_GAIN",
+    "MATCH_TIME",
+    "PHASE_LEAD",
+    "WINDOW_LEAD",
+    "WINDOW_RAMP",
+    "Rehearsal",
+    "approach_windows",
+]
+
+#: Fraction of the tip's normal error a rehearsal takes out of the command.
+LEARNING_GAIN = 0.5
+#: How far ahead the error is read [s]: a third of the hybrid loop's ~25 ms ring period.
+PHASE_LEAD = 0.008
+#: Length of the approach window's quintic ramps [s].
+WINDOW_RAMP = 0.02
+#: Time before the impact from which the approach window has its full weight [s]: the approach line,
+#: its blend in and a ramp's length before it, where the captured deceleration sets off the ring.
+WINDOW_LEAD = APPROACH_TIME + BLEND_TIME + WINDOW_RAMP
+#: Largest |onset − intended time| [s] of a strike whose speed corrects its line (the issue's 20 ms).
+MATCH_TIME = 0.020
+
+
+def approach_windows(time: np.ndarray, strikes, hand_count: int) -> np.ndarray:
+    """Weight 0-1 of the approach feed-forward at ``time`` [s] (frames,), per hand: shape (frames, hand_count)."""
+    out = np.zeros((time.size, hand_count))
+    for t, hand in zip(strikes.time, strikes.hand):
+        out[:, hand] = np.maximum(out[:, hand], window(time, t - WINDOW_LEAD, t, WINDOW_RAMP))
+    return out
+
+
+def _line_slopes(time: np.ndarray, strikes) -> np.ndarray:
+    """Normal displacement [m] per m/s of extra normal speed of each strike's line, shape (strike_count, frames)."""
+    return np.array([-(time - t) * strike_weights(time, t)[1] for t in strikes.time]).reshape(-1, time.size)
+
+
+@dataclass
+class Rehearsal:
+    """The state of one batch's rehearsals (see the module's description).
+
+    Attributes:
+        time: The recording's frame times [s], shape (frames,): the rehearsed references' frames.
+        references: The distinct intended references; variant v plays ``references[reference_index[v]]``.
+        reference_index: Shape (variants,).
+        normal: Each variant's head normal, shape (variants, 3).
+        counts: Each variant's rehearsals (``control.rehearsals``), shape (variants,): a variant that has
+            had its own plays its last commands again while the others rehearse on, as it would alone.
+        feedforward: Learned normal offset of the command [m], shape (variants, frames, hand_count).
+        speed_change: Change of each strike's line normal speed [m/s], per reference: shapes
+            (variants of it, strike_count).
+        done: Rehearsals played so far.
+        worst_speed_error: Worst |simulated / captured − 1| of each play over the batch's matched strikes.
+    """
+
+    time: np.ndarray
+    references: list[Reference]
+    reference_index: np.ndarray
+    normal: np.ndarray
+    counts: np.ndarray
+    feedforward: np.ndarray
+    speed_change: list[np.ndarray]
+    done: int = 0
+    worst_speed_error: list[float] | None = None
+
+    @classmethod
+    def start(cls, time: np.ndarray, references: list[Reference], reference_index: np.ndarray,
+              drums: list[Drum], counts: np.ndarray) -> Rehearsal:
+        """No corrections yet, for a batch recorded at frame times ``time`` [s]."""
+        users = np.bincount(reference_index, minlength=len(references))  # variants per reference
+        return cls(time=np.asarray(time, np.float64), references=references, reference_index=np.asarray(reference_index),
+                   normal=np.array([d.normal for d in drums], np.float64), counts=np.asarray(counts),
+                   feedforward=np.zeros((len(reference_index), time.size, references[0].hand_count)),
+                   speed_change=[np.zeros((n, r.strikes.count)) for n, r in zip(users, references)],
+                   worst_speed_error=[])
+
+    def intended_tips(self) -> np.ndarray:
+        """Each variant's intended tip path at the recording's frames [m], shape (variants, frames, hand_count, 3)."""
+        tips = np.stack([sample_frames(r.tip, r.rate, self.time) for r in self.references])
+        return tips[self.reference_index]
+
+    def _lines(self) -> np.ndarray:
+        """The normal displacement [m] of every variant's corrected lines, shape (variants, frames, hand_count)."""
+        out = np.zeros_like(self.feedforward)
+        for k, (reference, change) in enumerate(zip(self.references, self.speed_change)):
+            if not change.size:
+                continue
+            mine = self.reference_index == k
+            hands = np.eye(reference.hand_count)[reference.strikes.hand]  # (strikes, hands)
+            out[mine] = np.einsum("vs,sf,sh->vfh", change, _line_slopes(self.time, reference.strikes), hands)
+        return out
+
+    def update(self, recording: dict, table) -> tuple[list[Reference], np.ndarray]:
+        """Learn from a play (its ``recording``: ``tip``, ``contact_force``; its matched strike ``table``)
+        and return the next play's references and each variant's index into them: the intended ones for
+        variants never rehearsed, one rehearsed reference per other variant."""
+        self.worst_speed_error.append(_worst_speed_error(table))
+        intended = self.intended_tips()
+        target = np.einsum("vfhd,vd->vfh", intended, self.normal) + self._lines()
+        error = np.einsum("vfhd,vd->vfh", np.asarray(recording["tip"], np.float64), self.normal) - target
+        touching = np.linalg.norm(recording["contact_force"], axis=-1) > 0.0
+        error[touching] = 0.0  # the head's doing, not the loop's
+        ahead = np.interp(self.time + PHASE_LEAD, self.time, np.arange(self.time.size))
+        low = np.floor(ahead).astype(int)
+        high = np.minimum(low + 1, self.time.size - 1)
+        frac = (ahead - low)[None, :, None]
+        error = (1.0 - frac) * error[:, low] + frac * error[:, high]
+        error[touching] = 0.0
+        windows = np.stack([approach_windows(self.time, r.strikes, r.hand_count) for r in self.references])
+        learning = self.counts > self.done
+        self.feedforward -= (LEARNING_GAIN * learning)[:, None, None] * windows[self.reference_index] * error
+        if self.done >= 1:
+            self._correct_speeds(table, learning)
+        self.done += 1
+        offset = self._lines() + self.feedforward  # the command's normal offset from the intended path [m]
+        tips = intended + offset[..., None] * self.normal[:, None, None]
+        rate = 1.0 / (self.time[1] - self.time[0])
+        rehearsed = np.flatnonzero(self.counts > 0)
+        played = [self.references[k].with_(rate=rate, tip=tips[v],
+                                           q=sample_frames(self.references[k].q, self.references[k].rate, self.time))
+                  for v, k in zip(rehearsed, self.reference_index[rehearsed])]
+        index = self.reference_index.copy()
+        index[rehearsed] = len(self.references) + np.arange(rehearsed.size)
+        return self.references + played, index
+
+    def _correct_speeds(self, table, learning: np.ndarray) -> None:
+        """Move each in-time strike's line normal speed by captured − simulated, in the ``learning`` variants."""
+        hit = table[(table["intended"] >= 0) & (table["time_error"].abs() < MATCH_TIME)]
+        variants, strikes = hit["variant"].to_numpy(), hit["intended"].to_numpy()
+        step = (hit["intended_velocity"] - hit["velocity"]).to_numpy()
+        ok = np.isfinite(step) & learning[variants]
+        for k, change in enumerate(self.speed_change):
+            row = np.cumsum(self.reference_index == k) - 1  # each variant's row among its reference's variants
+            mine = ok & (self.reference_index[variants] == k)
+            change[row[variants[mine]], strikes[mine]] += step[mine]
+
+    def final(self, table) -> dict:
+        """What ``summary.json`` records (``info["rehearsal"]``): each variant's rehearsals, the worst speed
+        error of each play over the batch, and each variant's final ratio per intended strike (NaN: not struck)."""
+        self.worst_speed_error.append(_worst_speed_error(table))
+        return {"rehearsals": self.counts.tolist(), "worst_speed_error": self.worst_speed_error,
+                "speed_ratio": speed_ratios(table, [self.references[k].strikes.count for k in self.reference_index])}
+
+
+def _worst_speed_error(table) -> float:
+    """Worst |velocity_ratio − 1| of a strike table's matched strikes (NaN without any)."""
+    ratio = table["velocity_ratio"].to_numpy()
+    ratio = ratio[np.isfinite(ratio)]
+    return float(np.abs(ratio - 1.0).max()) if ratio.size else float("nan")
+
+
+def speed_ratios(table, counts: list[int]) -> list[list[float]]:
+    """Each variant's simulated-to-intended normal speed ratio per intended strike (NaN where none matched)."""
+    out = [np.full(n, np.nan) for n in counts]
+    hit = table[table["intended"] >= 0]
+    for v, k, ratio in zip(hit["variant"].to_numpy(), hit["intended"].to_numpy(), hit["velocity_ratio"].to_numpy()):
+        out[v][k] = ratio
+    return [r.tolist() for r in out]
