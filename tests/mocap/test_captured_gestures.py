@@ -19,6 +19,7 @@ from warp_percussion.mocap.cleaning import MocapWarning, fill_gaps, smooth_prese
 from warp_percussion.mocap.importer import import_mocap_report
 from warp_percussion.mocap.intent import APPROACH_TIME, BLEND_TIME, FOLLOW_TIME, follow_through, strike_weights
 from warp_percussion.mocap.strikes import find_strikes
+from warp_percussion.pipeline.scenario import load_scenario
 
 #: Contact level (tip centre) of the fixtures' head [m]: the timpano's, a mallet's felt radius above it.
 HEAD = np.array([0.62, -0.12, 0.878])
@@ -116,11 +117,17 @@ def imported(tmp_path, take, character, drum, target):
     return reference, captured
 
 
-def played(tmp_path, mode: str):
+def scenario_file(tmp_path, mode: str):
+    """A scenario playing the imported take.npz on the timpano with the felt mallet in ``mode``, defaults otherwise."""
     (tmp_path / f"{mode}.toml").write_text(
         f'[character]\nparams = {{ stick = "mallet" }}\n[drum]\npreset = "timpano"\n[reference]\nkind = "file"\n'
         f'file = "take.npz"\n[control]\nmode = "{mode}"\n')  # sim.duration and control.player follow the capture
-    return wpc.run_scenario(tmp_path / f"{mode}.toml")
+    return tmp_path / f"{mode}.toml"
+
+
+def played(tmp_path, mode: str):
+    """The imported take played in ``mode`` with the defaults."""
+    return wpc.run_scenario(scenario_file(tmp_path, mode))
 
 
 def free_rms(result, reference, captured) -> float:
@@ -190,18 +197,19 @@ def test_captured_strokes_are_struck_and_followed(fixture_take):
     assert rms["hybrid"] <= 0.010 and rms["hybrid"] < rms["joint"]
 
 
-def test_impact_speeds_follow_the_captured_approach(request, fixture_take):
+def test_impact_speeds_follow_the_captured_approach(fixture_take):
     """Each struck stroke meets the head at a normal speed within 20 % of its captured approach speed along the
     normal (the strike table's intended_velocity: 0.15-0.7 m/s for the sideways staccato strokes), closer than
-    joint mode's. Not yet on the 100 Hz staccato take: its slow sideways strokes arrive up to 1.21x too fast
-    (the tip rings after the captured vertical deceleration; issue 13 stays open on it)."""
-    if request.node.callspec.id == "staccato-100":
-        request.applymarker(pytest.mark.xfail(reason="slow sideways strokes at 100 Hz: up to 1.21x"))
+    joint mode's, after the default three rehearsals; summary.json records them and the final per-strike ratios."""
     hybrid, joint = fixture_take.hybrid, fixture_take.joint
     ratio = {name: result.strikes.velocity_ratio.dropna() for name, result in (("hybrid", hybrid), ("joint", joint))}
     assert ratio["hybrid"].size == fixture_take.take.impact_time.size
     assert np.abs(ratio["joint"] - 1.0).max() > np.abs(ratio["hybrid"] - 1.0).max()
     assert ratio["hybrid"].between(0.8, 1.2).all()
+    rehearsal = hybrid.summary()["info"]["rehearsal"]
+    assert rehearsal["rehearsals"] == [3] and "rehearsal" not in joint.summary()["info"]
+    np.testing.assert_allclose(sorted(rehearsal["speed_ratio"][0]), sorted(ratio["hybrid"]))
+    assert len(rehearsal["worst_speed_error"][0]) == 4
 
 
 def test_on_a_take_where_joint_mode_loses_a_stroke_hybrid_mode_strikes_them_all(tmp_path):
@@ -213,3 +221,29 @@ def test_on_a_take_where_joint_mode_loses_a_stroke_hybrid_mode_strikes_them_all(
     assert struck_in_time(run.hybrid).size == run.take.impact_time.size
     assert struck_in_time(run.joint).size < run.take.impact_time.size
     assert 2.0 * free_rms(run.hybrid, run.reference, run.captured) < free_rms(run.joint, run.reference, run.captured)
+    assert run.hybrid.strikes.velocity_ratio.dropna().between(0.8, 1.2).all()
+
+
+def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(tmp_path):
+    """The take of the claim above (staccato at 100 Hz, seed 12: strokes arriving at 0.16-0.64 m/s along the
+    normal) played with control.rehearsals = 0 meets the head up to 1.5x too fast (the hybrid tip rings after
+    the captured vertical deceleration); each default rehearsal brings the worst stroke closer, the last within
+    20 %, and a variant asking for none in the same batch plays exactly as it does alone."""
+    character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
+    take = generate_take(STACCATO, head=drum.head_point(-0.12, 0.08) + character.sticks[0].tip_radius * drum.normal,
+                         strokes=8, rate=100.0, seed=12)
+    imported(tmp_path, take, character, drum, (-0.12, 0.08))
+    scenario = load_scenario(scenario_file(tmp_path, "hybrid"))
+    alone = wpc.run_scenario(scenario.with_overrides({"control.rehearsals": 0}))
+    worst = np.abs(alone.strikes.velocity_ratio.dropna() - 1.0).max()
+    assert worst > 0.4
+    mixed = wpc.run_scenarios([scenario, scenario.with_overrides({"control.rehearsals": 0})])
+    errors, unrehearsed_errors = mixed.info["rehearsal"]["worst_speed_error"]
+    assert unrehearsed_errors == pytest.approx([worst] * 4)
+    assert errors[0] == pytest.approx(worst) and errors[-1] < 0.2 and np.all(np.diff(errors) < 0.0)
+    assert mixed.info["rehearsal"]["rehearsals"] == [3, 0]
+    first = mixed.strikes[mixed.strikes.variant == 0].velocity_ratio.dropna()
+    assert first.size == take.impact_time.size and first.between(0.8, 1.2).all()
+    unrehearsed = mixed.strikes[mixed.strikes.variant == 1].reset_index(drop=True).drop(columns="variant")
+    np.testing.assert_array_equal(unrehearsed.velocity.to_numpy(), alone.strikes.velocity.to_numpy())
+    np.testing.assert_array_equal(mixed.trajectories["tip"][1], alone.trajectories["tip"][0])

@@ -360,7 +360,9 @@ def _print_strike_summary(result) -> None:
         if len(ratio):
             within = int((np.abs(ratio - 1.0) <= 0.2).sum())
             print(f"  impact speed / intended speed {ratio.mean():.2f} (range {ratio.min():.2f}-{ratio.max():.2f}), "
-                  f"{within} of {len(ratio)} within 20 %")
+                  f"{within} of {len(ratio)} within 20 %"
+                  + (f", after {max(result.info['rehearsal']['rehearsals'])} rehearsal(s)" if "rehearsal" in result.info
+                     else ""))
 
 
 def _numbers(text: str, count: int, what: str) -> list[float]:

@@ -88,7 +88,7 @@ class Rehearsal:
         speed_change: Change of each strike's line normal speed [m/s], per reference: shapes
             (variants of it, strike_count).
         done: Rehearsals played so far.
-        worst_speed_error: Worst |simulated / captured − 1| of each play over the batch's matched strikes.
+        worst_speed_error: Each play's worst |simulated / captured − 1| per variant over its matched strikes.
     """
 
     time: np.ndarray
@@ -99,7 +99,7 @@ class Rehearsal:
     feedforward: np.ndarray
     speed_change: list[np.ndarray]
     done: int = 0
-    worst_speed_error: list[float] | None = None
+    worst_speed_error: list[np.ndarray] | None = None
 
     @classmethod
     def start(cls, time: np.ndarray, references: list[Reference], reference_index: np.ndarray,
@@ -132,7 +132,7 @@ class Rehearsal:
         """Learn from a play (its ``recording``: ``tip``, ``contact_force``; its matched strike ``table``)
         and return the next play's references and each variant's index into them: the intended ones for
         variants never rehearsed, one rehearsed reference per other variant."""
-        self.worst_speed_error.append(_worst_speed_error(table))
+        self.worst_speed_error.append(_worst_speed_errors(table, self.counts.size))
         intended = self.intended_tips()
         target = np.einsum("vfhd,vd->vfh", intended, self.normal) + self._lines()
         error = np.einsum("vfhd,vd->vfh", np.asarray(recording["tip"], np.float64), self.normal) - target
@@ -173,18 +173,20 @@ class Rehearsal:
             change[row[variants[mine]], strikes[mine]] += step[mine]
 
     def final(self, table) -> dict:
-        """What ``summary.json`` records (``info["rehearsal"]``): each variant's rehearsals, the worst speed
-        error of each play over the batch, and each variant's final ratio per intended strike (NaN: not struck)."""
-        self.worst_speed_error.append(_worst_speed_error(table))
-        return {"rehearsals": self.counts.tolist(), "worst_speed_error": self.worst_speed_error,
+        """What ``summary.json`` records (``info["rehearsal"]``): each variant's rehearsals, its worst speed
+        error in each play (variants × plays) and its final ratio per intended strike (NaN: not struck)."""
+        self.worst_speed_error.append(_worst_speed_errors(table, self.counts.size))
+        return {"rehearsals": self.counts.tolist(), "worst_speed_error": np.array(self.worst_speed_error).T.tolist(),
                 "speed_ratio": speed_ratios(table, [self.references[k].strikes.count for k in self.reference_index])}
 
 
-def _worst_speed_error(table) -> float:
-    """Worst |velocity_ratio − 1| of a strike table's matched strikes (NaN without any)."""
+def _worst_speed_errors(table, variant_count: int) -> np.ndarray:
+    """Each variant's worst |velocity_ratio − 1| over its matched strikes (NaN without any), shape (variants,)."""
     ratio = table["velocity_ratio"].to_numpy()
-    ratio = ratio[np.isfinite(ratio)]
-    return float(np.abs(ratio - 1.0).max()) if ratio.size else float("nan")
+    ok = np.isfinite(ratio)
+    out = np.full(variant_count, -np.inf)
+    np.maximum.at(out, table["variant"].to_numpy()[ok], np.abs(ratio[ok] - 1.0))
+    return np.where(np.isfinite(out), out, np.nan)
 
 
 def speed_ratios(table, counts: list[int]) -> list[list[float]]:

@@ -91,8 +91,9 @@ class RunResult:
         strike_forces: Normal force [N] of each strike row from its onset, sampled at
             ``info["force_rate"]``, shape (strike_count, window_length), float32.
         scenarios: One scenario per variant.
-        wall_time: Seconds spent stepping.
-        info: Run facts: ``mode``, ``dt`` [s], ``record_rate`` [Hz], ``force_rate`` [Hz], …
+        wall_time: Seconds spent stepping (every play, rehearsals included).
+        info: Run facts: ``mode``, ``dt`` [s], ``record_rate`` [Hz], ``force_rate`` [Hz], …, and for a rehearsed
+            batch ``rehearsal`` (see :meth:`~.rehearsal.Rehearsal.final`).
         folder: The run folder it was saved to or loaded from, else None.
     """
 
@@ -234,9 +235,12 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
     plays = rehearsals + 1
     with progress_reporter(progress, plays * len(scenarios) * options.step_count, "variant-step",
                            description=base.name) as report:
+        stepping = []  # seconds each play spent stepping
+
         def play(played, index):
             out = simulate(characters, played, index, options, drums=drums, control=control, membranes=membranes,
                            device=device or sim.device, progress=report, clock=clock)
+            stepping.append(out.wall_time)
             table, forces = strike_table(out, drums)
             return out, match_strikes(table, references, reference_index, drums), forces
 
@@ -264,7 +268,7 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
         strikes=table,
         strike_forces=forces,
         scenarios=list(scenarios),
-        wall_time=out.wall_time,
+        wall_time=sum(stepping),
         info={"mode": base.control.mode, "dt": sim.dt, "record_rate": 1.0 / (options.record_every * sim.dt),
               "force_rate": options.force_rate, "contact_substeps": options.contact_substeps,
               "membrane_coupling": bool(base.drum.membrane_coupling),
