@@ -1,7 +1,8 @@
 """Figures of captured takes played on the timpano: strokes found and struck, tip RMS and speed ratios per mode.
 
 The takes are the test suite's capture-like fixtures (tests/mocap/capture_fixtures.py), imported as C3D
-files and played with the defaults, as tests/mocap/test_captured_gestures.py plays them::
+files and played with the defaults (hybrid mode: three rehearsals, pipeline/rehearsal.py), as
+tests/mocap/test_captured_gestures.py plays them::
 
     python benchmarks/capture_figures.py                   # the four fixtures, seeds 1-4
     python benchmarks/capture_figures.py --seed-offset 10  # the same styles, other takes
