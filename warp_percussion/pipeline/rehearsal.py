@@ -22,8 +22,8 @@ corrections of the commanded tip path along the head normal, learned from the pr
   brings the overshooting tip onto the head early.
 
 Both corrections are zero outside the approach windows, so the rest of the take plays the captured
-path. The rehearsed references are sampled at the recording's frames (``sim.record_rate``), where
-the errors are measured. Joint mode is not rehearsed: it replays the reference's joint angles as
+path. The errors are measured at the recording's frames (``sim.record_rate``); the corrections are
+interpolated onto the reference's own frames and added to its tip path, which keeps the capture's detail. Joint mode is not rehearsed: it replays the reference's joint angles as
 they are, the baseline the hybrid mode is compared with.
 """
 
@@ -151,12 +151,13 @@ class Rehearsal:
             self._correct_speeds(table, learning)
         self.done += 1
         offset = self._lines() + self.feedforward  # the command's normal offset from the intended path [m]
-        tips = intended + offset[..., None] * self.normal[:, None, None]
         rate = 1.0 / (self.time[1] - self.time[0])
         rehearsed = np.flatnonzero(self.counts > 0)
-        played = [self.references[k].with_(rate=rate, tip=tips[v],
-                                           q=sample_frames(self.references[k].q, self.references[k].rate, self.time))
-                  for v, k in zip(rehearsed, self.reference_index[rehearsed])]
+        played = []
+        for v, k in zip(rehearsed, self.reference_index[rehearsed]):  # the offset on the reference's own frames
+            reference = self.references[k]
+            shift = sample_frames(offset[v], rate, reference.time)[..., None] * self.normal[v]
+            played.append(reference.with_(tip=reference.tip + shift))
         index = self.reference_index.copy()
         index[rehearsed] = len(self.references) + np.arange(rehearsed.size)
         return self.references + played, index
