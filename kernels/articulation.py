@@ -380,20 +380,23 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         """Solve ``a x = b`` for a symmetric positive-definite ``a`` by LDLᵀ, skipping the entries
         that the tree's sparsity makes zero."""
         low = mat_nn()
-        diag = vec_n()
+        scaled = mat_nn()  # L_ij d_j: the sums' terms need no factor that waits on a division
+        inv_diag = vec_n()
         for j in range(wp.static(n)):
             d = a[j, j]
             for k in range(wp.static(j)):
                 if wp.static(related[j][k]):
-                    d = d - low[j, k] * low[j, k] * diag[k]
-            diag[j] = d
+                    d = d - scaled[j, k] * scaled[j, k] * inv_diag[k]
+            inv_d = 1.0 / d
+            inv_diag[j] = inv_d
             for i in range(wp.static(j + 1), wp.static(n)):
                 if wp.static(related[i][j]):
                     s = a[i, j]
                     for k in range(wp.static(j)):
                         if wp.static(related[i][k] and related[j][k]):
-                            s = s - low[i, k] * low[j, k] * diag[k]
-                    low[i, j] = s / d
+                            s = s - low[i, k] * scaled[j, k]
+                    scaled[i, j] = s
+                    low[i, j] = s * inv_d
         x = vec_n()
         for i in range(wp.static(n)):
             s = b[i]
@@ -402,7 +405,7 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
                     s = s - low[i, k] * x[k]
             x[i] = s
         for i in range(wp.static(n)):
-            x[i] = x[i] / diag[i]
+            x[i] = x[i] * inv_diag[i]
         for r in range(wp.static(n)):
             i = wp.static(n - 1 - r)
             s = x[i]
