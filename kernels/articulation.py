@@ -100,13 +100,15 @@ class ArticulationFuncs(NamedTuple):
     stick_point: wp.Function
     stick_jacobian: tuple[wp.Function, ...]
     ik_jacobian: tuple[wp.Function, ...]
+    body_inertias: wp.Function
     bias_forces: wp.Function
     composite_inertias: wp.Function
     mass_matrix: wp.Function
     relative_positions: wp.Function
     joint_moments: wp.Function
     gravity_torques: wp.Function
-    solve_spd: wp.Function
+    factor_spd: wp.Function
+    solve_factored: wp.Function
 
 
 @functools.cache
@@ -209,40 +211,27 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         return point_jacobian
 
     @wp.func
-    def bias_forces(
+    def body_inertias(
         # Model:
-        gravity: wp.vec3,
         body_mass: wp.array2d[float],
         body_com: wp.array2d[wp.vec3],
         body_inertia: wp.array2d[wp.mat33],
         v: int,
         # State in:
-        qd: vec_n,
         rot_rows: mat_3n3,
-        pos: mat_n3,
-        axis: mat_n3,
-        moment: mat_n3,
+        rel: mat_n3,
     ):
-        """Recursive Newton–Euler bias ``c(q, q̇)``: Coriolis, centrifugal and gravity torques [N·m].
-
-        ``pos`` and ``moment`` are relative to the root (:func:`relative_positions`,
-        :func:`joint_moments`). Also returns the bodies' spatial inertias about the root (mass,
-        first moment rows, inertia rows), which the mass matrix reuses.
-        """
+        """Each body's spatial inertia about the root, in world axes, from root-relative body origins
+        ``rel`` [m] (:func:`relative_positions`): mass [kg] (dof_count,), first moment [kg·m]
+        (dof_count, 3) and rotational inertia rows [kg·m²] (3·dof_count, 3); zero for massless links."""
         mass = vec_n()
         first_moment = mat_n3()
         inertia_rows = mat_3n3()
-        vel_w = mat_n3()
-        vel_v = mat_n3()
-        acc_w = mat_n3()
-        acc_v = mat_n3()
-        force_n = mat_n3()
-        force_f = mat_n3()
         for i in range(wp.static(n)):
             if wp.static(massive[i]):
                 r_body = body_rotation(rot_rows, i)
                 m = body_mass[v, i]
-                com = pos[i] + r_body * body_com[v, i]
+                com = rel[i] + r_body * body_com[v, i]
                 if wp.static(principal[i]):
                     inertia_w = rotate_principal_inertia(r_body, body_inertia[v, i])
                 else:
@@ -253,6 +242,30 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
                 inertia_rows[3 * i] = inertia_o[0]
                 inertia_rows[3 * i + 1] = inertia_o[1]
                 inertia_rows[3 * i + 2] = inertia_o[2]
+        return mass, first_moment, inertia_rows
+
+    @wp.func
+    def bias_forces(
+        gravity: wp.vec3,
+        # Bodies (body_inertias):
+        mass: vec_n,
+        first_moment: mat_n3,
+        inertia_rows: mat_3n3,
+        # State in:
+        qd: vec_n,
+        axis: mat_n3,
+        moment: mat_n3,
+    ) -> vec_n:
+        """Recursive Newton–Euler bias ``c(q, q̇)``: Coriolis, centrifugal and gravity torques [N·m],
+        from the bodies' inertias about the root and the joints' motion axes ``(axis, moment)``
+        (:func:`joint_moments`)."""
+        vel_w = mat_n3()
+        vel_v = mat_n3()
+        acc_w = mat_n3()
+        acc_v = mat_n3()
+        force_n = mat_n3()
+        force_f = mat_n3()
+        for i in range(wp.static(n)):
             # joint motion S_i q̇_i with S_i = (a_i, p_i × a_i)
             jw = axis[i] * qd[i]
             if wp.static(parents[i] >= 0):
@@ -301,7 +314,7 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
             if wp.static(parents[i] >= 0):
                 force_n[wp.static(parents[i])] = force_n[wp.static(parents[i])] + force_n[i]
                 force_f[wp.static(parents[i])] = force_f[wp.static(parents[i])] + force_f[i]
-        return bias, mass, first_moment, inertia_rows
+        return bias
 
     @wp.func
     def composite_inertias(mass: vec_n, first_moment: mat_n3, inertia_rows: mat_3n3):
@@ -376,11 +389,14 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         return g
 
     @wp.func
-    def solve_spd(a: mat_nn, b: vec_n) -> vec_n:
-        """Solve ``a x = b`` for a symmetric positive-definite ``a`` by LDLᵀ, skipping the entries
-        that the tree's sparsity makes zero."""
+    def factor_spd(a: mat_nn):
+        """LDLᵀ of a symmetric positive-definite ``a``, skipping the entries that the tree's sparsity
+        makes zero: the unit lower factor ``L`` and the pivots' reciprocals ``1/d``.
+
+        The factorisation is a chain of dependent divisions; each pivot is one multiply-add after
+        the previous reciprocal (the sums use ``L_ij d_j``, known before the division)."""
         low = mat_nn()
-        scaled = mat_nn()  # L_ij d_j: the sums' terms need no factor that waits on a division
+        scaled = mat_nn()  # L_ij d_j
         inv_diag = vec_n()
         for j in range(wp.static(n)):
             d = a[j, j]
@@ -397,6 +413,11 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
                             s = s - low[i, k] * scaled[j, k]
                     scaled[i, j] = s
                     low[i, j] = s * inv_d
+        return low, inv_diag
+
+    @wp.func
+    def solve_factored(low: mat_nn, inv_diag: vec_n, b: vec_n) -> vec_n:
+        """Solve ``a x = b`` with ``a``'s factors from :func:`factor_spd`."""
         x = vec_n()
         for i in range(wp.static(n)):
             s = b[i]
@@ -427,12 +448,14 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
             _make_point_jacobian(tuple(i in topology.ancestors(b) for i in range(n))) for b in topology.stick_bodies
         ),
         ik_jacobian=tuple(_make_point_jacobian(topology.hand_dofs(h)) for h in range(topology.hand_count)),
+        body_inertias=body_inertias,
         bias_forces=bias_forces,
         composite_inertias=composite_inertias,
         mass_matrix=mass_matrix,
         relative_positions=relative_positions,
         joint_moments=joint_moments,
         gravity_torques=gravity_torques,
-        solve_spd=solve_spd,
+        factor_spd=factor_spd,
+        solve_factored=solve_factored,
     )
     return funcs

@@ -83,16 +83,16 @@ def query_kernels(topology: Topology) -> tuple[wp.Kernel, wp.Kernel]:
         rot_rows, pos, axis = funcs.forward_kinematics(root_position[v], joint_offset, joint_frame, v, q)
         rel = funcs.relative_positions(pos, root_position[v])
         moment = funcs.joint_moments(rel, axis)
-        bias, mass, first_moment, inertia_rows = funcs.bias_forces(
-            gravity, body_mass, body_com, body_inertia, v, qd, rot_rows, rel, axis, moment
-        )
+        mass, first_moment, inertia_rows = funcs.body_inertias(body_mass, body_com, body_inertia, v, rot_rows, rel)
+        bias = funcs.bias_forces(gravity, mass, first_moment, inertia_rows, qd, axis, moment)
         mass_c, first_moment_c, inertia_rows_c = funcs.composite_inertias(mass, first_moment, inertia_rows)
         m = funcs.mass_matrix(mass_c, first_moment_c, inertia_rows_c, axis, moment)
         rhs = vec_n()
         for i in range(wp.static(n)):
             m[i, i] = m[i, i] + joint_armature[v, i]
             rhs[i] = tau_in[v, i] - bias[i]
-        qdd = funcs.solve_spd(m, rhs)
+        low, inv_diag = funcs.factor_spd(m)
+        qdd = funcs.solve_factored(low, inv_diag, rhs)
         for i in range(wp.static(n)):
             qdd_out[v, i] = qdd[i]
 

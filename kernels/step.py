@@ -195,24 +195,8 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                 for i in range(wp.static(n)):
                     q_ref[i] = (1.0 - blend) * ref_q[r, i0, i] + blend * ref_q[r, i0 + 1, i]
                 rot_rows, pos, axis = fk(root_position[v], joint_offset, joint_frame, v, q)
-                rel = funcs.relative_positions(pos, root_position[v])
-                moment = funcs.joint_moments(rel, axis)
-                bias, mass, first_moment, inertia_rows = funcs.bias_forces(
-                    gravity, body_mass, body_com, body_inertia, v, qd, rot_rows, rel, axis, moment
-                )
-                mass_c, first_moment_c, inertia_rows_c = funcs.composite_inertias(mass, first_moment, inertia_rows)
-                feedforward = gravity_compensation[v] * funcs.gravity_torques(
-                    gravity, mass_c, first_moment_c, rel, axis
-                )
-                # targets θ_T
-                target = vec_n()
-                for i in range(wp.static(n)):
-                    if wp.static(track_angle[i]):
-                        target[i] = q_ref[i]
-                    else:
-                        target[i] = q_rest[i]
+                # contact first: whether this step is sub-stepped sets the implicit springs' step
                 tips = mat_h3()
-                tip_refs = mat_h3()
                 forces = mat_h3()
                 rim_forces = mat_h3()
                 tip_velocities = mat_h3()
@@ -221,33 +205,11 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                 close = vec_h()  # 1 where the tip might reach the drum within two steps
                 contact_polar = mat_h2()  # (r, θ) on the head under each tip (coupled)
                 near = int(0)
-                posture = q_rest + ik_nullspace_reference[v] * (q_ref - q_rest)
                 for hand in range(wp.static(hands)):
                     tip = stick_point(rot_rows, pos, wp.static(stick_bodies[hand]), stick_tip[v, hand])
                     tips[hand] = tip
-                    tip_refs[hand] = (1.0 - blend) * ref_tip[r, i0, hand] + blend * ref_tip[r, i0 + 1, hand]
-                    if wp.static(hybrid):
-                        held_tip = tip
-                        if wp.static(passive_grip[hand]):
-                            # steer the stick as held: its passive grip joint at rest (docs/physics.md §4: the
-                            # fulcrum's own fast swing is the stick's, not something the arm chases)
-                            b = wp.static(stick_bodies[hand])
-                            held = rotate_about_axis(
-                                funcs.body_rotation(rot_rows, b),
-                                wp.static(topology.axes[stick_bodies[hand]][0]),
-                                wp.static(float(topology.axes[stick_bodies[hand]][1])),
-                                q_rest[b] - q[b],
-                            )
-                            held_tip = pos[b] + held * stick_tip[v, hand]
-                        delta = wp.static(dls_steps[hand])(
-                            pos, axis, held_tip, tip_refs[hand], q, posture, ik_gain[v], ik_damping[v],
-                            ik_nullspace_gain[v],
-                        )
-                        for i in range(wp.static(n)):
-                            if wp.static(topology.hand_dofs(hand)[i]):
-                                target[i] = q[i] + delta[i]
-                    # contact: only a tip that could reach the drum within two steps needs its
-                    # velocity (Jacobian), the drum's force and the torques Jᵀ f
+                    # only a tip that could reach the drum within two steps needs its velocity
+                    # (Jacobian), the drum's force and the torques Jᵀ f
                     local = frame * (tip - center)  # the tip centre in head coordinates
                     tips_on_head[hand] = local
                     gap = drum_gap(local, tip_radius[v, hand], drum_radius[v], rim_radius[v], rim_height[v])
@@ -281,41 +243,86 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                             rim_forces[hand] = f_rim
                             for i in range(wp.static(n)):
                                 tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)
-                if sub == 0:
-                    if near == 1:
-                        sub_count = contact_substeps
-                        sub_dt = dt / float(contact_substeps)
-                    if step % record_every == 0:
-                        fr = step // record_every - record_frame_offset
+                if sub == 0 and near == 1:
+                    sub_count = contact_substeps
+                    sub_dt = dt / float(contact_substeps)
+                # targets θ_T
+                target = vec_n()
+                for i in range(wp.static(n)):
+                    if wp.static(track_angle[i]):
+                        target[i] = q_ref[i]
+                    else:
+                        target[i] = q_rest[i]
+                tip_refs = mat_h3()
+                posture = q_rest + ik_nullspace_reference[v] * (q_ref - q_rest)
+                for hand in range(wp.static(hands)):
+                    tip_refs[hand] = (1.0 - blend) * ref_tip[r, i0, hand] + blend * ref_tip[r, i0 + 1, hand]
+                    if wp.static(hybrid):
+                        held_tip = tips[hand]
+                        if wp.static(passive_grip[hand]):
+                            # steer the stick as held: its passive grip joint at rest (docs/physics.md §4: the
+                            # fulcrum's own fast swing is the stick's, not something the arm chases)
+                            b = wp.static(stick_bodies[hand])
+                            held = rotate_about_axis(
+                                funcs.body_rotation(rot_rows, b),
+                                wp.static(topology.axes[stick_bodies[hand]][0]),
+                                wp.static(float(topology.axes[stick_bodies[hand]][1])),
+                                q_rest[b] - q[b],
+                            )
+                            held_tip = pos[b] + held * stick_tip[v, hand]
+                        delta = wp.static(dls_steps[hand])(
+                            pos, axis, held_tip, tip_refs[hand], q, posture, ik_gain[v], ik_damping[v],
+                            ik_nullspace_gain[v],
+                        )
                         for i in range(wp.static(n)):
-                            q_out[v, fr, i] = q[i]
-                            qd_out[v, fr, i] = qd[i]
-                            tau_out[v, fr, i] = feedforward[i] + pd_torque(
-                                joint_ks[v, i], joint_kd[v, i], target[i], q[i], qd[i]
-                            )
-                            q_ref_out[v, fr, i] = q_ref[i]
-                            body_pos_out[v, fr, i] = pos[i]
-                            body_rot_out[v, fr, i] = wp.quat_from_matrix(funcs.body_rotation(rot_rows, i))
-                        for hand in range(wp.static(hands)):
-                            tip_out[v, fr, hand] = tips[hand]
-                            tip_ref_out[v, fr, hand] = tip_refs[hand]
-                            butt_out[v, fr, hand] = stick_point(
-                                rot_rows, pos, wp.static(stick_bodies[hand]), stick_butt[v, hand]
-                            )
-                            contact_force_out[v, fr, hand] = forces[hand]
+                            if wp.static(topology.hand_dofs(hand)[i]):
+                                target[i] = q[i] + delta[i]
+                # the factorisation of M + A + h·Kd + h²·Ks is a chain of divisions: the bias forces
+                # after it are independent work for the CPU meanwhile
+                rel = funcs.relative_positions(pos, root_position[v])
+                moment = funcs.joint_moments(rel, axis)
+                mass, first_moment, inertia_rows = funcs.body_inertias(
+                    body_mass, body_com, body_inertia, v, rot_rows, rel
+                )
+                mass_c, first_moment_c, inertia_rows_c = funcs.composite_inertias(mass, first_moment, inertia_rows)
+                m = funcs.mass_matrix(mass_c, first_moment_c, inertia_rows_c, axis, moment)
+                for i in range(wp.static(n)):
+                    m[i, i] = (m[i, i] + joint_armature[v, i] + sub_dt * (joint_kd[v, i] + joint_damping[v, i])
+                               + sub_dt * sub_dt * joint_ks[v, i])
+                low, inv_diag = funcs.factor_spd(m)
+                bias = funcs.bias_forces(gravity, mass, first_moment, inertia_rows, qd, axis, moment)
+                feedforward = gravity_compensation[v] * funcs.gravity_torques(
+                    gravity, mass_c, first_moment_c, rel, axis
+                )
+                if sub == 0 and step % record_every == 0:
+                    fr = step // record_every - record_frame_offset
+                    for i in range(wp.static(n)):
+                        q_out[v, fr, i] = q[i]
+                        qd_out[v, fr, i] = qd[i]
+                        tau_out[v, fr, i] = feedforward[i] + pd_torque(
+                            joint_ks[v, i], joint_kd[v, i], target[i], q[i], qd[i]
+                        )
+                        q_ref_out[v, fr, i] = q_ref[i]
+                        body_pos_out[v, fr, i] = pos[i]
+                        body_rot_out[v, fr, i] = wp.quat_from_matrix(funcs.body_rotation(rot_rows, i))
+                    for hand in range(wp.static(hands)):
+                        tip_out[v, fr, hand] = tips[hand]
+                        tip_ref_out[v, fr, hand] = tip_refs[hand]
+                        butt_out[v, fr, hand] = stick_point(
+                            rot_rows, pos, wp.static(stick_bodies[hand]), stick_butt[v, hand]
+                        )
+                        contact_force_out[v, fr, hand] = forces[hand]
                 if step < step_total and diverged == 0:
-                    m = funcs.mass_matrix(mass_c, first_moment_c, inertia_rows_c, axis, moment)
                     rhs = vec_n()
                     for i in range(wp.static(n)):
                         ks = joint_ks[v, i]
                         kd = joint_kd[v, i] + joint_damping[v, i]
-                        m[i, i] = m[i, i] + joint_armature[v, i] + sub_dt * kd + sub_dt * sub_dt * ks
                         tau = feedforward[i] + pd_torque(ks, kd, target[i] - sub_dt * qd[i], q[i], qd[i])
                         tau = tau + limit_torque(
                             joint_limit_stiffness[v, i], joint_lower[v, i], joint_upper[v, i], q[i]
                         )
                         rhs[i] = sub_dt * (tau + tau_contact[i] - bias[i])
-                    dqd = funcs.solve_spd(m, rhs)
+                    dqd = funcs.solve_factored(low, inv_diag, rhs)
                     qd_new = qd + dqd
                     q_new = q + sub_dt * qd_new
                     finite = int(1)
