@@ -7,10 +7,11 @@ one :class:`Topology`, with every loop over bodies unrolled by ``wp.static``. Pe
 
 Conventions: body ``i`` is moved by joint ``i``; ``parents[i] < i`` (-1 is the fixed root). Body
 frame ``i`` is ``R_parent · joint_frame_i · Rot(axis_i, q_i)`` placed at
-``p_parent + R_parent · joint_offset_i``. The dynamics take body positions relative to the root
-joint (:func:`relative_positions`): spatial quantities are about the root, in world axes (see
-:mod:`.math`), so the joints that sit at the root (a shoulder's three) move about the origin and
-their terms in ``p × a`` are known to vanish at compile time.
+``p_parent + R_parent · joint_offset_i`` (a root body at ``root_position + joint_offset_i``). The
+dynamics take body positions relative to ``root_position`` (:func:`relative_positions`): spatial
+quantities are about it, in world axes (see :mod:`.math`), so the joints that sit there (a
+shoulder's three) move about the origin and their terms in ``p × a`` are known to vanish at
+compile time.
 """
 
 

@@ -1,8 +1,9 @@
-"""Small math used by every kernel: coordinate-axis rotations and spatial algebra in world-origin coordinates.
+"""Small math used by every kernel: coordinate-axis rotations and spatial algebra about one origin.
 
-Spatial vectors are kept as pairs of ``vec3``. A motion ``(w, v)`` is an angular velocity and the
-velocity of the body point that coincides with the world origin; a force ``(n, f)`` is a moment
-about the world origin and a force. A spatial inertia about the origin is the triple
+Spatial vectors are kept as pairs of ``vec3`` in world axes, about an origin (the dynamics use the
+articulation's root joint, :mod:`.articulation`). A motion ``(w, v)`` is an angular velocity and the
+velocity of the body point that coincides with the origin; a force ``(n, f)`` is a moment about the
+origin and a force. A spatial inertia about the origin is the triple
 ``(m, h, I_o)``: mass [kg], first moment ``h = m · c`` [kg·m] and rotational inertia about the
 origin [kg·m²]. Sums of such triples are the composite inertias of the mass matrix.
 """
@@ -57,7 +58,7 @@ def rotate_principal_inertia(r: wp.mat33, inertia: wp.mat33) -> wp.mat33:
 
 @wp.func
 def inertia_about_origin(mass: float, com: wp.vec3, inertia_com: wp.mat33) -> wp.mat33:
-    """Rotational inertia about the world origin [kg·m²] of a body whose inertia about its
+    """Rotational inertia about the origin [kg·m²] of a body whose inertia about its
     centre of mass ``com`` [m] is ``inertia_com`` (both in world axes): the parallel-axis theorem."""
     c2 = wp.dot(com, com)
     return inertia_com + mass * (wp.mat33(c2, 0.0, 0.0, 0.0, c2, 0.0, 0.0, 0.0, c2) - wp.outer(com, com))
