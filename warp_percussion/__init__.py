@@ -21,7 +21,7 @@ Long calls take ``progress=True`` for a bar, or a callback (see :mod:`warp_percu
 
 import os as _os
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 """The package version (pyproject.toml reads it from here)."""
 
 # ``kernels/`` and ``scenarios/`` sit at the repository's top level (the project's mandated shape).

@@ -19,9 +19,9 @@ from warp_percussion.pipeline.scenario import bundled_scenarios, load_scenario
 from warp_percussion.sim.kinematics import forward_kinematics
 
 # case, mode: tip RMS [mm], strike timing RMS [ms], strike position RMS [mm], matched, intended, missed,
-# extra, diverged. Measured with package 0.3.0 (massless links between co-located joints, the sway
-# resting on the hand's line before the first and after the last stroke), dt 1 ms, 10 contact
-# sub-steps, CPU: `warp-percussion report french-legato`.
+# extra, diverged. Measured with package 0.4.0 (dynamics about the root joint, the CPU step's
+# fast-math algebra: the figures did not move at this precision), dt 1 ms, 10 contact sub-steps,
+# CPU: `warp-percussion report french-legato`.
 PINNED = {
     ("as given", "joint"): (18.55, 10.06, 3.64, 32, 32, 0, 0, 0),
     ("as given", "hybrid"): (8.58, 2.60, 3.04, 32, 32, 0, 0, 0),
