@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 import warp as wp
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import warp_percussion.core.files
@@ -349,6 +349,7 @@ def basic():
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(key=st.sampled_from(NUMERIC_KEYS), value=VALUES)
+@example(key="sim.duration", value=1.149067507965788e302)  # parts near the largest float: their sum overflowed
 def test_any_value_of_a_numeric_key_is_taken_within_its_range_or_refused_naming_it(basic, key, value):
     """Whatever value a numeric scenario key gets, the scenario either holds it within the schema's
     bounds (finite) and its memory estimate is a finite number, or the refusal is a one-line

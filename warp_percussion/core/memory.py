@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import sys
 from dataclasses import dataclass
 
 from .errors import UserError
@@ -56,14 +57,20 @@ class Estimate:
 
     @property
     def total(self) -> float:
-        return float(sum(self.parts.values()))
+        """All parts [bytes], at most the largest float (parts near it must not sum to infinity)."""
+        return _capped(sum(self.parts.values()))
 
     def __add__(self, other: Estimate) -> Estimate:
         parts = dict(self.parts)
         for name, size in other.parts.items():
-            parts[name] = parts.get(name, 0.0) + size
+            parts[name] = _capped(parts.get(name, 0.0) + size)
         drivers = ", ".join(dict.fromkeys(f"{self.drivers}, {other.drivers}".split(", ")))
         return Estimate(parts, drivers)
+
+
+def _capped(size: float) -> float:
+    """``size`` [bytes] as a finite float: sums of huge requests stay comparable and printable."""
+    return min(float(size), sys.float_info.max)
 
 
 def available_memory() -> int:
