@@ -5,7 +5,7 @@ import pytest
 
 from warp_percussion.bodies.character import load_character
 from warp_percussion.core.errors import UserError
-from warp_percussion.gestures.performer import DYNAMICS, PerformerParams, perform
+from warp_percussion.gestures.performer import DYNAMICS, PerformerParams, design, design_many, perform
 from warp_percussion.sim.kinematics import forward_kinematics
 
 
@@ -204,3 +204,28 @@ def test_every_grip_swings_its_strokes_sideways(snare):
     assert 0.08 < travel["french"] < 0.15
     assert travel["american"] / travel["french"] == pytest.approx(np.sin(np.radians(35)) / np.sin(np.radians(85)), abs=0.06)
     assert travel["german"] / travel["french"] == pytest.approx(1.0 / 3.0, abs=0.06)
+
+
+def test_performances_designed_together_are_those_designed_alone(german, french, snare):
+    """design_many (every hand path of a batch in one set of array operations) gives each performance the
+    numbers its own design gives, bit for bit, in a batch mixing one and two hands (one of them idle), rates,
+    lengths, grips, rim and point strikes and flams; and a bad performance is named by its label."""
+    two = load_character("adult_two_hands")
+    performances = [
+        (german, snare, PerformerParams(strokes=5, jitter=0.004, scatter=0.01, seed=1)),
+        (french, snare, PerformerParams(strokes=3, location="rim", articulation="staccato", rate=200.0)),
+        (two, snare, PerformerParams(strokes=6, pattern="RLRL", dynamics="f", seed=2)),
+        (two, snare, PerformerParams(strokes=4, pattern="R", tempo=90.0)),  # the left hand waits
+        (two, snare, PerformerParams(strokes=4, pattern="flam", location="point", x=0.02, y=-0.03)),
+        (german, snare, PerformerParams(strokes=5, jitter=0.004, scatter=0.01, seed=1, dynamics="pp")),
+    ]
+    together = design_many(performances)
+    for (character, drum, params), batched in zip(performances, together):
+        alone = design(character, drum, params)
+        for name in ("tip", "butt", "weights", "posture"):
+            np.testing.assert_array_equal(getattr(batched, name), getattr(alone, name))
+        np.testing.assert_array_equal(batched.strikes.time, alone.strikes.time)
+    assert together[3].tip.shape[1] == 2 and np.ptp(together[3].tip[:, 1, 2]) < 1e-12  # the idle hand holds
+    with pytest.raises(UserError, match=r"^variant 1: performer: impact point"):
+        design_many([performances[0], (german, snare, PerformerParams(location="point", x=0.5, y=0.0))],
+                    labels=["variant 0", "variant 1"])

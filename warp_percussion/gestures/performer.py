@@ -26,7 +26,7 @@ rises by a fraction ``pivot`` of it (0: the stick turns about its butt, as in wr
 strokes; near 1: it translates, as in piston strokes). Its heading and roll are left to the grip's
 posture, which keeps them on the arm's natural, reachable side. Joint angles for all frames are then
 solved by the prioritised IK of :func:`~warp_percussion.gestures.ik.solve_tasks` with grip-dependent joint
-weights and a grip posture in the null space (many performances at once: :func:`design` each, then
+weights and a grip posture in the null space (many performances at once: :func:`design_many`, then
 :func:`perform_designs`), so each grip moves the joints its own way: German (palms down) with wrist flexion and
 elbow, American with wrist and forearm, French (thumbs up) mostly with forearm rotation.
 """
@@ -71,6 +71,7 @@ __all__ = [
     "WRIST_DEVIATION_SHARE",
     "contact_points",
     "design",
+    "design_many",
     "evaluate_segments",
     "grip_arc",
     "grip_sway",
@@ -83,6 +84,7 @@ __all__ = [
     "perform_designs",
     "quintic_hermite",
     "rest_between",
+    "rest_between_rows",
     "smootherstep",
     "stroke_sway",
 ]
@@ -512,12 +514,20 @@ def smootherstep(s):
     return s * s * s * (10 - 15 * s + 6 * s * s)
 
 
-def evaluate_segments(segments: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Height [m] at times ``t`` [s] along quintic Hermite segments, rows ``(t₀, t₁, h₀, ḣ₀, ḧ₀, h₁,
-    ḣ₁, ḧ₁)`` of shape (k, 8), contiguous and ascending; held constant outside them. At a time where
-    one segment ends and the next begins (an impact), the later segment applies."""
-    i = np.clip(np.searchsorted(segments[:, 0], t, side="right") - 1, 0, len(segments) - 1)
-    t0, t1, p0, v0, a0, p1, v1, a1 = segments[i].T
+def _take_rows(arrays: list[np.ndarray], index: np.ndarray) -> np.ndarray:
+    """``arrays[r][index[r]]`` for every row ``r`` of ``index`` (rows, ...): one gather from the
+    concatenated arrays, shape ``index.shape + arrays[0].shape[1:]``."""
+    offsets = np.cumsum([0] + [len(a) for a in arrays[:-1]])
+    return np.concatenate(arrays)[index + offsets.reshape((-1,) + (1,) * (index.ndim - 1))]
+
+
+def evaluate_segments(segments: list[np.ndarray], t: np.ndarray) -> np.ndarray:
+    """Heights [m] at times ``t`` [s] along chains of quintic Hermite segments, one chain per row,
+    shape (len(segments), len(t)). A chain's rows are ``(t₀, t₁, h₀, ḣ₀, ḧ₀, h₁, ḣ₁, ḧ₁)``, shape
+    (k, 8), contiguous and ascending; it is held constant outside them. At a time where one
+    segment ends and the next begins (an impact), the later segment applies."""
+    i = np.stack([np.clip(np.searchsorted(seg[:, 0], t, side="right") - 1, 0, len(seg) - 1) for seg in segments])
+    t0, t1, p0, v0, a0, p1, v1, a1 = np.moveaxis(_take_rows(segments, i), -1, 0)
     d = t1 - t0
     s = np.clip((t - t0) / d, 0.0, 1.0)
     return quintic_hermite(s, p0, v0 * d, a0 * d * d, p1, v1 * d, a1 * d * d)
@@ -579,42 +589,62 @@ def height_segments(time, height, speed, articulation: Articulation, duration: f
     return np.array(segments, dtype=np.float64)
 
 
-def stroke_sway(lift: np.ndarray, time: np.ndarray, t: np.ndarray, slant: float) -> np.ndarray:
-    """Sideways tip offset [m] along the hand's sway direction, shape (len(t),): ``slant · lift``
-    times a side that swings from -1 just after each strike to +1 at the next. A stroke arrives
+def stroke_sway(lift: np.ndarray, times: list[np.ndarray], t: np.ndarray, slant: np.ndarray) -> np.ndarray:
+    """Sideways tip offsets [m] along each hand's sway direction, one row per hand path, shape
+    (rows, len(t)): ``slant · lift`` (``lift`` (rows, len(t)), ``slant`` (rows, 1)) times a side that
+    swings from -1 just after each of the row's strike ``times`` to +1 at the next. A stroke arrives
     at ``slant`` times its normal speed sideways and, the head pushing only along its normal, goes
     on sideways as it rebounds, to the other side; over the gap it swings back (an arc of
     ``2 · slant`` times the stroke height per stroke). Before the first strike and after the last
     the side glides from and back to 0 over one mean gap: the hand rests on its line (two hands'
     sticks held at rest stay apart)."""
-    i = np.searchsorted(time, t, side="right") - 1
-    inside = (i >= 0) & (i < len(time) - 1)
-    j = np.clip(i, 0, max(len(time) - 2, 0))
-    gap = time[j + 1] - time[j] if len(time) > 1 else np.ones_like(t)
-    mean_gap = float(np.mean(np.diff(time))) if len(time) > 1 else TAIL
-    s = smootherstep(np.where(inside, (t - time[j]) / gap,
-                              np.where(i < 0, time[0] - t, t - time[-1]) / mean_gap))
+    i = np.stack([np.searchsorted(time, t, side="right") - 1 for time in times])
+    count = np.array([len(time) for time in times])[:, None]
+    inside = (i >= 0) & (i < count - 1)
+    j = np.clip(i, 0, np.maximum(count - 2, 0))
+    start = _take_rows(times, j)
+    gap = np.where(count > 1, _take_rows(times, np.minimum(j + 1, count - 1)) - start, 1.0)
+    mean_gap = np.array([float(np.mean(np.diff(time))) if len(time) > 1 else TAIL for time in times])[:, None]
+    first = np.array([time[0] for time in times])[:, None]
+    last = np.array([time[-1] for time in times])[:, None]
+    s = smootherstep(np.where(inside, (t - start) / gap, np.where(i < 0, first - t, t - last) / mean_gap))
     side = np.where(inside, 2.0 * s - 1.0, np.where(i < 0, 1.0 - s, s - 1.0))
     return slant * lift * side
 
 
-def grip_arc(lift: np.ndarray, length: float, pitch: float, pivot: float) -> np.ndarray:
+def grip_arc(lift: np.ndarray, length, pitch, pivot) -> np.ndarray:
     """How far [m] the tip moves away from the player in the head plane as it rises by ``lift``
     [m]: the stick of ``length`` [m], at ``pitch`` below the horizontal at impact, turns about its
-    grip, which rises by ``pivot`` of the lift; the tip path is an arc about the grip."""
-    drop = length * math.sin(pitch) - (1.0 - pivot) * lift  # butt above tip
-    return np.sqrt(np.maximum(length**2 - drop**2, 0.0)) - length * math.cos(pitch)
+    grip, which rises by ``pivot`` of the lift; the tip path is an arc about the grip. ``lift``
+    (rows, frames); ``length``, ``pitch`` and ``pivot`` one per row (rows,) or shared."""
+    length, pitch, pivot = (np.broadcast_to(np.asarray(x, np.float64), (len(lift),)) for x in (length, pitch, pivot))
+    rows = [(float(L) * math.sin(a), float(L) ** 2, float(L) * math.cos(a)) for L, a in zip(length, pitch)]
+    rise, reach, level = (np.array(column)[:, None] for column in zip(*rows))
+    drop = rise - (1.0 - pivot[:, None]) * lift  # butt above tip
+    return np.sqrt(np.maximum(reach - drop**2, 0.0)) - level
 
 
 def rest_between(points: np.ndarray, time: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Positions gliding from ``points[k]`` (at ``time[k]``) to the next, at rest at each, shape
     (len(t), ...); held before the first and after the last."""
-    if len(time) == 1:
-        return np.broadcast_to(points[0], (len(t),) + points.shape[1:]).copy()
-    i = np.clip(np.searchsorted(time, t, side="right") - 1, 0, len(time) - 2)
-    s = smootherstep((t - time[i]) / (time[i + 1] - time[i]))
-    s = s.reshape((-1,) + (1,) * (points.ndim - 1))
-    return (1.0 - s) * points[i] + s * points[i + 1]
+    return rest_between_rows([points], [time], t)[0]
+
+
+def rest_between_rows(points: list[np.ndarray], times: list[np.ndarray], t: np.ndarray) -> np.ndarray:
+    """:func:`rest_between` for many rows at once (each its own ``points`` (k, ...) and ``times``
+    (k,)), shape (rows, len(t), ...)."""
+    count = np.array([len(time) for time in times])[:, None]
+    i = np.stack([np.searchsorted(time, t, side="right") - 1 for time in times])
+    i = np.clip(i, 0, np.maximum(count - 2, 0))
+    after = np.minimum(i + 1, count - 1)
+    start = _take_rows(times, i)
+    with np.errstate(invalid="ignore", divide="ignore"):  # a single point: no glide (held below)
+        s = smootherstep((t - start) / (_take_rows(times, after) - start))
+    s = s.reshape(s.shape + (1,) * (points[0].ndim - 1))
+    out = (1.0 - s) * _take_rows(points, i) + s * _take_rows(points, after)
+    for r in np.flatnonzero(count[:, 0] == 1):
+        out[r] = points[r][0]
+    return out
 
 
 # --- joint angles ---------------------------------------------------------------------------------
@@ -671,14 +701,107 @@ class Design:
     drum_name: str
 
 
+@dataclass(frozen=True)
+class _HandPlan:
+    """What one hand's tip and butt paths in one performance are made of (see :func:`design_many`).
+
+    Attributes:
+        times: Its strike times [s], shape (k,) (one 0 for an idle hand).
+        points: Its tip centres at them [m], shape (k, 3).
+        segments: Its height segments (:func:`height_segments`), or None for an idle hand, which
+            waits ``idle_lift`` [m] above its usual spot.
+        length: The stick's length [m]; pitch [rad], pivot [-], sway (slant × grip sway) [-] and
+            side (+1 right hand, -1 left) of its strokes; the character's root and the drum
+            head's normal, shape (3,) each.
+    """
+
+    times: np.ndarray
+    points: np.ndarray
+    segments: np.ndarray | None
+    idle_lift: float
+    length: float
+    pitch: float
+    pivot: float
+    sway: float
+    side: float
+    root: np.ndarray
+    normal: np.ndarray
+
+
+def _hand_paths(plans: list[_HandPlan], t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tip-centre and butt paths [m] of many hands at times ``t`` [s], all at once, shapes
+    (len(plans), len(t), 3) each."""
+    lift = np.empty((len(plans), t.size))
+    moving = [k for k, p in enumerate(plans) if p.segments is not None]
+    if moving:
+        lift[moving] = evaluate_segments([plans[k].segments for k in moving], t)
+    for k, p in enumerate(plans):
+        if p.segments is None:
+            lift[k] = p.idle_lift
+    times = [p.times for p in plans]
+    contact = rest_between_rows([p.points for p in plans], times, t)
+    n = np.array([p.normal for p in plans])[:, None, :]
+    # in the head plane: away from the player along the grip arc, and sideways (the right hand to
+    # its right) as the stroke slants in
+    away = contact - np.array([p.root for p in plans])[:, None, :]
+    for k, p in enumerate(plans):
+        away[k] -= (away[k] @ p.normal)[:, None] * p.normal
+        away[k] /= np.linalg.norm(away[k], axis=1, keepdims=True)
+    right = np.cross(away, n) * np.array([p.side for p in plans])[:, None, None]
+    pitch, pivot = np.array([p.pitch for p in plans]), np.array([p.pivot for p in plans])
+    length = np.array([p.length for p in plans])
+    tip = (contact + lift[..., None] * n + grip_arc(lift, length, pitch, pivot)[..., None] * away
+           + stroke_sway(lift, times, t, np.array([p.sway for p in plans])[:, None])[..., None] * right)
+    # the butt's height: L·sin(pitch) above the tip at impact, rising by `pivot` of the tip's rise
+    rise = np.array([p.length * math.sin(p.pitch) for p in plans])[:, None]
+    butt = tip + (rise - (1.0 - pivot[:, None]) * lift)[..., None] * n
+    return tip, butt
+
+
 def design(character: Character, drum: Drum, params: PerformerParams) -> Design:
     """The stick paths, IK weights and posture, and intended strikes of ``character`` playing ``drum``
-    as ``params`` say (see the module docstring).
+    as ``params`` say (see the module docstring); many performances at once: :func:`design_many`.
 
     Raises:
         UserError: A grip the performer does not know, a pattern needing a missing hand, an
             impact point off the head, or a tempo too fast for one hand.
     """
+    return design_many([(character, drum, params)])[0]
+
+
+def design_many(performances: list[tuple[Character, Drum, PerformerParams]], *,
+                labels: list[str] | None = None) -> list[Design]:
+    """:func:`design` of many ``(character, drum, params)`` performances: each one's score, contact
+    points and height segments (a few numbers per note), then the paths of all their hands at all
+    frames together (performances sharing a frame count and rate are one set of array operations).
+    Each performance's numbers are the same whatever else is designed with it.
+
+    Raises:
+        UserError: As :func:`design`, the message starting with the performance's label.
+    """
+    labels = labels or [None] * len(performances)
+    plans, layouts = [], []  # per performance: its frame times, each hand's plan, and the rest of its design
+    for (character, drum, params), label in zip(performances, labels):
+        try:
+            plans_k, layout = _plan(character, drum, params)
+        except UserError as exc:
+            raise UserError(f"{label}: {exc}" if label else str(exc)) from None
+        plans.append(plans_k)
+        layouts.append(layout)
+    groups: dict[tuple[int, float], list[tuple[int, int]]] = {}  # (frames, rate) -> (performance, hand)
+    for k, (layout, plans_k) in enumerate(zip(layouts, plans)):
+        groups.setdefault((layout["frames"], layout["rate"]), []).extend((k, h) for h in range(len(plans_k)))
+    tips = [np.zeros((layout["frames"], len(p), 3)) for layout, p in zip(layouts, plans)]
+    butts = [np.zeros_like(tip) for tip in tips]
+    for (frames, rate), members in groups.items():
+        tip, butt = _hand_paths([plans[k][h] for k, h in members], np.arange(frames) / rate)
+        for row, (k, h) in enumerate(members):
+            tips[k][:, h], butts[k][:, h] = tip[row], butt[row]
+    return [Design(tip=tip, butt=butt, **layout["design"]) for tip, butt, layout in zip(tips, butts, layouts)]
+
+
+def _plan(character: Character, drum: Drum, params: PerformerParams) -> tuple[list[_HandPlan], dict]:
+    """One performance's hand plans, its frame count and rate, and its design but the paths."""
     grip = params.grip or character.params.get("grip", "german")
     if grip not in GRIPS:
         raise UserError(f"performer: character grip {grip!r} is not one of {sorted(GRIPS)}")
@@ -687,40 +810,31 @@ def design(character: Character, drum: Drum, params: PerformerParams) -> Design:
     rng = np.random.default_rng([params.seed, 1])
     surface, centre = contact_points(params, drum, character, score.hand, rng)
     height, speed = level_height_speed(score.level)
-    frames = round(score.duration * params.rate) + 1
-    t = np.arange(frames) / params.rate
     style = GRIPS[grip]
     pivot = style.pivot + art.arm_drive * (PISTON_PIVOT - style.pivot)
-    hands = character.hand_count
-    tip = np.zeros((frames, hands, 3))
-    butt = np.zeros((frames, hands, 3))
-    n = drum.normal
-    for h in range(hands):
+    plans = []
+    for h in range(character.hand_count):
         mine = score.hand == h
         if mine.any():
             times, points = score.time[mine], centre[mine]
-            lift = evaluate_segments(height_segments(times, height[mine], speed[mine], art, score.duration), t)
+            segments = height_segments(times, height[mine], speed[mine], art, score.duration)
+            idle_lift = 0.0
         else:  # an idle hand waits above its usual spot
             idle = PerformerParams(**{**asdict(params), "location": "normal", "x": None, "y": None, "scatter": 0.0})
-            _, spot = contact_points(idle, drum, character, np.array([h]), rng)
-            times, points = np.zeros(1), spot
-            lift = np.full(frames, level_height_speed(DYNAMICS[params.dynamics])[0])
-        contact = rest_between(points, times, t)
-        length = float(np.linalg.norm(character.sticks[h].tip - character.sticks[h].butt))
-        # in the head plane: away from the player along the grip arc, and sideways (the right hand
-        # to its right) as the stroke slants in
-        away = contact - character.root_position
-        away -= (away @ n)[:, None] * n
-        away /= np.linalg.norm(away, axis=1, keepdims=True)
-        right = np.cross(away, n) * (1.0 if character.sticks[h].hand == 0 else -1.0)
-        tip[:, h] = (contact + lift[:, None] * n + grip_arc(lift, length, style.pitch, pivot)[:, None] * away
-                     + stroke_sway(lift, times, t, art.slant * style.sway)[:, None] * right)
-        # the butt's height: L·sin(pitch) above the tip at impact, rising by `pivot` of the tip's rise
-        butt[:, h] = tip[:, h] + (length * math.sin(style.pitch) - (1.0 - pivot) * lift)[:, None] * n
+            _, points = contact_points(idle, drum, character, np.array([h]), rng)
+            times, segments = np.zeros(1), None
+            idle_lift = float(level_height_speed(DYNAMICS[params.dynamics])[0])
+        stick = character.sticks[h]
+        plans.append(_HandPlan(times=times, points=points, segments=segments, idle_lift=idle_lift,
+                               length=float(np.linalg.norm(stick.tip - stick.butt)), pitch=style.pitch, pivot=pivot,
+                               sway=art.slant * style.sway, side=1.0 if stick.hand == 0 else -1.0,
+                               root=np.asarray(character.root_position, np.float64), normal=np.asarray(drum.normal)))
     weights, posture = grip_weights_and_posture(character, grip, arm_drive=art.arm_drive)
     strikes = IntendedStrikes(time=score.time, position=surface, hand=score.hand.astype(np.int32), velocity=speed)
-    return Design(character=character, params=params, grip=grip, tip=tip, butt=butt, normal=np.asarray(n),
-                  weights=weights, posture=posture, strikes=strikes, drum_name=drum.name)
+    layout = {"frames": round(score.duration * params.rate) + 1, "rate": params.rate,
+              "design": {"character": character, "params": params, "grip": grip, "normal": np.asarray(drum.normal),
+                         "weights": weights, "posture": posture, "strikes": strikes, "drum_name": drum.name}}
+    return plans, layout
 
 
 def perform_designs(designs: list[Design], *, labels: list[str] | None = None, strict: bool = True,
@@ -773,7 +887,7 @@ def perform(character: Character, drum: Drum, *, params: PerformerParams | None 
         A :class:`~warp_percussion.bodies.reference.Reference` at ``params.rate``: joint angles ``q``
         (fulcrum at rest), stick tips (designed path; FK of ``q`` within 1 mm, typically 0.05 mm) and butts (FK),
         and the intended strikes (surface point, hand, striking speed); ``meta`` holds every
-        parameter. Many performances: :func:`design` each, then :func:`perform_designs`.
+        parameter. Many performances: :func:`design_many`, then :func:`perform_designs`.
 
     Raises:
         UserError: Invalid parameters, a pattern needing a missing hand, an impact point off the

@@ -14,7 +14,7 @@ from ..bodies.membrane import TUNING_KEYS, Membrane, drum_membrane
 from ..bodies.reference import Reference, load_reference
 from ..core.errors import UserError
 from ..gestures.editing import Edit, EditedGesture, design_edit, solve_edits
-from ..gestures.performer import Design, PerformerParams, design, perform_designs
+from ..gestures.performer import Design, PerformerParams, design_many, perform_designs
 from ..gestures.stroke import smooth_stroke
 from ..mocap.importer import import_mocap
 from .scenario import Scenario
@@ -29,7 +29,7 @@ __all__ = [
     "scenario_membrane",
     "scenario_mocap_reference",
     "scenario_performer",
-    "scenario_performer_design",
+    "scenario_performance",
     "scenario_reference",
     "scenario_references",
 ]
@@ -91,7 +91,7 @@ def scenario_references(scenarios: list[Scenario], characters: list[Character], 
     reference records the miss (``meta["ik_tip_error_max"]``, see
     :func:`~warp_percussion.gestures.performer.perform_designs`)."""
     references: list[Reference | None] = [None] * len(scenarios)
-    designs: dict[tuple, list[tuple[int, Design]]] = {}
+    performances: dict[int, tuple[Character, Drum, PerformerParams]] = {}
     for k, (scenario, character, drum) in enumerate(zip(scenarios, characters, drums)):
         r = scenario.reference
         if r.kind == "file":
@@ -101,11 +101,15 @@ def scenario_references(scenarios: list[Scenario], characters: list[Character], 
         elif r.kind == "mocap":
             references[k] = scenario_mocap_reference(scenario, character, drum)
         elif r.kind == "performer":
-            d = scenario_performer_design(scenario, character, drum)
-            designs.setdefault(d.character.topology, []).append((k, d))
+            performances[k] = scenario_performance(scenario, character, drum)
         else:
             references[k] = smooth_stroke(character, rate=r.rate, duration=r.duration or scenario.sim.duration,
                                           period=r.period)
+    designs: dict[tuple, list[tuple[int, Design]]] = {}
+    designed = design_many(list(performances.values()),
+                           labels=[f"{scenarios[k].source}: [performer]" for k in performances])
+    for k, d in zip(performances, designed):
+        designs.setdefault(d.character.topology, []).append((k, d))
     for group in designs.values():
         solved = perform_designs([d for _, d in group], strict=strict_reach,
                                  labels=[f"{scenarios[k].source}: [performer]: performer" for k, _ in group])
@@ -135,9 +139,11 @@ def scenario_performer(scenario: Scenario, character: Character) -> Character:
                           **params)
 
 
-def scenario_performer_design(scenario: Scenario, character: Character, drum: Drum) -> Design:
-    """The synthetic performance of the scenario's ``[performer]`` section, designed (joint angles not
-    yet solved), as long as the reference (``reference.duration``, default ``sim.duration``); jitter
+def scenario_performance(scenario: Scenario, character: Character,
+                         drum: Drum) -> tuple[Character, Drum, PerformerParams]:
+    """What the scenario's ``[performer]`` section plays, for
+    :func:`~warp_percussion.gestures.performer.design_many`: its performer, the drum and its
+    parameters, as long as the reference (``reference.duration``, default ``sim.duration``); jitter
     seeded by ``seed``."""
     p = scenario["performer"]
     values = {k: p[k] for k in ("articulation", "dynamics", "tempo", "subdivision", "strokes", "lead_in",
@@ -145,9 +151,9 @@ def scenario_performer_design(scenario: Scenario, character: Character, drum: Dr
     try:
         params = PerformerParams(**values, seed=scenario.seed + p["seed_offset"], rate=scenario.reference.rate,
                                  duration=scenario.reference.duration or scenario.sim.duration)
-        return design(scenario_performer(scenario, character), drum, params)
     except UserError as exc:
         raise UserError(f"{scenario.source}: [performer]: {exc}") from None
+    return scenario_performer(scenario, character), drum, params
 
 
 def scenario_edited_gesture(scenario: Scenario, reference: Reference, character: Character,
