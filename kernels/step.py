@@ -325,11 +325,12 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                     dqd = funcs.solve_factored(low, inv_diag, rhs)
                     qd_new = qd + dqd
                     q_new = q + sub_dt * qd_new
-                    finite = int(1)
+                    total = float(0.0)  # a NaN or infinity anywhere makes the sum non-finite
+                    fastest = float(0.0)
                     for i in range(wp.static(n)):
-                        if not (wp.isfinite(q_new[i]) and wp.abs(qd_new[i]) < SPEED_LIMIT):
-                            finite = 0
-                    if finite == 1:
+                        total = total + q_new[i]
+                        fastest = wp.max(fastest, wp.abs(qd_new[i]))
+                    if wp.isfinite(total) and fastest < SPEED_LIMIT:
                         q = q_new
                         qd = qd_new
                     else:
