@@ -374,3 +374,14 @@ def test_any_value_of_a_numeric_key_is_taken_within_its_range_or_refused_naming_
         assert "\n" not in str(exc)
         return
     assert np.isfinite(estimate.total) and estimate.total > 0
+
+
+def test_the_memory_check_counts_a_reference_per_rehearsed_variant():
+    """A rehearsed batch plays one reference per variant (its learned command), so the estimate that guards a
+    run counts one per variant in hybrid mode with rehearsals, and one shared reference otherwise."""
+    base = load_scenario("basic-stroke")
+    shared = memory_estimate(base, variants=1000).parts["references"]
+    rehearsed = memory_estimate(base.with_overrides({"control.rehearsals": 3}), variants=1000)
+    assert rehearsed.parts["references"] == pytest.approx(1000 * shared) and "control.rehearsals" in rehearsed.drivers
+    joint = memory_estimate(base.with_overrides({"control.rehearsals": 3, "control.mode": "joint"}), variants=1000)
+    assert joint.parts["references"] == pytest.approx(shared)

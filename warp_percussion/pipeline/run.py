@@ -395,11 +395,13 @@ def memory_estimate(scenario: Scenario, *, variants: int | None = None) -> Estim
     hands = character.hand_count
     capacity = sim.strike_capacity or 16 + 2 * STRIKES_PER_SECOND * sim.duration * hands
     seeded = scenario.reference.kind == "performer" and (scenario.performer.jitter or scenario.performer.scatter)
+    rehearsed = scenario.control.mode == "hybrid" and scenario["control.rehearsals"] > 0  # a reference per variant
     estimate = simulation_estimate(variants, sim.duration, sim.dt, sim.record_rate, character.dof_count,
                                    hands, capacity, sim.force_window, sim.contact_substeps,
                                    drivers="variants, sim.duration, sim.record_rate"
-                                   + (", sim.strike_capacity" if sim.strike_capacity else ""),
-                                   references=variants if seeded else 1)
+                                   + (", sim.strike_capacity" if sim.strike_capacity else "")
+                                   + (", control.rehearsals" if rehearsed else ""),
+                                   references=variants if seeded or rehearsed else 1)
     if scenario.outputs.audio:
         estimate += audio_estimate(variants, sim.duration + scenario.audio.tail, scenario.audio.sample_rate,
                                    scenario.drum.modes or 200, "outputs.audio, audio.tail, audio.sample_rate")
