@@ -18,6 +18,7 @@ __all__ = [
     "SURFACE_RIM",
     "drum_force",
     "drum_gap",
+    "drum_out_of_reach",
     "head_gap",
     "hunt_crossley",
     "rim_offset",
@@ -80,6 +81,22 @@ def rim_offset(local: wp.vec3, radius: float, rim_radius: float, rim_height: flo
         cos_a = local[0] / rho
         sin_a = local[1] / rho
     return local - wp.vec3(ring * cos_a, ring * sin_a, rim_height)
+
+
+@wp.func
+def drum_out_of_reach(local: wp.vec3, tip_radius: float, radius: float, rim_radius: float, rim_height: float,
+                      reach: float) -> bool:
+    """Whether the tip sphere (centre at head coordinates ``local``) is certainly farther than
+    ``reach`` [m] from the head and the rim: bounds of :func:`drum_gap` without its square roots (the
+    vertical and radial distances to the rim's circle bound the distance to it), with a micrometre
+    to spare for rounding."""
+    reach = reach + 1.0e-6
+    rho2 = local[0] * local[0] + local[1] * local[1]
+    head_far = local[2] - tip_radius >= reach or rho2 > radius * radius or local[2] < -BELOW_HEAD
+    rim_reach = reach + rim_radius + tip_radius
+    ring = radius + rim_radius + rim_reach
+    rim_far = wp.abs(local[2] - rim_height) >= rim_reach or rho2 >= ring * ring
+    return head_far and rim_far
 
 
 @wp.func

@@ -24,7 +24,7 @@ import warp as wp
 
 from ..core.enums import Mode
 from .articulation import Topology, articulation_funcs
-from .contact import drum_force, drum_gap
+from .contact import drum_force, drum_gap, drum_out_of_reach
 from .control import limit_torque, make_dls_step, pd_torque, reference_frame
 from .events import StrikeEvent, StrikeTracker, track_strike
 from .math import rotate_about_axis
@@ -212,37 +212,40 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                     # (Jacobian), the drum's force and the torques Jᵀ f
                     local = frame * (tip - center)  # the tip centre in head coordinates
                     tips_on_head[hand] = local
-                    gap = drum_gap(local, tip_radius[v, hand], drum_radius[v], rim_radius[v], rim_height[v])
-                    if gap < 2.0 * dt * MAX_TIP_SPEED + NEAR_CONTACT + wp.static(head_travel):
-                        close[hand] = 1
-                        jac_t = wp.static(stick_jacobians[hand])(pos, axis, tip)
-                        tip_velocity = wp.vec3(0.0)
-                        for i in range(wp.static(n)):
-                            tip_velocity = tip_velocity + jac_t[i] * qd[i]
-                        tip_velocities[hand] = tip_velocity
-                        head_motion = wp.vec2(0.0)
-                        if wp.static(coupled):
-                            rho = wp.sqrt(local[0] * local[0] + local[1] * local[1])
-                            if rho < drum_radius[v]:
-                                theta = wp.atan2(local[1], local[0])
-                                contact_polar[hand] = wp.vec2(rho, theta)
-                                head_motion = membrane_motion(head_state_io, head_order, head_wavenumber, v, rho,
-                                                              theta)
-                            gap = gap - wp.max(head_motion[0], 0.0)
-                        if gap < 2.0 * dt * wp.length(tip_velocity) + NEAR_CONTACT:
-                            near = 1
-                        if gap < 0.0:
-                            f_head, f_rim = drum_force(
-                                local, tip_velocity, tip_radius[v, hand], frame, drum_radius[v],
-                                rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
-                                rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
-                                head_motion[0], head_motion[1],
-                            )
-                            f = f_head + f_rim
-                            forces[hand] = f
-                            rim_forces[hand] = f_rim
+                    reach = 2.0 * dt * MAX_TIP_SPEED + NEAR_CONTACT + wp.static(head_travel)
+                    radius_t = tip_radius[v, hand]
+                    if not drum_out_of_reach(local, radius_t, drum_radius[v], rim_radius[v], rim_height[v], reach):
+                        gap = drum_gap(local, radius_t, drum_radius[v], rim_radius[v], rim_height[v])
+                        if gap < reach:
+                            close[hand] = 1
+                            jac_t = wp.static(stick_jacobians[hand])(pos, axis, tip)
+                            tip_velocity = wp.vec3(0.0)
                             for i in range(wp.static(n)):
-                                tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)
+                                tip_velocity = tip_velocity + jac_t[i] * qd[i]
+                            tip_velocities[hand] = tip_velocity
+                            head_motion = wp.vec2(0.0)
+                            if wp.static(coupled):
+                                rho = wp.sqrt(local[0] * local[0] + local[1] * local[1])
+                                if rho < drum_radius[v]:
+                                    theta = wp.atan2(local[1], local[0])
+                                    contact_polar[hand] = wp.vec2(rho, theta)
+                                    head_motion = membrane_motion(head_state_io, head_order, head_wavenumber, v, rho,
+                                                                  theta)
+                                gap = gap - wp.max(head_motion[0], 0.0)
+                            if gap < 2.0 * dt * wp.length(tip_velocity) + NEAR_CONTACT:
+                                near = 1
+                            if gap < 0.0:
+                                f_head, f_rim = drum_force(
+                                    local, tip_velocity, tip_radius[v, hand], frame, drum_radius[v],
+                                    rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
+                                    rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
+                                    head_motion[0], head_motion[1],
+                                )
+                                f = f_head + f_rim
+                                forces[hand] = f
+                                rim_forces[hand] = f_rim
+                                for i in range(wp.static(n)):
+                                    tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)
                 if sub == 0 and near == 1:
                     sub_count = contact_substeps
                     sub_dt = dt / float(contact_substeps)

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import warp as wp
 from scipy.integrate import solve_ivp
+from warp_percussion.kernels.contact import drum_gap, drum_out_of_reach
 
 from warp_percussion.bodies.character import GRAVITY, Character, Joint, Stick, load_character
 from warp_percussion.bodies.drum import effective_stiffness, load_drum
@@ -379,3 +380,31 @@ def test_an_oblique_strike_on_a_tilted_head_slides_or_sticks_within_the_coulomb_
         assert -impulse_t @ tangent == pytest.approx(stopping, rel=0.1)
         assert np.linalg.norm(impulse_t) < 0.8 * friction * impulse_n
         assert np.linalg.norm(slip[contact[-1]]) < drum.friction_velocity
+
+
+@wp.kernel(enable_backward=False)
+def _gap_and_cull(points: wp.array[wp.vec3], tip_radius: float, radius: float, rim_radius: float, rim_height: float,
+                  reach: float, gap_out: wp.array[float], far_out: wp.array[int]):
+    k = wp.tid()
+    gap_out[k] = drum_gap(points[k], tip_radius, radius, rim_radius, rim_height)
+    far_out[k] = wp.where(drum_out_of_reach(points[k], tip_radius, radius, rim_radius, rim_height, reach), 1, 0)
+
+
+def test_the_step_skips_the_drum_only_where_the_tip_is_out_of_reach():
+    """The step's square-root-free cull never skips a tip that drum_gap puts within reach of the head or rim
+    (200,000 tip centres around a snare, just inside and outside the reach included), and it does skip the
+    tips well away: above the rim, under the head, outside the hoop."""
+    drum = load_drum("snare")
+    rng = np.random.default_rng(0)
+    reach, tip = 0.063, 0.006
+    ring = drum.radius + drum.rim_radius
+    points = np.column_stack([rng.uniform(-1.6, 1.6, (200_000, 2)) * ring, rng.uniform(-0.1, 0.15, 200_000)])
+    points = points.astype(np.float32)
+    gap, far = wp.zeros(len(points), dtype=float), wp.zeros(len(points), dtype=int)
+    wp.launch(_gap_and_cull, len(points), inputs=[wp.array(points, dtype=wp.vec3), tip, drum.radius, drum.rim_radius,
+                                                   drum.rim_height, reach, gap, far], device="cpu")
+    gap, far = gap.numpy(), far.numpy().astype(bool)
+    assert not np.any(far & (gap < reach))
+    assert np.any(gap < reach) and np.any(gap < 0.0)
+    clear = gap > reach + 0.05  # more than 5 cm beyond the reach: the bounds are not that loose
+    assert far[clear].mean() > 0.9
