@@ -50,17 +50,16 @@ MUTANTS = (
     Mutant("strike time +10 ms", "warp_percussion/sim/strikes.py",
            '"time": e["onset"].astype(np.float64),', '"time": e["onset"].astype(np.float64) + 0.010,', CONTACT_TIMING),
     Mutant("contact torque Jᵀf on the last joint only", "kernels/step.py",
-           "                            for i in range(wp.static(n)):\n"
-           "                                tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)\n",
-           "                            for i in range(wp.static(n)):\n"
-           "                                if wp.static(i == n - 1):\n"
+           "                                for i in range(wp.static(n)):\n"
            "                                    tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)\n",
+           "                                for i in range(wp.static(n)):\n"
+           "                                    if wp.static(i == n - 1):\n"
+           "                                        tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)\n",
            ARM_CONTACT),
     Mutant("Coulomb friction removed", "kernels/contact.py",
            "    return f_n * normal - scale * slip\n", "    return f_n * normal\n", OBLIQUE),
     Mutant("implicit h²·Ks term dropped", "kernels/step.py",
-           "m[i, i] = m[i, i] + joint_armature[v, i] + sub_dt * kd + sub_dt * sub_dt * ks",
-           "m[i, i] = m[i, i] + joint_armature[v, i] + sub_dt * kd", ("tests/sim/test_dynamics.py", "-k", "stiff")),
+           "\n                               + sub_dt * sub_dt * joint_ks[v, i])", ")", ("tests/sim/test_dynamics.py", "-k", "stiff")),
     Mutant("impact velocity = speed magnitude", "kernels/step.py",
            "-wp.dot(tip_velocities[hand], head_normal),", "wp.length(tip_velocities[hand]),", OBLIQUE),
     Mutant("forearm mass x2", "warp_percussion/bodies/character.py",
@@ -77,7 +76,7 @@ MUTANTS = (
            "stiffness * depth * wp.sqrt(depth) * (1.0 + damping * depth_rate)",
            "stiffness * depth * (1.0 + damping * depth_rate)", ("tests/sim/test_contact.py", "-k", "hunt_crossley")),
     Mutant("runs start at the reference's first angles, in contact or not", "warp_percussion/pipeline/run.py",
-           "q0 = start_postures(characters, references, reference_index, drums)",
+           "q0 = start_postures(model, characters, references, reference_index, drums)",
            "q0 = np.stack([references[k].q[0] for k in reference_index])", CLAIM),
     Mutant("extra strikes not counted", "warp_percussion/pipeline/run.py",
            '"extra_strikes": counts - matched_counts,', '"extra_strikes": 0 * counts,', CLAIM),

@@ -1,6 +1,7 @@
 """The package's layering and lint rules, checked on the source tree (docs/architecture.md)."""
 
 import ast
+import importlib.util
 import re
 import subprocess
 import sys
@@ -135,3 +136,14 @@ def test_every_test_says_what_it_proves():
             if isinstance(node, ast.FunctionDef) and node.name.startswith("test_") and not ast.get_docstring(node):
                 bare.append(f"{path.relative_to(ROOT)}::{node.name}")
     assert not bare, bare
+
+
+def test_every_planted_bug_of_the_mutation_check_still_finds_its_code():
+    """Each mutant of benchmarks/mutants.py replaces a piece of source text that occurs exactly once, and names
+    tests that exist: code moved under a mutant would otherwise only show when someone runs the check."""
+    spec = importlib.util.spec_from_file_location("mutants", ROOT / "benchmarks" / "mutants.py")
+    mutants = sys.modules["mutants"] = importlib.util.module_from_spec(spec)  # its dataclass looks itself up
+    spec.loader.exec_module(mutants)
+    for mutant in mutants.MUTANTS:
+        assert (ROOT / mutant.path).read_text().count(mutant.old) == 1, mutant.name
+        assert (ROOT / mutant.tests[0]).is_file(), mutant.name
