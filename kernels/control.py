@@ -5,7 +5,7 @@ import warp as wp
 
 from .articulation import ArticulationFuncs, Topology
 
-__all__ = ["limit_torque", "make_dls_step", "pd_torque", "reference_frame"]
+__all__ = ["limit_torque", "make_dls_step", "pd_torque", "reference_frame", "reference_tip"]
 
 wp.set_module_options({"enable_backward": False})
 
@@ -17,6 +17,12 @@ def reference_frame(time: float, rate: float, frame_count: int):
     i0 = wp.clamp(int(wp.floor(u)), 0, frame_count - 2)
     blend = wp.clamp(u - float(i0), 0.0, 1.0)
     return i0, blend
+
+
+@wp.func
+def reference_tip(ref_tip: wp.array3d[wp.vec3], r: int, i0: int, blend: float, hand: int) -> wp.vec3:
+    """Reference ``r``'s tip [m] of ``hand`` between frames ``i0`` and ``i0 + 1`` (:func:`reference_frame`)."""
+    return (1.0 - blend) * ref_tip[r, i0, hand] + blend * ref_tip[r, i0 + 1, hand]
 
 
 @wp.func

@@ -25,7 +25,7 @@ import warp as wp
 from ..core.enums import Mode
 from .articulation import Topology, articulation_funcs
 from .contact import drum_force, drum_gap, drum_out_of_reach
-from .control import limit_torque, make_dls_step, pd_torque, reference_frame
+from .control import limit_torque, make_dls_step, pd_torque, reference_frame, reference_tip
 from .events import StrikeEvent, StrikeTracker, track_strike
 from .math import rotate_about_axis
 from .modal import membrane_add_load, membrane_motion, membrane_step
@@ -259,8 +259,8 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                 tip_refs = mat_h3()
                 posture = q_rest + ik_nullspace_reference[v] * (q_ref - q_rest)
                 for hand in range(wp.static(hands)):
-                    tip_refs[hand] = (1.0 - blend) * ref_tip[r, i0, hand] + blend * ref_tip[r, i0 + 1, hand]
-                    if wp.static(hybrid):
+                    if wp.static(hybrid):  # joint mode needs the reference tip only where it records
+                        tip_refs[hand] = reference_tip(ref_tip, r, i0, blend, hand)
                         held_tip = tips[hand]
                         if wp.static(passive_grip[hand]):
                             # steer the stick as held: its passive grip joint at rest (docs/physics.md §4: the
@@ -310,7 +310,10 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                         body_rot_out[v, fr, i] = wp.quat_from_matrix(funcs.body_rotation(rot_rows, i))
                     for hand in range(wp.static(hands)):
                         tip_out[v, fr, hand] = tips[hand]
-                        tip_ref_out[v, fr, hand] = tip_refs[hand]
+                        if wp.static(hybrid):
+                            tip_ref_out[v, fr, hand] = tip_refs[hand]
+                        else:
+                            tip_ref_out[v, fr, hand] = reference_tip(ref_tip, r, i0, blend, hand)
                         butt_out[v, fr, hand] = stick_point(
                             rot_rows, pos, wp.static(stick_bodies[hand]), stick_butt[v, hand]
                         )
