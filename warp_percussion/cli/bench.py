@@ -31,7 +31,7 @@ from ..pipeline.sweep import Sweep, load_sweep
 from ..sim.io import build_model, build_reference_bank
 from ..sim.simulator import SimOptions, Simulator
 
-__all__ = ["RECORD_RATE", "STRIKE_CAPACITY", "bench", "bench_memory_estimate", "bench_sweep", "resized", "run_mujoco"]
+__all__ = ["RECORD_RATE", "STRIKE_CAPACITY", "bench", "bench_memory_estimate", "bench_sweep", "mujoco_rollout", "resized"]
 
 
 def _peak_rss_mib() -> float:
@@ -44,8 +44,9 @@ def _model_bytes_per_variant(model, state) -> float:
     return sum(a.capacity for a in arrays) / model.variant_count
 
 
-def run_mujoco(character, reference, variants: int, steps: int, dt: float, repeat: int = 1) -> float:
-    """Seconds that ``mujoco.rollout`` takes for ``variants`` × ``steps`` on all cores (the best of ``repeat``)."""
+def mujoco_rollout(character, reference, variants: int, steps: int, dt: float):
+    """A function that runs ``mujoco.rollout`` once for ``variants`` × ``steps`` on all cores, on the
+    character's exported MJCF tracking ``reference``, and returns its seconds."""
     import mujoco
     from mujoco import rollout
 
@@ -66,12 +67,13 @@ def run_mujoco(character, reference, variants: int, steps: int, dt: float, repea
     initial = np.tile(state0, (variants, 1))
     control = np.broadcast_to(ctrl, (variants, steps, ctrl.shape[1])).copy()
     rollout.rollout(m, datas, initial[:1], control[:1, :10])  # warm the pool
-    best = np.inf
-    for _ in range(repeat):
+
+    def run() -> float:
         start = time.perf_counter()
         rollout.rollout(m, datas, initial, control)
-        best = min(best, time.perf_counter() - start)
-    return best
+        return time.perf_counter() - start
+
+    return run
 
 
 RECORD_RATE = 100.0
@@ -102,8 +104,9 @@ def bench(
     against: str | None = None, threads: int | None = None, repeat: int = 3,
 ) -> dict:
     """Measure the fused step: the best of ``repeat`` runs (each from the same start), and with
-    ``against="mujoco"`` the best of as many ``mujoco.rollout`` runs. Returns a JSON-ready dict
-    (see ``warp-percussion bench --help``)."""
+    ``against="mujoco"`` the best of as many ``mujoco.rollout`` runs, the two taking turns (so that
+    the machine's drift over the minutes reaches both alike). Returns a JSON-ready dict (see
+    ``warp-percussion bench --help``)."""
     t0 = time.perf_counter()
     character = load_character()
     duration = steps * dt
@@ -116,7 +119,8 @@ def bench(
         q0 = np.tile(ref.q[0], (variants, 1))
         sim = Simulator(model, bank, options, q0)  # compiles or loads the kernel
         t_loaded = time.perf_counter()
-        seconds, diverged = np.inf, 0
+        mujoco = mujoco_rollout(character, ref, variants, steps, dt) if against == "mujoco" else None
+        seconds, diverged, mujoco_seconds = np.inf, 0, np.inf
         for k in range(repeat):  # on two shared cores one run in a few is slowed by the host
             if k:
                 sim.reset(q0)  # the same start again, in the same recording (memory stays flat)
@@ -124,6 +128,8 @@ def bench(
             if out.wall_time < seconds:
                 seconds, diverged = out.wall_time, int(out.diverged.sum())
             del out
+            if mujoco is not None:
+                mujoco_seconds = min(mujoco_seconds, mujoco())
     result = {
         "mode": mode,
         "variants": variants,
@@ -141,8 +147,7 @@ def bench(
         "peak_rss_mib": _peak_rss_mib(),
         "diverged": diverged,
     }
-    if against == "mujoco":
-        mujoco_seconds = run_mujoco(character, ref, variants, steps, dt, repeat=repeat)
+    if mujoco is not None:
         result["mujoco_seconds"] = mujoco_seconds
         result["mujoco_variant_steps_per_s"] = variants * steps / mujoco_seconds
         result["ratio"] = result["variant_steps_per_s"] / result["mujoco_variant_steps_per_s"]
