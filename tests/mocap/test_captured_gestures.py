@@ -228,7 +228,7 @@ def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(tmp_path):
     """The take of the claim above (staccato at 100 Hz, seed 12: strokes arriving at 0.16-0.64 m/s along the
     normal) played with control.rehearsals = 0 meets the head up to 1.5x too fast (the hybrid tip rings after
     the captured vertical deceleration); each default rehearsal brings the worst stroke closer, the last within
-    20 %, and a variant asking for none in the same batch plays exactly as it does alone."""
+    20 %, and each variant of a batch, rehearsed or not, plays exactly as it does alone."""
     character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
     take = generate_take(STACCATO, head=drum.head_point(-0.12, 0.08) + character.sticks[0].tip_radius * drum.normal,
                          strokes=8, rate=100.0, seed=12)
@@ -247,3 +247,6 @@ def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(tmp_path):
     unrehearsed = mixed.strikes[mixed.strikes.variant == 1].reset_index(drop=True).drop(columns="variant")
     np.testing.assert_array_equal(unrehearsed.velocity.to_numpy(), alone.strikes.velocity.to_numpy())
     np.testing.assert_array_equal(mixed.trajectories["tip"][1], alone.trajectories["tip"][0])
+    rehearsed_alone = wpc.run_scenario(scenario)  # and the rehearsed variant too: the batch does not matter
+    np.testing.assert_array_equal(mixed.trajectories["tip"][0], rehearsed_alone.trajectories["tip"][0])
+    np.testing.assert_array_equal(first.to_numpy(), rehearsed_alone.strikes.velocity_ratio.dropna().to_numpy())
