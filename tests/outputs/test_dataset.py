@@ -2,6 +2,7 @@
 variant's parameters; a run killed by SIGKILL and resumed, and a run on a local Ray instance, equal
 the uninterrupted run byte for byte."""
 
+import dataclasses
 import os
 import signal
 import subprocess
@@ -15,7 +16,7 @@ import pytest
 from warp_percussion import load_dataset
 from warp_percussion.cli.main import main
 from warp_percussion.core.files import LOCK_NAME
-from warp_percussion.outputs.dataset import load_variants, run_sweep
+from warp_percussion.outputs.dataset import CPU_BATCH_BYTES, default_batch_size, load_variants, run_sweep
 from warp_percussion.pipeline.sweep import load_sweep
 
 FORCE_RTOL = 1e-5
@@ -297,3 +298,19 @@ def test_a_variant_out_of_reach_is_flagged_and_the_sweep_carries_on(tmp_path, ca
     assert variants.loc[0, "missed_strikes"] == 0 and variants.loc[0, "strike_count"] == 2
     assert "variant(s) 1: the gesture is out of the body's reach" in caplog.text
     assert main(["--quiet", "run", "french-legato", "-o", "performer.stature=1.0", "-o", "variants=1"]) == 2
+
+
+def test_a_rehearsed_sweep_plans_its_batches_for_a_reference_per_variant():
+    """A sweep whose variants rehearse (hybrid mode, control.rehearsals > 0) holds one reference per variant, so
+    its default batch is smaller than the same sweep's without rehearsal, and both fit CPU_BATCH_BYTES at the
+    12 bytes a float (float32 on the device, float64 on the host) they are planned for."""
+    sweep = load_sweep("gains")
+    sizes = {}
+    for rehearsals in (0, 3):
+        base = sweep.base.with_overrides({"control.mode": "hybrid", "control.rehearsals": rehearsals,
+                                          "sim.duration": 9.0})
+        sizes[rehearsals] = default_batch_size(dataclasses.replace(sweep, base=base, variant_count=10**6), "cpu")
+    assert 16 <= sizes[3] < sizes[0]
+    recording = (9 * sweep.base.sim.record_rate + 1) * (16 * 11 + 2 * 3 * 4)  # a variant's floats (16 DOF, 2 hands)
+    reference = (9 * 1000 + 1) * (16 + 3 * 2)  # its own reference, planned at 1 kHz
+    assert sizes[3] * (recording + reference) * 12 <= CPU_BATCH_BYTES < (sizes[3] + 1) * (recording + reference) * 12

@@ -21,6 +21,7 @@ __all__ = [
     "DEFAULT_FRACTION",
     "Estimate",
     "FLOAT",
+    "REFERENCE_RATE",
     "RECORDED_FLOATS_PER_DOF",
     "RECORDED_FLOATS_PER_HAND",
     "RECORDING_COPIES",
@@ -129,6 +130,10 @@ def format_bytes(size: float) -> str:
     return f"{size:.3g} EiB"
 
 
+REFERENCE_RATE = 1000.0
+"""Sampling rate [Hz] memory is planned for a reference at (references are sampled at up to 1 kHz)."""
+
+
 def simulation_estimate(variants: float, duration: float, dt: float, record_rate: float, dof: int, hands: int,
                         strike_capacity: float, force_window: float, contact_substeps: int,
                         *, drivers: str = "variants, sim.duration, sim.record_rate", references: float = 1) -> Estimate:
@@ -138,7 +143,7 @@ def simulation_estimate(variants: float, duration: float, dt: float, record_rate
     per_frame = RECORDED_FLOATS_PER_DOF * dof + RECORDED_FLOATS_PER_HAND * hands
     window = force_window * contact_substeps / dt
     event_floats = 16  # the fields of one StrikeEvent
-    reference_frames = duration * 1000 + 1  # references are sampled at up to 1 kHz
+    reference_frames = duration * REFERENCE_RATE + 1
     return Estimate({
         "recording": RECORDING_COPIES * variants * frames * per_frame * FLOAT,
         "strike buffers": 2 * variants * hands * strike_capacity * (window + event_floats) * FLOAT,

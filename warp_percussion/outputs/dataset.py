@@ -39,9 +39,10 @@ import numpy as np
 from .. import __version__
 from ..core.errors import UserError
 from ..core.files import LOCK_NAME, atomic_write, exclusive_lock, json_default, read_text
-from ..core.memory import Estimate, check_memory
+from ..core.memory import REFERENCE_RATE, Estimate, check_memory
 from ..core.progress import progress_reporter
 from ..pipeline.build import batch_groups, scenario_character, scenario_drum, scenario_reference
+from ..pipeline.rehearsal import rehearses
 from ..pipeline.run import METRIC_UNITS, memory_estimate, run_scenarios
 from ..pipeline.scenario import field_unit
 from ..pipeline.sweep import Sweep
@@ -96,12 +97,15 @@ def shard_files(index: int) -> dict[str, str]:
 
 
 def default_batch_size(sweep: Sweep, device: str) -> int:
-    """Variants per shard: as many as fit the recording into :data:`CPU_BATCH_BYTES` (or
-    :data:`CUDA_BATCH_BYTES` on a GPU), at least 16 and at most 4096 (CPU) or 65536 (CUDA)."""
+    """Variants per shard: as many as fit the recording (and, for a rehearsed sweep, each variant's
+    own reference) into :data:`CPU_BATCH_BYTES` (or :data:`CUDA_BATCH_BYTES` on a GPU), at least 16
+    and at most 4096 (CPU) or 65536 (CUDA)."""
     s = sweep.base
     frames = int(s.sim.duration * s.sim.record_rate) + 1
     dof, hands = 16, 2  # sized for the largest preset, so the figure holds for any character
     floats = frames * (dof * (4 + 3 + 4) + hands * 3 * 4)
+    if rehearses(s):
+        floats += (int(s.sim.duration * REFERENCE_RATE) + 1) * (dof + 3 * hands)
     cuda = str(device).startswith("cuda")
     budget, ceiling = (CUDA_BATCH_BYTES, 65536) if cuda else (CPU_BATCH_BYTES, 4096)
     size = budget // (floats * (4 if cuda else 12))  # float32 on the device; + float64 copy on the host

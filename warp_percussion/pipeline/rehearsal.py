@@ -36,6 +36,7 @@ import numpy as np
 from ..bodies.drum import Drum
 from ..bodies.reference import Reference, sample_frames
 from ..mocap.intent import APPROACH_TIME, BLEND_TIME, strike_weights, window
+from .scenario import Scenario
 
 __all__ = [
     "LEARNING_GAIN",
@@ -45,6 +46,7 @@ __all__ = [
     "WINDOW_RAMP",
     "Rehearsal",
     "approach_windows",
+    "rehearses",
 ]
 
 #: Fraction of the tip's normal error a rehearsal takes out of the command.
@@ -58,6 +60,12 @@ WINDOW_RAMP = 0.02
 WINDOW_LEAD = APPROACH_TIME + BLEND_TIME + WINDOW_RAMP
 #: Largest |onset − intended time| [s] of a strike whose speed corrects its line (the issue's 20 ms).
 MATCH_TIME = 0.020
+
+
+def rehearses(scenario: Scenario) -> bool:
+    """Whether a run of ``scenario`` may rehearse (hybrid mode, ``control.rehearsals`` > 0): then each
+    variant plays a reference of its own."""
+    return scenario.control.mode == "hybrid" and scenario["control.rehearsals"] > 0
 
 
 def approach_windows(time: np.ndarray, strikes, hand_count: int) -> np.ndarray:

@@ -28,7 +28,7 @@ from ..sim.simulator import SimOptions, SimOutput, Simulator
 from ..sim.strikes import match_strikes, strike_table
 from ..sim.types import Model
 from .build import SHARED_KEYS, build_variants, scenario_character, scenario_membrane
-from .rehearsal import Rehearsal
+from .rehearsal import Rehearsal, rehearses
 from .scenario import Scenario, load_scenario
 
 __all__ = [
@@ -395,7 +395,7 @@ def memory_estimate(scenario: Scenario, *, variants: int | None = None) -> Estim
     hands = character.hand_count
     capacity = sim.strike_capacity or 16 + 2 * STRIKES_PER_SECOND * sim.duration * hands
     seeded = scenario.reference.kind == "performer" and (scenario.performer.jitter or scenario.performer.scatter)
-    rehearsed = scenario.control.mode == "hybrid" and scenario["control.rehearsals"] > 0  # a reference per variant
+    rehearsed = rehearses(scenario)  # a reference per variant
     estimate = simulation_estimate(variants, sim.duration, sim.dt, sim.record_rate, character.dof_count,
                                    hands, capacity, sim.force_window, sim.contact_substeps,
                                    drivers="variants, sim.duration, sim.record_rate"
