@@ -1,10 +1,12 @@
 """The fused simulation step: one Warp thread per variant runs many steps with its state in registers.
 
-Each step: sample the reference at the step's time, forward kinematics, targets (joint mode: the
-reference angles; hybrid mode: one DLS IK step toward the reference tip), PD springs, soft limits,
-bias forces (RNEA), the drum's contact force on each stick tip (Hunt–Crossley, applied through the
-tip Jacobian's transpose), mass matrix (CRBA) and the semi-implicit update that treats the springs
-and dampers implicitly:
+Each step: sample the reference at the step's time, forward kinematics, the drum's contact force
+on each stick tip (Hunt–Crossley, applied through the tip Jacobian's transpose; it also decides
+whether the step is sub-stepped), targets (joint mode: the reference angles; hybrid mode: one DLS
+IK step toward the reference tip), the mass matrix (CRBA) of the implicit system below and its
+LDLᵀ factors, bias forces (RNEA; after the factorisation, whose chain of divisions the CPU overlaps
+with them), PD springs, soft limits and the semi-implicit update that treats the springs and
+dampers implicitly:
 
     (M + A + h·Kd + h²·Ks) Δq̇ = h·(Ks(θ_T − q − h q̇) − Kd q̇ − c(q, q̇) + τ_limit + Jᵀ f_c),
     q̇ ← q̇ + Δq̇,   q ← q + h q̇,
@@ -213,9 +215,9 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                     local = frame * (tip - center)  # the tip centre in head coordinates
                     tips_on_head[hand] = local
                     reach = 2.0 * dt * MAX_TIP_SPEED + NEAR_CONTACT + wp.static(head_travel)
-                    radius_t = tip_radius[v, hand]
-                    if not drum_out_of_reach(local, radius_t, drum_radius[v], rim_radius[v], rim_height[v], reach):
-                        gap = drum_gap(local, radius_t, drum_radius[v], rim_radius[v], rim_height[v])
+                    tip_r = tip_radius[v, hand]
+                    if not drum_out_of_reach(local, tip_r, drum_radius[v], rim_radius[v], rim_height[v], reach):
+                        gap = drum_gap(local, tip_r, drum_radius[v], rim_radius[v], rim_height[v])
                         if gap < reach:
                             close[hand] = 1
                             jac_t = wp.static(stick_jacobians[hand])(pos, axis, tip)
@@ -236,7 +238,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                                 near = 1
                             if gap < 0.0:
                                 f_head, f_rim = drum_force(
-                                    local, tip_velocity, tip_radius[v, hand], frame, drum_radius[v],
+                                    local, tip_velocity, tip_r, frame, drum_radius[v],
                                     rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
                                     rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
                                     head_motion[0], head_motion[1],
