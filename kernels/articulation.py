@@ -360,8 +360,8 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
 
     @wp.func
     def relative_positions(pos: mat_n3, root: wp.vec3) -> mat_n3:
-        """Body origins relative to the root joint [m] (the dynamics' origin; the rows of the joints
-        at the root stay zero), shape (dof_count, 3)."""
+        """Body origins relative to ``root`` (the model's root position, the dynamics' origin) [m],
+        shape (dof_count, 3); the rows of the joints that sit there stay zero."""
         rel = mat_n3()
         for i in range(wp.static(n)):
             if wp.static(not at_origin[i]):
@@ -379,14 +379,15 @@ def articulation_funcs(topology: Topology) -> ArticulationFuncs:
         return moment
 
     @wp.func
-    def gravity_torques(gravity: wp.vec3, mass_c: vec_n, first_moment_c: mat_n3, pos: mat_n3, axis: mat_n3) -> vec_n:
-        """Joint torques [N·m] that hold the tree still against gravity (the gravity part of ``c``)."""
+    def gravity_torques(gravity: wp.vec3, mass_c: vec_n, first_moment_c: mat_n3, rel: mat_n3, axis: mat_n3) -> vec_n:
+        """Joint torques [N·m] that hold the tree still against gravity (the gravity part of ``c``), from
+        composite inertias about the root and root-relative body origins ``rel`` [m]."""
         g = vec_n()
         for i in range(wp.static(n)):
             if wp.static(at_origin[i]):
                 g[i] = -wp.dot(axis[i], wp.cross(first_moment_c[i], gravity))
             else:
-                g[i] = -wp.dot(axis[i], wp.cross(first_moment_c[i] - mass_c[i] * pos[i], gravity))
+                g[i] = -wp.dot(axis[i], wp.cross(first_moment_c[i] - mass_c[i] * rel[i], gravity))
         return g
 
     @wp.func
