@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
@@ -780,28 +781,36 @@ def design_many(performances: list[tuple[Character, Drum, PerformerParams]], *,
         UserError: As :func:`design`, the message starting with the performance's label.
     """
     labels = labels or [None] * len(performances)
-    plans, layouts = [], []  # per performance: its frame times, each hand's plan, and the rest of its design
+    plans = []
     for (character, drum, params), label in zip(performances, labels):
         try:
-            plans_k, layout = _plan(character, drum, params)
+            plans.append(_plan(character, drum, params))
         except UserError as exc:
             raise UserError(f"{label}: {exc}" if label else str(exc)) from None
-        plans.append(plans_k)
-        layouts.append(layout)
     groups: dict[tuple[int, float], list[tuple[int, int]]] = {}  # (frames, rate) -> (performance, hand)
-    for k, (layout, plans_k) in enumerate(zip(layouts, plans)):
-        groups.setdefault((layout["frames"], layout["rate"]), []).extend((k, h) for h in range(len(plans_k)))
-    tips = [np.zeros((layout["frames"], len(p), 3)) for layout, p in zip(layouts, plans)]
+    for k, plan in enumerate(plans):
+        groups.setdefault((plan.frames, plan.rate), []).extend((k, h) for h in range(len(plan.hands)))
+    tips = [np.zeros((plan.frames, len(plan.hands), 3)) for plan in plans]
     butts = [np.zeros_like(tip) for tip in tips]
     for (frames, rate), members in groups.items():
-        tip, butt = _hand_paths([plans[k][h] for k, h in members], np.arange(frames) / rate)
+        tip, butt = _hand_paths([plans[k].hands[h] for k, h in members], np.arange(frames) / rate)
         for row, (k, h) in enumerate(members):
             tips[k][:, h], butts[k][:, h] = tip[row], butt[row]
-    return [Design(tip=tip, butt=butt, **layout["design"]) for tip, butt, layout in zip(tips, butts, layouts)]
+    return [Design(tip=tip, butt=butt, **plan.design) for tip, butt, plan in zip(tips, butts, plans)]
 
 
-def _plan(character: Character, drum: Drum, params: PerformerParams) -> tuple[list[_HandPlan], dict]:
-    """One performance's hand plans, its frame count and rate, and its design but the paths."""
+class _Plan(NamedTuple):
+    """One performance before its paths: each hand's plan, the frames (count, rate [Hz]) its paths are
+    sampled at, and the rest of its :class:`Design`'s fields."""
+
+    hands: list[_HandPlan]
+    frames: int
+    rate: float
+    design: dict
+
+
+def _plan(character: Character, drum: Drum, params: PerformerParams) -> _Plan:
+    """One performance's score, contact points and height segments, as a :class:`_Plan`."""
     grip = params.grip or character.params.get("grip", "german")
     if grip not in GRIPS:
         raise UserError(f"performer: character grip {grip!r} is not one of {sorted(GRIPS)}")
@@ -831,10 +840,9 @@ def _plan(character: Character, drum: Drum, params: PerformerParams) -> tuple[li
                                root=np.asarray(character.root_position, np.float64), normal=np.asarray(drum.normal)))
     weights, posture = grip_weights_and_posture(character, grip, arm_drive=art.arm_drive)
     strikes = IntendedStrikes(time=score.time, position=surface, hand=score.hand.astype(np.int32), velocity=speed)
-    layout = {"frames": round(score.duration * params.rate) + 1, "rate": params.rate,
-              "design": {"character": character, "params": params, "grip": grip, "normal": np.asarray(drum.normal),
-                         "weights": weights, "posture": posture, "strikes": strikes, "drum_name": drum.name}}
-    return plans, layout
+    return _Plan(hands=plans, frames=round(score.duration * params.rate) + 1, rate=params.rate,
+                 design={"character": character, "params": params, "grip": grip, "normal": np.asarray(drum.normal),
+                         "weights": weights, "posture": posture, "strikes": strikes, "drum_name": drum.name})
 
 
 def perform_designs(designs: list[Design], *, labels: list[str] | None = None, strict: bool = True,
