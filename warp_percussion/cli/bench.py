@@ -47,8 +47,12 @@ def _model_bytes_per_variant(model, state) -> float:
 def mujoco_rollout(character, reference, variants: int, steps: int, dt: float):
     """A function that runs ``mujoco.rollout`` once for ``variants`` × ``steps`` on all cores, on the
     character's exported MJCF tracking ``reference``, and returns its seconds."""
-    import mujoco
-    from mujoco import rollout
+    try:
+        import mujoco
+        from mujoco import rollout
+    except ImportError as exc:
+        raise UserError(f"--against mujoco needs the mujoco package ({exc}); install it with "
+                        "'pip install mujoco' or the test extra: pip install -e \".[test]\"") from None
 
     with tempfile.NamedTemporaryFile("w", suffix=".xml", delete=False) as f:
         f.write(character_to_mjcf(character, timestep=dt))
