@@ -228,7 +228,8 @@ def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(tmp_path):
     """The take of the claim above (staccato at 100 Hz, seed 12: strokes arriving at 0.16-0.64 m/s along the
     normal) played with control.rehearsals = 0 meets the head up to 1.5x too fast (the hybrid tip rings after
     the captured vertical deceleration); each default rehearsal brings the worst stroke closer, the last within
-    20 %, and each variant of a batch, rehearsed or not, plays exactly as it does alone."""
+    20 %, and each variant of a batch, rehearsed or not, plays exactly as it does alone; progress adds up to the
+    batch's variant-steps however many plays it takes (a sweep's bar counts variants from it)."""
     character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
     take = generate_take(STACCATO, head=drum.head_point(-0.12, 0.08) + character.sticks[0].tip_radius * drum.normal,
                          strokes=8, rate=100.0, seed=12)
@@ -237,7 +238,10 @@ def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(tmp_path):
     alone = wpc.run_scenario(scenario.with_overrides({"control.rehearsals": 0}))
     worst = np.abs(alone.strikes.velocity_ratio.dropna() - 1.0).max()
     assert worst > 0.4
-    mixed = wpc.run_scenarios([scenario, scenario.with_overrides({"control.rehearsals": 0})])
+    calls = []
+    mixed = wpc.run_scenarios([scenario, scenario.with_overrides({"control.rehearsals": 0})], progress=calls.append)
+    steps = round(scenario.sim.duration / scenario.sim.dt)
+    assert sum(calls) == pytest.approx(2 * steps)  # the four plays report shares of the run's variant-steps
     errors, unrehearsed_errors = mixed.info["rehearsal"]["worst_speed_error"]
     assert unrehearsed_errors == pytest.approx([worst] * 4)
     assert errors[0] == pytest.approx(worst) and errors[-1] < 0.2 and np.all(np.diff(errors) < 0.0)

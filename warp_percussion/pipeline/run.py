@@ -196,7 +196,8 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
         scenarios: Validated scenarios, one per variant (their ``variants`` key is ignored).
         device: Warp device; default: the first scenario's ``sim.device``.
         progress: ``True`` for a progress bar, or a callback ``progress(variant_steps)`` (see
-            :mod:`warp_percussion.core.progress`).
+            :mod:`warp_percussion.core.progress`); a rehearsed batch's plays each report their share,
+            so the calls add up to variants × steps.
         stages: Optional callback ``stages(name, seconds)`` as each stage ends: ``"references"``
             (characters, drums, references), ``"model"``, ``"simulation"``, ``"results"`` (strike
             tables, metrics).
@@ -233,13 +234,15 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
     counts = _rehearsal_counts(scenarios, references)
     rehearsals = int(counts.max())
     plays = rehearsals + 1
-    with progress_reporter(progress, plays * len(scenarios) * options.step_count, "variant-step",
+    with progress_reporter(progress, len(scenarios) * options.step_count, "variant-step",
                            description=base.name) as report:
         stepping = []  # seconds each play spent stepping
+        # each play reports its share, so that a caller's total (a sweep's included) is the run's steps
+        per_play = (lambda variant_steps: report(variant_steps / plays)) if report else None
 
         def play(played, index):
             out = simulate(characters, played, index, options, drums=drums, control=control, membranes=membranes,
-                           device=device or sim.device, progress=report, clock=clock)
+                           device=device or sim.device, progress=per_play, clock=clock)
             stepping.append(out.wall_time)
             table, forces = strike_table(out, drums)
             return out, match_strikes(table, references, reference_index, drums), forces
