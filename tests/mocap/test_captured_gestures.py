@@ -253,4 +253,7 @@ def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(tmp_path):
     np.testing.assert_array_equal(mixed.trajectories["tip"][1], alone.trajectories["tip"][0])
     rehearsed_alone = wpc.run_scenario(scenario)  # and the rehearsed variant too: the batch does not matter
     np.testing.assert_array_equal(mixed.trajectories["tip"][0], rehearsed_alone.trajectories["tip"][0])
+    for name in ("tip_rms_error", "tip_max_error", "strike_time_rms"):  # the metrics, as a dataset records them
+        assert mixed.metrics[name][0] == rehearsed_alone.metrics[name][0], name
+        assert mixed.metrics[name][1] == alone.metrics[name][0], name
     np.testing.assert_array_equal(first.to_numpy(), rehearsed_alone.strikes.velocity_ratio.dropna().to_numpy())

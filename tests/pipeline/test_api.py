@@ -10,7 +10,7 @@ import pandas as pd
 import warp_percussion
 from warp_percussion.core.progress import ProgressBar
 from warp_percussion.outputs.rundir import load_run
-from warp_percussion.pipeline.run import run_scenario
+from warp_percussion.pipeline.run import run_scenario, tracking_metrics
 
 
 def test_run_result_repr_is_one_short_line(struck_run, tmp_path):
@@ -68,3 +68,21 @@ def test_progress_bar_starts_its_clock_at_the_first_call():
     bar(3)
     assert (bar.bar.initial, bar.bar.n) == (4, 10)
     bar.close()
+
+
+def test_tracking_metrics_of_a_variant_do_not_depend_on_its_batch():
+    """A variant's RMS errors are the same bits in a batch of six as alone (numpy sums a reduction over a whole
+    batch in an order set by the batch's size, which moved the last bit of a dataset's metrics)."""
+    rng = np.random.default_rng(0)
+    actuated = np.array([True] * 7 + [False])
+    for frames in (101, 326, 2251):
+        shape = (6, frames)
+        trajectories = {"q": rng.normal(size=shape + (8,)).astype(np.float32),
+                        "q_ref": rng.normal(size=shape + (8,)).astype(np.float32),
+                        "tip": rng.normal(size=shape + (1, 3)).astype(np.float32),
+                        "tip_ref": rng.normal(size=shape + (1, 3)).astype(np.float32)}
+        batch = tracking_metrics(trajectories, actuated, np.zeros(6, bool))
+        for v in range(6):
+            alone = tracking_metrics({k: x[v:v + 1] for k, x in trajectories.items()}, actuated, np.zeros(1, bool))
+            for name in ("tip_rms_error", "tip_max_error", "joint_rms_error"):
+                assert batch[name][v] == alone[name][0], (frames, v, name)

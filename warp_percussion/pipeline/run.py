@@ -173,12 +173,15 @@ def tracking_metrics(trajectories: dict[str, np.ndarray], actuated: np.ndarray, 
     def wide(key):
         return np.asarray(trajectories[key], dtype=np.float64)
 
+    def rms(errors):  # variant by variant: a reduction over a whole batch sums in an order its size sets
+        return np.array([np.sqrt(np.mean(e**2)) for e in errors])
+
     tip_error = np.linalg.norm(wide("tip") - wide("tip_ref"), axis=-1)  # (V, T, H)
     joint_error = (wide("q") - wide("q_ref"))[..., actuated]
     return {
-        "tip_rms_error": np.sqrt(np.mean(tip_error**2, axis=(1, 2))),
+        "tip_rms_error": rms(tip_error),
         "tip_max_error": tip_error.max(axis=(1, 2)),
-        "joint_rms_error": np.sqrt(np.mean(joint_error**2, axis=(1, 2))),
+        "joint_rms_error": rms(joint_error),
         "diverged": np.asarray(diverged, dtype=bool),
     }
 
@@ -253,8 +256,10 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
             out, table, forces = play(*rehearsal.update(out.recording, table))
     rec = out.recording
     trajectories = {"time": out.time, **{k: rec[k] for k in TRAJECTORY_KEYS if k in rec}}
-    if rehearsal:  # tracked against what was asked, not the rehearsed command
-        trajectories["tip_ref"] = rehearsal.intended_tips().astype(rec["tip_ref"].dtype)
+    if rehearsal:  # a rehearsed variant is tracked against what was asked, not its rehearsed command
+        tip_ref = trajectories["tip_ref"] = np.array(rec["tip_ref"])
+        rehearsed = counts > 0  # the others keep the recorded reference: each variant as it plays alone
+        tip_ref[rehearsed] = rehearsal.intended_tips()[rehearsed].astype(tip_ref.dtype)
     metrics = tracking_metrics(trajectories, characters[0].actuated, out.diverged)
     metrics.update(_strike_metrics(table, references, reference_index, out))
     metrics["stick_collisions"] = _stick_collision_count(trajectories, characters)
