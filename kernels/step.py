@@ -186,6 +186,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
         frame = drum_frame[v]
         head_normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
         force_rate = float(contact_substeps) / dt
+        reach = 2.0 * dt * MAX_TIP_SPEED + NEAR_CONTACT + wp.static(head_travel)  # a tip farther is not checked
         for step in range(step_begin, last):
             sub_count = int(1)
             sub_dt = float(dt)
@@ -214,7 +215,6 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                     # (Jacobian), the drum's force and the torques Jᵀ f
                     local = frame * (tip - center)  # the tip centre in head coordinates
                     tips_on_head[hand] = local
-                    reach = 2.0 * dt * MAX_TIP_SPEED + NEAR_CONTACT + wp.static(head_travel)
                     tip_r = tip_radius[v, hand]
                     if not drum_out_of_reach(local, tip_r, drum_radius[v], rim_radius[v], rim_height[v], reach):
                         gap = drum_gap(local, tip_r, drum_radius[v], rim_radius[v], rim_height[v])

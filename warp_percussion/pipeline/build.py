@@ -32,6 +32,7 @@ __all__ = [
     "scenario_performance",
     "scenario_reference",
     "scenario_references",
+    "reference_is_seeded",
 ]
 
 
@@ -197,7 +198,7 @@ _NOT_IN_REFERENCE = ("name", "description", "variants", "control", "sim", "outpu
 """Scenario sections a reference never depends on."""
 
 
-def _reference_is_seeded(scenario: Scenario) -> bool:
+def reference_is_seeded(scenario: Scenario) -> bool:
     """Whether the reference draws random numbers from the scenario's seed (the performer's timing
     jitter and spatial scatter)."""
     p = scenario["performer"]
@@ -206,7 +207,7 @@ def _reference_is_seeded(scenario: Scenario) -> bool:
 
 def _reference_key(scenario: Scenario) -> str:
     """Equal for scenarios that describe the same reference (so it is built once per batch)."""
-    exclude = _NOT_IN_REFERENCE + (() if _reference_is_seeded(scenario) else ("seed",))
+    exclude = _NOT_IN_REFERENCE + (() if reference_is_seeded(scenario) else ("seed",))
     return json.dumps({k: v for k, v in scenario.data.items() if k not in exclude}, sort_keys=True, default=str)
 
 

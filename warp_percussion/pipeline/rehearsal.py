@@ -29,7 +29,7 @@ they are, the baseline the hybrid mode is compared with.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -86,54 +86,61 @@ class Rehearsal:
     """The state of one batch's rehearsals (see the module's description).
 
     Attributes:
-        time: The recording's frame times [s], shape (frames,): the rehearsed references' frames.
+        time: The recording's frame times [s], shape (frames,): where errors are measured.
+        rate: Their rate [Hz].
         references: The distinct intended references; variant v plays ``references[reference_index[v]]``.
         reference_index: Shape (variants,).
         normal: Each variant's head normal, shape (variants, 3).
         counts: Each variant's rehearsals (``control.rehearsals``), shape (variants,): a variant that has
             had its own plays its last commands again while the others rehearse on, as it would alone.
+        intended: Each variant's intended tip path at ``time`` [m], shape (variants, frames, hand_count, 3).
+        windows: Each variant's approach windows (:func:`approach_windows`), shape (variants, frames, hand_count).
+        lines: Per variant, its line's normal displacement per m/s of extra normal speed for each of its
+            reference's strikes [s] (:func:`_line_slopes`, on the strike's hand), shape
+            (strike_count, frames, hand_count); variants of one reference share the array.
         feedforward: Learned normal offset of the command [m], shape (variants, frames, hand_count).
-        speed_change: Change of each strike's line normal speed [m/s], per reference: shapes
-            (variants of it, strike_count).
+        speed_change: Change of each strike's line normal speed [m/s], per variant: shape (strike_count,).
         done: Rehearsals played so far.
         worst_speed_error: Each play's worst |simulated / captured − 1| per variant over its matched strikes.
     """
 
     time: np.ndarray
+    rate: float
     references: list[Reference]
     reference_index: np.ndarray
     normal: np.ndarray
     counts: np.ndarray
+    intended: np.ndarray
+    windows: np.ndarray
+    lines: list[np.ndarray]
     feedforward: np.ndarray
     speed_change: list[np.ndarray]
     done: int = 0
-    worst_speed_error: list[np.ndarray] | None = None
+    worst_speed_error: list[np.ndarray] = field(default_factory=list)
 
     @classmethod
     def start(cls, time: np.ndarray, references: list[Reference], reference_index: np.ndarray,
               drums: list[Drum], counts: np.ndarray) -> Rehearsal:
         """No corrections yet, for a batch recorded at frame times ``time`` [s]."""
-        users = np.bincount(reference_index, minlength=len(references))  # variants per reference
-        return cls(time=np.asarray(time, np.float64), references=references, reference_index=np.asarray(reference_index),
+        time = np.asarray(time, np.float64)
+        index = np.asarray(reference_index)
+        hands = references[0].hand_count
+        intended = np.stack([sample_frames(r.tip, r.rate, time) for r in references])[index]
+        windows = np.stack([approach_windows(time, r.strikes, hands) for r in references])[index]
+        lines = [np.einsum("sf,sh->sfh", _line_slopes(time, r.strikes), np.eye(hands)[r.strikes.hand])
+                 for r in references]
+        return cls(time=time, rate=1.0 / (time[1] - time[0]), references=references, reference_index=index,
                    normal=np.array([d.normal for d in drums], np.float64), counts=np.asarray(counts),
-                   feedforward=np.zeros((len(reference_index), time.size, references[0].hand_count)),
-                   speed_change=[np.zeros((n, r.strikes.count)) for n, r in zip(users, references)],
-                   worst_speed_error=[])
+                   intended=intended, windows=windows, lines=[lines[k] for k in index],
+                   feedforward=np.zeros((index.size, time.size, hands)),
+                   speed_change=[np.zeros(references[k].strikes.count) for k in index])
 
-    def intended_tips(self) -> np.ndarray:
-        """Each variant's intended tip path at the recording's frames [m], shape (variants, frames, hand_count, 3)."""
-        tips = np.stack([sample_frames(r.tip, r.rate, self.time) for r in self.references])
-        return tips[self.reference_index]
-
-    def _lines(self) -> np.ndarray:
+    def _line_offsets(self) -> np.ndarray:
         """The normal displacement [m] of every variant's corrected lines, shape (variants, frames, hand_count)."""
         out = np.zeros_like(self.feedforward)
-        for k, (reference, change) in enumerate(zip(self.references, self.speed_change)):
-            if not change.size:
-                continue
-            mine = self.reference_index == k
-            hands = np.eye(reference.hand_count)[reference.strikes.hand]  # (strikes, hands)
-            out[mine] = np.einsum("vs,sf,sh->vfh", change, _line_slopes(self.time, reference.strikes), hands)
+        for v, (lines, change) in enumerate(zip(self.lines, self.speed_change)):
+            if change.any():
+                out[v] = np.einsum("s,sfh->fh", change, lines)
         return out
 
     def update(self, recording: dict, table) -> tuple[list[Reference], np.ndarray]:
@@ -141,30 +148,23 @@ class Rehearsal:
         and return the next play's references and each variant's index into them: the intended ones for
         variants never rehearsed, one rehearsed reference per other variant."""
         self.worst_speed_error.append(_worst_speed_errors(table, self.counts.size))
-        intended = self.intended_tips()
-        target = np.einsum("vfhd,vd->vfh", intended, self.normal) + self._lines()
+        target = np.einsum("vfhd,vd->vfh", self.intended, self.normal) + self._line_offsets()
         error = np.einsum("vfhd,vd->vfh", np.asarray(recording["tip"], np.float64), self.normal) - target
         touching = np.linalg.norm(recording["contact_force"], axis=-1) > 0.0
         error[touching] = 0.0  # the head's doing, not the loop's
-        ahead = np.interp(self.time + PHASE_LEAD, self.time, np.arange(self.time.size))
-        low = np.floor(ahead).astype(int)
-        high = np.minimum(low + 1, self.time.size - 1)
-        frac = (ahead - low)[None, :, None]
-        error = (1.0 - frac) * error[:, low] + frac * error[:, high]
+        error = np.moveaxis(sample_frames(np.moveaxis(error, 1, 0), self.rate, self.time + PHASE_LEAD), 0, 1)
         error[touching] = 0.0
-        windows = np.stack([approach_windows(self.time, r.strikes, r.hand_count) for r in self.references])
         learning = self.counts > self.done
-        self.feedforward -= (LEARNING_GAIN * learning)[:, None, None] * windows[self.reference_index] * error
+        self.feedforward -= (LEARNING_GAIN * learning)[:, None, None] * self.windows * error
         if self.done >= 1:
             self._correct_speeds(table, learning)
         self.done += 1
-        offset = self._lines() + self.feedforward  # the command's normal offset from the intended path [m]
-        rate = 1.0 / (self.time[1] - self.time[0])
+        offset = self._line_offsets() + self.feedforward  # the command's normal offset from the intended path [m]
         rehearsed = np.flatnonzero(self.counts > 0)
         played = []
         for v, k in zip(rehearsed, self.reference_index[rehearsed]):  # the offset on the reference's own frames
             reference = self.references[k]
-            shift = sample_frames(offset[v], rate, reference.time)[..., None] * self.normal[v]
+            shift = sample_frames(offset[v], self.rate, reference.time)[..., None] * self.normal[v]
             played.append(reference.with_(tip=reference.tip + shift))
         index = self.reference_index.copy()
         index[rehearsed] = len(self.references) + np.arange(rehearsed.size)
@@ -173,13 +173,10 @@ class Rehearsal:
     def _correct_speeds(self, table, learning: np.ndarray) -> None:
         """Move each in-time strike's line normal speed by captured − simulated, in the ``learning`` variants."""
         hit = table[(table["intended"] >= 0) & (table["time_error"].abs() < MATCH_TIME)]
-        variants, strikes = hit["variant"].to_numpy(), hit["intended"].to_numpy()
         step = (hit["intended_velocity"] - hit["velocity"]).to_numpy()
-        ok = np.isfinite(step) & learning[variants]
-        for k, change in enumerate(self.speed_change):
-            row = np.cumsum(self.reference_index == k) - 1  # each variant's row among its reference's variants
-            mine = ok & (self.reference_index[variants] == k)
-            change[row[variants[mine]], strikes[mine]] += step[mine]
+        for v, k, dv in zip(hit["variant"].to_numpy(), hit["intended"].to_numpy(), step):
+            if np.isfinite(dv) and learning[v]:
+                self.speed_change[v][k] += dv
 
     def final(self, table) -> dict:
         """What ``summary.json`` records (``info["rehearsal"]``): each variant's rehearsals, its worst speed

@@ -27,7 +27,7 @@ from ..sim.kinematics import forward_kinematics, model_forward_kinematics
 from ..sim.simulator import SimOptions, SimOutput, Simulator
 from ..sim.strikes import match_strikes, strike_table
 from ..sim.types import Model
-from .build import SHARED_KEYS, build_variants, scenario_character, scenario_membrane
+from .build import SHARED_KEYS, build_variants, reference_is_seeded, scenario_character, scenario_membrane
 from .rehearsal import Rehearsal, rehearses
 from .scenario import Scenario, load_scenario
 
@@ -259,7 +259,7 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
     if rehearsal:  # a rehearsed variant is tracked against what was asked, not its rehearsed command
         tip_ref = trajectories["tip_ref"] = np.array(rec["tip_ref"])
         rehearsed = counts > 0  # the others keep the recorded reference: each variant as it plays alone
-        tip_ref[rehearsed] = rehearsal.intended_tips()[rehearsed].astype(tip_ref.dtype)
+        tip_ref[rehearsed] = rehearsal.intended[rehearsed].astype(tip_ref.dtype)
     metrics = tracking_metrics(trajectories, characters[0].actuated, out.diverged)
     metrics.update(_strike_metrics(table, references, reference_index, out))
     metrics["stick_collisions"] = _stick_collision_count(trajectories, characters)
@@ -285,11 +285,10 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
 
 
 def _rehearsal_counts(scenarios: list[Scenario], references: list[Reference]) -> np.ndarray:
-    """Rehearsals of each variant (:mod:`.rehearsal`), shape (variants,): its ``control.rehearsals`` in hybrid
-    mode where a reference has intended strikes with known speeds, else 0."""
-    if scenarios[0].control.mode != "hybrid" or not any(np.isfinite(r.strikes.velocity).any() for r in references):
-        return np.zeros(len(scenarios), int)
-    return np.array([int(s["control.rehearsals"]) for s in scenarios])
+    """Rehearsals of each variant (:mod:`.rehearsal`), shape (variants,): its ``control.rehearsals`` where it
+    :func:`~.rehearsal.rehearses` and a reference has intended strikes with known speeds, else 0."""
+    known = any(np.isfinite(r.strikes.velocity).any() for r in references)
+    return np.array([int(s["control.rehearsals"]) if known and rehearses(s) else 0 for s in scenarios])
 
 
 class _StageClock:
@@ -402,8 +401,7 @@ def memory_estimate(scenario: Scenario, *, variants: int | None = None) -> Estim
     variants = scenario.variants if variants is None else variants
     hands = character.hand_count
     capacity = sim.strike_capacity or 16 + 2 * STRIKES_PER_SECOND * sim.duration * hands
-    seeded = scenario.reference.kind == "performer" and (scenario.performer.jitter or scenario.performer.scatter)
-    rehearsed = rehearses(scenario)  # a reference per variant
+    seeded, rehearsed = reference_is_seeded(scenario), rehearses(scenario)  # either: a reference per variant
     estimate = simulation_estimate(variants, sim.duration, sim.dt, sim.record_rate, character.dof_count,
                                    hands, capacity, sim.force_window, sim.contact_substeps,
                                    drivers="variants, sim.duration, sim.record_rate"
