@@ -8,8 +8,7 @@ membrane-coupled step is the superset of the step kernel's code (the joint and u
 only drop static branches of it); the path-IK kernel (with a butt task), the query kernels and the
 membrane module complete the set. The modules are compiled at NVRTC's optimisation level 1 (what
 is checked is that they compile: the front end and code generation are the same) by two worker
-processes side by side (without the path IK: 55 s of CPU in all here, 116 s of wall time at load
-8 on the 2 cores; the earlier test, NVRTC at level 3 on the arm's 8-DOF modules, took 287 s).
+processes side by side (about 5 s of wall time and 9 s of CPU here, from an empty kernel cache).
 """
 
 import tempfile
@@ -53,15 +52,19 @@ def _module(name: str):
 
 
 def _compile(names: tuple[str, ...]) -> dict[str, int]:
-    """Compile the named modules to PTX in a fresh process; return how many .ptx files each wrote."""
+    """Compile the named modules to PTX in a fresh process; return how many .ptx files each wrote.
+
+    NVRTC's automatic precompiled headers are off: a fresh process gains nothing from them, and
+    NVRTC leaves each process's (77 MB) in the system temporary folder, which filled CI's disk."""
     wp.config.quiet = True
+    wp.config.use_precompiled_headers = False
     written = {}
     for name in names:
-        out = tempfile.mkdtemp()
-        module = _module(name)
-        module.options["optimization_level"] = OPTIMIZATION_LEVEL
-        wp.compile_aot_module(module, arch=90, use_ptx=True, module_dir=out)
-        written[name] = len(list(Path(out).rglob("*.ptx")))
+        with tempfile.TemporaryDirectory() as out:
+            module = _module(name)
+            module.options["optimization_level"] = OPTIMIZATION_LEVEL
+            wp.compile_aot_module(module, arch=90, use_ptx=True, module_dir=out)
+            written[name] = len(list(Path(out).rglob("*.ptx")))
     return written
 
 
