@@ -5,7 +5,7 @@ stroke by capture_fixtures.py."""
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -228,24 +228,30 @@ def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(tmp_path):
     """The take of the claim above (staccato at 100 Hz, seed 12: strokes arriving at 0.16-0.64 m/s along the
     normal) played with control.rehearsals = 0 meets the head up to 1.5x too fast (the hybrid tip rings after
     the captured vertical deceleration); each default rehearsal brings the worst stroke closer, the last within
-    20 %, and each variant of a batch, rehearsed or not, plays exactly as it does alone; progress adds up to the
-    batch's variant-steps however many plays it takes (a sweep's bar counts variants from it)."""
+    20 %, and each variant of a batch, rehearsed or not, plays exactly as it does alone (one whose take has no
+    known approach speeds is not rehearsed, in a batch or alone); progress adds up to the batch's variant-steps
+    however many plays it takes (a sweep's bar counts variants from it)."""
     character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
     take = generate_take(STACCATO, head=drum.head_point(-0.12, 0.08) + character.sticks[0].tip_radius * drum.normal,
                          strokes=8, rate=100.0, seed=12)
-    imported(tmp_path, take, character, drum, (-0.12, 0.08))
+    reference, _ = imported(tmp_path, take, character, drum, (-0.12, 0.08))
+    unknown = reference.with_(strikes=replace(reference.strikes, velocity=np.full(reference.strikes.count, np.nan)))
+    wpc.save_reference(unknown, tmp_path / "unknown.npz")
     scenario = load_scenario(scenario_file(tmp_path, "hybrid"))
     alone = wpc.run_scenario(scenario.with_overrides({"control.rehearsals": 0}))
     worst = np.abs(alone.strikes.velocity_ratio.dropna() - 1.0).max()
     assert worst > 0.4
     calls = []
-    mixed = wpc.run_scenarios([scenario, scenario.with_overrides({"control.rehearsals": 0})], progress=calls.append)
+    speeds_unknown = scenario.with_overrides({"reference.file": "unknown.npz"})
+    mixed = wpc.run_scenarios([scenario, scenario.with_overrides({"control.rehearsals": 0}), speeds_unknown],
+                              progress=calls.append)
     steps = round(scenario.sim.duration / scenario.sim.dt)
-    assert sum(calls) == pytest.approx(2 * steps)  # the four plays report shares of the run's variant-steps
-    errors, unrehearsed_errors = mixed.info["rehearsal"]["worst_speed_error"]
+    assert sum(calls) == pytest.approx(3 * steps)  # the four plays report shares of the run's variant-steps
+    errors, unrehearsed_errors, _ = mixed.info["rehearsal"]["worst_speed_error"]
     assert unrehearsed_errors == pytest.approx([worst] * 4)
     assert errors[0] == pytest.approx(worst) and errors[-1] < 0.2 and np.all(np.diff(errors) < 0.0)
-    assert mixed.info["rehearsal"]["rehearsals"] == [3, 0]
+    assert mixed.info["rehearsal"]["rehearsals"] == [3, 0, 0]
+    np.testing.assert_array_equal(mixed.trajectories["tip"][2], wpc.run_scenario(speeds_unknown).trajectories["tip"][0])
     first = mixed.strikes[mixed.strikes.variant == 0].velocity_ratio.dropna()
     assert first.size == take.impact_time.size and first.between(0.8, 1.2).all()
     unrehearsed = mixed.strikes[mixed.strikes.variant == 1].reset_index(drop=True).drop(columns="variant")

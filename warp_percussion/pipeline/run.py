@@ -234,7 +234,7 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
                ("ik_gain", "ik_damping", "ik_nullspace_gain", "ik_nullspace_reference", "gravity_compensation")}
     membranes = ([scenario_membrane(s, d) for s, d in zip(scenarios, drums)]
                  if base.drum.membrane_coupling else None)
-    counts = _rehearsal_counts(scenarios, references)
+    counts = _rehearsal_counts(scenarios, references, reference_index)
     rehearsals = int(counts.max())
     plays = rehearsals + 1
     with progress_reporter(progress, len(scenarios) * options.step_count, "variant-step",
@@ -284,11 +284,14 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
     )
 
 
-def _rehearsal_counts(scenarios: list[Scenario], references: list[Reference]) -> np.ndarray:
+def _rehearsal_counts(scenarios: list[Scenario], references: list[Reference],
+                      reference_index: np.ndarray) -> np.ndarray:
     """Rehearsals of each variant (:mod:`.rehearsal`), shape (variants,): its ``control.rehearsals`` where it
-    :func:`~.rehearsal.rehearses` and a reference has intended strikes with known speeds, else 0."""
-    known = any(np.isfinite(r.strikes.velocity).any() for r in references)
-    return np.array([int(s["control.rehearsals"]) if known and rehearses(s) else 0 for s in scenarios])
+    :func:`~.rehearsal.rehearses` and its own reference has intended strikes with known speeds, else 0 (as it
+    would alone, whatever else the batch holds)."""
+    known = [bool(np.isfinite(r.strikes.velocity).any()) for r in references]
+    return np.array([int(s["control.rehearsals"]) if known[k] and rehearses(s) else 0
+                     for s, k in zip(scenarios, reference_index)])
 
 
 class _StageClock:
