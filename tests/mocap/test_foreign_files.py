@@ -18,12 +18,14 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from warp_percussion.core.errors import UserError
-from warp_percussion.mocap.bvh import read_bvh
+from warp_percussion.mocap.bvh import read_bvh, write_bvh
 from warp_percussion.mocap.c3d import read_c3d, write_c3d
 from warp_percussion.mocap.captures import MarkerCapture, RigidBodyCapture
 from warp_percussion.mocap.cleaning import MocapWarning
 from warp_percussion.mocap.csv import read_motive_csv, read_vicon_csv
 from warp_percussion.mocap.importer import MAX_CUTOFF_RATIO, import_mocap_report, read_capture, stick_tracks
+
+from tests.mocap.test_formats import arm_skeleton
 
 ezc3d = pytest.importorskip("ezc3d")
 c3d = pytest.importorskip("c3d")
@@ -206,6 +208,20 @@ def test_y_up_bvh_with_positions_on_every_joint_reads_as_blender_imports_it(tmp_
     ours = joint_positions(path, expected["names"], units="cm", up_axis="y")
     np.testing.assert_allclose(100.0 * ours, expected["heads"], atol=100.0 * BLENDER_TOLERANCE)
     np.testing.assert_allclose(ours[0, 0], [0.01, -0.03, 1.40], atol=1e-12)
+
+
+def test_our_bvh_files_import_into_blender_at_the_skeletons_joint_positions(tmp_path):
+    """A skeleton that write_bvh writes (y up, cm, the root's position channels and an OFFSET, Euler orders ZXY,
+    Y and XY on the joints below): Blender's default import puts every joint where the skeleton's own angles
+    and offsets do, on every frame."""
+    capture = arm_skeleton(frames=30)
+    path = tmp_path / "ours.bvh"
+    write_bvh(path, capture, units="cm", up_axis="y")
+    expected = blender("import", path, tmp_path / "ours.npz")
+    positions = capture.positions()
+    joints = np.stack([positions.marker(name) for name in expected["names"]], axis=1)
+    assert expected["heads"].shape == joints.shape and sorted(expected["names"]) == sorted(capture.joints)
+    np.testing.assert_allclose(100.0 * joints, expected["heads"], atol=100.0 * BLENDER_TOLERANCE)
 
 
 def test_low_rate_bvh_imports_with_the_cutoff_lowered_and_named(tmp_path):

@@ -200,13 +200,19 @@ def test_euler_conventions_match_scipy():
 
 
 def test_bvh_round_trip(tmp_path):
-    """A skeleton written as y-up BVH in cm reads back to the same channels, angles (0.01 rad) and joint positions (0.1 mm)."""
+    """A skeleton written as y-up BVH in cm reads back to the same channels, angles (0.01 rad) and joint positions
+    (0.1 mm); a joint that turns about one or two axes gets the others at zero (BVH readers such as Blender's
+    take three rotation channels or none)."""
     capture = arm_skeleton()
     path = tmp_path / "arm.bvh"
     write_bvh(path, capture, units="cm", up_axis="y")
     back = read_bvh(path, units="cm", up_axis="y")
-    assert back.joints == capture.joints and back.parents == capture.parents and back.channels == capture.channels
-    np.testing.assert_allclose(back.angles, capture.angles, atol=ANGLE_TOLERANCE)
+    assert back.joints == capture.joints and back.parents == capture.parents
+    assert back.channels == (("shoulder", "Z"), ("shoulder", "X"), ("shoulder", "Y"), ("elbow", "Y"), ("elbow", "X"),
+                             ("elbow", "Z"), ("wrist", "X"), ("wrist", "Y"), ("wrist", "Z"))
+    given = [back.channels.index(channel) for channel in capture.channels]
+    np.testing.assert_allclose(back.angles[:, given], capture.angles, atol=ANGLE_TOLERANCE)
+    assert not np.delete(back.angles, given, axis=1).any()
     np.testing.assert_allclose(back.positions().positions, capture.positions().positions, atol=POSITION_TOLERANCE)
 
 

@@ -34,6 +34,20 @@ def _relabel_channels(
     return tuple(out), angles * np.array(signs)
 
 
+def _three_axis_rotations(
+    channels: Sequence[tuple[str, str]], angles: np.ndarray
+) -> tuple[tuple[tuple[str, str], ...], np.ndarray]:
+    """Each rotating joint's channels completed to all three axes, the missing ones after its own at zero
+    angle (the same rotation): readers such as Blender's take a joint's rotation as three Euler channels
+    or none. A joint that repeats an axis (a proper Euler order) keeps its channels."""
+    extra = []
+    for joint in dict.fromkeys(joint for joint, _ in channels):
+        axes = [axis for j, axis in channels if j == joint]
+        if len(set(axes)) == len(axes):
+            extra += [(joint, axis) for axis in "XYZ" if axis not in axes]
+    return tuple(channels) + tuple(extra), np.concatenate([angles, np.zeros((len(angles), len(extra)))], axis=1)
+
+
 class _Tokens:
     """Whitespace-separated tokens of a BVH file, with their line numbers for messages."""
 
@@ -180,11 +194,12 @@ def write_bvh(
     up_axis: str = "y",
     handedness: str = "right",
 ) -> None:
-    """Write a skeleton and its joint angles as BVH (position channels X, Y, Z first, on the joints that have them)."""
+    """Write a skeleton and its joint angles as BVH (position channels X, Y, Z first, on the joints that have them;
+    three rotation channels on each joint that rotates, see :func:`_three_axis_rotations`)."""
     source = str(path)
     c_inverse = axes_matrix(up_axis=up_axis, handedness=handedness).T
     scale = 1.0 / unit_scale(units, source=source)
-    channels, angles = _relabel_channels(capture.channels, capture.angles, c_inverse)
+    channels, angles = _three_axis_rotations(*_relabel_channels(capture.channels, capture.angles, c_inverse))
 
     def vec(v: np.ndarray) -> str:
         return " ".join(f"{x:.6f}" for x in to_world(v * scale, c_inverse))
