@@ -143,7 +143,10 @@ def test_every_planted_bug_of_the_mutation_check_still_finds_its_code():
     tests that exist: code moved under a mutant would otherwise only show when someone runs the check."""
     spec = importlib.util.spec_from_file_location("mutants", ROOT / "benchmarks" / "mutants.py")
     mutants = sys.modules["mutants"] = importlib.util.module_from_spec(spec)  # its dataclass looks itself up
-    spec.loader.exec_module(mutants)
+    try:
+        spec.loader.exec_module(mutants)
+    finally:
+        del sys.modules["mutants"]
     for mutant in mutants.MUTANTS:
         assert (ROOT / mutant.path).read_text().count(mutant.old) == 1, mutant.name
         assert (ROOT / mutant.tests[0]).is_file(), mutant.name

@@ -14,7 +14,6 @@ import pytest
 from warp_percussion.bodies.character import load_character
 
 DE_LEVA_STATURE = 1.741  # [m]
-DE_LEVA_MASS = 73.0  # [kg]
 # segment: length [mm], mass [%], CoM [%], r_sagittal, r_transverse, r_longitudinal [%]
 TABLE_4_MALE = {
     "upper_arm": (281.7, 2.71, 57.72, 28.5, 26.9, 15.8),  # shoulder joint centre – elbow joint centre

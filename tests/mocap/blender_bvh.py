@@ -1,4 +1,4 @@
-"""Blender's own BVH export and import, run in a child process by test_mocap_foreign_files.py (bpy must not
+"""Blender's own BVH export and import, run in a child process by test_foreign_files.py (bpy must not
 share a process with pxr or Warp): ``python blender_bvh.py export OUT.bvh OUT.npz`` builds and animates an
 armature and exports it with Blender's default options; ``python blender_bvh.py import IN.bvh OUT.npz``
 imports a BVH with Blender's default options (y up, -z forward). Both save every bone's head in world

@@ -21,7 +21,7 @@ from warp_percussion.mocap.captures import JointAngleCapture, MarkerCapture, mat
 from warp_percussion.mocap.cleaning import MocapWarning
 from warp_percussion.mocap.csv import write_csv
 from warp_percussion.mocap.importer import import_mocap_report
-from warp_percussion.mocap.intent import strike_weights
+from warp_percussion.mocap.intent import line_weight
 
 RATE = 250.0
 POSITION_TOLERANCE = 1e-4  # [m] round trips through files
@@ -89,7 +89,7 @@ def test_c3d_csv_and_bvh_import_to_the_same_reference(tmp_path):
     for ref in refs:
         # away from the approach lines through the head the tips are the captured ones (these strikes lie on the
         # head plane: their level shift is nil)
-        captured = np.all([strike_weights(ref.time, t)[1] == 0.0 for t in ref.strikes.time], axis=0)
+        captured = np.all([line_weight(ref.time, t) == 0.0 for t in ref.strikes.time], axis=0)
         assert captured.mean() > 0.4
         np.testing.assert_allclose(ref.tip[captured, 0], tip[captured], atol=POSITION_TOLERANCE)
         np.testing.assert_allclose(ref.q, refs[0].q, atol=ANGLE_TOLERANCE)

@@ -17,7 +17,14 @@ from warp_percussion.mocap.c3d import write_c3d
 from warp_percussion.mocap.captures import MarkerCapture
 from warp_percussion.mocap.cleaning import MocapWarning, fill_gaps, smooth_preserving_impacts
 from warp_percussion.mocap.importer import import_mocap_report
-from warp_percussion.mocap.intent import APPROACH_TIME, BLEND_TIME, FOLLOW_TIME, follow_through, strike_weights
+from warp_percussion.mocap.intent import (
+    APPROACH_TIME,
+    BLEND_TIME,
+    FOLLOW_TIME,
+    follow_through,
+    level_weight,
+    line_weight,
+)
 from warp_percussion.mocap.strikes import find_strikes
 from warp_percussion.pipeline.scenario import load_scenario
 
@@ -92,7 +99,8 @@ def test_strike_intent_meets_the_head_at_the_captured_time_and_velocity():
         deepest = int(round((time + FOLLOW_TIME) * rate))
         assert out[deepest, 2] == pytest.approx(v[2] * FOLLOW_TIME)
         assert out[int(round((time - APPROACH_TIME) * rate)), 2] == pytest.approx(-v[2] * APPROACH_TIME)
-    shift, line = np.max([strike_weights(t, time) for time in times], axis=0)
+    shift = np.max([level_weight(t, time) for time in times], axis=0)
+    line = np.max([line_weight(t, time) for time in times], axis=0)
     assert np.all((tip[:, 0, 2] - out[:, 2])[line == 0] <= heights.max() + 1e-12)
     assert np.all((tip[:, 0, 2] - out[:, 2])[line == 0] >= heights.min() - 1e-12)
     np.testing.assert_allclose(out[(shift == 0) & (line == 0)], tip[(shift == 0) & (line == 0), 0], atol=1e-12)
@@ -135,7 +143,7 @@ def free_rms(result, reference, captured) -> float:
     wherever the reference is not the approach line through the head (the level shift that carries each
     stroke to the simulated head counts as error)."""
     t = result.trajectories["time"]
-    free = np.all([strike_weights(t, s)[1] == 0.0 for s in reference.strikes.time], axis=0)
+    free = np.all([line_weight(t, s) == 0.0 for s in reference.strikes.time], axis=0)
     path = np.stack([np.interp(t, reference.time, captured[:, 0, d]) for d in range(3)], axis=1)
     return float(np.sqrt(np.mean(np.sum((result.trajectories["tip"][0, free, 0] - path[free]) ** 2, axis=-1))))
 

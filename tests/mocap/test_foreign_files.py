@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from tests.mocap.test_formats import arm_skeleton
 from warp_percussion.core.errors import UserError
 from warp_percussion.mocap.bvh import read_bvh, write_bvh
 from warp_percussion.mocap.c3d import read_c3d, write_c3d
@@ -25,10 +26,18 @@ from warp_percussion.mocap.cleaning import MocapWarning
 from warp_percussion.mocap.csv import read_motive_csv, read_vicon_csv
 from warp_percussion.mocap.importer import MAX_CUTOFF_RATIO, import_mocap_report, read_capture, stick_tracks
 
-from tests.mocap.test_formats import arm_skeleton
 
-ezc3d = pytest.importorskip("ezc3d")
-c3d = pytest.importorskip("c3d")
+@pytest.fixture
+def ezc3d():
+    """The ezc3d package (only the C3D tests skip without it)."""
+    return pytest.importorskip("ezc3d")
+
+
+@pytest.fixture
+def c3d():
+    """The ``c3d`` package (only the C3D tests skip without it)."""
+    return pytest.importorskip("c3d")
+
 
 BLENDER_SCRIPT = Path(__file__).with_name("blender_bvh.py")
 #: Blender writes BVH numbers with 6 decimals and computes in float32.
@@ -48,7 +57,7 @@ def marker_tracks(frames: int, count: int, rate: float, seed: int) -> np.ndarray
 
 
 @pytest.mark.parametrize("rate, analog_per_frame", [(100.0, 10), (250.0, 4)])
-def test_ezc3d_file_with_analogs_and_empty_text_parameters(tmp_path, rate, analog_per_frame):
+def test_ezc3d_file_with_analogs_and_empty_text_parameters(tmp_path, rate, analog_per_frame, ezc3d):
     """An ezc3d file (float data, 3 analog channels, empty text parameters, a missing marker) reads to the
     points given to ezc3d, in metres, at its rate, with its labels; the missing samples are gaps."""
     frames, labels = 60, ("tip", "butt", "shoulder")
@@ -79,7 +88,7 @@ def test_ezc3d_file_with_analogs_and_empty_text_parameters(tmp_path, rate, analo
 
 
 @pytest.mark.parametrize("point_scale, rate", [(-1.0, 120.0), (0.1, 480.0)])
-def test_c3d_package_float_and_integer_files(tmp_path, point_scale, rate):
+def test_c3d_package_float_and_integer_files(tmp_path, point_scale, rate, c3d):
     """The ``c3d`` package's files (float, and 16-bit integers of 0.1 mm) with 2 analog channels at 4 samples
     per frame read to the points given to it (integers within one 0.1 mm step), a masked point as a gap."""
     frames, count = 40, 2
@@ -108,7 +117,7 @@ def test_c3d_package_float_and_integer_files(tmp_path, point_scale, rate):
 
 
 @pytest.mark.parametrize("integer_scale", [None, 0.1])
-def test_our_c3d_files_read_by_ezc3d_and_the_c3d_package(tmp_path, integer_scale):
+def test_our_c3d_files_read_by_ezc3d_and_the_c3d_package(tmp_path, integer_scale, ezc3d, c3d):
     """Our float and 16-bit files: ezc3d and the c3d package read the same labels, rate and points (mm) as
     were written, and both see the missing samples as invalid."""
     rate, frames = 200.0, 30

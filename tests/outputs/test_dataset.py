@@ -173,7 +173,7 @@ def test_a_sweep_on_a_local_ray_instance_equals_the_local_run(small, tmp_path):
 
 
 def test_each_table_folder_opens_directly_in_pandas_pyarrow_polars_and_duckdb(big):
-    """strikes/ and variants/ are plain Parquet datasets: four readers give load_dataset's rows, and the
+    """strikes/ and variants/ are plain Parquet datasets: four readers give load_dataset's rows (every column; floats to rounding), and the
     schema carries each column's unit and each parameter's scenario key."""
     import duckdb
     import pandas as pd
@@ -196,6 +196,8 @@ def test_each_table_folder_opens_directly_in_pandas_pyarrow_polars_and_duckdb(bi
             assert np.array_equal(frame["variant"], expected["variant"]), reader
             numeric = [c for c in expected.columns if expected[c].dtype.kind == "f"]
             assert np.allclose(frame[numeric].to_numpy(float), expected[numeric].to_numpy(float), equal_nan=True), reader
+            for column in (c for c in expected.columns if c not in numeric):  # integers, flags, names
+                assert frame[column].tolist() == expected[column].tolist(), (reader, column)
     schema = ds.dataset(data / "strikes", format="parquet").schema
     meta = {f.name: {k.decode(): v.decode() for k, v in (f.metadata or {}).items()} for f in schema}
     assert meta["velocity"] == {"unit": "m/s"} and meta["time_error"] == {"unit": "s"}

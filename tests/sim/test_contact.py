@@ -392,19 +392,29 @@ def _gap_and_cull(points: wp.array[wp.vec3], tip_radius: float, radius: float, r
 
 def test_the_step_skips_the_drum_only_where_the_tip_is_out_of_reach():
     """The step's square-root-free cull never skips a tip that drum_gap puts within reach of the head or rim
-    (200,000 tip centres around a snare, just inside and outside the reach included), and it does skip the
-    tips well away: above the rim, under the head, outside the hoop."""
+    (200,000 tip centres around a snare, and 4,000 placed 10 µm inside the reach: over the head's middle, and around
+    the rim's circle from above, outside and below), and it does skip the tips well away: above the rim, under the head,
+    outside the hoop."""
     drum = load_drum("snare")
     rng = np.random.default_rng(0)
     reach, tip = 0.063, 0.006
     ring = drum.radius + drum.rim_radius
     points = np.column_stack([rng.uniform(-1.6, 1.6, (200_000, 2)) * ring, rng.uniform(-0.1, 0.15, 200_000)])
-    points = points.astype(np.float32)
+    azimuth, rho = rng.uniform(0.0, 2.0 * np.pi, 2000), 0.5 * drum.radius * np.sqrt(rng.uniform(size=2000))
+    over_head = np.column_stack([rho * np.cos(azimuth), rho * np.sin(azimuth), np.full(2000, tip + reach - 1e-5)])
+    around, tilt = rng.uniform(0.0, 2.0 * np.pi, 2000), rng.uniform(-0.5 * np.pi, 0.5 * np.pi, 2000)  # outward
+    distance = drum.rim_radius + tip + reach - 1e-5  # from the rim's circle
+    radial = ring + distance * np.cos(tilt)
+    at_rim = np.column_stack([radial * np.cos(around), radial * np.sin(around),
+                              drum.rim_height + distance * np.sin(tilt)])
+    points = np.concatenate([points, over_head, at_rim]).astype(np.float32)
     gap, far = wp.zeros(len(points), dtype=float), wp.zeros(len(points), dtype=int)
     wp.launch(_gap_and_cull, len(points), inputs=[wp.array(points, dtype=wp.vec3), tip, drum.radius, drum.rim_radius,
                                                    drum.rim_height, reach, gap, far], device="cpu")
     gap, far = gap.numpy(), far.numpy().astype(bool)
     assert not np.any(far & (gap < reach))
+    edge = slice(200_000, None)
+    assert np.all(gap[edge] < reach) and np.all(gap[edge] > reach - 3e-5) and not far[edge].any()
     assert np.any(gap < reach) and np.any(gap < 0.0)
     clear = gap > reach + 0.05  # more than 5 cm beyond the reach: the bounds are not that loose
     assert far[clear].mean() > 0.9

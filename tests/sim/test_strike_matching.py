@@ -49,10 +49,14 @@ def test_each_intended_strike_takes_its_closest_event_once_per_variant():
 def test_the_window_shrinks_to_half_the_spacing_of_the_hands_strikes():
     """Strikes 80 ms apart match only within 40 ms (half the spacing of that hand's strikes, capped at
     MATCH_WINDOW): an event 45 ms after the first (35 ms before the second) takes the second, a later event
-    39 ms after the second finds it taken and stays extra, and an event 35 ms after the first takes it."""
+    39 ms after the second finds it taken and stays extra, and an event 35 ms after the first takes it. Events
+    45 ms from a strike, which the full window would match, stay extra: one 45 ms before the first, and one
+    45 ms after it whose other candidate, the second, goes to an event 2 ms from it."""
     reference = _reference([1.0, 1.08], [0, 0])
     drum = load_drum("snare")
     out = match_strikes(_table([0, 0], [0, 0], [1.045, 1.119]), [reference], np.zeros(1, np.int32), [drum])
     assert out["intended"].tolist() == [1, -1]
     out = match_strikes(_table([0], [0], [1.035]), [reference], np.zeros(1, np.int32), [drum])
     assert out["intended"].tolist() == [0]
+    out = match_strikes(_table([0, 0, 0], [0, 0, 0], [0.955, 1.045, 1.078]), [reference], np.zeros(1, np.int32), [drum])
+    assert out["intended"].tolist() == [-1, -1, 1]

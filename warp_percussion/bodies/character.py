@@ -37,6 +37,7 @@ __all__ = [
     "SHOULDER_HEIGHT",
     "STICK_PRESETS",
     "Stick",
+    "PLAYER_IK_GAIN",
     "PLAYER_SPRING_SCALE",
     "TWO_HANDS_DEFAULTS",
     "load_character",
@@ -532,10 +533,17 @@ PRESETS = {"adult": _adult, "adult_two_hands": _adult_two_hands}
 """Character presets by name; each takes a dict of parameters."""
 
 
+PLAYER_IK_GAIN = {"preset": 1.0, "trained": 4.0, "capture": 8.0}
+"""DLS IK gain λ of each ``control.player`` (its default ``control.ik_gain``): a trained player's stiffer
+arm takes λ = 4, which closes most of its springs' lag (strikes within ~3 ms and ~3 mm of the
+reference's on french-legato); the capture player λ = 8 (captured strokes meet the head at their
+captured normal speed, 0.15-2 m/s, only from a well-damped loop)."""
+
 PLAYER_SPRING_SCALE = {
     "preset": {"ks": 1.0, "kd": 1.0},
     "trained": {"ks": 4.0, "kd": 2.0},
-    "capture": {"ks": 4.0, "kd": 2.0 * math.sqrt(2.0)},
+    # the trained damping ratio at the capture gain: ζ ∝ kd / √(λ·ks)
+    "capture": {"ks": 4.0, "kd": 2.0 * math.sqrt(PLAYER_IK_GAIN["capture"] / PLAYER_IK_GAIN["trained"])},
 }
 """Factors on the preset's joint stiffness and damping (actuated joints) of each ``control.player``:
 
@@ -555,12 +563,11 @@ PLAYER_SPRING_SCALE = {
 
 def player_arm(character: Character, player: str, *, keep: tuple[str, ...] = ()) -> Character:
     """``character`` with the springs of ``player`` (:data:`PLAYER_SPRING_SCALE`), except the ``keep`` ones."""
-    scale = {key: factor for key, factor in PLAYER_SPRING_SCALE[player].items() if key not in keep and factor != 1.0}
-    if not scale:
-        return character
-    joints = tuple(replace(j, **{key: factor * getattr(j, key) for key, factor in scale.items()}) if j.actuated else j
-                   for j in character.joints)
-    return replace(character, joints=joints)
+    for key, factor in PLAYER_SPRING_SCALE[player].items():
+        if key not in keep and factor != 1.0:
+            values = character.joint_values(key)
+            character = character.with_joint_values(key, np.where(character.actuated, factor * values, values))
+    return character
 
 
 def load_character(name: str = "adult", *, stature: float = 1.74, body_mass: float = 73.0, **params) -> Character:

@@ -54,12 +54,7 @@ def mujoco_rollout(character, reference, variants: int, steps: int, dt: float):
         raise UserError(f"--against mujoco needs the mujoco package ({exc}); install it with "
                         "'pip install mujoco' or the test extra: pip install -e \".[test]\"") from None
 
-    with tempfile.NamedTemporaryFile("w", suffix=".xml", delete=False) as f:
-        f.write(character_to_mjcf(character, timestep=dt))
-    try:
-        m = mujoco.MjModel.from_xml_path(f.name)
-    finally:
-        os.unlink(f.name)
+    m = mujoco.MjModel.from_xml_string(character_to_mjcf(character, timestep=dt))
     threads = os.cpu_count() or 1
     datas = [mujoco.MjData(m) for _ in range(threads)]
     d = mujoco.MjData(m)

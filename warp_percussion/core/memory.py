@@ -32,6 +32,8 @@ __all__ = [
     "image_estimate",
     "memory_limit",
     "parse_size",
+    "recorded_floats",
+    "reference_floats",
     "simulation_estimate",
     "stage_estimate",
 ]
@@ -46,6 +48,16 @@ RECORDED_FLOATS_PER_DOF = 11
 """q, qd, tau, q_ref (one each), body_pos (3) and body_rot (4) per DOF and frame."""
 RECORDED_FLOATS_PER_HAND = 12
 """tip, tip_ref, butt and contact_force (3 each) per hand and frame."""
+
+
+def recorded_floats(dof: int, hands: int) -> int:
+    """Floats a recording holds per variant and frame."""
+    return RECORDED_FLOATS_PER_DOF * dof + RECORDED_FLOATS_PER_HAND * hands
+
+
+def reference_floats(dof: int, hands: int) -> int:
+    """Floats a reference holds per frame: joint angles and tips."""
+    return dof + 3 * hands
 
 
 @dataclass(frozen=True)
@@ -140,7 +152,7 @@ def simulation_estimate(variants: float, duration: float, dt: float, record_rate
     """A batch's state, recording, strike buffers and ``references`` distinct references [bytes],
     from the scenario's numbers (see :class:`~warp_percussion.types.Recording` and ``StrikeBuffers``)."""
     frames = duration * min(record_rate, 1.0 / dt) + 1
-    per_frame = RECORDED_FLOATS_PER_DOF * dof + RECORDED_FLOATS_PER_HAND * hands
+    per_frame = recorded_floats(dof, hands)
     window = force_window * contact_substeps / dt
     event_floats = 16  # the fields of one StrikeEvent
     reference_frames = duration * REFERENCE_RATE + 1
@@ -148,7 +160,7 @@ def simulation_estimate(variants: float, duration: float, dt: float, record_rate
         "recording": RECORDING_COPIES * variants * frames * per_frame * FLOAT,
         "strike buffers": 2 * variants * hands * strike_capacity * (window + event_floats) * FLOAT,
         "state": variants * (40 * dof + 64 * hands) * FLOAT,
-        "references": references * reference_frames * (dof + 3 * hands) * 8,
+        "references": references * reference_frames * reference_floats(dof, hands) * 8,
     }, drivers)
 
 

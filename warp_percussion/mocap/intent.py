@@ -21,7 +21,8 @@ near each strike the tip reference is changed in two ways:
   velocity is right to 4 cm/s.
 
 The simulated contact then stops the tip and makes the rebound, at the captured speed, where
-the capture struck; away from the strikes (:func:`strike_weights` both 0) the reference is the
+the capture struck; away from the strikes (:func:`level_weight` and
+:func:`line_weight` both 0) the reference is the
 captured path.
 """
 
@@ -35,7 +36,8 @@ __all__ = [
     "FOLLOW_TIME",
     "LEVEL_TIME",
     "follow_through",
-    "strike_weights",
+    "level_weight",
+    "line_weight",
     "window",
 ]
 
@@ -61,12 +63,16 @@ def window(t: np.ndarray, start: float, end: float, ramp: float) -> np.ndarray:
     return np.minimum(_smoothstep((t - (start - ramp)) / ramp), 1.0 - _smoothstep((t - end) / ramp))
 
 
-def strike_weights(t: np.ndarray, time: float) -> tuple[np.ndarray, np.ndarray]:
-    """How much of a strike at ``time`` [s] changes the reference at times ``t`` [s]: the weight of
-    its level shift and the weight of its approach line, each 0 (the captured path) to 1."""
-    start, end = time - APPROACH_TIME - BLEND_TIME, time + FOLLOW_TIME + BLEND_TIME
-    line = window(t, time - APPROACH_TIME, time + FOLLOW_TIME, BLEND_TIME)
-    return window(t, start, end, LEVEL_TIME), line
+def level_weight(t: np.ndarray, time: float) -> np.ndarray:
+    """How much of a strike at ``time`` [s]'s level shift the reference takes at times ``t`` [s]: 0 (the
+    captured path) to 1."""
+    return window(t, time - APPROACH_TIME - BLEND_TIME, time + FOLLOW_TIME + BLEND_TIME, LEVEL_TIME)
+
+
+def line_weight(t: np.ndarray, time: float) -> np.ndarray:
+    """How much of a strike at ``time`` [s]'s approach line the reference takes at times ``t`` [s]: 0 (the
+    (shifted) captured path) to 1."""
+    return window(t, time - APPROACH_TIME, time + FOLLOW_TIME, BLEND_TIME)
 
 
 def follow_through(
@@ -94,19 +100,19 @@ def follow_through(
         normal: The head's outward normal, shape (3,).
 
     Returns:
-        The new paths, shape (frames, hand_count, 3); frames where both :func:`strike_weights`
-        are 0 for every strike are the captured ones.
+        The new paths, shape (frames, hand_count, 3); frames where :func:`level_weight` and
+        :func:`line_weight` are 0 for every strike are the captured ones.
     """
     out = np.array(tips, dtype=np.float64)
     t = np.arange(out.shape[0]) / rate
     for hand in np.unique(hands):
         mine = hands == hand
-        weights = np.array([strike_weights(t, time)[0] for time in times[mine]]).reshape(-1, t.size)
+        weights = np.array([level_weight(t, time) for time in times[mine]]).reshape(-1, t.size)
         heights = (lowest[mine] - contacts[mine]) @ normal  # each stroke's lowest point above the contact level
         shift = heights @ weights / np.maximum(weights.sum(axis=0), 1.0)
         out[:, hand] -= np.outer(shift, normal)
     for time, hand, contact, velocity in zip(times, hands, contacts, velocities):
-        _, weight = strike_weights(t, time)
+        weight = line_weight(t, time)
         line = contact + np.outer(t - time, velocity)
         out[:, hand] = (1.0 - weight[:, None]) * out[:, hand] + weight[:, None] * line
     return out

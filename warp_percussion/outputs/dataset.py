@@ -39,7 +39,7 @@ import numpy as np
 from .. import __version__
 from ..core.errors import UserError
 from ..core.files import LOCK_NAME, atomic_write, exclusive_lock, json_default, read_text
-from ..core.memory import REFERENCE_RATE, Estimate, check_memory
+from ..core.memory import REFERENCE_RATE, Estimate, check_memory, recorded_floats, reference_floats
 from ..core.progress import progress_reporter
 from ..pipeline.build import batch_groups, scenario_character, scenario_drum, scenario_reference
 from ..pipeline.rehearsal import rehearses
@@ -103,9 +103,9 @@ def default_batch_size(sweep: Sweep, device: str) -> int:
     s = sweep.base
     frames = int(s.sim.duration * s.sim.record_rate) + 1
     dof, hands = 16, 2  # sized for the largest preset, so the figure holds for any character
-    floats = frames * (dof * (4 + 3 + 4) + hands * 3 * 4)
+    floats = frames * recorded_floats(dof, hands)
     if rehearses(s):
-        floats += (int(s.sim.duration * REFERENCE_RATE) + 1) * (dof + 3 * hands)
+        floats += (int(s.sim.duration * REFERENCE_RATE) + 1) * reference_floats(dof, hands)
     cuda = str(device).startswith("cuda")
     budget, ceiling = (CUDA_BATCH_BYTES, 65536) if cuda else (CPU_BATCH_BYTES, 4096)
     size = budget // (floats * (4 if cuda else 12))  # float32 on the device; + float64 copy on the host

@@ -79,12 +79,13 @@ def character_to_mjcf(character: Character, *, timestep: float = 1.0e-3, drum=No
     for i, joint in enumerate(joints):
         children.setdefault(joint.parent, []).append(i)
     stick_of = {s.body: s for s in character.sticks}
+    topology = character.topology  # the kernels skip the same massless links
 
     def merges(i: int) -> bool:
         """Whether massless body ``i`` is a link that its one child's body absorbs."""
         kids = children.get(i, [])
-        return (joints[i].mass == 0.0 and i not in stick_of and len(kids) == 1
-                and not np.any(joints[kids[0]].offset) and np.array_equal(joints[kids[0]].frame, np.eye(3)))
+        return (not topology.massive[i] and i not in stick_of and len(kids) == 1
+                and topology.coincident[kids[0]] and topology.aligned[kids[0]])
 
     def joint_xml(j, pad: str) -> str:
         axis = np.zeros(3)

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..bodies.drum import Drum
 from ..bodies.reference import Reference, sample_frames
-from ..mocap.intent import APPROACH_TIME, BLEND_TIME, strike_weights, window
+from ..mocap.intent import APPROACH_TIME, BLEND_TIME, line_weight, window
 from .scenario import Scenario
 
 __all__ = [
@@ -78,7 +78,7 @@ def approach_windows(time: np.ndarray, strikes, hand_count: int) -> np.ndarray:
 
 def _line_slopes(time: np.ndarray, strikes) -> np.ndarray:
     """Normal displacement [m] per m/s of extra normal speed of each strike's line, shape (strike_count, frames)."""
-    return np.array([-(time - t) * strike_weights(time, t)[1] for t in strikes.time]).reshape(-1, time.size)
+    return np.array([-(time - t) * line_weight(time, t) for t in strikes.time]).reshape(-1, time.size)
 
 
 @dataclass

@@ -19,7 +19,7 @@ from functools import cached_property
 from importlib import resources
 from pathlib import Path
 
-from ..bodies.character import GRIP_FOREARM_ROTATION, MAX_BODY_MASS, MAX_STATURE
+from ..bodies.character import GRIP_FOREARM_ROTATION, MAX_BODY_MASS, MAX_STATURE, PLAYER_IK_GAIN
 from ..bodies.character import PRESETS as CHARACTER_PRESETS
 from ..bodies.drum import PRESET_NAMES as DRUM_PRESETS
 from ..bodies.reference import load_reference
@@ -41,7 +41,6 @@ __all__ = [
     "DEFAULT_DURATION",
     "Field",
     "NUMBER",
-    "PLAYER_IK_GAIN",
     "SCHEMA",
     "Scenario",
     "ScenarioConfig",
@@ -566,11 +565,6 @@ def _overridden(data: dict, overrides: list[tuple[str, object]], source: str, te
     return Scenario(data=data, source=source, base_dir=base_dir, text=text)
 
 
-#: DLS IK gain λ of each ``control.player`` (its springs: ``bodies.character.PLAYER_SPRING_SCALE``): a
-#: trained player's stiffer arm takes λ = 4, which closes most of its springs' lag (strikes within
-#: ~3 ms and ~3 mm of the reference's on french-legato); the capture player λ = 8 (captured strokes
-#: meet the head at their captured normal speed, 0.15-2 m/s, only from a well-damped loop).
-PLAYER_IK_GAIN = {"preset": 1.0, "trained": 4.0, "capture": 8.0}
 #: Rehearsals of a captured take by default (``control.rehearsals``): the first takes most of the
 #: ring out of the approach, the next two set the line speeds (pipeline/rehearsal.py).
 CAPTURE_REHEARSALS = 3

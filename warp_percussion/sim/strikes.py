@@ -157,9 +157,8 @@ def _head_coordinates(drums: list[Drum], variants: np.ndarray, points: np.ndarra
     """Head coordinates [m] of world ``points`` (k, 3) on the drums of ``variants`` (k,): one
     frame per distinct drum."""
     out = np.empty_like(points)
-    by_drum: dict[int, list[int]] = {}
-    for i, v in enumerate(variants):
-        by_drum.setdefault(id(drums[v]), []).append(i)
-    for members in by_drum.values():
+    drum_ids = np.array([id(d) for d in drums], dtype=np.int64)[variants]
+    for drum_id in np.unique(drum_ids):
+        members = np.flatnonzero(drum_ids == drum_id)
         out[members] = drums[variants[members[0]]].head_coordinates(points[members])
     return out
