@@ -2,7 +2,7 @@
 
 The takes are the test suite's capture-like fixtures (tests/mocap/capture_fixtures.py), imported as C3D
 files and played with the defaults (hybrid mode: three rehearsals, pipeline/rehearsal.py), as
-tests/mocap/test_captured_gestures.py plays them::
+tests/mocap/test_captured_gestures.py plays them (tests/mocap/played_takes.py)::
 
     python benchmarks/capture_figures.py                   # the four fixtures, seeds 1-4
     python benchmarks/capture_figures.py --seed-offset 10  # the same styles, other takes
@@ -22,7 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tests.mocap.test_captured_gestures import FIXTURES, free_rms, play_take, struck_in_time  # noqa: E402
+from tests.mocap.played_takes import FIXTURES, free_rms, play_take, struck_in_time  # noqa: E402
 
 
 def main() -> None:

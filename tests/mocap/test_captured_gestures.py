@@ -4,19 +4,22 @@ stroke by capture_fixtures.py."""
 
 from __future__ import annotations
 
-import warnings
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 import warp_percussion as wpc
 from tests.mocap.capture_fixtures import LEGATO, STACCATO, generate_take
-from warp_percussion.bodies.drum import load_drum
-from warp_percussion.mocap.c3d import write_c3d
-from warp_percussion.mocap.captures import MarkerCapture
-from warp_percussion.mocap.cleaning import MocapWarning, fill_gaps, smooth_preserving_impacts
-from warp_percussion.mocap.importer import import_mocap_report
+from tests.mocap.played_takes import (
+    FIXTURES,
+    Played,
+    filled,
+    free_rms,
+    play_take,
+    scenario_file,
+    struck_in_time,
+)
 from warp_percussion.mocap.intent import (
     APPROACH_TIME,
     BLEND_TIME,
@@ -32,15 +35,6 @@ from warp_percussion.pipeline.scenario import load_scenario
 HEAD = np.array([0.62, -0.12, 0.878])
 #: Detected impact vs the generated lowest point [s]: the V's corner of a compliant contact may lag it.
 IMPACT_TIME_TOLERANCE = 0.010
-#: Simulated strike onset vs the captured strike [s].
-STRIKE_TIME_TOLERANCE = 0.020
-
-
-def filled(take) -> np.ndarray:
-    """The take's marker with its gaps filled, as a reader would give it, shape (frames, 3)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", MocapWarning)
-        return fill_gaps(take.tip[:, None], take.rate, names=["tip"], max_gap=10, source="fixture")[:, 0]
 
 
 @pytest.mark.parametrize("style, rate, seed", [(STACCATO, 250.0, 1), (STACCATO, 100.0, 2), (LEGATO, 250.0, 3),
@@ -111,75 +105,6 @@ def test_strike_intent_meets_the_head_at_the_captured_time_and_velocity():
 # Played on the simulated timpano
 
 
-def imported(tmp_path, take, character, drum, target):
-    """The take written as a C3D (mm) and imported onto ``drum`` at head coordinates ``target``; the reference
-    and the captured tip path in the world (filtered and aligned like the reference, before the follow-through)."""
-    path = tmp_path / "take.c3d"
-    write_c3d(path, MarkerCapture(take.rate, ("TIP",), take.tip[:, None]), units="mm")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", MocapWarning)
-        reference, report = import_mocap_report(path, tip="TIP", shoulder=character.root_position, head_normal=[0, 0, 1],
-                                                scale=1.0, target=target, character=character, drum=drum)
-        captured = report.apply(smooth_preserving_impacts(filled(take)[:, None], take.rate))
-    wpc.save_reference(reference, tmp_path / "take.npz")
-    return reference, captured
-
-
-def scenario_file(tmp_path, mode: str):
-    """A scenario playing the imported take.npz on the timpano with the felt mallet in ``mode``, defaults otherwise."""
-    (tmp_path / f"{mode}.toml").write_text(
-        f'[character]\nparams = {{ stick = "mallet" }}\n[drum]\npreset = "timpano"\n[reference]\nkind = "file"\n'
-        f'file = "take.npz"\n[control]\nmode = "{mode}"\n')  # sim.duration and control.player follow the capture
-    return tmp_path / f"{mode}.toml"
-
-
-def played(tmp_path, mode: str):
-    """The imported take played in ``mode`` with the defaults."""
-    return wpc.run_scenario(scenario_file(tmp_path, mode))
-
-
-def free_rms(result, reference, captured) -> float:
-    """RMS distance [m] of the simulated tip from the captured path (aligned, filtered) away from the contacts:
-    wherever the reference is not the approach line through the head (the level shift that carries each
-    stroke to the simulated head counts as error)."""
-    t = result.trajectories["time"]
-    free = np.all([line_weight(t, s) == 0.0 for s in reference.strikes.time], axis=0)
-    path = np.stack([np.interp(t, reference.time, captured[:, 0, d]) for d in range(3)], axis=1)
-    return float(np.sqrt(np.mean(np.sum((result.trajectories["tip"][0, free, 0] - path[free]) ** 2, axis=-1))))
-
-
-def struck_in_time(result) -> np.ndarray:
-    """Intended strikes matched by a head strike within 20 ms."""
-    s = result.strikes
-    return np.unique(s.intended[(s.intended >= 0) & (s.time_error.abs() < STRIKE_TIME_TOLERANCE)])
-
-
-FIXTURES = {"staccato-250": (STACCATO, 250.0, 1), "staccato-100": (STACCATO, 100.0, 2),
-            "legato-250": (LEGATO, 250.0, 3), "legato-120": (LEGATO, 120.0, 4)}
-"""The four capture-like takes played on the timpano (style, capture rate [Hz], seed)."""
-
-
-@dataclass
-class Played:
-    """A fixture take imported and played in both modes with the defaults."""
-
-    take: object
-    reference: object
-    captured: np.ndarray
-    hybrid: object
-    joint: object
-
-
-def play_take(folder, style, rate, seed) -> Played:
-    """Generate, import and play one take on the timpano with the felt mallet, defaults only."""
-    character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
-    target = (-0.12, 0.08)  # a spot the adult reaches comfortably
-    take = generate_take(style, head=drum.head_point(*target) + character.sticks[0].tip_radius * drum.normal,
-                         strokes=8, rate=rate, seed=seed)
-    reference, captured = imported(folder, take, character, drum, target)
-    return Played(take, reference, captured, played(folder, "hybrid"), played(folder, "joint"))
-
-
 @pytest.fixture(scope="module", params=list(FIXTURES))
 def fixture_take(request, tmp_path_factory) -> Played:
     """Each fixture take, played once for the tests below."""
@@ -220,32 +145,35 @@ def test_impact_speeds_follow_the_captured_approach(fixture_take):
     assert len(rehearsal["worst_speed_error"][0]) == 4
 
 
-def test_on_a_take_where_joint_mode_loses_a_stroke_hybrid_mode_strikes_them_all(tmp_path):
+@pytest.fixture(scope="module")
+def claim_take(tmp_path_factory) -> Played:
+    """The take of the claim below (staccato at 100 Hz, seed 12), played once in both modes with the defaults."""
+    return play_take(tmp_path_factory.mktemp("claim"), STACCATO, 100.0, 12)
+
+
+def test_on_a_take_where_joint_mode_loses_a_stroke_hybrid_mode_strikes_them_all(claim_take):
     """The paper's claim on capture-like data: of the twelve staccato and legato takes that
     benchmarks/capture_figures.py plays (seeds 1-4, 11-14, 21-24), joint mode loses a stroke on one, a
     sideways staccato take at 100 Hz (seed 12), whose every stroke hybrid mode strikes within 20 ms with the
     same springs, tracking the captured path away from the contacts over twice as closely."""
-    run = play_take(tmp_path, STACCATO, 100.0, 12)
+    run = claim_take
     assert struck_in_time(run.hybrid).size == run.take.impact_time.size
     assert struck_in_time(run.joint).size < run.take.impact_time.size
     assert 2.0 * free_rms(run.hybrid, run.reference, run.captured) < free_rms(run.joint, run.reference, run.captured)
     assert run.hybrid.strikes.velocity_ratio.dropna().between(0.8, 1.2).all()
 
 
-def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(tmp_path):
+def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(claim_take):
     """The take of the claim above (staccato at 100 Hz, seed 12: strokes arriving at 0.16-0.64 m/s along the
     normal) played with control.rehearsals = 0 meets the head up to 1.5x too fast (the hybrid tip rings after
     the captured vertical deceleration); each default rehearsal brings the worst stroke closer, the last within
     20 %, and each variant of a batch, rehearsed or not, plays exactly as it does alone (one whose take has no
     known approach speeds is not rehearsed, in a batch or alone); progress adds up to the batch's variant-steps
     however many plays it takes (a sweep's bar counts variants from it)."""
-    character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
-    take = generate_take(STACCATO, head=drum.head_point(-0.12, 0.08) + character.sticks[0].tip_radius * drum.normal,
-                         strokes=8, rate=100.0, seed=12)
-    reference, _ = imported(tmp_path, take, character, drum, (-0.12, 0.08))
+    take, reference, folder = claim_take.take, claim_take.reference, claim_take.folder
     unknown = reference.with_(strikes=replace(reference.strikes, velocity=np.full(reference.strikes.count, np.nan)))
-    wpc.save_reference(unknown, tmp_path / "unknown.npz")
-    scenario = load_scenario(scenario_file(tmp_path, "hybrid"))
+    wpc.save_reference(unknown, folder / "unknown.npz")
+    scenario = load_scenario(scenario_file(folder, "hybrid"))
     alone = wpc.run_scenario(scenario.with_overrides({"control.rehearsals": 0}))
     worst = np.abs(alone.strikes.velocity_ratio.dropna() - 1.0).max()
     assert worst > 0.4
@@ -265,7 +193,7 @@ def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(tmp_path):
     unrehearsed = mixed.strikes[mixed.strikes.variant == 1].reset_index(drop=True).drop(columns="variant")
     np.testing.assert_array_equal(unrehearsed.velocity.to_numpy(), alone.strikes.velocity.to_numpy())
     np.testing.assert_array_equal(mixed.trajectories["tip"][1], alone.trajectories["tip"][0])
-    rehearsed_alone = wpc.run_scenario(scenario)  # and the rehearsed variant too: the batch does not matter
+    rehearsed_alone = claim_take.hybrid  # and the rehearsed variant too: the batch does not matter
     np.testing.assert_array_equal(mixed.trajectories["tip"][0], rehearsed_alone.trajectories["tip"][0])
     for name in ("tip_rms_error", "tip_max_error", "strike_time_rms"):  # the metrics, as a dataset records them
         assert mixed.metrics[name][0] == rehearsed_alone.metrics[name][0], name

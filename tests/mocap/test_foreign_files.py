@@ -7,9 +7,6 @@ writer read back by our own reader.
 
 from __future__ import annotations
 
-import importlib.util
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -17,6 +14,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from tests.blender import run_blender
 from tests.mocap.test_formats import arm_skeleton
 from warp_percussion.core.errors import UserError
 from warp_percussion.mocap.bvh import read_bvh, write_bvh
@@ -154,11 +152,7 @@ def test_our_c3d_files_read_by_ezc3d_and_the_c3d_package(tmp_path, integer_scale
 
 def blender(action: str, bvh: Path, out: Path) -> dict:
     """Run Blender's exporter or importer (tests/mocap/blender_bvh.py) in a child process; its bone heads [m]."""
-    if importlib.util.find_spec("bpy") is None:
-        pytest.skip("bpy (Blender as a Python module) is not installed")
-    done = subprocess.run([sys.executable, str(BLENDER_SCRIPT), action, str(bvh), str(out)], capture_output=True,
-                          text=True, timeout=300, check=False)
-    assert done.returncode == 0, done.stderr[-2000:]
+    run_blender(BLENDER_SCRIPT, action, bvh, out)
     data = np.load(out)
     return {"names": [str(n) for n in data["names"]], "heads": data["heads"]}
 

@@ -6,19 +6,16 @@ Blender runs as its Python module ``bpy`` in a subprocess (it bundles its own US
 meet pxr's in one process). Skipped only where ``bpy`` is not installed for this Python.
 """
 
-import importlib.util
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from tests.blender import BPY_MISSING, run_blender
 from warp_percussion.outputs.shapes import COLORS
 from warp_percussion.outputs.usd import DEFAULT_FPS, export_usd
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("bpy") is None,
-                                reason="bpy (Blender as a Python module) is not installed for this Python")
+pytestmark = pytest.mark.skipif(BPY_MISSING, reason="bpy (Blender as a Python module) is not installed for this Python")
 
 TIP_TOLERANCE = 5.0e-4
 """Largest allowed distance [m] between Blender's tip and the simulated tip, each relative to its drum."""
@@ -63,9 +60,7 @@ def imported(struck_run, tmp_path_factory):
     written = export_usd(struck_run, folder / "run.usdc")
     script, result = folder / "import.py", folder / "blender.json"
     script.write_text(IMPORT_SCRIPT)
-    done = subprocess.run([sys.executable, str(script), str(written.paths[0]), str(result)], cwd=folder,
-                          capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr[-2000:]
+    run_blender(script, written.paths[0], result, cwd=folder)
     return written, json.loads(result.read_text())
 
 

@@ -6,6 +6,7 @@ import pytest
 import warp_percussion as wpc
 from warp_percussion.bodies.character import player_arm
 from warp_percussion.bodies.drum import load_drum
+from warp_percussion.bodies.membrane import drum_membrane, membrane_model
 from warp_percussion.bodies.reference import Reference
 from warp_percussion.gestures.performer import perform
 from warp_percussion.outputs.mjcf import character_to_mjcf
@@ -169,14 +170,19 @@ def test_batch_groups_split_only_what_cannot_share_a_kernel():
     assert batch_groups(scenarios) == [[0, 2], [1], [3]]
 
 
-def test_a_reset_simulator_runs_again_exactly_as_a_fresh_one():
+@pytest.mark.parametrize("coupled", [False, True], ids=["rigid-head", "membrane-head"])
+def test_a_reset_simulator_runs_again_exactly_as_a_fresh_one(coupled):
     """After ``reset(q0)`` a Simulator repeats its run bit for bit: the same recording and the same strike
-    events (strike buffers emptied), where a second run without it would go on from the end state."""
+    events (strike buffers emptied; a membrane head back at rest), where a second run without it would go on
+    from the end state."""
     c, drum = player_arm(wpc.load_character(grip="french"), "trained"), load_drum("snare")  # french-legato's arm
     ref = perform(c, drum, tempo=120, strokes=2, dynamics="f")
     options = SimOptions(mode="hybrid", duration=1.0, record_rate=250.0)
     model = build_model([c] * 2, [drum] * 2, ik_gain=4.0)
-    sim = Simulator(model, build_reference_bank([ref], np.zeros(2, np.int32)), options, np.tile(ref.q[0], (2, 1)))
+    head = (membrane_model([drum_membrane(drum.membrane, drum.radius)] * 2, variant_count=2,
+                           time_step=(options.dt, options.dt / options.contact_substeps)) if coupled else None)
+    sim = Simulator(model, build_reference_bank([ref], np.zeros(2, np.int32)), options, np.tile(ref.q[0], (2, 1)),
+                    head=head)
     first = sim.run()
     assert first.event_count.min() == 2
     first_q, first_events = first.recording["q"].copy(), first.events.copy()
