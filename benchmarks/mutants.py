@@ -85,6 +85,20 @@ MUTANTS = (
     Mutant("resume keeps a killed writer's partial files", "warp_percussion/outputs/dataset.py",
            "                    stale.unlink()\n", "                    pass\n",
            ("tests/outputs/test_dataset.py", "-k", "inside_a_write")),
+    Mutant("strike window not halved between close strikes", "warp_percussion/sim/strikes.py",
+           "        np.minimum.at(window, group_of[1:][same], 0.5 * spacing[same])\n", "        pass\n",
+           ("tests/sim/test_strike_matching.py", "-k", "half_the_spacing")),
+    Mutant("membrane head not reset", "warp_percussion/sim/simulator.py",
+           "            self.head_state.zero_()\n", "            pass\n", ("tests/sim/test_simulator.py", "-k", "reset")),
+    Mutant("contact cull 20 µm short of the reach", "kernels/contact.py",
+           "    reach = reach + 1.0e-6\n", "    reach = reach - 2.0e-5\n", ("tests/sim/test_contact.py", "-k", "out_of_reach")),
+    Mutant("rehearsal decided for the whole batch", "warp_percussion/pipeline/run.py",
+           "if known[k] and rehearses(s) else 0", "if any(known) and rehearses(s) else 0",
+           ("tests/mocap/test_captured_gestures.py", "-k", "rehearsals")),
+    Mutant("BVH joints written with only their own rotation axes", "warp_percussion/mocap/bvh.py",
+           "channels, angles = _three_axis_rotations(*_relabel_channels(capture.channels, capture.angles, c_inverse))",
+           "channels, angles = _relabel_channels(capture.channels, capture.angles, c_inverse)",
+           ("tests/mocap/test_foreign_files.py", "-k", "our_bvh")),
 )
 """The planted bugs, at least those of issue 16's table."""
 
