@@ -1,9 +1,9 @@
 """Strike events, detected inside the step kernel.
 
-A stick's contact with the drum opens an event in the variant's fixed-capacity buffer; re-contacts
-within ``merge_gap`` seconds of the last contact (chatter, a buzz) belong to the same event and are
-counted as ``bounces``. A full buffer counts the event in ``overflow`` instead (never silently
-dropped). While an event is open the normal force is written to its force window at the contact
+A stick's contact with a piece (the drum, or one of a kit's pieces) opens an event in the variant's
+fixed-capacity buffer; re-contacts of the same stick and piece within ``merge_gap`` seconds of the
+last contact (chatter, a buzz) belong to the same event and are counted as ``bounces``. A full
+buffer counts the event in ``overflow`` instead (never silently dropped). While an event is open the normal force is written to its force window at the contact
 sub-step rate.
 """
 
@@ -41,6 +41,8 @@ class StrikeEvent:
     """0: head only, 1: the rim was touched."""
     hand: int
     """Stick (hand) index."""
+    piece: int
+    """Index of the struck piece (0 for a single drum)."""
     bounces: int
     """Re-contacts merged into this event."""
     first_open: int
@@ -49,7 +51,7 @@ class StrikeEvent:
 
 @wp.struct
 class StrikeTracker:
-    """Per-hand detector state, kept between launches."""
+    """Detector state of one stick on one piece, kept between launches."""
 
     slot: int
     """Buffer slot of the open event; −1: none open; −2: open but overflowed."""
@@ -68,6 +70,8 @@ def track_strike(
     force_window: wp.array3d[float],
     variant: int,
     hand: int,
+    piece: int,
+    piece_count: int,
     time: float,
     h: float,
     force_rate: float,
@@ -78,15 +82,17 @@ def track_strike(
     point: wp.vec3,
     approach_speed: float,
 ):
-    """Advance the detector of ``hand`` over one (sub-)step ``[time, time + h)`` [s].
+    """Advance the detector of stick ``hand`` on ``piece`` (of ``piece_count``) over one (sub-)step
+    ``[time, time + h)`` [s].
 
     Only needs calling while the tip is close to the drum: an event closes lazily, when the next
     contact comes more than ``merge_gap`` after its last one.
 
-    ``normal_force`` [N] is the drum's force along the head normal (> 0: touching), ``local`` the
-    tip centre in head coordinates, ``point`` the contact point [m], ``approach_speed`` [m/s].
+    ``normal_force`` [N] is the piece's force along its normal (> 0: touching), ``local`` the
+    tip centre in the piece's coordinates, ``point`` the contact point [m], ``approach_speed`` [m/s].
     """
-    tracker = trackers[variant, hand]
+    index = hand * piece_count + piece
+    tracker = trackers[variant, index]
     if normal_force > 0.0:
         if tracker.slot != -1 and time - tracker.last_contact > merge_gap:
             tracker.slot = -1  # the previous event ended merge_gap after its last contact
@@ -104,6 +110,7 @@ def track_strike(
                 e.duration = 0.0
                 e.surface = SURFACE_HEAD
                 e.hand = hand
+                e.piece = piece
                 e.bounces = 0
                 e.first_open = 1
                 events[variant, slot] = e
@@ -136,4 +143,4 @@ def track_strike(
             e.first_open = 0
             events[variant, tracker.slot] = e
         tracker.touching = 0
-    trackers[variant, hand] = tracker
+    trackers[variant, index] = tracker

@@ -56,8 +56,11 @@ reciprocals (together ≈ 25 % faster, docs/performance.md)."""
 
 
 @functools.cache
-def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.Kernel:
+def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces: int = 1) -> wp.Kernel:
     """The fused step kernel for ``topology`` in control ``mode`` (``"joint"`` or ``"hybrid"``), built once.
+
+    ``pieces``: how many contact bodies (drums, plates, pedal stops; :mod:`warp_percussion.bodies.kit`)
+    each variant has; every stick is checked against each, and strikes are tracked per stick and piece.
 
     ``coupled``: two-way coupling with the drum head's membrane modes (:mod:`.modal`). Every
     (sub-)step reads the head's displacement and velocity under each tip (the contact is measured
@@ -67,6 +70,8 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
     """
     if mode not in Mode.values():
         raise ValueError(f"unknown control mode {mode!r}; expected one of {Mode.values()}")
+    if coupled and pieces != 1:
+        raise ValueError("two-way membrane coupling is for a single drum (pieces=1)")
     funcs = articulation_funcs(topology)
     n = topology.dof_count
     hands = topology.hand_count
@@ -79,8 +84,9 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
     passive_grip = tuple(not topology.actuated[b] for b in stick_bodies)
     vec_n = funcs.vec_n
     mat_h3 = wp.types.matrix(shape=(hands, 3), dtype=float)
-    vec_h = wp.types.vector(length=hands, dtype=int)
     mat_h2 = wp.types.matrix(shape=(hands, 2), dtype=float)
+    mat_hp = wp.types.matrix(shape=(hands, pieces), dtype=float)
+    mat_hp_int = wp.types.matrix(shape=(hands, pieces), dtype=int)
     head_travel = HEAD_TRAVEL if coupled else 0.0
     fk = funcs.forward_kinematics
     stick_point = funcs.stick_point
@@ -107,17 +113,17 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
         stick_tip: wp.array2d[wp.vec3],
         stick_butt: wp.array2d[wp.vec3],
         tip_radius: wp.array2d[float],
-        drum_center: wp.array[wp.vec3],
-        drum_frame: wp.array[wp.mat33],
-        drum_radius: wp.array[float],
-        rim_radius: wp.array[float],
-        rim_height: wp.array[float],
-        head_stiffness: wp.array2d[float],
-        head_damping: wp.array[float],
-        rim_stiffness: wp.array2d[float],
-        rim_damping: wp.array[float],
-        friction: wp.array[float],
-        friction_velocity: wp.array[float],
+        drum_center: wp.array2d[wp.vec3],
+        drum_frame: wp.array2d[wp.mat33],
+        drum_radius: wp.array2d[float],
+        rim_radius: wp.array2d[float],
+        rim_height: wp.array2d[float],
+        head_stiffness: wp.array3d[float],
+        head_damping: wp.array2d[float],
+        rim_stiffness: wp.array3d[float],
+        rim_damping: wp.array2d[float],
+        friction: wp.array2d[float],
+        friction_velocity: wp.array2d[float],
         ik_gain: wp.array[float],
         ik_damping: wp.array[float],
         ik_nullspace_gain: wp.array[float],
@@ -182,9 +188,6 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
         last = step_end
         if step_end == step_total:
             last = step_end + 1  # one more pass to record the final state
-        center = drum_center[v]
-        frame = drum_frame[v]
-        head_normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
         force_rate = float(contact_substeps) / dt
         reach = 2.0 * dt * MAX_TIP_SPEED + NEAR_CONTACT + wp.static(head_travel)  # a tip farther is not checked
         for step in range(step_begin, last):
@@ -203,51 +206,57 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                 forces = mat_h3()
                 rim_forces = mat_h3()
                 tip_velocities = mat_h3()
-                tips_on_head = mat_h3()  # each tip centre in head coordinates
                 tau_contact = vec_n()
-                close = vec_h()  # 1 where the tip might reach the drum within two steps
+                close = mat_hp_int()  # 1 where the tip might reach the piece within two steps
+                normal_forces = mat_hp()  # each piece's force on each tip along its normal
+                rim_touched = mat_hp_int()
                 contact_polar = mat_h2()  # (r, θ) on the head under each tip (coupled)
                 near = int(0)
                 for hand in range(wp.static(hands)):
                     tip = stick_point(rot_rows, pos, wp.static(stick_bodies[hand]), stick_tip[v, hand])
                     tips[hand] = tip
-                    # only a tip that could reach the drum within two steps needs its velocity
-                    # (Jacobian), the drum's force and the torques Jᵀ f
-                    local = frame * (tip - center)  # the tip centre in head coordinates
-                    tips_on_head[hand] = local
                     tip_r = tip_radius[v, hand]
-                    if not drum_out_of_reach(local, tip_r, drum_radius[v], rim_radius[v], rim_height[v], reach):
-                        gap = drum_gap(local, tip_r, drum_radius[v], rim_radius[v], rim_height[v])
-                        if gap < reach:
-                            close[hand] = 1
-                            jac_t = wp.static(stick_jacobians[hand])(pos, axis, tip)
-                            tip_velocity = wp.vec3(0.0)
-                            for i in range(wp.static(n)):
-                                tip_velocity = tip_velocity + jac_t[i] * qd[i]
-                            tip_velocities[hand] = tip_velocity
-                            head_motion = wp.vec2(0.0)
-                            if wp.static(coupled):
-                                rho = wp.sqrt(local[0] * local[0] + local[1] * local[1])
-                                if rho < drum_radius[v]:
-                                    theta = wp.atan2(local[1], local[0])
-                                    contact_polar[hand] = wp.vec2(rho, theta)
-                                    head_motion = membrane_motion(head_state_io, head_order, head_wavenumber, v, rho,
-                                                                  theta)
-                                gap = gap - wp.max(head_motion[0], 0.0)
-                            if gap < 2.0 * dt * wp.length(tip_velocity) + NEAR_CONTACT:
-                                near = 1
-                            if gap < 0.0:
-                                f_head, f_rim = drum_force(
-                                    local, tip_velocity, tip_r, frame, drum_radius[v],
-                                    rim_radius[v], rim_height[v], head_stiffness[v, hand], head_damping[v],
-                                    rim_stiffness[v, hand], rim_damping[v], friction[v], friction_velocity[v],
-                                    head_motion[0], head_motion[1],
-                                )
-                                f = f_head + f_rim
-                                forces[hand] = f
-                                rim_forces[hand] = f_rim
+                    for p in range(wp.static(pieces)):
+                        # only a tip that could reach the piece within two steps needs its velocity
+                        # (Jacobian), the piece's force and the torques Jᵀ f
+                        frame = drum_frame[v, p]
+                        local = frame * (tip - drum_center[v, p])  # the tip centre in the piece's coordinates
+                        radius = drum_radius[v, p]
+                        if not drum_out_of_reach(local, tip_r, radius, rim_radius[v, p], rim_height[v, p], reach):
+                            gap = drum_gap(local, tip_r, radius, rim_radius[v, p], rim_height[v, p])
+                            if gap < reach:
+                                close[hand, p] = 1
+                                jac_t = wp.static(stick_jacobians[hand])(pos, axis, tip)
+                                tip_velocity = wp.vec3(0.0)
                                 for i in range(wp.static(n)):
-                                    tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)
+                                    tip_velocity = tip_velocity + jac_t[i] * qd[i]
+                                tip_velocities[hand] = tip_velocity
+                                head_motion = wp.vec2(0.0)
+                                if wp.static(coupled):
+                                    rho = wp.sqrt(local[0] * local[0] + local[1] * local[1])
+                                    if rho < radius:
+                                        theta = wp.atan2(local[1], local[0])
+                                        contact_polar[hand] = wp.vec2(rho, theta)
+                                        head_motion = membrane_motion(head_state_io, head_order, head_wavenumber, v,
+                                                                      rho, theta)
+                                    gap = gap - wp.max(head_motion[0], 0.0)
+                                if gap < 2.0 * dt * wp.length(tip_velocity) + NEAR_CONTACT:
+                                    near = 1
+                                if gap < 0.0:
+                                    f_head, f_rim = drum_force(
+                                        local, tip_velocity, tip_r, frame, radius, rim_radius[v, p],
+                                        rim_height[v, p], head_stiffness[v, hand, p], head_damping[v, p],
+                                        rim_stiffness[v, hand, p], rim_damping[v, p], friction[v, p],
+                                        friction_velocity[v, p], head_motion[0], head_motion[1],
+                                    )
+                                    f = f_head + f_rim
+                                    forces[hand] = forces[hand] + f
+                                    rim_forces[hand] = rim_forces[hand] + f_rim
+                                    normal_forces[hand, p] = wp.dot(f, wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2]))
+                                    if wp.length_sq(f_rim) > 0.0:
+                                        rim_touched[hand, p] = 1
+                                    for i in range(wp.static(n)):
+                                        tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)
                 if sub == 0 and near == 1:
                     sub_count = contact_substeps
                     sub_dt = dt / float(contact_substeps)
@@ -348,6 +357,8 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                         size = int(0)
                         if sub_count > 1:
                             size = 1
+                        head_frame = drum_frame[v, 0]
+                        head_normal = wp.vec3(head_frame[2, 0], head_frame[2, 1], head_frame[2, 2])
                         for hand in range(wp.static(hands)):
                             press = wp.dot(forces[hand] - rim_forces[hand], head_normal)
                             polar = contact_polar[hand]
@@ -358,18 +369,17 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False) -> wp.K
                                 membrane_add_load(head_input[size], head_order, head_wavenumber, head_state_io, v,
                                                   press, polar[0], polar[1])
                     for hand in range(wp.static(hands)):
-                        if close[hand] == 1:
-                            tip = tips[hand]
-                            f = forces[hand]
-                            rim_touched = int(0)
-                            if wp.length_sq(rim_forces[hand]) > 0.0:
-                                rim_touched = 1
-                            track_strike(
-                                event_io, event_count_io, event_overflow_io, tracker_io, force_window_io, v, hand,
-                                time, sub_dt, force_rate, merge_gap, wp.dot(f, head_normal), rim_touched,
-                                tips_on_head[hand], tip - tip_radius[v, hand] * head_normal,
-                                -wp.dot(tip_velocities[hand], head_normal),
-                            )
+                        for p in range(wp.static(pieces)):
+                            if close[hand, p] == 1:
+                                tip = tips[hand]
+                                frame = drum_frame[v, p]
+                                normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
+                                track_strike(
+                                    event_io, event_count_io, event_overflow_io, tracker_io, force_window_io, v,
+                                    hand, p, wp.static(pieces), time, sub_dt, force_rate, merge_gap,
+                                    normal_forces[hand, p], rim_touched[hand, p], frame * (tip - drum_center[v, p]),
+                                    tip - tip_radius[v, hand] * normal, -wp.dot(tip_velocities[hand], normal),
+                                )
                 sub += 1
         for i in range(wp.static(n)):
             q_io[v, i] = q[i]

@@ -38,7 +38,7 @@ class _Distinct:
 
 def build_model(
     characters: list[Character],
-    drums: list[Drum] | None = None,
+    drums: list[Drum | tuple[Drum, ...]] | None = None,
     *,
     ik_gain=1.0,
     ik_damping=0.05,
@@ -51,7 +51,8 @@ def build_model(
 
     Args:
         characters: One character per variant.
-        drums: One drum per variant (default: none within reach).
+        drums: One drum per variant (default: none within reach), or one tuple of pieces per variant
+            (a kit's :meth:`~warp_percussion.bodies.kit.Kit.drums`; the same count for every variant).
         ik_gain: DLS gain λ, a scalar or one per variant.
         ik_damping: DLS damping μ [m], a scalar or one per variant.
         ik_nullspace_gain: Null-space pull per step toward the posture, scalar or per variant.
@@ -72,17 +73,24 @@ def build_model(
     if len(drums) != v:
         raise ValueError(f"expected one drum per variant ({v}), got {len(drums)}")
     drum_values = _Distinct(drums)
+    pieces = {len(d) if isinstance(d, tuple) else 1 for d in drum_values.unique}
+    if len(pieces) != 1:
+        raise ValueError(f"every variant needs the same number of pieces, got {sorted(pieces)}")
 
     def arr(values, dtype):
         return wp.array(values, dtype=dtype, device=device)
 
+    def each_piece(getter):
+        """``getter(piece)`` for every variant's pieces, float32, shape (variant_count, piece_count, ...)."""
+        return drum_values.stack(lambda d: [getter(x) for x in (d if isinstance(d, tuple) else (d,))])
+
     def per_drum(getter, dtype=float):
-        return arr(drum_values.stack(getter), dtype)
+        return arr(each_piece(getter), dtype)
 
     def in_series(surface: str):
-        """Surface stiffness in series with each stick's tip, shape (variant_count, hand_count)."""
+        """Surface stiffness in series with each stick's tip, shape (variant_count, hand_count, piece_count)."""
         tips = character_values.stack(lambda c: [s.tip_stiffness for s in c.sticks])
-        values = effective_stiffness(drum_values.stack(lambda d: getattr(d, surface))[:, None], tips)
+        values = effective_stiffness(each_piece(lambda d: getattr(d, surface))[:, None, :], tips[:, :, None])
         return arr(np.ascontiguousarray(values, dtype=np.float32), float)
 
     def per_variant(value, name):

@@ -151,7 +151,7 @@ class Simulator:
                                 wp.zeros((0, 0), dtype=int, device=self.device),
                                 wp.zeros((0, 0), dtype=float, device=self.device),
                                 wp.zeros((0, 0), dtype=wp.vec4, device=self.device))
-        self.kernel = step_kernel(model.topology, options.mode, coupled=head is not None)
+        self.kernel = step_kernel(model.topology, options.mode, coupled=head is not None, pieces=model.piece_count)
         wp.load_module(self.kernel.module, device=self.device)  # compile once, before the threads start
         self.recording = Recording.allocate(
             model.variant_count, options.frame_count, model.dof_count, model.hand_count, self.device
@@ -165,7 +165,7 @@ class Simulator:
         m, o = self.model, self.options
         self.state = m.state(q0)
         self.strikes = StrikeBuffers.allocate(m.variant_count, m.hand_count, o.strike_capacity, o.window_length,
-                                              self.device)
+                                              self.device, m.piece_count)
         if self.head_state is not None:
             self.head_state.zero_()
 

@@ -62,27 +62,28 @@ class Model:
     tip_radius: wp.array
     """Radius of each stick's tip sphere [m], shape (variant_count, hand_count)."""
     drum_center: wp.array
-    """Head centre [m], shape (variant_count,), vec3."""
+    """Head (plate) centre of each piece [m], shape (variant_count, piece_count), vec3. A single drum
+    is one piece; a kit's pieces are :mod:`warp_percussion.bodies.kit`'s."""
     drum_frame: wp.array
-    """Head axes u, v, n as rows, shape (variant_count,), mat33."""
+    """Head axes u, v, n as rows, shape (variant_count, piece_count), mat33."""
     drum_radius: wp.array
-    """Head radius [m], shape (variant_count,)."""
+    """Head radius [m], shape (variant_count, piece_count)."""
     rim_radius: wp.array
-    """Rim tube radius [m], shape (variant_count,)."""
+    """Rim tube radius [m], shape (variant_count, piece_count)."""
     rim_height: wp.array
-    """Height of the rim's centre circle above the head [m], shape (variant_count,)."""
+    """Height of the rim's centre circle above the head [m], shape (variant_count, piece_count)."""
     head_stiffness: wp.array
-    """Hunt–Crossley stiffness of head and tip in series [N/m^1.5], shape (variant_count, hand_count)."""
+    """Hunt–Crossley stiffness of head and tip in series [N/m^1.5], shape (variant_count, hand_count, piece_count)."""
     head_damping: wp.array
-    """Hunt–Crossley damping of the head [s/m], shape (variant_count,)."""
+    """Hunt–Crossley damping of the head [s/m], shape (variant_count, piece_count)."""
     rim_stiffness: wp.array
-    """Hunt–Crossley stiffness of rim and tip in series [N/m^1.5], shape (variant_count, hand_count)."""
+    """Hunt–Crossley stiffness of rim and tip in series [N/m^1.5], shape (variant_count, hand_count, piece_count)."""
     rim_damping: wp.array
-    """Hunt–Crossley damping of the rim [s/m], shape (variant_count,)."""
+    """Hunt–Crossley damping of the rim [s/m], shape (variant_count, piece_count)."""
     friction: wp.array
-    """Coulomb friction coefficient [-], shape (variant_count,)."""
+    """Coulomb friction coefficient [-], shape (variant_count, piece_count)."""
     friction_velocity: wp.array
-    """Friction regularisation speed [m/s], shape (variant_count,)."""
+    """Friction regularisation speed [m/s], shape (variant_count, piece_count)."""
     ik_gain: wp.array
     """DLS IK gain λ [-], shape (variant_count,)."""
     ik_damping: wp.array
@@ -102,6 +103,11 @@ class Model:
     @property
     def hand_count(self) -> int:
         return self.topology.hand_count
+
+    @property
+    def piece_count(self) -> int:
+        """Contact bodies per variant (1: a drum)."""
+        return self.drum_radius.shape[1]
 
     def state(self, q0: np.ndarray) -> State:
         """A state at joint angles ``q0`` [rad], shape (variant_count, dof_count), at rest."""
@@ -137,14 +143,16 @@ class StrikeBuffers:
     overflow: wp.array
     """Events that did not fit the buffer, shape (variant_count,), int32."""
     trackers: wp.array
-    """Detector state per stick, shape (variant_count, hand_count), :class:`StrikeTracker`."""
+    """Detector state per stick and piece, shape (variant_count, hand_count · piece_count) (stick-major),
+    :class:`StrikeTracker`."""
     force_window: wp.array
     """Normal force [N] of each event from its onset at the sub-step rate, shape
     (variant_count, strike_capacity, window_length)."""
 
     @staticmethod
-    def allocate(variant_count: int, hand_count: int, capacity: int, window_length: int, device) -> StrikeBuffers:
-        trackers = np.zeros((variant_count, hand_count), dtype=StrikeTracker.numpy_dtype())
+    def allocate(variant_count: int, hand_count: int, capacity: int, window_length: int, device,
+                 piece_count: int = 1) -> StrikeBuffers:
+        trackers = np.zeros((variant_count, hand_count * piece_count), dtype=StrikeTracker.numpy_dtype())
         trackers["slot"] = -1
         trackers["last_contact"] = -1.0e9
         return StrikeBuffers(
