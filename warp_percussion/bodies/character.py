@@ -27,6 +27,7 @@ __all__ = [
     "ADULT_JOINTS",
     "Character",
     "DE_LEVA",
+    "DRUMMER_DEFAULTS",
     "GRAVITY",
     "GRIP_FOREARM_ROTATION",
     "Joint",
@@ -529,10 +530,6 @@ def _adult_two_hands(params: dict) -> Character:
     )
 
 
-PRESETS = {"adult": _adult, "adult_two_hands": _adult_two_hands}
-"""Character presets by name; each takes a dict of parameters."""
-
-
 PLAYER_IK_GAIN = {"preset": 1.0, "trained": 4.0, "capture": 8.0}
 """DLS IK gain λ of each ``control.player`` (its default ``control.ik_gain``): a trained player's stiffer
 arm takes λ = 4, which closes most of its springs' lag (strikes within ~3 ms and ~3 mm of the
@@ -592,3 +589,86 @@ def load_character(name: str = "adult", *, stature: float = 1.74, body_mass: flo
             + f"; available: {', '.join(sorted(PRESETS))}"
         )
     return PRESETS[name]({"stature": stature, "body_mass": body_mass, **params})
+
+
+DRUMMER_DEFAULTS: dict = {
+    "sternum_position": (0.0, 0.0, 1.12),
+    "right_pedal": (0.50, -0.12, 0.10),
+    "left_pedal": (0.22, 0.30, 0.08),
+    "beater_length": 0.20,
+    "beater_mass": 0.25,
+    "beater_radius": 0.03,
+    "beater_stiffness": 4.0e5,
+    "lever_length": 0.24,
+    "lever_mass": 0.4,
+    "foot_ks": 60.0,
+    "foot_kd": 1.2,
+    "right_foot_rest": -0.55,
+    "left_foot_rest": -0.20,
+}
+"""Parameters of ``drummer`` beyond ``adult_two_hands``'s: a seated player (sternum 1.12 m above the
+floor) with a kick pedal under the right foot and a hi-hat pedal under the left (docs/kit.md).
+
+* ``right_pedal``: the kick pedal's axle [m] (world); its beater, ``beater_length`` [m] long with a
+  felt ball of ``beater_radius`` [m] and stiffness ``beater_stiffness`` [N/m^1.5], turns about the
+  world y axis (positive: toward the kick's head, +x), upright at 0 rad, at rest ``right_foot_rest``.
+* ``left_pedal``: the hi-hat pedal's heel hinge [m]; its footboard, ``lever_length`` [m] long toward
+  +x, turns about the world y axis (positive: toe down, closing the hi-hat), level at 0 rad, at rest
+  ``left_foot_rest`` (toe up: the hi-hat open).
+* ``foot_ks``, ``foot_kd``: the ankles' PD springs [N·m/rad], [N·m·s/rad] (eq. 2, as the arms')."""
+
+
+def _pedal(name: str, hinge: np.ndarray, root: np.ndarray, tip: np.ndarray, mass: float, p: dict, rest: float,
+           lower: float, upper: float) -> Joint:
+    """A one-DOF pedal about the world y axis at ``hinge`` [m], its body a thin rod to ``tip`` (body frame)."""
+    length = float(np.linalg.norm(tip))
+    inertia = np.diag([mass * length**2 / 3.0] * 2 + [1.0e-5])
+    if tip[0] != 0.0:  # a rod along x: its small moment about x
+        inertia = np.diag([1.0e-5, mass * length**2 / 3.0, mass * length**2 / 3.0])
+    return Joint(name=name, parent=-1, offset=hinge - root, frame=np.eye(3), axis=(1, 1), actuated=True,
+                 ks=float(p["foot_ks"]), kd=float(p["foot_kd"]), armature=0.002, damping=0.05, lower=lower,
+                 upper=upper, limit_stiffness=float(p["limit_stiffness"]), rest=rest, mass=mass,
+                 com=0.5 * tip, inertia=inertia, length=length, radius=0.01)
+
+
+def _drummer(params: dict) -> Character:
+    """A seated drummer: ``adult_two_hands`` (hands 0 and 1) and two feet on pedals (hands 2 and 3).
+
+    Joints: the right arm's, the left arm's, then ``right_foot`` (the kick pedal's beater) and
+    ``left_foot`` (the hi-hat's footboard). Each foot's "stick" is what strikes: the beater's felt
+    ball, and the footboard's toe, whose contact with its stop is the hi-hat's two cymbals closing.
+    """
+    p = {**DRUMMER_DEFAULTS, "limit_stiffness": ADULT_DEFAULTS["limit_stiffness"], **params}
+    own = set(DRUMMER_DEFAULTS)
+    arms = load_character("adult_two_hands", **{k: v for k, v in params.items() if k not in own},
+                          sternum_position=p["sternum_position"])
+    _check_positive(p, ("beater_length", "beater_mass", "beater_radius", "beater_stiffness", "lever_length",
+                        "lever_mass", "foot_ks"))
+    root = arms.root_position
+    pedals = {}
+    for key in ("right_pedal", "left_pedal"):
+        value = np.asarray(p[key], dtype=np.float64)
+        if value.shape != (3,) or not np.all(np.isfinite(value)):
+            raise UserError(f"character parameter {key!r} must be three finite numbers [m], got {p[key]!r}")
+        pedals[key] = value
+    n = arms.dof_count
+    beater_tip = np.array([0.0, 0.0, p["beater_length"]])
+    toe = np.array([p["lever_length"], 0.0, 0.0])
+    feet = (
+        _pedal("right_foot", pedals["right_pedal"], root, beater_tip, p["beater_mass"], p,
+               float(p["right_foot_rest"]), -1.0, 0.4),
+        _pedal("left_foot", pedals["left_pedal"], root, toe, p["lever_mass"], p, float(p["left_foot_rest"]),
+               -0.5, 0.3),
+    )
+    sticks = arms.sticks + (
+        Stick(body=n, tip=beater_tip, butt=np.zeros(3), tip_radius=float(p["beater_radius"]), radius=0.005, hand=2,
+              tip_stiffness=float(p["beater_stiffness"])),
+        Stick(body=n + 1, tip=toe, butt=np.zeros(3), tip_radius=0.01, radius=0.02, hand=3, tip_stiffness=1.0e9),
+    )
+    return Character(name="drummer", joints=arms.joints + feet, sticks=sticks, root_position=root,
+                     params={**arms.params, **{k: (list(v) if isinstance(v, tuple) else v) for k, v in p.items()
+                                                if k in own}})
+
+
+PRESETS = {"adult": _adult, "adult_two_hands": _adult_two_hands, "drummer": _drummer}
+"""Character presets by name; each takes a dict of parameters."""
