@@ -84,21 +84,21 @@ log = logging.getLogger("warp_percussion")
 
 EPILOG = """examples:
   warp-percussion list
-  warp-percussion run basic-stroke --out runs/basic
-  warp-percussion run basic-stroke -o control.mode=joint -o sim.dt=5e-4
+  warp-percussion run french-legato --out runs/legato
+  warp-percussion run french-legato -o control.mode=joint -o sim.dt=5e-4
   warp-percussion export-model --character adult --format mjcf --out adult.xml
   warp-percussion bench --mode hybrid --variants 512 --steps 2000 --against mujoco
   warp-percussion sweep gains --out data/gains
-  warp-percussion export-usd runs/basic --out basic.usda --fps 60
-  warp-percussion render runs/basic --out stroke.mp4
+  warp-percussion export-usd runs/legato --out legato.usda --fps 60
+  warp-percussion render runs/legato --out legato.mp4
   warp-percussion report french-legato --out reports/french-legato
 """
 
 EXAMPLES = {
     "list": "  warp-percussion list",
     "schema": "  warp-percussion schema --out scenario.schema.json",
-    "run": "  warp-percussion run basic-stroke --out runs/basic\n"
-           "  warp-percussion run basic-stroke -o control.mode=joint -o sim.dt=5e-4 --seed 3\n"
+    "run": "  warp-percussion run french-legato --out runs/legato\n"
+           "  warp-percussion run french-legato -o control.mode=joint -o sim.dt=5e-4 --seed 3\n"
            "  warp-percussion run my-scenario.toml --device cuda:0 --quiet",
     "export-model": "  warp-percussion export-model --character adult --format mjcf --out adult.xml\n"
                     "  warp-percussion export-model --param stature=1.6 --drum none",
@@ -109,15 +109,15 @@ EXAMPLES = {
                     "      --out take.npz\n"
                     "  warp-percussion import-mocap motive.csv --tip Stick --tip-offset 0,0,0.2 --shoulder-marker Shoulder \\\n"
                     "      --out take.npz     # a Motive or Vicon export says its rate, units and axes",
-    "export-usd": "  warp-percussion export-usd runs/basic --out basic.usda            # every variant, 60 fps\n"
-                  "  warp-percussion export-usd runs/basic --out basic.usdc --variants 0,3,5-9 --fps 24 --skeleton\n"
-                  "  warp-percussion export-usd runs/basic --out take.usd --variants first:8 --layout per-variant",
-    "render": "  warp-percussion render runs/basic --out frame.png --time 0.25\n"
-              "  warp-percussion render runs/basic --out grid.png --variants first:4\n"
-              "  warp-percussion render runs/basic --out stroke.mp4 --fps 30      # or .gif\n"
-              "  warp-percussion render runs/basic                               # a window (needs a display)",
-    "audio": "  warp-percussion audio runs/basic --out runs/basic/audio          # one WAV per variant + audio.json\n"
-             "  warp-percussion audio runs/basic --out a --variants 0,3 --rate 44100 --modes 16\n"
+    "export-usd": "  warp-percussion export-usd runs/legato --out legato.usda            # every variant, 60 fps\n"
+                  "  warp-percussion export-usd runs/legato --out legato.usdc --variants 0,3,5-9 --fps 24 --skeleton\n"
+                  "  warp-percussion export-usd runs/legato --out take.usd --variants first:8 --layout per-variant",
+    "render": "  warp-percussion render runs/legato --out frame.png --time 0.25\n"
+              "  warp-percussion render runs/legato --out grid.png --variants first:4\n"
+              "  warp-percussion render runs/legato --out legato.mp4 --fps 30      # or .gif\n"
+              "  warp-percussion render runs/legato                                # a window (needs a display)",
+    "audio": "  warp-percussion audio runs/legato --out runs/legato/audio          # one WAV per variant + audio.json\n"
+             "  warp-percussion audio runs/legato --out a --variants 0,3 --rate 44100 --modes 16\n"
              "  warp-percussion audio runs/b --out b --gain 123.4     # the gain of a's audio.json: comparable loudness",
     "report": "  warp-percussion report french-legato --out reports/french-legato   # the paper's comparison\n"
               "  warp-percussion report runs/legato --out reports/legato     # reuse a run, simulate the other mode\n"
@@ -158,6 +158,51 @@ def _native_stderr_silenced():
         os.dup2(saved, 2)
         os.close(null)
         os.close(saved)
+
+
+class _PipeGuard:
+    """A text stream (``sys.stdout``, ``sys.stderr``) whose reader may go away (``... | head -1``): from
+    the first write that finds the pipe closed on, its file descriptor points at the null device, so
+    the command carries on and writes its results; nothing it prints can cost them."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _closed(self) -> None:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, self._stream.fileno())  # also what is still buffered goes there, and at exit
+        os.close(null)
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._closed()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._closed()
+            self._stream.flush()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _closed_pipes_ignored():
+    """``sys.stdout`` and ``sys.stderr`` behind a :class:`_PipeGuard` for the block (SIGPIPE is
+    ignored in Python: a closed pipe is a BrokenPipeError on write)."""
+    saved = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _PipeGuard(sys.stdout), _PipeGuard(sys.stderr)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        sys.stdout, sys.stderr = saved
 
 
 class _LineFormatter(logging.Formatter):
@@ -284,9 +329,9 @@ def cmd_run(args) -> int:
     with atomic_folder(args.out, marker="summary.json", what="run") if args.out else contextlib.nullcontext() as tmp:
         _announce_kernels(args.quiet)
         result = run_scenario(scenario, device=device, progress=not args.quiet)
-        _print_run_summary(result)
         if tmp is not None:
             written = _write_run_folder(result, tmp)
+    _print_run_summary(result)  # outputs first: what is printed cannot cost them
     if args.out:
         print(f"wrote {args.out}/: " + ", ".join(written))
     return 0
@@ -416,11 +461,12 @@ def cmd_import_mocap(args) -> int:
         (args.shoulder_marker[0] if args.shoulder_marker else None), handedness=args.handedness,
         character=character, drum=load_drum(args.drum), **options,
     )
+    written = save_reference(reference, args.out)  # outputs first: what is printed cannot cost them
     print(f"{args.file}: {reference.frame_count} frames at {reference.rate:g} Hz ({reference.duration:.3f} s), "
           f"{reference.hand_count} hand(s), retargeted to {character.name!r}; joint angles miss the tip path by "
           f"at most {1e3 * reference.meta['ik_tip_error_max']:.2f} mm")
     print(report.describe())
-    print(f"wrote {save_reference(reference, args.out)}")
+    print(f"wrote {written}")
     return 0
 
 
@@ -436,11 +482,11 @@ def cmd_report(args) -> int:
         _announce_kernels(args.quiet)
         comparison = compare_modes(scenario, size_factors=sizes, given=given, device=device,
                                    progress=not args.quiet)
-        print(f"scenario {scenario.name}: joint (ID) vs hybrid (IK + ID), same springs")
-        print(format_table(comparison.table))
-        print(verdict(comparison.table))
         if tmp is not None:
             paths = write_report(comparison, tmp)
+    print(f"scenario {scenario.name}: joint (ID) vs hybrid (IK + ID), same springs")  # outputs first
+    print(format_table(comparison.table))
+    print(verdict(comparison.table))
     if args.out:
         print(f"wrote {len(paths)} files to {args.out}/: " + ", ".join(p.name for p in paths))
     return 0
@@ -766,6 +812,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit status. A reader of
+    its output that goes away early (``| head -1``) costs no result: see :class:`_PipeGuard`."""
+    with _closed_pipes_ignored():
+        return _command(argv)
+
+
+def _command(argv: list[str] | None) -> int:
     handler = logging.StreamHandler()
     handler.setFormatter(_LineFormatter("%(message)s"))
     logging.basicConfig(level=logging.INFO, handlers=[handler])
@@ -782,9 +835,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # the reader went away (`... | head`): stop quietly, as other commands do
-        sys.stdout = open(os.devnull, "w")
-        return 0
     except Exception as exc:  # the one boundary: bad input and the environment exit 2, bugs exit 1
         message = user_error_message(exc)
         if message is None:

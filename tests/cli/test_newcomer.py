@@ -1,0 +1,120 @@
+"""What a newcomer meets first (issue 21): a reader that closes the pipe early costs no result, the
+``--help`` examples use a scenario that strikes the drum, the Python API is as quiet as the CLI, and
+``print(reference)`` is one line."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tests.mocap.capture_fixtures import STACCATO, generate_take
+from warp_percussion.cli.main import EPILOG, EXAMPLES, main
+from warp_percussion.mocap.c3d import write_c3d
+from warp_percussion.mocap.captures import MarkerCapture
+from warp_percussion.pipeline.run import run_scenario
+from warp_percussion.pipeline.scenario import bundled_scenarios
+
+SHORT_RUN = ["-o", "variants=1", "-o", "sim.duration=1.0", "-o", "performer.strokes=2"]
+"""Overrides that make french-legato a one-variant, two-stroke, one-second run."""
+
+
+def with_stdout_closed(*args) -> subprocess.CompletedProcess:
+    """``warp-percussion ARGS`` whose standard output is a pipe already closed by its reader (as
+    ``| head -0`` leaves it): every write to it fails with EPIPE."""
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        return subprocess.run([sys.executable, "-m", "warp_percussion.cli", *map(str, args)], stdout=write,
+                              stderr=subprocess.PIPE, text=True, timeout=600, check=False)
+    finally:
+        os.close(write)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A short french-legato run folder written by the CLI."""
+    out = tmp_path_factory.mktemp("newcomer") / "legato"
+    assert main(["--quiet", "run", "french-legato", "--out", str(out), *SHORT_RUN]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory):
+    """A capture-like take of two strokes on a head at z = 0.9 m, written as a C3D file in millimetres."""
+    take = generate_take(STACCATO, head=np.array([0.5, 0.0, 0.9]), strokes=2, seed=5)
+    path = tmp_path_factory.mktemp("capture") / "take.c3d"
+    write_c3d(path, MarkerCapture(take.rate, ("TIP",), take.tip[:, None]), units="mm")
+    return path
+
+
+def _summary_variants(out):
+    return json.loads((out / "summary.json").read_text())["variants"]
+
+
+def _reference_frames(out):
+    with np.load(out) as z:
+        return z["q"].shape[0]
+
+
+CLOSED_PIPE_CASES = {
+    # name: (arguments with {run}, {capture} and {out} filled in, what {out} is, a check of its contents)
+    "run": (["run", "french-legato", "--out", "{out}", *SHORT_RUN], "legato", lambda out: _summary_variants(out) == 1),
+    "report": (["report", "french-legato", "--no-sizes", "--out", "{out}", *SHORT_RUN], "report",
+               lambda out: len(json.loads((out / "comparison.json").read_text())) > 0),
+    "import-mocap": (["import-mocap", "{capture}", "--tip", "TIP", "--drum", "timpano", "--head-normal", "0,0,1",
+                      "--shoulder", "0.3,-0.2,1.35", "--scale", "1", "--out", "{out}"], "take.npz",
+                     lambda out: _reference_frames(out) > 100),
+    "export-usd": (["export-usd", "{run}", "--out", "{out}"], "legato.usda",
+                   lambda out: "timeCodesPerSecond = 60" in out.read_text()),
+    "audio": (["audio", "{run}", "--out", "{out}"], "audio",
+              lambda out: len(json.loads((out / "audio.json").read_text())["variants"]) == 1),
+    "export-model": (["export-model", "--out", "{out}"], "adult.xml", lambda out: "<mujoco" in out.read_text()),
+    "schema": (["schema", "--out", "{out}"], "schema.json", lambda out: "properties" in json.loads(out.read_text())),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CLOSED_PIPE_CASES))
+def test_a_closed_stdout_costs_no_result(case, run_dir, capture, tmp_path):
+    """Each command run with its standard output closed by the reader (``... | head -1``) still writes
+    its outputs, complete, exits 0 and prints no traceback or error (its progress and logs on standard
+    error included)."""
+    args, name, complete = CLOSED_PIPE_CASES[case]
+    out = tmp_path / name
+    proc = with_stdout_closed(*(a.format(run=run_dir, capture=capture, out=out) for a in args))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and "error:" not in proc.stderr, proc.stderr[-2000:]
+    assert out.exists() and complete(out), case
+
+
+def test_help_survives_a_closed_stdout():
+    """``--help | head -1``: exit 0, no traceback."""
+    proc = with_stdout_closed("run", "--help")
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+
+
+def example_scenarios() -> dict[str, list[str]]:
+    """Bundled scenarios named by the ``--help`` examples of ``run`` and ``report``: name -> example lines."""
+    named: dict[str, list[str]] = {}
+    for line in (EPILOG + "\n".join(EXAMPLES.values())).splitlines():
+        match = re.search(r"warp-percussion (?:run|report) (\S+)", line)
+        if match and not match.group(1).endswith(".toml") and not match.group(1).startswith("runs/"):
+            named.setdefault(match.group(1), []).append(line.strip())
+    return named
+
+
+def test_help_examples_name_bundled_scenarios_that_strike():
+    """Every scenario a ``--help`` example runs is bundled and strikes the drum: one variant of it,
+    as bundled, hits the head at least once per intended stroke (``basic-stroke`` never touches it)."""
+    named = example_scenarios()
+    assert named, "no example runs a bundled scenario"
+    bundled = bundled_scenarios()
+    for name, lines in named.items():
+        assert name in bundled, lines
+        result = run_scenario(name, overrides={"variants": 1}, device="cpu")
+        intended = sum(result.references[k].strikes.count for k in result.reference_index)
+        head = result.strikes[result.strikes["surface"] == "head"]
+        assert intended > 0 and len(head) >= intended, (name, len(head), intended, lines)
