@@ -7,12 +7,14 @@ import os
 import re
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
 
 from tests.mocap.capture_fixtures import STACCATO, generate_take
 from warp_percussion.cli.main import EPILOG, EXAMPLES, main
+from warp_percussion.core.progress import ProgressBar
 from warp_percussion.mocap.c3d import write_c3d
 from warp_percussion.mocap.captures import MarkerCapture
 from warp_percussion.pipeline.run import run_scenario
@@ -118,3 +120,28 @@ def test_help_examples_name_bundled_scenarios_that_strike():
         intended = sum(result.references[k].strikes.count for k in result.reference_index)
         head = result.strikes[result.strikes["surface"] == "head"]
         assert intended > 0 and len(head) >= intended, (name, len(head), intended, lines)
+
+
+SWEEP_FRACTIONS = [0, 1.0] + [1 / 12] * 8 + [1 / 24] * 16 + [1 / 3] * 3 + [1.0] * 3 + [0.25] * 4
+"""A 7-variant sweep's progress calls as run_sweep makes them: thirds of batches, in float (they sum
+to 7.000000000000002)."""
+
+
+@pytest.mark.parametrize("total, calls", [(10_400, [0, 5200, 5200]), (7, SWEEP_FRACTIONS)], ids=["run", "sweep"])
+def test_progress_bar_shows_no_idle_bars_and_never_passes_its_total(total, calls, capsys):
+    """A bar is drawn once it starts (one 0 % line at most, not three), ends at its total exactly
+    though float fractions sum past it, and warns nothing (tqdm's "clamping frac" and a negative ETA
+    came from a count past the total)."""
+    assert sum(calls) >= total
+    bar = ProgressBar(total, "variant")
+    assert capsys.readouterr().err == ""  # nothing before the work starts
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for count in calls:
+            bar(count)
+        assert bar.bar.n == total
+        bar.bar.refresh()
+        bar.close()
+    err = capsys.readouterr().err
+    assert len(re.findall(r"\b0%\|", err)) <= 1, err
+    assert "<-" not in err and "clamping" not in err, err

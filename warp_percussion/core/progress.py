@@ -24,30 +24,31 @@ __all__ = ["ProgressBar", "progress_reporter"]
 
 
 class ProgressBar:
-    """A tqdm bar driven by the progress convention above: its clock starts at the first call (so
-    compile time does not skew the rate), which also sets the units already done."""
+    """A tqdm bar driven by the progress convention above. It opens at the first call (so compile
+    time neither skews the rate nor shows an idle 0 % bar), which also sets the units already done,
+    and never counts past its total (a sweep's fractions of a variant may sum a rounding error above it)."""
 
     def __init__(self, total: int, unit: str, *, description: str | None = None):
-        from tqdm.auto import tqdm  # a widget in a notebook, text elsewhere
-        large = total >= 10_000  # 1.2M variant-steps, but 3/4 variants (counted in fractions of one)
-        self.bar = tqdm(total=total, unit=unit, unit_scale=large, desc=description, file=sys.stderr, leave=False,
-                        smoothing=0.1, bar_format=None if large else
-                        "{l_bar}{bar}| {n:.0f}/{total} [{elapsed}<{remaining}, {rate_fmt}]")
-        self._started = False
+        self.total, self.unit, self.description = total, unit, description
+        self.bar = None
         self._lock = threading.Lock()
 
     def __call__(self, count: int) -> None:
         with self._lock:
-            if not self._started:
-                self._started = True
-                self.bar.reset(self.bar.total)
-                self.bar.initial = self.bar.n = count
-                self.bar.refresh()
+            if self.bar is None:
+                from tqdm.auto import tqdm  # a widget in a notebook, text elsewhere
+
+                large = self.total >= 10_000  # 1.2M variant-steps, but 3/4 variants (counted in fractions of one)
+                self.bar = tqdm(total=self.total, initial=min(count, self.total), unit=self.unit, unit_scale=large,
+                                desc=self.description, file=sys.stderr, leave=False, smoothing=0.1,
+                                bar_format=None if large else
+                                "{l_bar}{bar}| {n:.0f}/{total} [{elapsed}<{remaining}, {rate_fmt}]")
             else:
-                self.bar.update(count)
+                self.bar.update(min(count, self.total - self.bar.n))
 
     def close(self) -> None:
-        self.bar.close()
+        if self.bar is not None:
+            self.bar.close()
 
 
 @contextmanager
