@@ -13,7 +13,7 @@ PACKAGE = "warp_percussion"
 LAYERS = [
     ("core",),
     ("kernels",),
-    ("bodies",),
+    ("bodies", "score"),
     ("sim", "sound"),
     ("gestures", "mocap"),
     ("pipeline",),
