@@ -11,12 +11,15 @@ import warnings
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from tests.mocap.capture_fixtures import STACCATO, generate_take
 from warp_percussion.cli.main import EPILOG, EXAMPLES, main
 from warp_percussion.core.progress import ProgressBar
 from warp_percussion.mocap.c3d import write_c3d
 from warp_percussion.mocap.captures import MarkerCapture
+from warp_percussion.outputs.render import LEGEND, STILL_FORMATS, render
+from warp_percussion.outputs.shapes import COLORS
 from warp_percussion.pipeline.run import run_scenario
 from warp_percussion.pipeline.scenario import bundled_scenarios
 
@@ -145,3 +148,36 @@ def test_progress_bar_shows_no_idle_bars_and_never_passes_its_total(total, calls
     err = capsys.readouterr().err
     assert len(re.findall(r"\b0%\|", err)) <= 1, err
     assert "<-" not in err and "clamping" not in err, err
+
+
+@pytest.fixture(scope="module")
+def still(struck_run, tmp_path_factory):
+    """The struck run's first frame rendered as a PNG, 640 x 480, as an RGB array."""
+    path = render(struck_run, tmp_path_factory.mktemp("still") / "frame.png", time=0.0, size=(640, 480))
+    return np.asarray(Image.open(path).convert("RGB")).astype(float)
+
+
+@pytest.mark.parametrize("suffix", [".jpg", ".JPEG", ".bmp", ".tif", ".tiff", ".PNG"])
+def test_every_still_format_pyvista_writes_is_rendered(suffix, struck_run, still, tmp_path):
+    """Each still suffix pyvista's screenshot knows, in either case, is written in its own format (as
+    Pillow reads it) with the PNG's pixels: the same bits where the format is lossless, JPEG within
+    its loss."""
+    path = render(struck_run, tmp_path / f"frame{suffix}", time=0.0, size=(640, 480))
+    with Image.open(path) as image:
+        assert image.format == STILL_FORMATS[suffix.lower()]
+        pixels = np.asarray(image.convert("RGB")).astype(float)
+    assert pixels.shape == still.shape
+    assert np.abs(pixels - still).mean() < (3.0 if image.format == "JPEG" else 1e-9)
+
+
+def test_renders_name_their_lines_in_a_legend(still):
+    """The lower-left corner of a view holds the legend: a line of the simulated tip's colour above
+    one of the reference's, above a dot of the strike markers' colour (the paths themselves are far
+    from that corner)."""
+    corner = still[360:, :240]
+    rows = {}
+    for label, role, _ in LEGEND:
+        near = np.all(np.abs(corner - 255 * np.array(COLORS[role])) < 40, axis=-1)
+        assert near.sum() > 20, (label, near.sum())
+        rows[label] = np.nonzero(near)[0].mean()
+    assert rows["simulated tip"] < rows["reference tip"] < rows["strike"], rows

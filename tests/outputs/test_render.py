@@ -105,7 +105,7 @@ def test_animation_has_the_expected_frames(struck_run, tmp_path, suffix):
 def test_cli_render_errors_exit_2(struck_run, tmp_path, capsys):
     """`render` with a bad suffix or a time outside the run exits 2 and writes nothing."""
     folder = struck_run.save(tmp_path / "run")
-    assert main(["--quiet", "render", str(folder), "--out", str(tmp_path / "a.jpg")]) == 2
+    assert main(["--quiet", "render", str(folder), "--out", str(tmp_path / "a.svg")]) == 2
     assert main(["--quiet", "render", str(folder), "--out", str(tmp_path / "a.png"), "--time", "9"]) == 2
     assert "--time" in capsys.readouterr().err
     assert not list(tmp_path.glob("a*"))

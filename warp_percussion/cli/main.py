@@ -779,7 +779,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=SampleFormat.values(), default="int16", help="WAV sample format")
     p.set_defaults(func=cmd_audio)
 
-    p = add_command("render", "render a run folder with pyvista: a frame (.png) or an animation (.mp4, .gif)")
+    p = add_command("render", "render a run folder with pyvista: a frame (.png, .jpg, .bmp, .tif) or an animation (.mp4, .gif)")
     add_run_folder(p, variants_default="0; several are drawn side by side")
     p.add_argument("--out", help="the image or animation (default: an interactive window)")
     p.add_argument("--time", type=number(ge=0), help="time of a frame [s] (default: the first strike, else 0)")

@@ -1,4 +1,4 @@
-"""pyvista renders of a run: a still (PNG) or an animation (MP4, GIF) of the arm, stick and drum,
+"""pyvista renders of a run: a still (PNG, JPEG, BMP, TIFF) or an animation (MP4, GIF) of the arm, stick and drum,
 with the simulated and reference stick-tip paths and the strike markers; several variants side by
 side in a grid of views; an interactive window where a display exists.
 
@@ -41,6 +41,8 @@ __all__ = [
     "BACKGROUND",
     "Camera",
     "DEFAULT_ANIMATION_FPS",
+    "LEGEND",
+    "STILL_FORMATS",
     "STILL_SUFFIXES",
     "VIEW_ANGLE",
     "VIEW_DIRECTION",
@@ -48,8 +50,13 @@ __all__ = [
     "render",
 ]
 
-STILL_SUFFIXES = (".png",)
+STILL_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP", ".tif": "TIFF", ".tiff": "TIFF"}
+"""Pillow's format of each still suffix (the images pyvista's ``Plotter.screenshot`` writes), in any case."""
+STILL_SUFFIXES = tuple(STILL_FORMATS)
 ANIMATION_SUFFIXES = (".mp4", ".gif")
+LEGEND = (("simulated tip", "tip_path", "line"), ("reference tip", "reference_path", "line"),
+          ("strike", "marker", "circle"))
+"""Legend entries of every view: label, colour role (:data:`~warp_percussion.outputs.shapes.COLORS`), face."""
 BACKGROUND = (0.12, 0.13, 0.16)
 """Background colour (dark blue-grey)."""
 DEFAULT_ANIMATION_FPS = 30.0
@@ -88,7 +95,8 @@ def camera_for(result, variant: int, *, aspect: float = 4 / 3) -> Camera:
 
 def render(result, path=None, *, variants=None, time: float | None = None, fps: float | None = None,
            size: tuple[int, int] = (960, 720)) -> Path | None:
-    """Render a run to ``path``: ``.png`` (one frame), ``.mp4`` or ``.gif`` (an animation).
+    """Render a run to ``path``: one frame (``.png``, ``.jpg``, ... :data:`STILL_SUFFIXES`) or an
+    animation (``.mp4``, ``.gif``). Every view has a legend of its path lines and strike markers.
 
     Args:
         result: A :class:`~warp_percussion.pipeline.run.RunResult`.
@@ -111,7 +119,8 @@ def render(result, path=None, *, variants=None, time: float | None = None, fps: 
     if path is not None:
         path = Path(path)
         if suffix not in STILL_SUFFIXES + ANIMATION_SUFFIXES:
-            raise UserError(f"{str(path)!r}: expected .png (a frame), .mp4 or .gif (an animation)")
+            raise UserError(f"{str(path)!r}: expected a file ending in {', '.join(STILL_SUFFIXES)} (a frame) or "
+                            f"{', '.join(ANIMATION_SUFFIXES)} (an animation)")
         if not path.parent.is_dir():
             raise UserError(f"{str(path)!r}: folder {str(path.parent)!r} does not exist")
     elif not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
@@ -134,12 +143,18 @@ def render(result, path=None, *, variants=None, time: float | None = None, fps: 
     try:
         if suffix in STILL_SUFFIXES:
             scene.pose(0)
-            atomic_write_path(path, lambda tmp: scene.plotter.screenshot(tmp))
+            atomic_write_path(path, lambda tmp: _write_still(scene, tmp, suffix))
         else:
             atomic_write_path(path, lambda tmp: _write_animation(scene, tmp, suffix))
     finally:
         scene.plotter.close()
     return path
+
+
+def _write_still(scene, tmp: str, suffix: str) -> None:
+    from PIL import Image
+
+    Image.fromarray(scene.plotter.screenshot(return_img=True)).save(tmp, format=STILL_FORMATS[suffix])
 
 
 def _write_animation(scene, tmp: str, suffix: str) -> None:
@@ -233,6 +248,8 @@ class _Scene:
             markers.append((plotter.add_mesh(sphere, color=COLORS["marker"], **style), row["time"]))
         self.markers.append(markers)
         self.labels.append(plotter.add_text("", position="upper_left", font_size=10, color="white"))
+        plotter.add_legend([[label, COLORS[role], face] for label, role, face in LEGEND], bcolor=BACKGROUND,
+                           loc="lower left", size=(0.3, 0.12))
         camera = camera_for(result, v, aspect=aspect)
         plotter.camera.position = tuple(camera.position)
         plotter.camera.focal_point = tuple(camera.focal_point)
