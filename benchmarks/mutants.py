@@ -43,6 +43,9 @@ CONTACT_TIMING = ("tests/sim/test_contact.py", "-k", "contact_interval or first_
 ARM_CONTACT = ("tests/sim/test_contact.py", "-k", "effective_mass")
 OBLIQUE = ("tests/sim/test_contact.py", "-k", "oblique")
 CLAIM = ("tests/outputs/test_claim.py", "-k", "pinned or start")
+STRIKE_COLUMNS = ("tests/sim/test_strike_columns.py",)
+WINDOW_TIMING = ("tests/sim/test_timing_exact.py", "-k", "window")
+SOUND_TIMING = ("tests/sim/test_timing_exact.py", "-k", "sound")
 
 MUTANTS = (
     Mutant("strike time +1 ms", "warp_percussion/sim/strikes.py",
@@ -99,6 +102,22 @@ MUTANTS = (
            "channels, angles = _three_axis_rotations(*_relabel_channels(capture.channels, capture.angles, c_inverse))",
            "channels, angles = _relabel_channels(capture.channels, capture.angles, c_inverse)",
            ("tests/mocap/test_foreign_files.py", "-k", "our_bvh")),
+    # issue 26: every column of the strike table against an independent path, and sample-exact timing
+    Mutant("strike radius from x alone", "warp_percussion/sim/strikes.py",
+           '"r": np.hypot(x, y),', '"r": np.abs(x),', STRIKE_COLUMNS),
+    Mutant("strike azimuth measured from the v axis", "warp_percussion/sim/strikes.py",
+           '"theta": np.arctan2(y, x),', '"theta": np.arctan2(x, y),', STRIKE_COLUMNS),
+    Mutant("position error with x and y swapped", "warp_percussion/sim/strikes.py",
+           'table[["x", "y"]].to_numpy()[matched] - target[:, :2]', 'table[["y", "x"]].to_numpy()[matched] - target[:, :2]',
+           STRIKE_COLUMNS),
+    Mutant("force window one sample late", "kernels/events.py",
+           "sample = int((time - e.onset) * force_rate + 0.5)", "sample = int((time - e.onset) * force_rate + 1.5)",
+           WINDOW_TIMING),
+    Mutant("sound onsets rounded to the nearest audio sample", "warp_percussion/sound/synthesis.py",
+           "sample = np.floor(time * sample_rate).astype(np.int64)", "sample = np.round(time * sample_rate).astype(np.int64)",
+           SOUND_TIMING),
+    Mutant("sound onsets' sub-sample offset dropped", "warp_percussion/sound/synthesis.py",
+           "offset = np.clip(time - sample / sample_rate, 0.0,", "offset = np.clip(0.0 * time, 0.0,", SOUND_TIMING),
 )
 """The planted bugs, at least those of issue 16's table."""
 
