@@ -17,6 +17,8 @@ In a notebook::
     wp_perc.load_dataset("data/gains")
 
 Long calls take ``progress=True`` for a bar, or a callback (see :mod:`warp_percussion.core.progress`).
+Warp is as quiet as in the CLI (no banner, no line per kernel module); ``warp.config.log_level =
+warp.LOG_INFO`` after this import brings its lines back.
 """
 
 import os as _os
@@ -32,6 +34,11 @@ _ROOT = _os.path.dirname(_os.path.dirname(_os.path.abspath(__file__)))
 if not _os.path.isdir(_os.path.join(__path__[0], "kernels")) and _os.path.isfile(
         _os.path.join(_ROOT, "kernels", "__init__.py")):
     __path__.append(_ROOT)
+
+import warp as _wp
+
+if _wp.config.log_level == _wp.LOG_INFO:  # Warp's default, not the user's choice
+    _wp.config.log_level = _wp.LOG_WARNING  # as quiet as the CLI: no banner, no line per kernel module loaded
 
 from .bodies.character import Character, load_character
 from .bodies.drum import Drum, load_drum

@@ -181,3 +181,44 @@ def test_renders_name_their_lines_in_a_legend(still):
         assert near.sum() > 20, (label, near.sum())
         rows[label] = np.nonzero(near)[0].mean()
     assert rows["simulated tip"] < rows["reference tip"] < rows["strike"], rows
+
+
+API_SCRIPT = """
+import warp
+import warp_percussion as wpc
+{after}
+result = wpc.run_scenario("french-legato", overrides={{"variants": 1, "sim.duration": 1.0, "performer.strokes": 2}},
+                          device="cpu")
+print("strikes", len(result.strikes))
+"""
+
+
+@pytest.mark.parametrize("after, quiet", [("", True), ("warp.config.log_level = warp.LOG_INFO", False)],
+                         ids=["default", "asked"])
+def test_the_python_api_is_as_quiet_as_the_cli(after, quiet):
+    """A script (or notebook) that imports the package and runs a scenario prints no Warp banner and
+    no line per kernel module loaded, unless it sets Warp's log level to INFO after the import."""
+    proc = subprocess.run([sys.executable, "-c", API_SCRIPT.format(after=after)], capture_output=True,
+                          text=True, timeout=600, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert re.search(r"^strikes [1-9]", proc.stdout, re.M), proc.stdout
+    text = proc.stdout + proc.stderr
+    chatter = re.search(r"Warp \S+ initialized|^Module \S+ .*load on device", text, re.M)
+    assert (chatter is None) == quiet, text[-2000:]
+
+
+def test_print_reference_is_one_line(snare):
+    """``print(reference)`` gives one short line with the frame count, rate, duration, hands, DOF and
+    intended strikes (a dataclass repr dumped every array), and the strikes alone one line too."""
+    import warp_percussion as wpc
+
+    arm = wpc.load_character("adult", grip="french")
+    ref = wpc.perform(arm, snare, grip="french", articulation="legato", tempo=120, strokes=4)
+    text = repr(ref)
+    assert "\n" not in text and len(text) < 200, text
+    assert text == (f"<Reference {ref.name!r}: {ref.q.shape[0]} frame(s) at {ref.rate:g} Hz "
+                    f"({(ref.q.shape[0] - 1) / ref.rate:.3f} s), 1 hand(s), {ref.q.shape[1]} DOF, "
+                    "4 intended strike(s), butt tracked>")
+    assert str(ref) == text
+    assert repr(ref.strikes) == (f"<IntendedStrikes: 4 strike(s), {ref.strikes.time.min():.3f}-"
+                                 f"{ref.strikes.time.max():.3f} s>")

@@ -57,6 +57,10 @@ class IntendedStrikes:
     def count(self) -> int:
         return int(self.time.shape[0])
 
+    def __repr__(self) -> str:
+        span = f", {self.time.min():.3f}-{self.time.max():.3f} s" if self.count else ""
+        return f"<IntendedStrikes: {self.count} strike(s){span}>"
+
 
 @dataclass(frozen=True)
 class Reference:
@@ -83,6 +87,12 @@ class Reference:
     @property
     def frame_count(self) -> int:
         return int(self.q.shape[0])
+
+    def __repr__(self) -> str:
+        """One line, as :class:`~warp_percussion.pipeline.run.RunResult`'s (the arrays are its attributes)."""
+        butt = ", butt tracked" if self.butt is not None else ""
+        return (f"<Reference {self.name!r}: {self.frame_count} frame(s) at {self.rate:g} Hz ({self.duration:.3f} s), "
+                f"{self.hand_count} hand(s), {self.q.shape[1]} DOF, {self.strikes.count} intended strike(s){butt}>")
 
     @property
     def duration(self) -> float:
