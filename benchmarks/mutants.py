@@ -46,6 +46,7 @@ CLAIM = ("tests/outputs/test_claim.py", "-k", "pinned or start")
 STRIKE_COLUMNS = ("tests/sim/test_strike_columns.py",)
 WINDOW_TIMING = ("tests/sim/test_timing_exact.py", "-k", "window")
 SOUND_TIMING = ("tests/sim/test_timing_exact.py", "-k", "sound")
+EDIT_EFFECTS = ("tests/gestures/test_edit_effects.py",)
 
 MUTANTS = (
     Mutant("strike time +1 ms", "warp_percussion/sim/strikes.py",
@@ -118,6 +119,14 @@ MUTANTS = (
            SOUND_TIMING),
     Mutant("sound onsets' sub-sample offset dropped", "warp_percussion/sound/synthesis.py",
            "offset = np.clip(time - sample / sample_rate, 0.0,", "offset = np.clip(0.0 * time, 0.0,", SOUND_TIMING),
+    # issue 26: each edit's declared effect against the edited path
+    Mutant("height edit declares unchanged strike speeds", "warp_percussion/gestures/editing.py",
+           "speed = edit.height_scale * edit.speed_scale * f", "speed = edit.speed_scale * f", EDIT_EFFECTS),
+    Mutant("speed warp 10 % short at the impact", "warp_percussion/gestures/editing.py",
+           "return t + (scale - 1.0) * np.sum(", "return t + 0.9 * (scale - 1.0) * np.sum(", EDIT_EFFECTS),
+    Mutant("moved impacts leave the stick's butt behind", "warp_percussion/gestures/editing.py",
+           "                for path in sampled:\n                    path += shift\n",
+           "                sampled[0] += shift\n", EDIT_EFFECTS),
 )
 """The planted bugs, at least those of issue 16's table."""
 
