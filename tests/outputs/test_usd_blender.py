@@ -36,7 +36,8 @@ def path(obj):
     return "/" + "/".join(reversed(names))
 
 objects = {path(o): o for o in bpy.data.objects}
-out = {"paths": sorted(objects), "frame_end": scene.frame_end, "materials": {}, "frames": []}
+out = {"paths": sorted(objects), "frame_start": scene.frame_start, "frame_end": scene.frame_end,
+       "fps": scene.render.fps / scene.render.fps_base, "materials": {}, "frames": []}
 for name, obj in objects.items():
     if obj.type == "MESH":
         colors = []
@@ -108,6 +109,22 @@ def test_strike_markers_show_only_during_their_strike(struck_run, imported):
             at = blender["frames"][first]
             contact = np.array([row["world_x"], row["world_y"], row["world_z"]]) - struck_run.drums[v].center
             assert np.allclose(np.array(at[name][0]) - at[f"{root}/Drum"][0], contact, atol=1e-6)
+
+
+BLENDER_DEFAULT_FPS = 24.0
+"""The frame rate of a new Blender scene."""
+
+
+def test_blender_takes_the_frame_range_and_keeps_its_own_frame_rate(imported):
+    """The stage authors timeCodesPerSecond = framesPerSecond = 60 and the time codes 0 … K−1. Blender's
+    importer (5.0) reads only the start and end time codes: its scene runs over frames 0 … K−1, one
+    frame per time code, and keeps its own 24 fps whatever the stage says, which is why the README
+    tells a Blender user to set the scene's frame rate (or export with ``--fps 24``). Should Blender start
+    reading the stage's rate, this fails and that note goes."""
+    written, blender = imported
+    assert written.fps == DEFAULT_FPS != BLENDER_DEFAULT_FPS
+    assert (blender["frame_start"], blender["frame_end"]) == (0, written.frame_count - 1)
+    assert blender["fps"] == BLENDER_DEFAULT_FPS
 
 
 def test_solids_carry_their_materials(imported):

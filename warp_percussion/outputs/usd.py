@@ -24,6 +24,12 @@ fps`` (default 60), time codes ``0 … frame_count − 1``, default prim ``/Worl
 Every prim is typed (Xform where it carries a transform, Scope for a pure group), so importers keep
 each body under its variant; every gprim is bound to its material and also carries ``displayColor``.
 
+Blender's USD importer (5.0) reads the start and end time codes but neither ``timeCodesPerSecond``
+nor ``framesPerSecond``: it plays one frame per time code at the scene's own rate (24 fps in a new
+scene). For real-time playback set the scene's frame rate to the stage's (Output Properties > Frame
+Rate, or ``bpy.context.scene.render.fps = 60``), or export at ``fps=24``
+(``tests/outputs/test_usd_blender.py`` checks what Blender does).
+
 Playback frames are resampled from the recording (see :func:`warp_percussion.outputs.shapes.playback`):
 at a rate that divides the recording rate every time code holds exactly a recorded frame; otherwise
 (the default 60 fps from a 250 Hz recording) positions blend linearly and rotations by normalised
