@@ -86,6 +86,15 @@ def work(tmp_path_factory, struck_run):
         "truncated-npz": lambda d: (d / "trajectories.npz").write_bytes((d / "trajectories.npz").read_bytes()[:300]),
         "empty-npz": lambda d: (d / "trajectories.npz").write_bytes(b""),
         "empty-forces": lambda d: (d / "strike_forces.npy").write_bytes(b""),
+        "nan-strike": lambda d: _edit_strikes(d, lambda s: s.loc.__setitem__((1, "time"), np.nan)),
+        "negative-duration": lambda d: _edit_strikes(d, lambda s: s.__setitem__("duration", -s["duration"])),
+        "late-strike": lambda d: _edit_strikes(d, lambda s: s.__setitem__("time", s["time"] + 5.0)),
+        "third-hand": lambda d: _edit_strikes(d, lambda s: s.__setitem__("hand", s["hand"] + 1)),
+        "short-time": lambda d: _edit_trajectories(d, lambda z: z.update(time=z["time"][:-1])),
+        "backward-time": lambda d: _edit_trajectories(d, lambda z: z["time"].__setitem__(5, 0.0)),
+        "nan-tip": lambda d: _edit_trajectories(d, lambda z: z["tip"].__setitem__((1, 7, 0, 2), np.nan)),
+        "three-quaternion": lambda d: _edit_trajectories(d, lambda z: z.update(body_rot=z["body_rot"][..., :3])),
+        "nan-forces": lambda d: np.save(d / "strike_forces.npy", np.full_like(np.load(d / "strike_forces.npy"), np.inf)),
     }
     for name, damage in damaged.items():
         shutil.copytree(w / "run", w / name)
@@ -107,6 +116,20 @@ def _edit_summary(folder, change):
     summary = json.loads((folder / "summary.json").read_text())
     change(summary)
     (folder / "summary.json").write_text(json.dumps(summary))
+
+
+def _edit_trajectories(folder, change):
+    arrays = dict(np.load(folder / "trajectories.npz"))
+    change(arrays)
+    np.savez_compressed(folder / "trajectories.npz", **arrays)
+
+
+def _edit_strikes(folder, change):
+    import pandas as pd
+
+    strikes = pd.read_parquet(folder / "strikes.parquet")
+    change(strikes)
+    strikes.to_parquet(folder / "strikes.parquet", index=False)
 
 
 GPU = wp.get_cuda_device_count()
@@ -177,6 +200,18 @@ CASES = [
     ("audio truncated-npz --out a", "trajectories.npz: not a readable .npz file"),
     ("audio empty-npz --out a", "trajectories.npz: not a readable .npz file"),
     ("audio empty-forces --out a", "strike_forces.npy: not a readable .npy file"),
+    ("export-usd nan-strike --out s.usda", "nan-strike/strikes.parquet: column 'time' holds nan at row 1; expected "
+     "finite numbers"),
+    ("render negative-duration --out f.png", "negative-duration/strikes.parquet: column 'duration' holds -0.0"),
+    ("report late-strike", "at row 0; expected an onset inside the run, 0-1 s (sim.duration in summary.json)"),
+    ("audio third-hand --out a", "third-hand/strikes.parquet: column 'hand' holds 1 at row 0; expected a hand index"),
+    ("export-usd short-time --out s.usda", "short-time/trajectories.npz: 'q' has shape (2, 251, 8), expected (2, 250, "
+     "dofs) for 2 variant(s) and the 250 frame(s) of 'time'"),
+    ("render backward-time --out f.png", "backward-time/trajectories.npz: 'time' does not increase at frame 5"),
+    ("report nan-tip", "nan-tip/trajectories.npz: 'tip': NaN or infinite values at variant 1 (which did not diverge)"),
+    ("export-usd three-quaternion --out s.usda", "three-quaternion/trajectories.npz: 'body_rot' has shape (2, 251, 8, "
+     "3), expected (2, 251, bodies, 4)"),
+    ("audio nan-forces --out a", "nan-forces/strike_forces.npy: force windows: NaN or infinite values at row 0"),
     ("audio run --out a --rate 0", "argument --rate: expected an integer >= 8000 and <= 384000"),
     ("audio run --out a --tail -1", "argument --tail: expected a finite number >= 0"),
     ("audio run --out a --tail 1e9", "audio: would need about"),

@@ -23,12 +23,34 @@ from ..pipeline.run import RunResult, variant_scenarios
 from ..pipeline.scenario import scenario_from_settings
 from ..sim.strikes import STRIKE_COLUMNS
 
-__all__ = ["REQUIRED_METRICS", "REQUIRED_TRAJECTORIES", "load_run", "select_variants", "variant_parameters"]
+__all__ = [
+    "FINITE_STRIKE_COLUMNS",
+    "NON_NEGATIVE_STRIKE_COLUMNS",
+    "REQUIRED_METRICS",
+    "REQUIRED_TRAJECTORIES",
+    "TRAJECTORY_AXES",
+    "load_run",
+    "select_variants",
+    "variant_parameters",
+]
 
 REQUIRED_TRAJECTORIES = ("time", "tip", "tip_ref", "body_pos", "body_rot")
 """Arrays the outputs need from ``trajectories.npz``."""
 REQUIRED_METRICS = ("tip_rms_error", "tip_max_error", "joint_rms_error", "diverged")
 """Metrics the outputs and the report need from ``summary.json``."""
+TRAJECTORY_AXES = {
+    "q": ("dofs",), "qd": ("dofs",), "tau": ("dofs",), "q_ref": ("dofs",), "tip": ("hands", 3),
+    "tip_ref": ("hands", 3), "butt": ("hands", 3), "contact_force": ("hands", 3), "body_pos": ("bodies", 3),
+    "body_rot": ("bodies", 4),
+}
+"""The axes after (variants, frames) of each recorded array: a count (arrays naming one agree on
+it) or a fixed length (positions, quaternions)."""
+FINITE_STRIKE_COLUMNS = ("variant", "hand", "time", "x", "y", "r", "theta", "world_x", "world_y", "world_z",
+                         "velocity", "peak_force", "impulse", "duration", "bounces", "intended")
+"""Strike columns every event has a number for (the match columns are NaN where unmatched)."""
+NON_NEGATIVE_STRIKE_COLUMNS = ("variant", "hand", "time", "r", "peak_force", "impulse", "duration", "bounces",
+                               "position_error")
+"""Strike columns that are counts, indices, times or sizes."""
 
 
 def variant_parameters(result) -> list[dict]:
@@ -77,16 +99,18 @@ def load_run(run_dir):
         raise UserError(f"run folder {str(folder)!r} does not exist (write one with `warp-percussion run ... --out`)")
     summary_path = folder / "summary.json"
     summary = _read_summary(summary_path)
-    trajectories = _read_trajectories(folder / "trajectories.npz", summary["variants"])
     scenario = scenario_from_settings(summary["settings"], source=str(summary_path),
                                       base_dir=Path(summary.get("source") or folder).parent)
     variants = int(summary["variants"])
     metrics = _read_metrics(summary, summary_path)
-    strikes = _read_strikes(folder / "strikes.parquet", variants)
+    trajectories = _read_trajectories(folder / "trajectories.npz", variants, scenario.sim.duration,
+                                      metrics["diverged"].astype(bool))
+    strikes = _read_strikes(folder / "strikes.parquet", variants, trajectories["tip"].shape[2], scenario.sim.duration)
     forces_path = folder / "strike_forces.npy"
     strike_forces = _read_array(forces_path, ndim=2)
     if strike_forces.shape[0] != len(strikes):
         raise UserError(f"{forces_path}: {strike_forces.shape[0]} rows, but strikes.parquet has {len(strikes)}")
+    _check_finite(strike_forces, forces_path, "force windows", np.zeros(len(strike_forces), bool), "row")
     if isinstance(summary.get("variant_settings"), list) and len(summary["variant_settings"]) == variants:
         # a batch of different scenarios (run_scenarios): every variant's own settings
         scenarios = [scenario_from_settings(d, source=f"{summary_path} variant {v}", base_dir=scenario.base_dir)
@@ -150,7 +174,10 @@ def _read_metrics(summary: dict, path: Path) -> dict[str, np.ndarray]:
     return metrics
 
 
-def _read_trajectories(path: Path, variants: int) -> dict[str, np.ndarray]:
+def _read_trajectories(path: Path, variants: int, duration: float, diverged: np.ndarray) -> dict[str, np.ndarray]:
+    """The recorded arrays, checked: a finite, increasing ``time`` axis [s] inside the run's ``duration``,
+    every array (variants, frames, ...) with the trailing axes of :data:`TRAJECTORY_AXES`, finite for
+    the variants that did not diverge (``diverged``, shape (variants,))."""
     if not path.is_file():
         raise UserError(f"{path}: missing; a run folder has summary.json and trajectories.npz")
     try:
@@ -161,15 +188,50 @@ def _read_trajectories(path: Path, variants: int) -> dict[str, np.ndarray]:
     missing = [k for k in REQUIRED_TRAJECTORIES if k not in arrays]
     if missing:
         raise UserError(f"{path}: missing array(s) {', '.join(missing)}; found {', '.join(sorted(arrays))}")
-    frames = arrays["time"].shape[0]
+    time = arrays["time"]
+    if time.ndim != 1 or time.size < 1 or time.dtype.kind != "f":
+        raise UserError(f"{path}: 'time': expected a 1-D float array of frame times [s], found {time.dtype} "
+                        f"shape {time.shape}")
+    _check_finite(time[None], path, "'time'", np.zeros(1, bool), "frame")
+    steps = np.flatnonzero(np.diff(time) <= 0)
+    if steps.size:
+        raise UserError(f"{path}: 'time' does not increase at frame {steps[0] + 1} ({time[steps[0]]:g} s, then "
+                        f"{time[steps[0] + 1]:g} s); expected increasing frame times")
+    if time[0] < 0 or time[-1] > duration * (1 + 1e-9) + 1e-9:
+        raise UserError(f"{path}: 'time' spans {time[0]:g}-{time[-1]:g} s, outside the run's 0-{duration:g} s "
+                        "(sim.duration in summary.json)")
+    frames = time.shape[0]
+    sizes: dict[str, int] = {}
     for key, value in arrays.items():
-        if key != "time" and value.shape[:2] != (variants, frames):
-            raise UserError(f"{path}: {key!r} has shape {value.shape}, expected ({variants}, {frames}, ...) "
-                            f"for {variants} variant(s) and {frames} frame(s)")
+        if key == "time":
+            continue
+        axes = TRAJECTORY_AXES.get(key)
+        fits = value.shape[:2] == (variants, frames) and (axes is None or (
+            value.ndim == 2 + len(axes) and all(a == n if isinstance(a, int) else sizes.setdefault(a, n) == n
+                                                for a, n in zip(axes, value.shape[2:]))))
+        if not fits:
+            tail = "" if axes is None else ", " + ", ".join(str(a) for a in axes)
+            raise UserError(f"{path}: {key!r} has shape {value.shape}, expected ({variants}, {frames}{tail}) "
+                            f"for {variants} variant(s) and the {frames} frame(s) of 'time'")
+        if value.dtype.kind not in "biuf":
+            raise UserError(f"{path}: {key!r}: expected numbers, found {value.dtype}")
+        _check_finite(value, path, repr(key), diverged, "variant")
     return arrays
 
 
-def _read_strikes(path: Path, variants: int):
+def _check_finite(values: np.ndarray, path: Path, what: str, excused: np.ndarray, row: str) -> None:
+    """Refuse NaN or infinite ``values`` (rows along axis 0, ``excused[i]``: row i may hold them)."""
+    bad = ~np.isfinite(values.reshape(len(values), -1)).all(axis=1) & ~excused
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise UserError(f"{path}: {what}: NaN or infinite values at {row} {first}"
+                        + (" (which did not diverge)" if row == "variant" else "") + "; expected finite numbers")
+
+
+def _read_strikes(path: Path, variants: int, hands: int, duration: float):
+    """The strike table, checked: every column of :data:`~warp_percussion.sim.strikes.STRIKE_COLUMNS`,
+    variants and hands that exist, onsets inside the run (0 to ``duration`` [s]), finite measures
+    (:data:`FINITE_STRIKE_COLUMNS`), non-negative sizes (:data:`NON_NEGATIVE_STRIKE_COLUMNS`)."""
     import pandas as pd
 
 
@@ -182,9 +244,30 @@ def _read_strikes(path: Path, variants: int):
     missing = [c for c in STRIKE_COLUMNS if c not in strikes.columns]
     if missing:
         raise UserError(f"{path}: missing column(s) {', '.join(missing)}")
-    bad = strikes["variant"][(strikes["variant"] < 0) | (strikes["variant"] >= variants)]
-    if len(bad):
-        raise UserError(f"{path}: variant index {int(bad.iloc[0])} out of range for {variants} variant(s)")
+    for column in STRIKE_COLUMNS:
+        if column == "surface":
+            continue
+        values = strikes[column].to_numpy()
+        if values.dtype.kind not in "biuf":
+            raise UserError(f"{path}: column {column!r}: expected numbers, found {values.dtype}")
+        row = np.flatnonzero(~np.isfinite(values))
+        if column in FINITE_STRIKE_COLUMNS and row.size:
+            raise UserError(f"{path}: column {column!r} holds {values[row[0]]} at row {row[0]}; expected finite numbers")
+        row = np.flatnonzero(values < 0)
+        if column in NON_NEGATIVE_STRIKE_COLUMNS and row.size:
+            raise UserError(f"{path}: column {column!r} holds {values[row[0]]:g} at row {row[0]}; expected a value >= 0")
+    checks = (("variant", strikes["variant"] < variants, f"a variant index in 0-{variants - 1}"),
+              ("hand", strikes["hand"] < hands, f"a hand index in 0-{hands - 1}"),
+              ("intended", strikes["intended"] >= -1, "an intended strike index, or -1"),
+              ("time", strikes["time"] <= duration * (1 + 1e-9) + 1e-9,
+               f"an onset inside the run, 0-{duration:g} s (sim.duration in summary.json)"),
+              ("surface", strikes["surface"].isin(("head", "rim")), "'head' or 'rim'"))
+    for column, ok, expected in checks:
+        row = np.flatnonzero(~ok.to_numpy())
+        if row.size:
+            value = strikes[column].to_numpy(dtype=object)[row[0]]
+            raise UserError(f"{path}: column {column!r} holds {value!r} at row {row[0]}; "
+                            f"expected {expected}")
     return strikes
 
 
