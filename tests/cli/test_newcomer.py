@@ -222,3 +222,35 @@ def test_print_reference_is_one_line(snare):
     assert str(ref) == text
     assert repr(ref.strikes) == (f"<IntendedStrikes: 4 strike(s), {ref.strikes.time.min():.3f}-"
                                  f"{ref.strikes.time.max():.3f} s>")
+
+
+@pytest.mark.parametrize("override, message", [
+    ("sim.dt=0", "override 'sim.dt': expected a value >= 1e-06, found 0.0"),
+    ("control.mdoe=joint", "override 'control.mdoe': unknown key (did you mean 'control.mode'?)"),
+    ("sim.dt.x=1", "override 'sim.dt.x': 'dt' is a value, not a table"),
+    ("character.stature=-1", "override 'character.stature': expected a value > 0"),
+])
+def test_override_errors_name_the_override_not_the_installed_file(override, message, capsys):
+    """A bad ``-o`` is one line that begins with the override and what was expected; it never points
+    at the installed copy of the bundled scenario, which the user did not write."""
+    assert main(["--quiet", "run", "french-legato", "-o", override]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {message}"), err
+    assert str(bundled_scenarios()["french-legato"].parent) not in err and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("asked, recorded", [(300.0, 1000.0 / 3), (2000.0, 1000.0), (250.0, 250.0)])
+def test_summary_records_the_record_rate_that_was_recorded(asked, recorded, tmp_path, caplog):
+    """``sim.record_rate`` becomes a whole number of 1 ms steps per frame (at most one frame per
+    step): summary.json's settings and info both hold the rate of the saved time axis, and a rate
+    that was changed is named in a warning."""
+    result = run_scenario("french-legato", overrides={"variants": 1, "sim.duration": 1.0, "performer.strokes": 2,
+                                                      "sim.record_rate": asked}, device="cpu")
+    summary = json.loads((result.save(tmp_path / "run") / "summary.json").read_text())
+    with np.load(tmp_path / "run" / "trajectories.npz") as z:
+        step = float(np.diff(z["time"]).mean())
+    assert summary["settings"]["sim"]["record_rate"] == pytest.approx(recorded, rel=1e-9)
+    assert summary["info"]["record_rate"] == pytest.approx(recorded, rel=1e-9)
+    assert step == pytest.approx(1.0 / recorded, rel=1e-5)
+    warned = [r.getMessage() for r in caplog.records if "'sim.record_rate'" in r.getMessage()]
+    assert (len(warned) == 1) == (asked != recorded), warned

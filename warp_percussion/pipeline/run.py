@@ -136,17 +136,24 @@ class RunResult:
         return {
             "scenario": self.scenario.name,
             "source": self.scenario.source,
-            "settings": self.scenario.data,
+            "settings": self._as_recorded(self.scenario.data),
             "variants": self.variant_count,
             "dof_count": self.characters[0].dof_count,
             "joint_names": list(self.characters[0].joint_names),
             "springs": {k: self.characters[0].joint_values(k).tolist() for k in ("ks", "kd")},  # after control.player
             "metrics": {k: np.asarray(v).tolist() for k, v in self.metrics.items()},
             "drum": {k: getattr(drum, k) for k in drum.__dataclass_fields__ if k != "params"},
-            **({"variant_settings": [v.data for v in self.scenarios]} if self._variants_differ() else {}),
+            **({"variant_settings": [self._as_recorded(v.data) for v in self.scenarios]} if self._variants_differ()
+               else {}),
             "wall_time_s": self.wall_time,
             "info": self.info,
         }
+
+    def _as_recorded(self, data: dict) -> dict:
+        """Scenario settings ``data`` with ``sim.record_rate`` as recorded (a whole number of steps per frame,
+        at most one frame per step), not as asked."""
+        rate = self.info.get("record_rate", data["sim"]["record_rate"])
+        return {**data, "sim": {**data["sim"], "record_rate": rate}}
 
     def _variants_differ(self) -> bool:
         """Whether the variants are more than the scenario's seeded copies (then each one's settings are saved)."""
@@ -230,6 +237,10 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
         merge_gap=sim.merge_gap, force_window=sim.force_window,
         strike_capacity=sim.strike_capacity or max(16, 2 * intended * characters[0].hand_count + 8),
     )
+    recorded_rate = 1.0 / (options.record_every * sim.dt)
+    if abs(recorded_rate - sim.record_rate) > 1e-6 * sim.record_rate:
+        log.warning("%s: 'sim.record_rate' %g Hz is recorded at %g Hz, every %d step(s) of sim.dt %g s",
+                    base.source, sim.record_rate, recorded_rate, options.record_every, sim.dt)
     control = {k: np.array([s[f"control.{k}"] for s in scenarios], np.float32) for k in
                ("ik_gain", "ik_damping", "ik_nullspace_gain", "ik_nullspace_reference", "gravity_compensation")}
     membranes = ([scenario_membrane(s, d) for s, d in zip(scenarios, drums)]
@@ -277,7 +288,7 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
         strike_forces=forces,
         scenarios=list(scenarios),
         wall_time=sum(stepping),
-        info={"mode": base.control.mode, "dt": sim.dt, "record_rate": 1.0 / (options.record_every * sim.dt),
+        info={"mode": base.control.mode, "dt": sim.dt, "record_rate": recorded_rate,
               "force_rate": options.force_rate, "contact_substeps": options.contact_substeps,
               "membrane_coupling": bool(base.drum.membrane_coupling),
               **({"rehearsal": rehearsal.final(table)} if rehearsal else {})},

@@ -424,11 +424,13 @@ def key_position(text: str, path: str) -> tuple[int, int] | None:
 
 
 def _namer(source: str, text: str, overridden: set[str] = frozenset()):
-    """``where(path)`` for error messages: ``file:line:col: 'key.path'`` (or ``(from override)``)."""
+    """``where(path)`` for error messages: ``file:line:col: 'key.path'``, or ``override 'key.path'`` for
+    a key set by an override (``-o``): not the file's, whose path (the installed copy of a bundled
+    scenario, say) would point the user at the wrong place."""
 
     def where(path: str) -> str:
         if path in overridden:
-            return f"{source}: override {path!r}"
+            return f"override {path!r}"
         position = key_position(text, path) if text else None
         return f"{source}:{position[0]}:{position[1]}: {path!r}" if position else f"{source}: {path!r}"
 
@@ -482,13 +484,13 @@ def parse_override(text: str) -> tuple[str, object]:
     return key, value
 
 
-def _set_path(data: dict, key: str, value, source: str) -> None:
+def _set_path(data: dict, key: str, value) -> None:
     parts = key.split(".")
     node = data
     for part in parts[:-1]:
         node = node.setdefault(part, {})
         if not isinstance(node, dict):
-            raise UserError(f"{source}: override {key!r}: {part!r} is not a table")
+            raise UserError(f"override {key!r}: {part!r} is a value, not a table")
     node[parts[-1]] = value
 
 
@@ -549,7 +551,7 @@ def _overridden(data: dict, overrides: list[tuple[str, object]], source: str, te
     """The scenario of parsed ``data`` (changed in place) with ``overrides`` applied, validated and
     its files checked; errors name ``source`` (with ``text``'s line numbers) or the override."""
     for key, value in overrides:
-        _set_path(data, key, value, source)
+        _set_path(data, key, value)
     where = _namer(source, text, {key for key, _ in overrides})
     data = _validate(data, SCHEMA, where)
     _check_files(data, SCHEMA, base_dir, where)
