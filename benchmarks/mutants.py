@@ -47,6 +47,7 @@ STRIKE_COLUMNS = ("tests/sim/test_strike_columns.py",)
 WINDOW_TIMING = ("tests/sim/test_timing_exact.py", "-k", "window")
 SOUND_TIMING = ("tests/sim/test_timing_exact.py", "-k", "sound")
 EDIT_EFFECTS = ("tests/gestures/test_edit_effects.py",)
+MOVING_HEAD = ("tests/sim/test_moving_head.py",)
 
 MUTANTS = (
     Mutant("strike time +1 ms", "warp_percussion/sim/strikes.py",
@@ -127,6 +128,13 @@ MUTANTS = (
     Mutant("moved impacts leave the stick's butt behind", "warp_percussion/gestures/editing.py",
            "                for path in sampled:\n                    path += shift\n",
            "                sampled[0] += shift\n", EDIT_EFFECTS),
+    # issue 26: a strike on a moving head against scipy's point mass on the head's modes
+    Mutant("moving head's velocity left out of the contact", "kernels/modal.py",
+           "w_dot += cos_part * q[1] + sin_part * q[3]", "w_dot += 0.0 * (cos_part * q[1] + sin_part * q[3])",
+           MOVING_HEAD),
+    Mutant("membrane 10 % light", "warp_percussion/bodies/membrane.py",
+           'return self._column("areal_density")[:, None] * per_mode[None, :]',
+           'return 0.9 * self._column("areal_density")[:, None] * per_mode[None, :]', MOVING_HEAD),
 )
 """The planted bugs, at least those of issue 16's table."""
 
