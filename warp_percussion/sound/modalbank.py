@@ -1,0 +1,234 @@
+"""Block modal synthesis: a bank of damped modes driven by contact forces, at matrix-product speed.
+
+Mode ``m`` of a bank obeys ``x'' + 2σ x' + ω₀² x = g F(t) / M`` (decay rate ``σ = 1/τ`` [1/s], damped
+angular frequency ``ω`` [rad/s], modal mass ``M`` [kg], dimensionless strike gain ``g``, force ``F``
+[N]), as in :mod:`warp_percussion.kernels.modal`. Its velocity is ``v = Re z`` with the complex
+amplitude ``z(t) = c e^{st} ∫₀ᵗ g F(τ) e^{−sτ} dτ``, pole ``s = −σ + iω`` and ``c = (1 + iσ/ω) / M``;
+for a sample-and-hold force (sample ``i`` held over ``[i, i + 1) / force_rate``) the integral is
+exact in closed form, and once the contact is over ``z`` only turns and shrinks by ``e^{s h}`` per
+time ``h``. So the audio is made block by block (:data:`BLOCK` samples): each block's output is
+one matrix product ``Re(Z_b @ P)`` of the modes' amplitudes at the block start with
+``P[m, k] = e^{s_m k / fs}``, the amplitudes move on by ``e^{s L / fs}`` between blocks, a strike
+adds its free decay at the start of the block it begins in, and the samples of that block before
+its onset and those of its contact get the exact difference added directly. Nothing is
+approximated: the result equals the exact zero-order-hold response of every mode.
+
+The poles may change from block to block (a *state* per block: a hand choking a cymbal, the
+hi-hat closing, the pitch glide of a hard drum stroke); the amplitudes carry over unchanged.
+Modes a strike leaves below ``floor`` are not started, and a block whose modes are all below it is
+not computed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["BLOCK", "ModeBank", "contact_integrals", "render_bank"]
+
+BLOCK = 256
+"""Samples per synthesis block (5.3 ms at 48 kHz): the time grain of state changes."""
+
+_ROWS = 128
+"""Blocks computed by one matrix product (the grain at which dead modes leave it)."""
+
+_STRIKE_CHUNK = 16
+"""Strikes whose contact samples are computed together (bounds the temporary arrays)."""
+
+
+@dataclass(frozen=True)
+class ModeBank:
+    """The modes of one kit piece.
+
+    Attributes:
+        frequency: Damped mode frequencies [Hz], shape (modes,).
+        decay_time: Amplitude decay times (1/e) [s], shape (modes,).
+        modal_mass: Modal masses [kg], shape (modes,).
+        readout: Weight of each mode's velocity in each output channel, shape (channels, modes)
+            (channel 0: the radiated sound; further channels: other motions the piece needs, e.g.
+            the snare-side head under the wires).
+    """
+
+    frequency: np.ndarray
+    decay_time: np.ndarray
+    modal_mass: np.ndarray
+    readout: np.ndarray
+
+    @property
+    def mode_count(self) -> int:
+        return int(self.frequency.shape[0])
+
+    def poles(self, decay_factor: np.ndarray | float = 1.0, rate: float = 1.0) -> np.ndarray:
+        """``s = −σ · decay_factor + iω · rate`` [1/s], shape (modes,) complex128."""
+        return -decay_factor / self.decay_time + 2j * np.pi * self.frequency * rate
+
+
+def _powers(base: np.ndarray, count: int) -> np.ndarray:
+    """``base^k`` for ``k < count``, shape (count, *base.shape), by doubling (complex products are far
+    cheaper than complex exponentials; the error grows as ``log₂ count`` roundings)."""
+    out = np.empty((count,) + base.shape, dtype=np.complex128)
+    out[0] = 1.0
+    filled, factor = 1, base.astype(np.complex128)
+    while filled < count:
+        step = min(filled, count - filled)
+        out[filled : filled + step] = out[:step] * factor
+        filled += step
+        factor = factor * factor
+    return out
+
+
+def contact_integrals(pole: np.ndarray, force: np.ndarray, force_rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact integrals ``∫ F(τ) e^{−sτ} dτ`` of sample-and-hold contact forces.
+
+    Args:
+        pole: Pole of each mode for each strike [1/s], shape (strikes, modes), complex.
+        force: Force [N] from each onset, shape (strikes, window).
+        force_rate: Rate of the force samples [Hz].
+
+    Returns:
+        ``(total, partial)``: the integral over the whole window, shape (strikes, modes), and
+        ``D_k = C_k + F_k e^{−s k/fr} / s`` with ``C_k`` the integral up to sample ``k``, shape
+        (strikes, window, modes), so that for ``τ`` in sample ``k`` the integral up to ``τ`` is
+        ``D_k − F_k e^{−sτ} / s``.
+    """
+    e = _powers(np.exp(-pole / force_rate), force.shape[1] + 1).transpose(1, 0, 2)
+    held = force[:, :, None] / pole[:, None, :]
+    cumulative = np.cumsum(held * (e[:, :-1] - e[:, 1:]), axis=1)
+    before = cumulative - held * (e[:, :-1] - e[:, 1:])
+    return cumulative[:, -1], before + held * e[:, :-1]
+
+
+def render_bank(
+    bank: ModeBank,
+    *,
+    gain: np.ndarray,
+    onset: np.ndarray,
+    force: np.ndarray,
+    force_rate: float,
+    sample_rate: float,
+    sample_count: int,
+    block_state: np.ndarray,
+    state_poles: np.ndarray,
+    floor: float,
+) -> np.ndarray:
+    """The velocity readouts of a bank driven by a piece's strikes.
+
+    Args:
+        bank: The modes.
+        gain: Strike gain of each mode, shape (strikes, modes).
+        onset: Onset times [s], shape (strikes,).
+        force: Contact force [N] from each onset, shape (strikes, window).
+        force_rate: Rate of the force samples [Hz].
+        sample_rate: Audio rate [Hz].
+        sample_count: Output length.
+        block_state: State of each block, shape (ceil(sample_count / BLOCK),), int.
+        state_poles: Poles of each state [1/s], shape (states, modes).
+        floor: Amplitude [readout units] below which a mode is inaudible.
+
+    Returns:
+        Shape (channels, sample_count), float32: ``Σ_m readout[ch, m] · v_m``.
+    """
+    heard = onset < sample_count / sample_rate
+    gain, onset, force = gain[heard], onset[heard], force[heard]
+    order = np.argsort(-bank.decay_time, kind="stable")  # longest-lived first: live modes form a prefix
+    bank = ModeBank(bank.frequency[order], bank.decay_time[order], bank.modal_mass[order], bank.readout[:, order])
+    gain, state_poles = gain[:, order], state_poles[:, order]
+    channels = bank.readout.shape[0]
+    block_count = int(block_state.shape[0])
+    contact = int(np.ceil(force.shape[1] / force_rate * sample_rate))
+    out = np.zeros((channels, (block_count + 1) * BLOCK + contact + 2), dtype=np.float64)
+    injection: dict[int, np.ndarray] = {}
+    loudness = np.abs(bank.readout).max(axis=0)
+    for first in range(0, onset.shape[0], _STRIKE_CHUNK):
+        chunk = slice(first, first + _STRIKE_CHUNK)
+        _strike_chunk(bank, gain[chunk], onset[chunk], force[chunk], force_rate, sample_rate, block_state,
+                      state_poles, floor, loudness, out, injection)
+    _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, loudness, out)
+    return out[:, :sample_count].astype(np.float32)
+
+
+def _strike_chunk(bank, gain, onset, force, force_rate, sample_rate, block_state, state_poles, floor, loudness, out,
+                  injection) -> None:
+    """Add some strikes' free-decay amplitudes to ``injection`` (block → amplitudes at its start)
+    and their direct samples (before the onset in their first block, and during the contact) to ``out``."""
+    nonzero = np.flatnonzero(np.any(force != 0.0, axis=0))
+    window = int(nonzero[-1]) + 1 if nonzero.size else 1
+    force = force[:, :window].astype(np.float64)
+    onset_block = np.minimum((onset * sample_rate).astype(np.int64) // BLOCK, block_state.shape[0] - 1)
+    pole = state_poles[block_state[onset_block]]
+    coefficient = (1.0 + 1j * -pole.real / pole.imag) / bank.modal_mass * gain
+    total, partial = contact_integrals(pole, force, force_rate)
+    audible = np.abs(coefficient * total) * loudness >= floor
+    coefficient = np.where(audible, coefficient, 0.0)
+    start = onset_block * BLOCK
+    for s in range(onset.shape[0]):
+        amplitude = coefficient[s] * total[s] * np.exp(pole[s] * (start[s] / sample_rate - onset[s]))
+        injection[int(onset_block[s])] = injection.get(int(onset_block[s]), 0.0) + amplitude
+    end = np.ceil((onset + window / force_rate) * sample_rate).astype(np.int64)
+    span = int((end - start).max())
+    n = start[:, None] + np.arange(span)[None, :]
+    tau = n / sample_rate - onset[:, None]
+    index = np.floor(tau * force_rate).astype(np.int64)
+    during = (tau >= 0.0) & (index < window)
+    rows = np.arange(onset.shape[0])[:, None]
+    k = np.clip(index, 0, window - 1)
+    state = block_state[onset_block]
+    grow = np.empty(tau.shape + pole.shape[1:], dtype=np.complex128)
+    for u in np.unique(state):
+        same = state == u
+        steps = _powers(np.exp(state_poles[u] / sample_rate), span)
+        grow[same] = np.exp(pole[same] * tau[same, :1])[:, None, :] * steps[None, :, :]
+    held = np.where(during, force[rows, k], 0.0)[:, :, None] / pole[:, None, :]
+    value = np.where(during[:, :, None], grow * (partial[rows, k] - total[:, None, :]) - held,
+                     np.where((tau < 0.0)[:, :, None], -grow * total[:, None, :], 0.0))
+    for s in range(onset.shape[0]):
+        out[:, start[s] : start[s] + span] += ((bank.readout * coefficient[s]) @ value[s].T).real
+
+
+def _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, loudness, out) -> None:
+    """Run the amplitudes through the blocks. Between events (an injection or a change of state) the
+    amplitudes at block ``j`` of a segment are ``Z e^{s L j / fs}``; the segment's output is their
+    product with the state's table, :data:`_ROWS` blocks at a time, leaving out the modes that have
+    fallen below ``floor`` (high modes die first)."""
+    block_count = block_state.shape[0]
+    events = set(injection) | set((np.flatnonzero(np.diff(block_state)) + 1).tolist())
+    boundaries = sorted(events | {block_count})
+    tables: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    amplitude = np.zeros(bank.mode_count, dtype=np.complex128)
+    channels = bank.readout.shape[0]
+    at = 0
+    for b in boundaries:
+        if b > at and np.any(amplitude):
+            state = int(block_state[at])
+            if state not in tables:
+                tables[state] = _block_table(bank, state_poles[state], sample_rate)
+            real, imag, powers = tables[state]
+            pole = state_poles[state]
+            level = np.abs(amplitude) * loudness
+            alive = np.ceil(np.log(np.maximum(level, floor) / floor) / (-pole.real * BLOCK / sample_rate))
+            for first in range(0, min(b - at, int(alive.max(initial=0.0)) + 1), _ROWS):
+                live = int(np.flatnonzero(alive >= first)[-1]) + 1  # modes run longest-lived first
+                rows = min(_ROWS, b - at - first)
+                start = amplitude[:live] * np.exp(pole[:live] * (first * BLOCK / sample_rate))
+                start = start[None, :] * powers[:rows, :live]
+                signal = start.real.astype(np.float32) @ real[:live] + start.imag.astype(np.float32) @ imag[:live]
+                signal = signal.reshape(rows, channels, BLOCK).transpose(1, 0, 2).reshape(channels, -1)
+                begin = (at + first) * BLOCK
+                out[:, begin : begin + rows * BLOCK] += signal
+            amplitude = amplitude * np.exp(pole * (b - at) * BLOCK / sample_rate)
+            amplitude[np.abs(amplitude) * loudness < floor] = 0.0
+        if b in injection:
+            amplitude = amplitude + injection[b]
+        at = b
+
+
+def _block_table(bank: ModeBank, pole: np.ndarray, sample_rate: float) -> tuple[np.ndarray, ...]:
+    """A state's tables: ``Re`` and ``−Im`` of ``readout[ch, m] · P[m, k]`` with ``P[m, k] = e^{s_m k / fs}``,
+    channels side by side, each shape (modes, channels · BLOCK), float32, so that
+    ``Re Z @ real + Im Z @ imag = Re(Z @ (readout · P))``; and ``e^{s_m L j / fs}`` for ``j < _ROWS``,
+    shape (_ROWS, modes)."""
+    grow = _powers(np.exp(pole / sample_rate), BLOCK).T
+    weighted = (bank.readout[:, :, None] * grow[None, :, :]).transpose(1, 0, 2).reshape(bank.mode_count, -1)
+    powers = _powers(np.exp(pole * BLOCK / sample_rate), _ROWS)
+    return weighted.real.astype(np.float32), (-weighted.imag).astype(np.float32), powers
