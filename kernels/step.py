@@ -26,6 +26,7 @@ import warp as wp
 
 from ..core.enums import Mode
 from .articulation import Topology, articulation_funcs
+from .cache import cached_kernel
 from .contact import drum_force, drum_gap, drum_out_of_reach
 from .control import limit_torque, make_dls_step, pd_torque, reference_frame, reference_tip
 from .events import StrikeEvent, StrikeTracker, track_strike
@@ -92,7 +93,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
     stick_point = funcs.stick_point
     stick_jacobians = funcs.stick_jacobian
 
-    @wp.kernel(enable_backward=False, module="unique", module_options={"cpu_compiler_flags": CPU_COMPILER_FLAGS})
+    @cached_kernel((topology, mode, coupled, pieces), cpu_compiler_flags=CPU_COMPILER_FLAGS)
     def _step_variants(
         # Model:
         gravity: wp.vec3,
@@ -376,7 +377,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                                 normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
                                 track_strike(
                                     event_io, event_count_io, event_overflow_io, tracker_io, force_window_io, v,
-                                    hand, p, wp.static(pieces), time, sub_dt, force_rate, merge_gap,
+                                    hand, p, pieces, time, sub_dt, force_rate, merge_gap,
                                     normal_forces[hand, p], rim_touched[hand, p], frame * (tip - drum_center[v, p]),
                                     tip - tip_radius[v, hand] * normal, -wp.dot(tip_velocities[hand], normal),
                                 )

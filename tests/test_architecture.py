@@ -16,9 +16,10 @@ LAYERS = [
     ("bodies", "score"),
     ("sim", "sound"),
     ("gestures", "mocap"),
+    ("performance",),
     ("pipeline",),
     ("outputs",),
-    ("cli",),
+    ("cli", "live"),
 ]
 """Bottom to top; a module imports only from its own layer or those below. Within one layer, the
 pairs in INDEPENDENT never import each other."""

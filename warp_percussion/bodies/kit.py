@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import UserError
+from ..score.notemap import ARTICULATIONS
+from ..score.notes import LIMBS
 from .character import Character, load_character
 from .drum import Drum
 
@@ -33,13 +35,6 @@ __all__ = ["ARTICULATIONS", "KIND_NAMES", "KIT_DIR", "LIMBS", "Kit", "Piece", "S
 
 KIT_DIR = Path(str(resources.files("warp_percussion.scenarios") / "kits"))
 """Where the bundled kits live (``scenarios/kits/*.toml``; installed inside the package)."""
-
-LIMBS = ("right_hand", "left_hand", "right_foot", "left_foot")
-"""Limb names; a limb's index is the ``drummer`` character's hand (stick) index."""
-
-ARTICULATIONS = ("head", "rim", "cross_stick", "bow", "edge", "bell", "open", "closed", "open_edge",
-                 "closed_edge", "pedal", "kick")
-"""Articulations a note map may give a note (docs/score.md); :attr:`Piece.places` says where each lands."""
 
 KIND_NAMES = ("drum", "plate", "kick", "stop")
 """Kinds of piece: a drum struck from above, a cymbal (plate), the kick (struck by the right foot's

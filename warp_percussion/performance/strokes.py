@@ -1,0 +1,129 @@
+"""Stroke planning: each note becomes a stroke of its limb that lands on the note's piece at the
+note's time and speed; the limbs' tip paths between strokes, in whole arrays (docs/play.md §3).
+
+A stroke k of a limb has an aim point ``Q_k`` (the tip centre at the impact, pressed ``depth_k``
+into the surface), the surface normal ``n_k``, an impact time ``t_k`` and a speed ``v_k`` along
+``−n_k``. Between two strokes the tip's height above the line between the aim points follows cubic
+Hermite pieces in time:
+
+* the rebound rises from the impact at ``u_k = REBOUND · v_k`` to the next stroke's preparation
+  height ``H_{k+1} = height(v_{k+1})`` in ``2 H / u_k``, holds it, and the down-stroke falls from rest
+  at ``H`` to ``−v_{k+1}`` in ``2 H / v_{k+1}`` (louder strokes start higher and arrive faster);
+* when the interval is too short for that, one Hermite piece joins the rebound ``+u_k`` to the next
+  impact's ``−v_{k+1}`` (fast runs and doubles: the stroke reuses the rebound).
+
+The lateral move between the pieces (a smooth quintic) ends before the down-stroke, which falls
+along the piece's normal. The timing, depth and speed corrections a rehearsal learns
+(:mod:`warp_percussion.pipeline.play`) enter as each stroke's ``t_k``, ``depth_k`` and ``v_k``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["REBOUND", "Strokes", "preparation_height", "tip_paths"]
+
+REBOUND = 0.6
+"""Rebound speed of the reference after an impact, as a fraction of the impact speed."""
+
+_HEIGHT = {"hand": (0.03, 0.045, 0.40), "foot": (0.02, 0.025, 0.12)}
+"""Preparation height [m] ``clip(a + b·v, a, top)`` of a hand's and a foot's stroke for speed v [m/s]."""
+
+
+def preparation_height(speed, foot) -> np.ndarray:
+    """Height [m] a stroke starts from for impact ``speed`` [m/s] (n,), by limb kind ``foot`` (n,) bool."""
+    speed = np.asarray(speed, dtype=np.float64)
+    out = np.empty_like(speed)
+    for kind, mask in (("hand", ~np.asarray(foot)), ("foot", np.asarray(foot))):
+        a, b, top = _HEIGHT[kind]
+        out[mask] = np.clip(a + b * speed[mask], a, top)
+    return out
+
+
+@dataclass(frozen=True)
+class Strokes:
+    """The planned strokes of one take (every limb), sorted by limb then time.
+
+    Attributes:
+        time: Impact time [s], shape (k,).
+        limb: Limb index (0 right hand, 1 left hand, 2 right foot, 3 left foot), shape (k,).
+        point: Aim point of the tip centre [m] (on the surface plus the tip radius, minus depth), (k, 3).
+        normal: Unit surface normal at the impact, (k, 3).
+        speed: Impact speed [m/s] along −normal, shape (k,).
+        height: Preparation height [m], shape (k,).
+    """
+
+    time: np.ndarray
+    limb: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+    speed: np.ndarray
+    height: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(self.time.shape[0])
+
+
+def _hermite(p0, m0, p1, m1, s, duration):
+    """Cubic Hermite at ``s`` ∈ [0, 1] from value p0, slope m0 [per s] to p1, m1 over ``duration`` [s]."""
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * duration * m0 + (-2 * s3 + 3 * s2) * p1
+            + (s3 - s2) * duration * m1)
+
+
+def _smooth(s):
+    s = np.clip(s, 0.0, 1.0)
+    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """Every limb's tip-centre path [m] at ``time`` [s] (f,): shape (f, limb_count, 3).
+
+    ``ready`` (limb_count, 3) [m] is where a limb without strokes waits. Before its first stroke a
+    limb holds that stroke's preparation point; after its last it rebounds and holds.
+    """
+    time = np.asarray(time, dtype=np.float64)
+    limbs = ready.shape[0]
+    out = np.broadcast_to(ready, (time.shape[0], limbs, 3)).copy()
+    for limb in range(limbs):  # a loop over the four limbs; every stroke and frame in whole arrays
+        mine = strokes.limb == limb
+        if not mine.any():
+            continue
+        t, q, n = strokes.time[mine], strokes.point[mine], strokes.normal[mine]
+        v, h = strokes.speed[mine], strokes.height[mine]
+        k = np.searchsorted(t, time, side="right") - 1  # the stroke before each frame (−1: none yet)
+        before = k < 0
+        after = k >= t.shape[0] - 1
+        prev = np.clip(k, 0, t.shape[0] - 1)
+        nxt = np.clip(k + 1, 0, t.shape[0] - 1)
+        nxt = np.where(before, 0, nxt)
+        t0 = np.where(before, -np.inf, t[prev])
+        t1 = np.where(after, np.inf, t[nxt])
+        height = h[nxt]  # the height of the coming stroke (after the last: the last one's)
+        rebound = np.maximum(REBOUND * v[prev], 0.5)
+        rise = np.where(before, 0.0, 2.0 * height / rebound)
+        fall = np.where(after, 0.0, 2.0 * height / v[nxt])
+        interval = t1 - t0
+        held = interval >= rise + fall  # room to rise, hold and fall
+        dt0 = time - t0
+        dt1 = t1 - time
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z_rise = _hermite(0.0, rebound, height, 0.0, np.clip(dt0 / rise, 0, 1), rise)
+            z_fall = _hermite(height, 0.0, 0.0, -v[nxt], np.clip(1.0 - dt1 / fall, 0, 1), fall)
+            z_held = np.where(dt0 < rise, z_rise, np.where(dt1 < fall, z_fall, height))
+            s = np.clip(dt0 / interval, 0.0, 1.0)
+            z_quick = _hermite(0.0, rebound, 0.0, -v[nxt], s, interval)
+        z = np.where(held | before | after, z_held, z_quick)
+        # the lateral move: from the last aim point to the next, done before the down-stroke
+        move = np.where(held, np.maximum(interval - fall, 1e-9), 0.7 * interval)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w = np.where(before, 1.0, np.where(after, 0.0, _smooth(dt0 / move)))
+        w = w[:, None]
+        base = (1.0 - w) * q[prev] + w * q[nxt]
+        normal = (1.0 - w) * n[prev] + w * n[nxt]
+        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+        out[:, limb] = base + z[:, None] * normal
+    return out

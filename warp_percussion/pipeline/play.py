@@ -1,0 +1,484 @@
+"""Play music: takes (scores) performed by the simulated drummer on a kit (docs/play.md).
+
+The pipeline, stage by stage:
+
+1. **notes** (:func:`prepare_take`): a score's notes onto the kit's pieces (note map, or pitch for
+   timpani), articulations, limbs (:mod:`warp_percussion.performance.sticking`), target impact speeds
+   (each piece's velocity map) and strike points; notes of one piece closer than
+   :data:`MERGE_NOTES` are one stroke.
+2. **segments** (:func:`segments`): every take is cut into windows of ``window`` seconds that run
+   side by side as variants of one batch (many takes in one batch), each starting ``warmup`` seconds
+   before its window from a posture solved for the planned path (the physics converges from it); a
+   segment counts only the strikes whose onset lies in its own window, so no strike is counted
+   twice or lost at a seam.
+3. **rehearsal** (:func:`play`): the strokes are planned with no correction, played, and each
+   note's strike is compared with the note: its stroke's time, speed and depth are corrected
+   (iterative learning over repeats of the whole take) for ``passes`` more plays. The times and
+   speeds reported are the kernel's contact events of the last play.
+4. **tables**: one row per note (its own stroke's strike, timing and speed errors) and one per
+   strike (every contact event in a window, extra strikes included), and the take's figures.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from ..bodies.character import PLAYER_IK_GAIN, player_arm
+from ..bodies.kit import Kit, load_kit
+from ..bodies.reference import Reference
+from ..core.errors import UserError
+from ..core.progress import progress_reporter
+from ..gestures.ik import solve_ik
+from ..performance.sticking import assign_limbs
+from ..performance.strokes import Strokes, preparation_height, tip_paths
+from ..score.notemap import load_note_map
+from ..score.notes import LIMBS, Score
+from ..sim.io import build_model, build_reference_bank
+from ..sim.kinematics import forward_kinematics
+from ..sim.simulator import SimOptions, Simulator
+
+__all__ = ["MERGE_NOTES", "MATCH_WINDOW", "PlayOptions", "PlayResult", "TakeNotes", "TakeResult", "play",
+           "prepare_take", "segments"]
+
+MERGE_NOTES = 0.005
+"""Notes of one piece closer than this [s] are one stroke (an e-kit's head and rim of one rimshot)."""
+
+MATCH_WINDOW = 0.010
+"""A strike matches a note of the same piece within this [s] (the onset F1's window)."""
+
+REFERENCE_RATE = 1000.0
+"""Rate [Hz] the planned tip paths are sampled at for the kernel."""
+
+INITIAL_DEPTH = 0.004
+"""How far [m] a stroke's first plan aims the tip centre into the surface (the arm's lag keeps it short)."""
+
+
+@dataclass(frozen=True)
+class PlayOptions:
+    """How takes are played.
+
+    Attributes:
+        window: Segment window [s].
+        warmup: Time [s] each segment starts before its window.
+        tail: Time [s] each segment runs past its window (so a strike at the window's end completes).
+        passes: Rehearsal corrections after the first play (0: play the plan as it is).
+        dt: Simulation step [s]; contact sub-steps as ``sim.contact_substeps``.
+        contact_substeps: Sub-steps of a step in or near contact.
+        merge_gap: Re-contacts within this time [s] are one strike (a stick's chatter).
+        batch_size: Segments per batch (None: all of them, up to :data:`DEFAULT_BATCH`).
+        ik_gain: DLS gain λ of the hands and feet (the trained player's, :data:`PLAYER_IK_GAIN`).
+        motion_rate: Rate [Hz] of the joint angles and tips kept for ``motion.parquet`` (None: none).
+        device: Warp device.
+        thread_count: CPU threads (default: one per core).
+    """
+
+    window: float = 4.0
+    warmup: float = 1.0
+    tail: float = 0.12
+    passes: int = 4
+    dt: float = 1.0e-3
+    contact_substeps: int = 10
+    merge_gap: float = 0.008
+    batch_size: int | None = None
+    ik_gain: float = PLAYER_IK_GAIN["trained"]
+    motion_rate: float | None = None
+    device: str | None = None
+    thread_count: int | None = None
+
+    def __post_init__(self):
+        for key in ("window", "warmup", "tail", "dt", "merge_gap", "ik_gain"):
+            value = getattr(self, key)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise UserError(f"play {key} must be a positive number, got {value!r}")
+        if not (isinstance(self.passes, int) and 0 <= self.passes <= 50):
+            raise UserError(f"play passes must be an integer in 0..50, got {self.passes!r}")
+
+    @property
+    def duration(self) -> float:
+        """Simulated time of one segment [s]."""
+        return self.warmup + self.window + self.tail
+
+
+DEFAULT_BATCH = 512
+"""Most segments in one batch by default (≈ 2 GiB of reference and strike buffers)."""
+
+
+@dataclass
+class TakeNotes:
+    """One take's notes as the kit plays them, (n,) each, in the score's order (by time).
+
+    Attributes:
+        name: The take's name (its output folder, relative to the input folder).
+        score: The score.
+        map_name: The note map used (``td11``, ``gm``, a file, or ``pitch`` for timpani).
+        piece: Kit piece index, −1 where the note cannot be played.
+        piece_name: The piece as tables name it (the hi-hat pedal's stop is ``hihat``; None: unmapped).
+        articulation: Articulation (object).
+        limb: Limb index (:data:`LIMBS`), −1 where no limb plays it.
+        reason: Why a note is not played (object; None where it is).
+        stroke: Index of the note whose stroke plays this one (itself, or the first of a merged group).
+        target_speed: Impact speed the piece's velocity map asks for [m/s].
+        point: Strike point on the surface [m], (n, 3).
+        normal: The surface's normal there, (n, 3).
+        unmapped: Notes of the score the map or kit cannot play, per note number.
+    """
+
+    name: str
+    score: Score
+    map_name: str
+    piece: np.ndarray
+    piece_name: np.ndarray
+    articulation: np.ndarray
+    limb: np.ndarray
+    reason: np.ndarray
+    stroke: np.ndarray
+    target_speed: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+    unmapped: dict[int, int] = field(default_factory=dict)
+
+    @property
+    def count(self) -> int:
+        return int(self.piece.shape[0])
+
+    @property
+    def played(self) -> np.ndarray:
+        """Notes that get a stroke (merged ones share their group's), (n,) bool."""
+        return self.limb >= 0
+
+
+def _kit_pieces(kit: Kit, score: Score, note_map: str) -> tuple[str, np.ndarray, np.ndarray, dict[int, int]]:
+    """Map name, piece index (n,) (−1 unmapped), articulation (n,) and unmapped counts of a score on ``kit``."""
+    n = len(score)
+    if any(p.pitch for p in kit.pieces):  # tuned drums: the note is the pitch; lower pitches to larger drums
+        order = sorted(range(kit.piece_count), key=lambda k: -kit.pieces[k].drum.radius)
+        piece = np.full(n, -1, np.int64)
+        for k in reversed(order):  # the largest drum whose range holds the pitch wins
+            low, high = kit.pieces[k].pitch
+            piece[(score.note >= low) & (score.note <= high)] = k
+        notes, counts = np.unique(score.note[piece < 0], return_counts=True)
+        return "pitch", piece, np.full(n, "head", dtype=object), {int(a): int(b) for a, b in zip(notes, counts)}
+    mapping = load_note_map(note_map, score.note)
+    names, articulation, unmapped = mapping.apply(score.note)
+    lookup = {p.name: k for k, p in enumerate(kit.pieces) if p.kind != "stop"}
+    stops = {p.reported: k for k, p in enumerate(kit.pieces) if p.kind == "stop"}
+    piece = np.full(n, -1, np.int64)
+    for name in set(names[names != None]):  # noqa: E711 (object array); a loop over the kit's pieces
+        mine = names == name
+        piece[mine] = lookup.get(name, -1)
+        if name in stops:
+            piece[mine & (articulation == "pedal")] = stops[name]
+    lost = (piece < 0) & (names != None)  # noqa: E711: mapped to a piece this kit lacks
+    for note, count in zip(*np.unique(score.note[lost], return_counts=True)):
+        unmapped[int(note)] = unmapped.get(int(note), 0) + int(count)
+    return mapping.name, piece, articulation, unmapped
+
+
+def prepare_take(score: Score, kit: Kit, *, name: str | None = None, note_map: str = "auto") -> TakeNotes:
+    """Stage 1: ``score``'s notes onto ``kit``: pieces, articulations, limbs, target speeds and places."""
+    n = len(score)
+    map_name, piece, articulation, unmapped = _kit_pieces(kit, score, note_map)
+    mapped = piece >= 0
+    reason = np.full(n, None, dtype=object)
+    reason[~mapped] = "unmapped note"
+    # notes of one piece closer than MERGE_NOTES are one stroke: each points at its group's first
+    stroke = np.arange(n)
+    order = np.lexsort((score.time, piece))
+    same = (piece[order][1:] == piece[order][:-1]) & (np.diff(score.time[order]) < MERGE_NOTES) & mapped[order][1:]
+    first = order.copy()
+    for i in np.flatnonzero(same):  # chains of merged notes are short (2–3 notes); the loop runs only over them
+        first[i + 1] = first[i]
+    stroke[order] = first
+    leader = (stroke == np.arange(n)) & mapped
+    points = np.zeros((n, 3))
+    normals = np.tile([0.0, 0.0, 1.0], (n, 1))
+    if mapped.any():
+        points[mapped] = kit.strike_points(piece[mapped], articulation[mapped])
+        normals[mapped] = np.stack([p.drum.normal for p in kit.pieces])[piece[mapped]]
+    limb = np.full(n, -1, np.int64)
+    lead = np.flatnonzero(leader)
+    reported = np.array([p.reported for p in kit.pieces] + [None], dtype=object)
+    override = score.limb[lead] if score.limb is not None else None
+    lead_limb, lead_reason = assign_limbs(score.time[lead], reported[piece[lead]], articulation[lead],
+                                          points[lead, 1], override)
+    lead_limb = lead_limb.astype(np.int64)
+    allowed = np.array([[k in p.limbs for k in range(len(LIMBS))] for p in kit.pieces])
+    bad = (lead_limb >= 0) & ~allowed[piece[lead], np.maximum(lead_limb, 0)]
+    lead_reason = np.where(bad, "limb cannot reach the piece", lead_reason)
+    lead_limb = np.where(bad, -1, lead_limb)
+    limb[lead] = lead_limb
+    reason[lead] = np.where(lead_limb < 0, lead_reason, None)
+    follower = mapped & ~leader
+    limb[follower] = limb[stroke[follower]]
+    reason[follower] = reason[stroke[follower]]
+    speeds = np.zeros(n)
+    for k, p in enumerate(kit.pieces):  # a loop over the kit's pieces
+        mine = piece == k
+        speeds[mine] = p.speeds.speed(score.velocity[mine])
+    return TakeNotes(name=name or score.source, score=score, map_name=map_name, piece=piece,
+                     piece_name=reported[piece], articulation=articulation, limb=limb, reason=reason, stroke=stroke, target_speed=speeds,
+                     point=points, normal=normals, unmapped=unmapped)
+
+
+def segments(durations: np.ndarray, options: PlayOptions) -> tuple[np.ndarray, np.ndarray]:
+    """Stage 2: the segments of takes of ``durations`` [s] (t,): each segment's take (s,) and window start (s,) [s]."""
+    counts = np.maximum(np.ceil(np.asarray(durations) / options.window).astype(np.int64), 1)
+    take = np.repeat(np.arange(len(counts)), counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    start = (np.arange(take.shape[0]) - first[take]) * options.window
+    return take, start
+
+
+@dataclass
+class _Corrections:
+    """What the rehearsal has learned for each note's stroke, (n,) each."""
+
+    time_shift: np.ndarray
+    speed_scale: np.ndarray
+    depth: np.ndarray
+
+    @staticmethod
+    def start(n: int) -> _Corrections:
+        return _Corrections(np.zeros(n), np.ones(n), np.full(n, INITIAL_DEPTH))
+
+
+def _strokes(take: TakeNotes, learned: _Corrections, tip_radius: np.ndarray) -> Strokes:
+    """The planned strokes of a take's played, leading notes (one per stroke), sorted by limb then time."""
+    lead = np.flatnonzero(take.played & (take.stroke == np.arange(take.count)))
+    lead = lead[np.lexsort((take.score.time[lead], take.limb[lead]))]
+    limb = take.limb[lead]
+    speed = take.target_speed[lead] * learned.speed_scale[lead]
+    normal = take.normal[lead]
+    point = take.point[lead] + (tip_radius[limb] - learned.depth[lead])[:, None] * normal
+    return Strokes(time=take.score.time[lead] + learned.time_shift[lead], limb=limb, point=point, normal=normal,
+                   speed=speed, height=preparation_height(speed, limb >= 2))
+
+
+@dataclass
+class TakeResult:
+    """One played take.
+
+    Attributes:
+        take: Its notes as planned.
+        strikes: Every strike of the last play in the take's windows, a dict of (k,) arrays (time [s],
+            piece, limb, impact_speed [m/s], speed [m/s], x, y, z [m], peak_force [N], duration [s],
+            note_index (−1: extra)), sorted by time.
+        strike_force: Each strike's normal force from its onset [N], (k, window) at ``force_rate``.
+        note_strike: Index into ``strikes`` of each note's own stroke's strike (−1: none), (n,).
+        passes: The rehearsal's per-pass figures (F1, median |time error|), for the record.
+        motion: Joint angles and tips at the motion rate, when asked for.
+    """
+
+    take: TakeNotes
+    strikes: dict
+    strike_force: np.ndarray
+    force_rate: float
+    note_strike: np.ndarray
+    passes: list = field(default_factory=list)
+    motion: dict | None = None
+
+
+def _match(take: TakeNotes, strikes: dict) -> np.ndarray:
+    """Each note's own stroke's strike (index into ``strikes``, −1: none), (n,): the strike of the
+    note's limb on its piece nearest the note among those between its neighbours on that limb."""
+    n = take.count
+    out = np.full(n, -1, np.int64)
+    lead = np.flatnonzero(take.played & (take.stroke == np.arange(n)))
+    if not lead.size or not strikes["time"].size:
+        return out
+    # strokes in (limb, time) order; a strike belongs to the stroke of its limb nearest in time
+    lead = lead[np.lexsort((take.score.time[lead], take.limb[lead]))]
+    key_limb, key_time = take.limb[lead], take.score.time[lead]
+    big = 1.0e6  # separates the limbs on one time axis
+    axis = key_limb * big + key_time
+    s_axis = strikes["limb"] * big + strikes["time"]
+    i = np.clip(np.searchsorted(axis, s_axis), 1, len(axis) - 1) if len(axis) > 1 else np.zeros(len(s_axis), int)
+    if len(axis) > 1:
+        i = np.where(np.abs(axis[i - 1] - s_axis) <= np.abs(axis[i] - s_axis), i - 1, i)
+    note = lead[i]
+    same = (take.limb[note] == strikes["limb"]) & (take.piece_name[note] == strikes["piece"])
+    error = np.abs(strikes["time"] - take.score.time[note])
+    candidates = np.flatnonzero(same)
+    order = candidates[np.lexsort((error[candidates], note[candidates]))]
+    first = np.unique(note[order], return_index=True)[1]
+    out[note[order[first]]] = order[first]
+    return out[take.stroke]  # merged notes share their stroke's strike
+
+
+class _Batch:
+    """One batch of segments: the model and simulator allocated once, replayed each pass."""
+
+    def __init__(self, kit: Kit, options: PlayOptions, count: int):
+        self.kit, self.options = kit, options
+        character = player_arm(kit.character, "trained")
+        self.character = character
+        self.model = build_model([character] * count, [kit.drums()] * count, ik_gain=options.ik_gain)
+        record_rate = options.motion_rate or 1.0 / options.duration
+        self.sim_options = SimOptions(mode="hybrid", dt=options.dt, duration=options.duration,
+                                      record_rate=min(record_rate, 1.0 / options.dt),
+                                      thread_count=options.thread_count, contact_substeps=options.contact_substeps,
+                                      merge_gap=options.merge_gap, strike_capacity=_capacity(options),
+                                      force_window=0.02)
+        self.simulator = None
+
+    def play(self, paths: np.ndarray, progress=None):
+        """Play segments whose tip paths are ``paths`` (s, f, limbs, 3) [m] at REFERENCE_RATE."""
+        c = self.character
+        s = paths.shape[0]
+        q_rest = np.broadcast_to(c.q_rest, (paths.shape[1], c.dof_count))
+        references = [Reference(rate=REFERENCE_RATE, q=q_rest, tip=paths[k]) for k in range(s)]
+        bank = build_reference_bank(references, np.arange(s))
+        q0 = solve_ik(c, paths[:, 0]).q
+        if self.simulator is None:
+            self.simulator = Simulator(self.model, bank, self.sim_options, q0)
+        else:
+            self.simulator.bank = bank
+            self.simulator.reset(q0)
+        return self.simulator.run(progress=progress)
+
+
+def _capacity(options: PlayOptions) -> int:
+    """Strike buffer per segment: 40 strikes a second (four limbs at 10 Hz), with room to spare."""
+    return int(np.ceil(40.0 * options.duration)) + 16
+
+
+def _ready_points(kit: Kit) -> np.ndarray:
+    """Where each limb waits without strokes [m], (limbs, 3): the drummer's rest posture's tips,
+    the hands lifted 0.1 m."""
+    tips = forward_kinematics(kit.character, kit.character.q_rest[None]).tip[0]
+    return tips + np.array([[0.0, 0.0, 0.1]] * 2 + [[0.0, 0.0, 0.0]] * 2)
+
+
+def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(), *, progress=None) -> list[TakeResult]:
+    """Stages 2–4 for ``takes`` on ``kit``: segments in batches, the rehearsal, the tables."""
+    durations = np.array([max(t.score.duration, float(t.score.time.max(initial=0.0)) + 0.5) for t in takes])
+    seg_take, seg_start = segments(durations, options)
+    batch = options.batch_size or min(DEFAULT_BATCH, seg_take.shape[0])
+    tip_radius = np.array([s.tip_radius for s in kit.character.sticks])
+    ready = _ready_points(kit)
+    frames = int(round(options.duration * REFERENCE_RATE)) + 2
+    local_time = np.arange(frames) / REFERENCE_RATE - options.warmup  # relative to the window start
+    learned = [_Corrections.start(t.count) for t in takes]
+    history = [[] for _ in takes]
+    total = (options.passes + 1) * seg_take.shape[0] * int(round(options.duration / options.dt))
+    runner = None
+    with wp.ScopedDevice(options.device), progress_reporter(progress, total, "variant-steps",
+                                                            description="play") as report:
+        for rehearsal in range(options.passes + 1):
+            planned = [_strokes(t, learned[k], tip_radius) for k, t in enumerate(takes)]
+            collected = [[] for _ in takes]
+            for b0 in range(0, seg_take.shape[0], batch):
+                rows = np.arange(b0, min(b0 + batch, seg_take.shape[0]))
+                if runner is None or runner.model.variant_count != rows.shape[0]:
+                    runner = _Batch(kit, options, rows.shape[0])
+                paths = np.stack([tip_paths(planned[seg_take[r]], ready, seg_start[r] + local_time)
+                                  for r in rows])
+                out = runner.play(paths.astype(np.float32), progress=report)
+                for k, r in enumerate(rows):
+                    collected[seg_take[r]].append(_segment_strikes(out, k, seg_start[r], options, kit))
+            results = []
+            for k, t in enumerate(takes):
+                strikes, force = _join(collected[k])
+                note_strike = _match(t, strikes)
+                history[k].append(_pass_figures(t, strikes, note_strike))
+                if rehearsal < options.passes:
+                    _learn(t, learned[k], strikes, note_strike)
+                results.append(TakeResult(take=t, strikes=strikes, strike_force=force,
+                                          force_rate=runner.sim_options.force_rate, note_strike=note_strike,
+                                          passes=history[k]))
+    return results
+
+
+_STRIKE_FIELDS = ("time", "piece", "limb", "impact_speed", "x", "y", "z", "peak_force", "impulse", "duration",
+                  "bounces", "rim")
+
+
+def _segment_strikes(out, variant: int, start: float, options: PlayOptions, kit: Kit) -> tuple[dict, np.ndarray]:
+    """The strikes of one segment whose onset lies in its own window, in take time."""
+    count = int(out.event_count[variant])
+    e = out.events[variant, :count]
+    onset = start - options.warmup + e["onset"].astype(np.float64)
+    keep = (onset >= start) & (onset < start + options.window)
+    e = e[keep]
+    reported = np.array([p.reported for p in kit.pieces], dtype=object)
+    point = e["point"].astype(np.float64).reshape(-1, 3)
+    table = {"time": onset[keep], "piece": reported[e["piece"]], "limb": e["hand"].astype(np.int64),
+             "impact_speed": e["velocity"].astype(np.float64), "x": point[:, 0], "y": point[:, 1], "z": point[:, 2],
+             "peak_force": e["peak_force"].astype(np.float64), "impulse": e["impulse"].astype(np.float64),
+             "duration": e["duration"].astype(np.float64), "bounces": e["bounces"].astype(np.int64),
+             "rim": e["surface"].astype(np.int64) == 1}
+    return table, out.force_window[variant, :count][keep]
+
+
+def _join(parts: list) -> tuple[dict, np.ndarray]:
+    tables = [p[0] for p in parts]
+    strikes = {k: np.concatenate([t[k] for t in tables]) for k in _STRIKE_FIELDS}
+    force = np.concatenate([p[1] for p in parts])
+    order = np.lexsort((strikes["limb"], strikes["time"]))
+    return {k: v[order] for k, v in strikes.items()}, force[order]
+
+
+def _pass_figures(take: TakeNotes, strikes: dict, note_strike: np.ndarray) -> dict:
+    err = _time_errors(take, strikes, note_strike)
+    hit = np.isfinite(err) & (np.abs(err) <= MATCH_WINDOW)
+    return {"matched": int(hit.sum()), "notes": take.count,
+            "median_abs_time_error": float(np.nanmedian(np.abs(err))) if np.isfinite(err).any() else None}
+
+
+def _time_errors(take: TakeNotes, strikes: dict, note_strike: np.ndarray) -> np.ndarray:
+    out = np.full(take.count, np.nan)
+    has = note_strike >= 0
+    out[has] = strikes["time"][note_strike[has]] - take.score.time[has]
+    return out
+
+
+TIME_LEARNING = 0.9
+"""Share of a note's timing error its next play corrects."""
+SPEED_LEARNING = 0.8
+"""Exponent of the speed correction: scale ← scale · (target / simulated) ** SPEED_LEARNING."""
+MISS_DEPTH = 0.004
+"""A missed stroke aims this much [m] deeper next time (and 15 % faster)."""
+
+
+def _learn(take: TakeNotes, learned: _Corrections, strikes: dict, note_strike: np.ndarray) -> None:
+    """One step of iterative learning for each leading note's stroke."""
+    lead = take.played & (take.stroke == np.arange(take.count))
+    hit = lead & (note_strike >= 0)
+    missed = lead & (note_strike < 0)
+    error = strikes["time"][note_strike[hit]] - take.score.time[hit]
+    learned.time_shift[hit] -= TIME_LEARNING * np.clip(error, -0.05, 0.05)
+    ratio = take.target_speed[hit] / np.maximum(strikes["impact_speed"][note_strike[hit]], 0.05)
+    learned.speed_scale[hit] = np.clip(learned.speed_scale[hit] * ratio**SPEED_LEARNING, 0.3, 4.0)
+    learned.depth[missed] += MISS_DEPTH
+    learned.speed_scale[missed] = np.minimum(learned.speed_scale[missed] * 1.15, 4.0)
+
+
+@dataclass
+class PlayResult:
+    """Played takes, as tables (``wpc.play``'s answer)."""
+
+    results: list[TakeResult]
+    kit: Kit
+    wall_time: float
+
+    def __repr__(self) -> str:
+        notes = sum(r.take.count for r in self.results)
+        return f"<PlayResult: {len(self.results)} take(s), {notes} notes on kit {self.kit.name!r}>"
+
+
+def load_kit_for(kit: str | Kit, left_handed: bool = False) -> Kit:
+    return kit if isinstance(kit, Kit) else load_kit(kit, left_handed=left_handed)
+
+
+def play_scores(scores: list[Score], names: list[str], *, kit: str | Kit = "rock", note_map: str = "auto",
+                left_handed: bool = False, options: PlayOptions = PlayOptions(), progress=None) -> PlayResult:
+    """Stages 1–4 for ``scores``."""
+    start = _time.perf_counter()
+    kit = load_kit_for(kit, left_handed)
+    takes = [prepare_take(s, kit, name=n, note_map=note_map) for s, n in zip(scores, names)]
+    results = play(takes, kit, options, progress=progress)
+    return PlayResult(results=results, kit=kit, wall_time=_time.perf_counter() - start)
