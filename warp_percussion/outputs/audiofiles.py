@@ -24,20 +24,21 @@ __all__ = [
     "run_membranes",
     "run_strike_clips",
     "run_strikes",
+    "write_kit_audio",
     "write_run_audio",
     "write_wav",
 ]
 
 
 def write_wav(path: str | os.PathLike, signal: np.ndarray, sample_rate: int, *, sample_format: str = "int16") -> Path:
-    """Write a mono signal in full-scale units (±1) as a WAV file.
+    """Write a mono signal in full-scale units (±1) as a WAV file (through soundfile).
 
     Args:
         path: Output file.
         signal: Samples, shape (sample_count,); normalise first (:func:`normalize`).
         sample_rate: Audio rate [Hz], an integer.
         sample_format: ``"int16"`` (16-bit PCM; samples beyond ±1 are refused) or ``"float32"``
-            (32-bit IEEE float, WAVE format 3), written by :func:`scipy.io.wavfile.write`.
+            (32-bit IEEE float, WAVE format 3).
 
     Returns:
         The path written.
@@ -45,23 +46,65 @@ def write_wav(path: str | os.PathLike, signal: np.ndarray, sample_rate: int, *, 
     signal = np.asarray(signal)
     if signal.ndim != 1:
         raise UserError(f"write_wav takes one mono signal of shape (sample_count,), got {signal.shape}")
+    if sample_format not in _WAV_SUBTYPES:
+        raise UserError(f"WAV sample format must be 'int16' or 'float32', got {sample_format!r}")
+    path = Path(path)
+    if sample_format == "int16" and np.max(np.abs(signal), initial=0.0) > 1.0:
+        raise UserError(f"{path}: samples exceed full scale (±1); normalise the signal before writing 16-bit PCM")
+    return _write_sound_file(path, signal, sample_rate, subtype=_WAV_SUBTYPES[sample_format], file_format="WAV")
+
+
+_WAV_SUBTYPES = {"int16": "PCM_16", "float32": "FLOAT"}
+"""soundfile subtypes of :func:`write_wav`'s sample formats."""
+
+_SOUND_FORMATS = {".wav": "WAV", ".flac": "FLAC"}
+"""File formats of :func:`write_kit_audio` by suffix."""
+
+
+def write_kit_audio(path: str | os.PathLike, audio, *, subtype: str = "PCM_24") -> Path:
+    """Write a kit take's stereo mix (:class:`~warp_percussion.sound.kit.KitAudio`) as WAV or FLAC,
+    by the path's suffix, through soundfile.
+
+    Args:
+        path: ``*.wav`` or ``*.flac``.
+        audio: The rendered take (its ``mix``, shape (samples, 2), within ±1).
+        subtype: soundfile subtype, e.g. ``"PCM_16"``, ``"PCM_24"`` (default), ``"FLOAT"`` (WAV only).
+
+    Returns:
+        The path written.
+    """
+    path = Path(path)
+    file_format = _SOUND_FORMATS.get(path.suffix.lower())
+    if file_format is None:
+        raise UserError(f"{path}: audio files must end in {' or '.join(_SOUND_FORMATS)}")
+    return _write_sound_file(path, audio.mix, audio.sample_rate, subtype=subtype, file_format=file_format)
+
+
+def _write_sound_file(path: Path, signal: np.ndarray, sample_rate: int, *, subtype: str, file_format: str) -> Path:
+    """Check and write samples (shape (samples,) or (samples, channels)) with soundfile."""
+    import soundfile
+
     if not np.all(np.isfinite(signal)):
         raise UserError("the signal contains NaN or infinite samples")
     if int(sample_rate) != sample_rate or sample_rate <= 0:
-        raise UserError(f"WAV sample rate must be a positive integer [Hz], got {sample_rate}")
-    path = Path(path)
-    if sample_format == "int16":
-        if np.max(np.abs(signal), initial=0.0) > 1.0:
-            raise UserError(f"{path}: samples exceed full scale (±1); normalise the signal before writing 16-bit PCM")
-        data = np.round(signal.astype(np.float64) * 32767.0).astype("<i2")
-    elif sample_format == "float32":
-        data = signal.astype("<f4")
-    else:
-        raise UserError(f"WAV sample format must be 'int16' or 'float32', got {sample_format!r}")
-    from scipy.io import wavfile
-
-    wavfile.write(path, int(sample_rate), data)
+        raise UserError(f"sample rate must be a positive integer [Hz], got {sample_rate}")
+    if not soundfile.check_format(file_format, subtype):
+        raise UserError(f"{path}: soundfile cannot write subtype {subtype!r} in {file_format}; "
+                        f"available: {', '.join(soundfile.available_subtypes(file_format))}")
+    soundfile.write(path, _file_samples(signal, subtype), int(sample_rate), subtype=subtype, format=file_format)
     return path
+
+
+def _file_samples(signal: np.ndarray, subtype: str) -> np.ndarray:
+    """Samples as soundfile should store them: integer PCM rounded here (``x · (2^(b−1) − 1)``, so that
+    +1 and −1 map to ±full scale alike; integers are written as given), float subtypes as float32."""
+    signal = np.asarray(signal, dtype=np.float64)
+    if subtype == "PCM_16":
+        return np.round(np.clip(signal, -1.0, 1.0) * 32767.0).astype(np.int16)
+    if subtype in ("PCM_24", "PCM_32"):
+        bits = int(subtype[-2:])
+        return (np.round(np.clip(signal, -1.0, 1.0) * (2.0 ** (bits - 1) - 1.0)) * 2.0 ** (32 - bits)).astype(np.int32)
+    return signal.astype(np.float32)
 
 
 AUDIO_SUMMARY = "audio.json"
