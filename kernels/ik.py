@@ -17,6 +17,7 @@ import functools
 import warp as wp
 
 from .articulation import Topology, articulation_funcs
+from .cache import cached_kernel
 from .step import CPU_COMPILER_FLAGS
 
 __all__ = ["ik_path_kernel", "spd_funcs"]
@@ -290,7 +291,7 @@ def ik_path_kernel(topology: Topology, butt_rows: int) -> wp.Kernel:
         return x
 
     # forward only; loops over joints and task rows stay loops (small code: quick to compile)
-    @wp.kernel(enable_backward=False, module="unique", module_options={"max_unroll": 1, "cpu_compiler_flags": CPU_COMPILER_FLAGS})
+    @cached_kernel((topology, butt_rows), max_unroll=1, cpu_compiler_flags=CPU_COMPILER_FLAGS)
     def solve_paths(
         # Model (one character per path):
         root_position: wp.array[wp.vec3],

@@ -6,6 +6,7 @@ import functools
 import warp as wp
 
 from .articulation import Topology, articulation_funcs
+from .cache import cached_kernel
 
 __all__ = ["query_kernels"]
 
@@ -21,7 +22,7 @@ def query_kernels(topology: Topology) -> tuple[wp.Kernel, wp.Kernel]:
     stick_bodies = topology.stick_bodies
     vec_n = funcs.vec_n
 
-    @wp.kernel(enable_backward=False, module="unique")
+    @cached_kernel((topology,))
     def _forward_kinematics(
         # Model:
         root_position: wp.array[wp.vec3],
@@ -56,7 +57,7 @@ def query_kernels(topology: Topology) -> tuple[wp.Kernel, wp.Kernel]:
             for i in range(wp.static(n)):
                 tip_jacobian_out[v, h, i] = jac_t[i]
 
-    @wp.kernel(enable_backward=False, module="unique")
+    @cached_kernel((topology,))
     def _forward_dynamics(
         # Model:
         gravity: wp.vec3,

@@ -90,7 +90,8 @@ def test_no_function_level_imports_of_own_modules():
 def test_kernels_use_warp_only():
     """``kernels/`` is device code: it imports Warp, NumPy, the standard library and ``core`` (the
     closed sets it shares with the host), never the rest of the host package."""
-    allowed = {"warp", "numpy", "math", "functools", "typing", "dataclasses", "__future__"}
+    allowed = {"warp", "numpy", "math", "functools", "typing", "dataclasses", "__future__", "hashlib", "json", "pathlib",
+               "sys", "weakref"}
     wrong = []
     for path, module in _sources():
         if module[1] != "kernels":
