@@ -312,16 +312,17 @@ def test_motive_export_reads_rigid_bodies_and_markers(tmp_path, rotation_type, u
 
 
 def test_rigid_body_orientation_gives_the_stick_axis_without_a_butt(tmp_path):
-    """With a stick body and no butt marker, the tip is the body point tip_offset and the butt lies on the
-    body's axis through it, as far behind the origin: tip - butt is 2·R·offset in world axes."""
+    """With a stick body and no butt marker, the tip is the body point tip_offset, in the body frame as
+    Motive defines it (y up, like its world: the file's point is position + R·offset, then turned to
+    world axes), and the butt lies on the body's axis through it, as far behind the origin."""
     path = tmp_path / "motive.csv"
     position, rotation, _ = motive_export(path, "Quaternion", "Meters", 240.0, 60, seed=7)
     with pytest.warns(MocapWarning, match="'Stick': 3 frame"):
         capture = read_capture(path)
-    offset = np.array([0.0, 0.0, 0.2])  # the tip 20 cm along the body's z (body axes are converted like the world's)
+    offset = np.array([0.05, 0.2, -0.03])  # the tip mostly along the body's y, Motive's up
     tips, butts, shoulders = stick_tracks(capture, tip="Stick", shoulder="Shoulder", tip_offset=list(offset))
     keep = np.r_[0:30, 33:60]
-    axis = (Y_UP @ rotation.as_matrix() @ Y_UP.T @ offset)[keep]
+    axis = (Y_UP @ rotation.as_matrix() @ offset)[keep]  # the file's body offset R·offset, in world axes
     np.testing.assert_allclose(tips[keep, 0] - butts[keep, 0], 2.0 * axis, atol=1e-6)
     np.testing.assert_allclose(tips[keep, 0], position[keep] @ Y_UP.T + axis, atol=1e-6)
     assert shoulders.shape == (60, 1, 3)

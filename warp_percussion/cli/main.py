@@ -52,6 +52,8 @@ from ..pipeline.run import memory_estimate, run_scenario
 from ..pipeline.scenario import bundled_scenarios, json_schema, load_scenario, lookup_field, parse_override
 from ..pipeline.sweep import bundled_sweeps, load_sweep, sweep_description
 from .bench import bench, bench_memory_estimate, bench_sweep
+from .play import EXAMPLE as PLAY_EXAMPLE
+from .play import add_play_command
 
 __all__ = [
     "DEVICE",
@@ -95,6 +97,7 @@ EPILOG = """examples:
 """
 
 EXAMPLES = {
+    "play": PLAY_EXAMPLE,
     "list": "  warp-percussion list",
     "schema": "  warp-percussion schema --out scenario.schema.json",
     "run": "  warp-percussion run french-legato --out runs/legato\n"
@@ -669,6 +672,8 @@ def build_parser() -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help, description=help, parents=[common],
                               epilog="examples:\n" + EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter)
 
+    add_play_command(add_command, number, device_name)
+
     p = add_command("list", "list the bundled scenarios and sweeps")
     p.set_defaults(func=cmd_list)
 
@@ -711,7 +716,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--butt", action="append", default=[], metavar="NAME", help="stick-butt marker (per hand)")
     p.add_argument("--shoulder-marker", action="append", default=[], metavar="NAME", help="shoulder marker (per hand)")
     p.add_argument("--tip-offset", metavar="D|X,Y,Z",
-                   help="tracked point to tip centre [m]: along the stick, or a vector (rigid-body frame)")
+                   help="tracked point to tip centre [m]: along the stick, or a vector X,Y,Z (for a rigid body, in "
+                   "its own frame as the file defines it: Motive's is y up, like its world)")
     p.add_argument("--format", choices=CaptureFormat.values(), help="default: from the suffix")
     p.add_argument("--units", choices=("m", "cm", "mm", "in"), help="length units (required for plain CSV and BVH; C3D "
                    "files and Motive or Vicon exports say theirs)")

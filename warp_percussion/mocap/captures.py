@@ -90,9 +90,12 @@ class RigidBodyCapture:
         rate: Capture rate [Hz].
         names: Body names, length body_count.
         translation: Origin of each body frame [m], world axes, shape (frame_count, body_count, 3).
-        rotation: Body-to-world rotation matrices, shape (frame_count, body_count, 3, 3). Body axes
-            are converted like the world's, so a body offset is written in z-up, right-handed axes.
+        rotation: Body-to-world rotation matrices, shape (frame_count, body_count, 3, 3), of the body
+            axes converted like the world's (z up, right-handed).
         source: Where the capture came from (file path), for messages.
+        body_axes: The file's body axes in those converted ones, shape (3, 3): a point fixed to a body
+            is written in the body frame as the file defines it (Motive's: y up, like its world; see
+            :meth:`point`). Identity for z-up, right-handed files.
     """
 
     rate: float
@@ -100,6 +103,7 @@ class RigidBodyCapture:
     translation: np.ndarray
     rotation: np.ndarray
     source: str = "capture"
+    body_axes: np.ndarray = field(default_factory=lambda: np.eye(3))
 
     @property
     def frame_count(self) -> int:
@@ -114,10 +118,11 @@ class RigidBodyCapture:
 
         Args:
             body: Body name.
-            offset: The point in the body frame [m], shape (3,).
+            offset: The point in the body frame of the file [m], shape (3,) (for Motive: y up, as the
+                body's axes were when it was made from the room's).
         """
         b = lookup(self.source, "rigid body", body, self.names)
-        return self.translation[:, b] + self.rotation[:, b] @ np.asarray(offset, dtype=np.float64)
+        return self.translation[:, b] + self.rotation[:, b] @ (self.body_axes @ np.asarray(offset, dtype=np.float64))
 
 
 @dataclass(frozen=True)

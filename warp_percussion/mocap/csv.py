@@ -201,7 +201,7 @@ def _capture(
     rotation = tracks[..., 3:].reshape(tracks.shape[:2] + (3, 3))
     valid = np.isfinite(rotation).all(axis=(2, 3))
     rotation[valid] = nearest_rotation(rotation[valid])  # filled gaps interpolate matrix entries
-    return RigidBodyCapture(rate, tuple(names), tracks[..., :3], rotation, source)
+    return RigidBodyCapture(rate, tuple(names), tracks[..., :3], rotation, source, body_axes=c)
 
 
 def write_csv(
