@@ -52,8 +52,6 @@ from ..pipeline.run import memory_estimate, run_scenario
 from ..pipeline.scenario import bundled_scenarios, json_schema, load_scenario, lookup_field, parse_override
 from ..pipeline.sweep import bundled_sweeps, load_sweep, sweep_description
 from .bench import bench, bench_memory_estimate, bench_sweep
-from .play import EXAMPLE as PLAY_EXAMPLE
-from .play import add_play_command
 
 __all__ = [
     "DEVICE",
@@ -97,7 +95,6 @@ EPILOG = """examples:
 """
 
 EXAMPLES = {
-    "play": PLAY_EXAMPLE,
     "list": "  warp-percussion list",
     "schema": "  warp-percussion schema --out scenario.schema.json",
     "run": "  warp-percussion run french-legato --out runs/legato\n"
@@ -671,8 +668,6 @@ def build_parser() -> argparse.ArgumentParser:
     def add_command(name: str, help: str):
         return sub.add_parser(name, help=help, description=help, parents=[common],
                               epilog="examples:\n" + EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter)
-
-    add_play_command(add_command, number, device_name)
 
     p = add_command("list", "list the bundled scenarios and sweeps")
     p.set_defaults(func=cmd_list)
