@@ -1,0 +1,220 @@
+"""Take folders: a played take's tables, sound, MIDI and figures on disk (docs/play.md §5).
+
+``OUT/<take>/`` holds ``notes.parquet`` (one row per input note), ``strikes.parquet`` (one row per
+contact event of the kernels), ``audio.wav`` (stereo, the kit's sound models), ``performance.mid``
+(the strikes as MIDI on the input's tempo map) and ``summary.json``; each folder is written
+atomically and replaced whole. ``OUT/summary.json`` and ``OUT/summary.csv`` sum up every take.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from pathlib import Path
+
+import numpy as np
+
+from ..core.files import atomic_folder, json_default, write_text
+from ..pipeline.play import MATCH_WINDOW, PlayResult, TakeResult
+from ..score.midi import write_midi
+from ..score.notes import LIMBS
+from ..sound.kit import KitStrikes, load_piece_sound, render_kit
+from ..sound.mix import pan_from_positions
+from .audiofiles import write_kit_audio
+
+__all__ = ["TAKE_MARKER", "notes_table", "strikes_table", "take_summary", "write_take", "write_takes"]
+
+TAKE_MARKER = "summary.json"
+"""The file that marks a folder as a take folder (and a take as complete, for ``--resume``)."""
+
+SPEED_TOLERANCE = 0.10
+"""A note's impact speed is on target within this relative error."""
+
+
+def strikes_table(result: TakeResult):
+    """``strikes.parquet``'s rows: every strike of the take (pandas DataFrame)."""
+    import pandas as pd
+
+    s = result.strikes
+    note_index = np.full(s["time"].shape[0], -1, np.int64)
+    has = result.note_strike >= 0
+    own = result.take.stroke == np.arange(result.take.count)
+    note_index[result.note_strike[has & own]] = np.flatnonzero(has & own)
+    return pd.DataFrame({
+        "time": s["time"], "piece": s["piece"].astype(str), "limb": np.array(LIMBS)[s["limb"]],
+        "impact_speed": s["impact_speed"], "x": s["x"], "y": s["y"], "z": s["z"], "peak_force": s["peak_force"],
+        "impulse": s["impulse"], "duration": s["duration"], "bounces": s["bounces"], "rim": s["rim"],
+        "note_index": pd.array(np.where(note_index >= 0, note_index, None), dtype="Int64"),
+    })
+
+
+def notes_table(result: TakeResult):
+    """``notes.parquet``'s rows: one per input note (pandas DataFrame)."""
+    import pandas as pd
+
+    t, s = result.take, result.strikes
+    has = result.note_strike >= 0
+    strike_time = np.full(t.count, np.nan)
+    strike_time[has] = s["time"][result.note_strike[has]]
+    impact = np.full(t.count, np.nan)
+    impact[has] = s["impact_speed"][result.note_strike[has]]
+    limb = np.array(list(LIMBS) + [None], dtype=object)[t.limb]
+    return pd.DataFrame({
+        "time": t.score.time, "note": t.score.note.astype(np.int64), "velocity": t.score.velocity.astype(np.int64),
+        "piece": pd.array(t.piece_name, dtype="string"), "articulation": pd.array(t.articulation, dtype="string"),
+        "limb": pd.array(limb, dtype="string"), "played": has,
+        "strike_time": strike_time, "time_error": strike_time - t.score.time,
+        "target_speed": np.where(t.piece >= 0, t.target_speed, np.nan), "impact_speed": impact,
+        "reason": pd.array(np.where(has, None, np.where(t.reason == None, "no strike", t.reason)),  # noqa: E711
+                           dtype="string"),
+    })
+
+
+def take_summary(result: TakeResult) -> dict:
+    """A take's counts and figures (``summary.json``): precision / recall / F1 of strikes against
+    notes at ±10 ms (same piece, one to one: each note's own stroke's strike), timing and speed errors."""
+    t, s = result.take, result.strikes
+    stroke = t.stroke == np.arange(t.count)  # notes merged into one stroke count once
+    has = result.note_strike >= 0
+    error = np.full(t.count, np.nan)
+    error[has] = s["time"][result.note_strike[has]] - t.score.time[has]
+    hit = stroke & has & (np.abs(np.nan_to_num(error, nan=1.0)) <= MATCH_WINDOW)
+    notes, strikes = int(stroke.sum()), int(s["time"].shape[0])
+    tp = int(hit.sum())
+    precision = tp / strikes if strikes else 0.0
+    recall = tp / notes if notes else 0.0
+    f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    speed_error = np.full(t.count, np.nan)
+    speed_error[has] = s["impact_speed"][result.note_strike[has]] / t.target_speed[has] - 1.0
+    within = stroke & has & (np.abs(np.nan_to_num(speed_error, nan=1.0)) <= SPEED_TOLERANCE)
+    abs_error, abs_speed = np.abs(error[stroke & has]), np.abs(speed_error[stroke & has])
+    reasons = t.reason[stroke & (t.limb < 0)]
+    unplayable = {str(r): int(c) for r, c in zip(*np.unique(reasons.astype(str), return_counts=True))} if len(
+        reasons) else {}
+
+    def q(values, p):
+        return float(np.percentile(values, p)) if values.size else None
+
+    return {
+        "take": t.name, "source": t.score.source, "note_map": t.map_name, "duration": float(t.score.duration),
+        "notes": int(t.count), "strokes": notes, "played": int((stroke & (t.limb >= 0)).sum()),
+        "struck": int((stroke & has).sum()), "matched": tp, "strikes": strikes, "extra": strikes - int((stroke & has).sum()),
+        "unplayable": unplayable, "unplayable_count": int(sum(unplayable.values())),
+        "unmapped": {str(k): v for k, v in sorted(t.unmapped.items())},
+        "precision": precision, "recall": recall, "f1": f1,
+        "median_abs_time_error": q(abs_error, 50), "p95_abs_time_error": q(abs_error, 95),
+        "median_abs_speed_error": q(abs_speed, 50), "p95_abs_speed_error": q(abs_speed, 95),
+        "speed_within_10_percent": float(within.sum() / notes) if notes else 0.0,
+        "rehearsal": result.passes,
+    }
+
+
+def take_audio(result: TakeResult, kit, *, sample_rate: int = 48000, stems: bool = False, limiter: bool = False):
+    """The take's stereo sound: each strike's kernel force through its piece's sound model."""
+    s = result.strikes
+    names = list(kit.reported_names)
+    pieces = [next(p for p in kit.pieces if p.reported == name and p.kind != "stop") if any(
+        p.reported == name and p.kind != "stop" for p in kit.pieces) else next(
+        p for p in kit.pieces if p.reported == name) for name in names]
+    index = {name: k for k, name in enumerate(names)}
+    piece = np.array([index[str(x)] for x in s["piece"]], dtype=np.int64)
+    local = np.zeros((piece.shape[0], 3))
+    for k, p in enumerate(pieces):  # a loop over the kit's pieces
+        mine = piece == k
+        if mine.any():
+            local[mine] = p.drum.head_coordinates(np.stack([s["x"][mine], s["y"][mine], s["z"][mine]], axis=1))
+    radius = np.clip(np.hypot(local[:, 0], local[:, 1]) / np.array([p.drum.radius for p in pieces])[piece], 0, 1) \
+        if piece.size else np.zeros(0)
+    chick = np.array([str(x) == "hihat" for x in s["piece"]]) & (s["limb"] == 3)
+    zone = np.where(chick, 4, np.where(s["rim"], 1, np.where((radius < 0.2) & np.isin(
+        [pieces[k].kind for k in piece] if piece.size else [], ["plate"]), 2, 0))).astype(np.int8)
+    strikes = KitStrikes(piece=piece, time=s["time"], force=result.strike_force, force_rate=result.force_rate,
+                         radius=radius, angle=np.arctan2(local[:, 1], local[:, 0]), speed=s["impact_speed"],
+                         zone=zone, closure=np.where([str(x) == "hihat" for x in s["piece"]], 1.0, 0.0),
+                         choke=np.full(piece.shape[0], np.inf))
+    sounds = [load_piece_sound(p.sound) for p in pieces]
+    pan = pan_from_positions(np.array([p.drum.center[1] for p in pieces]))
+    duration = float(result.take.score.duration) + 2.0
+    return render_kit(strikes, sounds, pan, duration=duration, sample_rate=sample_rate, stems=stems, limiter=limiter)
+
+
+def write_take(result: TakeResult, folder, kit, *, versions: dict, wall_time: float, sample_rate: int = 48000,
+               stems: bool = False) -> dict:
+    """Write one take's folder atomically; returns its summary."""
+    summary = take_summary(result)
+    summary.update({"kit": kit.name, "wall_time": wall_time, "versions": versions})
+    with atomic_folder(folder, marker=TAKE_MARKER, what="take") as tmp:
+        notes_table(result).to_parquet(tmp / "notes.parquet", index=False)
+        strikes = strikes_table(result)
+        strikes.to_parquet(tmp / "strikes.parquet", index=False)
+        audio = take_audio(result, kit, sample_rate=sample_rate, stems=stems)
+        write_kit_audio(tmp / "audio.wav", audio)
+        if stems:
+            (tmp / "stems").mkdir()
+            for name, signal in audio.stems.items():
+                write_kit_audio(tmp / "stems" / f"{name}.wav", type(audio)(mix=signal, stems=None,
+                                                                             sample_rate=audio.sample_rate, clipped=0))
+        summary["clipped_samples"] = int(audio.clipped)
+        _write_performance_midi(result, kit, tmp / "performance.mid")
+        write_text(tmp / TAKE_MARKER, json.dumps(summary, indent=2, default=json_default) + "\n")
+    return summary
+
+
+def _write_performance_midi(result: TakeResult, kit, path: Path) -> None:
+    """The strikes as MIDI: each strike's note number is its note's (an extra strike takes the first
+    note the score played on that piece, else the piece's GM note), its velocity the inverse of the
+    piece's velocity map of its impact speed; on the input's tempo map and resolution."""
+    t, s = result.take, result.strikes
+    note = np.zeros(s["time"].shape[0], np.int64)
+    has = result.note_strike >= 0
+    note[result.note_strike[has]] = t.score.note[has]
+    velocity = np.zeros(s["time"].shape[0])
+    for p in kit.pieces:  # a loop over the kit's pieces
+        mine = np.array([str(x) == p.reported for x in s["piece"]]) & (s["limb"] >= 0)
+        if p.kind == "stop":
+            mine &= s["limb"] == 3
+        elif any(q.kind == "stop" and q.reported == p.reported for q in kit.pieces):
+            mine &= s["limb"] != 3
+        velocity[mine] = p.speeds.velocity(s["impact_speed"][mine])
+        played = t.score.note[t.piece_name == p.reported]
+        fallback = int(played[0]) if played.size else _GM_NOTE.get(p.reported, 38)
+        note[mine & (note == 0)] = fallback
+    write_midi(path, s["time"], note, np.clip(np.rint(velocity), 1, 127).astype(np.int64), t.score.tempo_map)
+
+
+_GM_NOTE = {"kick": 36, "snare": 38, "hihat": 42, "tom_high": 50, "tom_mid": 47, "tom_floor": 43, "crash": 49,
+            "ride": 51}
+"""General MIDI notes of the rock kit's pieces, for an extra strike on a piece the score never played."""
+
+
+def write_takes(result: PlayResult, out, *, folders: list[Path], versions: dict, sample_rate: int = 48000,
+                stems: bool = False) -> list[dict]:
+    """Write every take of ``result`` into its folder under ``out`` and the summaries above them."""
+    summaries = [write_take(r, folder, result.kit, versions=versions, wall_time=result.wall_time / len(result.results),
+                            sample_rate=sample_rate, stems=stems) for r, folder in zip(result.results, folders)]
+    return summaries
+
+
+def write_overall_summary(out, summaries: list[dict]) -> dict:
+    """``OUT/summary.json`` and ``OUT/summary.csv`` over all the takes' summaries."""
+    import pandas as pd
+
+    out = Path(out)
+    rows = pd.DataFrame([{k: v for k, v in s.items() if not isinstance(v, (dict, list))} for s in summaries])
+    strikes = sum(s["strikes"] for s in summaries)
+    strokes = sum(s["strokes"] for s in summaries)
+    matched = sum(s["matched"] for s in summaries)
+    precision = matched / strikes if strikes else 0.0
+    recall = matched / strokes if strokes else 0.0
+    overall = {
+        "takes": len(summaries), "notes": int(sum(s["notes"] for s in summaries)), "strokes": strokes,
+        "strikes": strikes, "matched": matched, "precision": precision, "recall": recall,
+        "f1": 2 * precision * recall / (precision + recall) if precision + recall else 0.0,
+        "unplayable_count": int(sum(s["unplayable_count"] for s in summaries)),
+        "python": platform.python_version(),
+        "per_take": [{k: v for k, v in s.items() if k != "rehearsal"} for s in summaries],
+    }
+    write_text(out / "summary.json", json.dumps(overall, indent=2, default=json_default) + "\n")
+    rows.to_csv(out / "summary.csv.tmp", index=False)
+    (out / "summary.csv.tmp").replace(out / "summary.csv")
+    return overall
