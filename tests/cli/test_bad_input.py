@@ -104,6 +104,7 @@ def work(tmp_path_factory, struck_run):
                  axes='"control.ik_gain" = { low = 0.5, high = 1.5 }')
     _write_sweep(w / "grid-huge.toml", axes='"control.ik_gain" = { low = 0.5, high = 1.5, count = 100000 }\n'
                  '"control.ik_damping" = { low = 0.01, high = 0.1, count = 100000 }')
+    _write_sweep(w / "reference-rate.toml", axes='"reference.rate" = [250.0, 1e300]')
     _write_sweep(w / "late-bad.toml", axes='"drum.modes" = [4, 50]', extra='"drum.preset" = "timpano"\n')
     (w / "foreign-dataset").mkdir()
     (w / "foreign-dataset" / "manifest.json").write_text('{"format": "something-else"}')
@@ -145,6 +146,11 @@ CASES = [
     ("run basic-stroke -o character.body_mass=1e300", "'character.body_mass': expected a value <= 650"),
     ("run basic-stroke -o sim.duration=1e300", "driven by variants, sim.duration, sim.record_rate"),
     ("run basic-stroke -o variants=100000000", "over the limit of"),
+    ("run basic-stroke -o reference.rate=1e308", "driven by variants, sim.duration, sim.record_rate, reference.rate"),
+    ("run basic-stroke -o reference.duration=1e308", "sim.record_rate, reference.rate, reference.duration: lower"),
+    ("run french-legato -o reference.rate=1e6 --max-memory 1G", "(building references 3.41 GiB, references 873 MiB)"),
+    ("sweep reference-rate.toml --out d", "driven by sweep.batch_size (--batch-size), variants, sim.duration, "
+     "sim.record_rate, reference.rate"),
     ("run basic-stroke -o sim.strike_capacity=1000000000", "'sim.strike_capacity': expected a value <= 1000000"),
     ("run basic-stroke -o sim.record_rate=0.001", "'sim.record_rate': expected a value >= 10"),
     ("run basic-stroke -o sim.dt=inf", "'sim.dt': expected a finite number"),

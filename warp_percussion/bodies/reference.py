@@ -18,7 +18,7 @@ import numpy as np
 from ..core.errors import UserError
 from ..core.files import atomic_write
 
-__all__ = ["IntendedStrikes", "Reference", "load_reference", "sample_frames", "save_reference"]
+__all__ = ["REFERENCE_ARRAYS", "IntendedStrikes", "Reference", "load_reference", "sample_frames", "save_reference"]
 
 
 def sample_frames(values: np.ndarray, rate: float, time) -> np.ndarray:
@@ -169,23 +169,99 @@ def save_reference(reference: Reference, path) -> Path:
 
 
 def load_reference(path) -> Reference:
-    """Read a reference written by :func:`save_reference` (or ``warp-percussion import-mocap``)."""
+    """Read a reference written by :func:`save_reference` (or ``warp-percussion import-mocap``), its
+    arrays checked against each other (:data:`REFERENCE_ARRAYS`: shapes that agree, finite numbers,
+    strikes of its hands inside its frames, ascending per hand).
+
+    Raises:
+        UserError: A missing file, a folder, a file that is not a ``.npz`` (zip) archive, or arrays
+            that are missing or disagree, naming the file and the array.
+    """
     path = Path(path)
+    shown = f"reference file {str(path)!r}"
+    if path.is_dir():
+        raise UserError(f"{shown}: expected a .npz file, found a folder")
     if not path.is_file():
-        raise UserError(f"reference file {str(path)!r} does not exist")
+        raise UserError(f"{shown} does not exist")
+    with open(path, "rb") as f:
+        head = f.read(4)
+    if head not in (b"PK\x03\x04", b"PK\x05\x06"):
+        found = "an empty file" if not head else f"a file starting with {head!r}"
+        raise UserError(f"{shown} is not a warp-percussion reference: expected a .npz (zip) archive, found {found}")
     try:
         with np.load(path, allow_pickle=False) as z:
-            return Reference(
-                rate=float(z["rate"]),
-                q=z["q"],
-                tip=z["tip"],
-                butt=z["butt"] if "butt" in z else None,
-                strikes=IntendedStrikes(
-                    time=z["strike_time"], position=z["strike_position"], hand=z["strike_hand"],
-                    velocity=z["strike_velocity"],
-                ),
-                name=str(z["name"]),
-                meta=json.loads(str(z["meta"])),
-            )
-    except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        raise UserError(f"reference file {str(path)!r} is not a warp-percussion reference: {exc}") from None
+            arrays = {k: z[k] for k in z.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise UserError(f"{shown} is not a warp-percussion reference: {exc}") from None
+    _check_arrays(arrays, shown)
+    try:
+        meta = json.loads(str(arrays["meta"]))
+    except ValueError:
+        meta = None
+    if not isinstance(meta, dict):
+        raise UserError(f"{shown}: 'meta': expected a JSON object (text), found {str(arrays['meta'])[:40]!r}")
+    return Reference(
+        rate=float(arrays["rate"]),
+        q=arrays["q"],
+        tip=arrays["tip"],
+        butt=arrays.get("butt"),
+        strikes=IntendedStrikes(time=arrays["strike_time"], position=arrays["strike_position"],
+                                hand=arrays["strike_hand"], velocity=arrays["strike_velocity"]),
+        name=str(arrays["name"]),
+        meta=meta,
+    )
+
+
+REFERENCE_ARRAYS = {
+    "rate": (), "q": ("frames", "dofs"), "tip": ("frames", "hands", 3), "butt": ("frames", "hands", 3),
+    "strike_time": ("strikes",), "strike_position": ("strikes", 3), "strike_hand": ("strikes",),
+    "strike_velocity": ("strikes",), "name": (), "meta": (),
+}
+"""The arrays of a reference file and their axes: a count (arrays naming one agree on it) or a
+fixed length; ``butt`` is optional, ``name`` and ``meta`` (JSON) are text."""
+
+
+def _check_arrays(arrays: dict, shown: str) -> None:
+    """Refuse reference arrays that :func:`load_reference` cannot trust, naming ``shown`` and the array."""
+    missing = [k for k in REFERENCE_ARRAYS if k not in arrays and k != "butt"]
+    if missing:
+        raise UserError(f"{shown} is not a warp-percussion reference: missing array(s) {', '.join(missing)}; "
+                        f"found {', '.join(sorted(arrays)) or 'none'}")
+    sizes: dict[str, int] = {}
+    for key, axes in REFERENCE_ARRAYS.items():
+        value = arrays.get(key)
+        if value is None:
+            continue
+        text = key in ("name", "meta")
+        fits = value.ndim == len(axes) and all(a == n if isinstance(a, int) else sizes.setdefault(a, n) == n
+                                               for a, n in zip(axes, value.shape))
+        if not fits or (value.dtype.kind == "U") != text or (not text and value.dtype.kind not in "biuf"):
+            expected = "text" if text else f"numbers of shape ({', '.join(map(str, axes))})"
+            raise UserError(f"{shown}: {key!r}: expected {expected}, found {value.dtype} shape {value.shape} "
+                            f"(so far {', '.join(f'{a} = {n}' for a, n in sizes.items())})")
+    rate = float(arrays["rate"])
+    if not (np.isfinite(rate) and rate > 0):
+        raise UserError(f"{shown}: 'rate': expected a positive number of Hz, found {rate}")
+    if sizes["frames"] < 2:
+        raise UserError(f"{shown}: 'q': expected at least 2 frames, found {sizes['frames']}")
+    for key in ("q", "tip", "butt", "strike_time", "strike_position", "strike_velocity"):
+        value = arrays.get(key)
+        bad = None if value is None else np.isinf(value) if key == "strike_velocity" else ~np.isfinite(value)
+        if bad is not None and bad.any():
+            where = np.unravel_index(int(np.flatnonzero(bad)[0]), value.shape)
+            raise UserError(f"{shown}: {key!r} holds {value[where]} at index {list(map(int, where))}; expected "
+                            "finite numbers" + (" (NaN where unknown)" if key == "strike_velocity" else ""))
+    hand, time = arrays["strike_hand"], arrays["strike_time"]
+    duration = (sizes["frames"] - 1) / rate
+    checks = (("strike_hand", (hand >= 0) & (hand < sizes["hands"]) & (hand == np.round(hand)),
+               f"a hand index in 0-{sizes['hands'] - 1}"),
+              ("strike_time", (time >= 0) & (time <= duration + 1e-9), f"a time inside the take, 0-{duration:g} s"))
+    for key, ok, expected in checks:
+        if not ok.all():
+            k = int(np.flatnonzero(~ok)[0])
+            raise UserError(f"{shown}: {key!r} holds {arrays[key][k]} at index {k}; expected {expected}")
+    for h in np.unique(hand):
+        backward = np.flatnonzero(np.diff(time[hand == h]) < 0)
+        if backward.size:
+            raise UserError(f"{shown}: 'strike_time' of hand {int(h)} goes back in time after "
+                            f"{time[hand == h][backward[0]]:g} s; expected ascending strike times per hand")

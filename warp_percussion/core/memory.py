@@ -21,6 +21,7 @@ __all__ = [
     "DEFAULT_FRACTION",
     "Estimate",
     "FLOAT",
+    "REFERENCE_BUILD_COPIES",
     "REFERENCE_RATE",
     "RECORDED_FLOATS_PER_DOF",
     "RECORDED_FLOATS_PER_HAND",
@@ -144,23 +145,33 @@ def format_bytes(size: float) -> str:
 
 REFERENCE_RATE = 1000.0
 """Sampling rate [Hz] memory is planned for a reference at (references are sampled at up to 1 kHz)."""
+REFERENCE_BUILD_COPIES = {"stroke": 40, "performer": 4}
+"""Copies of a generated reference's frames (float64) that building it holds at once, by
+``reference.kind``, from peak resident memory at 50 and 200 kHz: the built-in stroke's forward
+kinematics of every frame about 3 kB a frame for 7 DOF and one hand (37 copies), the performer's
+paths and batched IK about 100 B a frame and reference (1.3 copies)."""
 
 
 def simulation_estimate(variants: float, duration: float, dt: float, record_rate: float, dof: int, hands: int,
                         strike_capacity: float, force_window: float, contact_substeps: int,
-                        *, drivers: str = "variants, sim.duration, sim.record_rate", references: float = 1) -> Estimate:
-    """A batch's state, recording, strike buffers and ``references`` distinct references [bytes],
-    from the scenario's numbers (see :class:`~warp_percussion.types.Recording` and ``StrikeBuffers``)."""
+                        *, drivers: str = "variants, sim.duration, sim.record_rate", references: float = 1,
+                        reference_frames: float | None = None, generated: float = 0, kind: str = "file") -> Estimate:
+    """A batch's state, recording, strike buffers and ``references`` distinct references of
+    ``reference_frames`` frames each (default: ``duration`` at :data:`REFERENCE_RATE`), ``generated``
+    of them built here, of reference ``kind`` (:data:`REFERENCE_BUILD_COPIES`) [bytes], from the scenario's numbers (see
+    :class:`~warp_percussion.types.Recording` and ``StrikeBuffers``)."""
     frames = duration * min(record_rate, 1.0 / dt) + 1
     per_frame = recorded_floats(dof, hands)
     window = force_window * contact_substeps / dt
     event_floats = 16  # the fields of one StrikeEvent
-    reference_frames = duration * REFERENCE_RATE + 1
+    reference_frames = duration * REFERENCE_RATE + 1 if reference_frames is None else reference_frames
+    reference_bytes = reference_frames * reference_floats(dof, hands) * 8
     return Estimate({
         "recording": RECORDING_COPIES * variants * frames * per_frame * FLOAT,
         "strike buffers": 2 * variants * hands * strike_capacity * (window + event_floats) * FLOAT,
         "state": variants * (40 * dof + 64 * hands) * FLOAT,
-        "references": references * reference_frames * reference_floats(dof, hands) * 8,
+        "references": references * reference_bytes,
+        "building references": generated * REFERENCE_BUILD_COPIES.get(kind, 0) * reference_bytes,
     }, drivers)
 
 

@@ -41,7 +41,7 @@ from ..core.errors import UserError
 from ..core.files import LOCK_NAME, atomic_write, exclusive_lock, json_default, read_text
 from ..core.memory import REFERENCE_RATE, Estimate, check_memory, recorded_floats, reference_floats
 from ..core.progress import progress_reporter
-from ..pipeline.build import batch_groups, scenario_character, scenario_drum, scenario_reference
+from ..pipeline.build import batch_groups, scenario_character, scenario_drum, scenario_references
 from ..pipeline.rehearsal import rehearses
 from ..pipeline.run import METRIC_UNITS, memory_estimate, run_scenarios
 from ..pipeline.scenario import field_unit
@@ -302,7 +302,8 @@ def sweep_memory_estimate(sweep: Sweep, batch_size: int) -> Estimate:
     and strike capacity), the Latin strata of every variant and the manifest's shard list."""
     worst = {}
     for axis in sweep.axes:
-        if axis.path in ("sim.duration", "sim.record_rate", "sim.strike_capacity", "sim.dt"):
+        if axis.path in ("sim.duration", "sim.record_rate", "sim.strike_capacity", "sim.dt", "reference.rate",
+                         "reference.duration"):
             values = axis.values if axis.values is not None else (axis.low, axis.high)
             worst[axis.path] = min(values) if axis.path == "sim.dt" else max(values)
     estimate = memory_estimate(sweep.base.with_overrides(worst), variants=min(batch_size, sweep.variant_count))
@@ -316,10 +317,12 @@ def sweep_memory_estimate(sweep: Sweep, batch_size: int) -> Estimate:
 
 def _preflight(sweep: Sweep) -> None:
     """Build variant 0 completely (character, drum, reference), so bad input stops the run before
-    any file is written (every axis value was checked by :func:`~warp_percussion.pipeline.sweep.load_sweep`)."""
+    any file is written (every axis value was checked by :func:`~warp_percussion.pipeline.sweep.load_sweep`).
+    A gesture out of its body's reach is not bad input: the variant is flagged in ``reach_error``
+    and the others carry on, as in every shard."""
 
     scenario = sweep.scenario(0)
-    scenario_reference(scenario, scenario_character(scenario), scenario_drum(scenario))
+    scenario_references([scenario], [scenario_character(scenario)], [scenario_drum(scenario)], strict_reach=False)
     outputs = sweep.base.outputs
     if outputs.trajectories and any(a.path == "sim.duration" for a in sweep.axes):
         raise UserError(f"{sweep.source}: 'axes.sim.duration': trajectories need one time grid; set "
@@ -653,18 +656,35 @@ def _read_manifest(path: Path) -> dict:
     return manifest
 
 
-def load_variants(path, *, columns: list[str] | None = None):
+def _shard_bytes(folder: Path, shard: dict, kind: str, verify: bool) -> io.BytesIO:
+    """The bytes of one of a shard's files; with ``verify``, checked against the sha256 its marker records."""
+    names = shard_files(shard["index"])
+    data = (folder / names[kind]).read_bytes()
+    if verify:
+        marker = folder / names["shard"]
+        try:
+            recorded = json.loads(marker.read_text())["files"][names[kind]]
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError):
+            recorded = None
+        if recorded != hashlib.sha256(data).hexdigest():
+            raise UserError(f"{folder / names[kind]}: shard {shard['index']} changed since the sweep wrote it (its "
+                            f"sha256 does not match {names['shard']}); `warp-percussion sweep ... --resume` into "
+                            "this folder runs it again, verify=False reads it as it is")
+    return io.BytesIO(data)
+
+
+def load_variants(path, *, columns: list[str] | None = None, verify: bool = True):
     """The per-variant table of a dataset (parameters and summary metrics), all shards; ``columns``
-    picks some (default: all)."""
+    picks some (default: all); ``verify``: as :func:`load_dataset`."""
     import pandas as pd
 
     path = Path(path)
     manifest = _read_manifest(path)
-    return pd.concat([pd.read_parquet(path / shard_files(s["index"])["variants"], columns=columns)
+    return pd.concat([pd.read_parquet(_shard_bytes(path, s, "variants", verify), columns=columns)
                       for s in manifest["shards"]], ignore_index=True)
 
 
-def load_dataset(path, *, arrays: bool = False):
+def load_dataset(path, *, arrays: bool = False, verify: bool = True):
     """The strike table of a dataset folder: one row per strike, all shards, with the parameters.
 
     Args:
@@ -672,9 +692,14 @@ def load_dataset(path, *, arrays: bool = False):
         arrays: Also return the arrays: ``forces`` (strikes, window) float32, row s = strike row s,
             and, when written, the trajectories (``time``, ``variant`` and each key, variant-major)
             and ``audio`` (strikes, samples) float32, the sound clip of strike row s.
+        verify: Check each file read against the sha256 its shard's marker records (one pass over
+            bytes that are read anyway); False reads the files as they are.
 
     Returns:
         The strike table (pandas DataFrame), or ``(table, arrays)`` with ``arrays=True``.
+
+    Raises:
+        UserError: Not a finished dataset, or (``verify``) a shard file changed since it was written.
     """
     import pandas as pd
 
@@ -683,16 +708,15 @@ def load_dataset(path, *, arrays: bool = False):
     if manifest["schema"]["strikes"] is None:
         raise UserError(f"{path}: written with outputs.strikes = false; it has no strike table")
     shards = manifest["shards"]
-    table = pd.concat([pd.read_parquet(path / shard_files(s["index"])["strikes"]) for s in shards],
-                      ignore_index=True)
+    table = pd.concat([pd.read_parquet(_shard_bytes(path, s, "strikes", verify)) for s in shards], ignore_index=True)
     if not arrays:
         return table
     out = {}
     for kind in ("forces", "audio"):
         if manifest["schema"].get(kind) is not None:
-            out[kind] = _pad_concat([np.load(path / shard_files(s["index"])[kind]) for s in shards])
+            out[kind] = _pad_concat([np.load(_shard_bytes(path, s, kind, verify)) for s in shards])
     if manifest["schema"]["trajectories"] is not None:
-        parts = [np.load(path / shard_files(s["index"])["trajectories"]) for s in shards]
+        parts = [np.load(_shard_bytes(path, s, "trajectories", verify)) for s in shards]
         out["time"] = parts[0]["time"]
         for key in parts[0].files:
             if key != "time":

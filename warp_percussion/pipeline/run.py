@@ -18,7 +18,7 @@ from ..bodies.membrane import Membrane, membrane_model
 from ..bodies.reference import Reference
 from ..core.errors import UserError
 from ..core.files import atomic_write, json_default
-from ..core.memory import Estimate, audio_estimate, simulation_estimate
+from ..core.memory import REFERENCE_BUILD_COPIES, Estimate, audio_estimate, simulation_estimate
 from ..core.progress import progress_reporter
 from ..gestures.ik import REACH_TOLERANCE, solve_ik
 from ..sim.collisions import find_stick_collisions
@@ -416,12 +416,18 @@ def memory_estimate(scenario: Scenario, *, variants: int | None = None) -> Estim
     hands = character.hand_count
     capacity = sim.strike_capacity or 16 + 2 * STRIKES_PER_SECOND * sim.duration * hands
     seeded, rehearsed = reference_is_seeded(scenario), rehearses(scenario)  # either: a reference per variant
+    r = scenario.reference
+    generated = r.kind in REFERENCE_BUILD_COPIES  # built here at reference.rate, as long as reference.duration
+    frames = (r.duration or sim.duration) * r.rate + 1 if generated else None
     estimate = simulation_estimate(variants, sim.duration, sim.dt, sim.record_rate, character.dof_count,
                                    hands, capacity, sim.force_window, sim.contact_substeps,
                                    drivers="variants, sim.duration, sim.record_rate"
                                    + (", sim.strike_capacity" if sim.strike_capacity else "")
-                                   + (", control.rehearsals" if rehearsed else ""),
-                                   references=variants if seeded or rehearsed else 1)
+                                   + (", control.rehearsals" if rehearsed else "")
+                                   + (", reference.rate" + (", reference.duration" if r.duration else "")
+                                      if generated else ""),
+                                   references=variants if seeded or rehearsed else 1, reference_frames=frames,
+                                   generated=(variants if seeded else 1) if generated else 0, kind=r.kind)
     if scenario.outputs.audio:
         estimate += audio_estimate(variants, sim.duration + scenario.audio.tail, scenario.audio.sample_rate,
                                    scenario.drum.modes or 200, "outputs.audio, audio.tail, audio.sample_rate")
