@@ -55,18 +55,18 @@ MUTANTS = (
     Mutant("strike time +10 ms", "warp_percussion/sim/strikes.py",
            '"time": e["onset"].astype(np.float64),', '"time": e["onset"].astype(np.float64) + 0.010,', CONTACT_TIMING),
     Mutant("contact torque Jᵀf on the last joint only", "kernels/step.py",
-           "                                for i in range(wp.static(n)):\n"
-           "                                    tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)\n",
-           "                                for i in range(wp.static(n)):\n"
-           "                                    if wp.static(i == n - 1):\n"
+           "                                    for i in range(wp.static(n)):\n"
            "                                        tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)\n",
+           "                                    for i in range(wp.static(n)):\n"
+           "                                        if wp.static(i == n - 1):\n"
+           "                                            tau_contact[i] = tau_contact[i] + wp.dot(jac_t[i], f)\n",
            ARM_CONTACT),
     Mutant("Coulomb friction removed", "kernels/contact.py",
            "    return f_n * normal - scale * slip\n", "    return f_n * normal\n", OBLIQUE),
     Mutant("implicit h²·Ks term dropped", "kernels/step.py",
            "\n                               + sub_dt * sub_dt * joint_ks[v, i])", ")", ("tests/sim/test_dynamics.py", "-k", "stiff")),
     Mutant("impact velocity = speed magnitude", "kernels/step.py",
-           "-wp.dot(tip_velocities[hand], head_normal),", "wp.length(tip_velocities[hand]),", OBLIQUE),
+           "-wp.dot(tip_velocities[hand], normal),", "wp.length(tip_velocities[hand]),", OBLIQUE),
     Mutant("forearm mass x2", "warp_percussion/bodies/character.py",
            'fore_len, fore_mass, fore_com, fore_inertia = segment("forearm", p["forearm_scale"])\n',
            'fore_len, fore_mass, fore_com, fore_inertia = segment("forearm", p["forearm_scale"])\n'
