@@ -14,7 +14,8 @@ In a notebook::
     wp_perc.write_audio(result, "runs/legato/audio")   # one WAV per variant
     wp_perc.load_run("runs/legato")                    # the same result, read back
     wp_perc.run_sweep(wp_perc.load_sweep("gains"), "data/gains", progress=True)
-    wp_perc.load_dataset("data/gains")
+    wp_perc.load_dataset("data/gains")                 # one row per strike
+    wp_perc.load_variants("data/gains")                # one row per variant: parameters and metrics
 
 Long calls take ``progress=True`` for a bar, or a callback (see :mod:`warp_percussion.core.progress`).
 Warp is as quiet as in the CLI (no banner, no line per kernel module); ``warp.config.log_level =
@@ -48,7 +49,7 @@ from .gestures.editing import Edit, edit_reference
 from .gestures.performer import perform
 from .mocap.importer import import_mocap
 from .outputs.audiofiles import write_run_audio as write_audio
-from .outputs.dataset import load_dataset, run_sweep
+from .outputs.dataset import load_dataset, load_variants, run_sweep
 from .outputs.mjcf import character_to_mjcf
 from .outputs.render import render
 from .outputs.report import compare_modes
@@ -79,6 +80,7 @@ __all__ = [
     "load_reference",
     "load_run",
     "load_sweep",
+    "load_variants",
     "perform",
     "render",
     "run_scenario",

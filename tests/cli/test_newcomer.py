@@ -8,6 +8,7 @@ import re
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -254,3 +255,67 @@ def test_summary_records_the_record_rate_that_was_recorded(asked, recorded, tmp_
     assert step == pytest.approx(1.0 / recorded, rel=1e-5)
     warned = [r.getMessage() for r in caplog.records if "'sim.record_rate'" in r.getMessage()]
     assert (len(warned) == 1) == (asked != recorded), warned
+
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def readme_outputs() -> list[str]:
+    """Paths the README's commands and Python examples write, relative to where they are run."""
+    text = (ROOT / "README.md").read_text()
+    found = re.findall(r"--out (\S+)", text) + re.findall(r"(?:save|export_usd|render|write_audio)\((?:result, )?"
+                                                            r"\"([^\"]+)\"", text) + re.findall(r"open\(\"([^\"]+)\", \"w\"\)", text)
+    return sorted({p for group in found for p in group.split("|") if not p.isupper()})
+
+
+@pytest.mark.skipif(not (ROOT / ".git").exists(), reason="not a git checkout")
+def test_gitignore_covers_what_the_readme_writes():
+    """Every file or folder a README command or example writes in the checkout is ignored by git."""
+    paths = readme_outputs()
+    assert {"runs/french-legato", "reports/french-legato", "data/a", "take.npz", "joint.usdc"} <= set(paths), paths
+    proc = subprocess.run(["git", "check-ignore", "--no-index", "-v", "-n", *paths], cwd=ROOT, capture_output=True,
+                          text=True, check=False)
+    unignored = [line.split("\t")[-1] for line in proc.stdout.splitlines() if line.startswith("::")]
+    assert not unignored, unignored
+
+
+PAPER = ("Hybrid Motion Control combining Inverse Kinematics and Inverse Dynamics Controllers for Simulating "
+         "Percussion Gestures")
+
+
+def test_license_and_citation_name_the_project_and_the_paper():
+    """LICENSE is the Apache License 2.0 that pyproject.toml names; CITATION.cff names the project, its
+    version and licence and cites the method's paper (Bouënard, Gibet, Wanderley, CASA 2009), which the
+    README names too."""
+    tomllib = pytest.importorskip("tomllib" if sys.version_info >= (3, 11) else "tomli")
+    yaml = pytest.importorskip("yaml")
+    from warp_percussion import __version__
+
+    license_text = (ROOT / "LICENSE").read_text()
+    assert license_text.split()[:4] == ["Apache", "License", "Version", "2.0,"]
+    assert "END OF TERMS AND CONDITIONS" in license_text and len(license_text.splitlines()) > 170
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text(encoding="utf-8"))
+    assert (cff["cff-version"], cff["title"], cff["version"]) == ("1.2.0", project["name"], __version__)
+    assert cff["license"] == project["license"]["text"] == "Apache-2.0"
+    paper = cff["references"][0]
+    assert " ".join(paper["title"].split()) == PAPER and paper["year"] == 2009 and "CASA 2009" in paper["conference"]["name"]
+    assert [a["family-names"] for a in paper["authors"]] == ["Bouënard", "Gibet", "Wanderley"]
+    readme = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+    assert PAPER in readme and "CASA 2009" in readme and "CITATION.cff" in readme and "LICENSE" in readme
+
+
+def test_every_api_name_the_readme_uses_exists():
+    """Each ``warp_percussion.NAME`` / ``wpc.NAME`` the README calls is exported by the package
+    (``warp_percussion.dataset.load_variants`` was not), and each dotted module path it names imports."""
+    import importlib
+
+    import warp_percussion
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    names = set(re.findall(r"\b(?:wpc|warp_percussion)\.([a-z_]+)\(", text))
+    assert {"load_variants", "load_dataset", "run_scenario", "perform"} <= names, names
+    missing = [n for n in sorted(names) if not hasattr(warp_percussion, n)]
+    assert not missing, missing
+    for module in sorted(set(re.findall(r"`(warp_percussion(?:\.[a-z_]+)+)`", text))):
+        importlib.import_module(module)
