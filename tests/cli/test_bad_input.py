@@ -426,3 +426,25 @@ def test_the_memory_check_counts_a_reference_per_rehearsed_variant():
     assert rehearsed.parts["references"] == pytest.approx(1000 * shared) and "control.rehearsals" in rehearsed.drivers
     joint = memory_estimate(base.with_overrides({"control.rehearsals": 3, "control.mode": "joint"}), variants=1000)
     assert joint.parts["references"] == pytest.approx(shared)
+
+
+def _file_size_limit():
+    """In the child: writes past 64 KiB fail (EFBIG) as they would on a full disk, without the signal."""
+    import resource
+
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, 64 * 1024))
+
+
+def test_a_usd_stage_the_disk_cannot_hold_is_one_line_and_no_file(work, tmp_path):
+    """export-usd whose writes fail part-way (a file-size limit stands in for a full disk: pxr fails
+    one buffer flush after another) exits 2 with one line naming the stage and the reason, not pxr's
+    error per buffer, and leaves neither the stage nor its temporary."""
+    out = tmp_path / "stage.usda"
+    proc = subprocess.run([sys.executable, "-m", "warp_percussion.cli", "--quiet", "export-usd", str(work / "run"),
+                           "--out", str(out)], preexec_fn=_file_size_limit, capture_output=True, text=True)
+    lines = proc.stderr.splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr[:2000]
+    assert lines[0] == f"error: {out}: USD could not write the file: File too large; free some space or choose " \
+                       "another --out"
+    assert list(tmp_path.iterdir()) == []

@@ -425,9 +425,19 @@ def _author_skeleton(stage, prim_path: str, character, body_pos, body_rot, sampl
 
 
 def _save(layer, out: Path) -> None:
-    """Export ``layer`` to ``out`` atomically (temporary name with the same suffix, then rename)."""
+    """Export ``layer`` to ``out`` atomically (temporary name with the same suffix, then rename); a
+    failed write (a full disk: pxr raises one error per buffer it could not flush) is one
+    :class:`UserError` naming ``out`` and the file system's reason."""
+    from pxr import Tf
+
     def export(tmp: str) -> None:
-        if not layer.Export(tmp):
+        try:
+            written = layer.Export(tmp)
+        except Tf.ErrorException as exc:
+            reason = re.search(r"Error occurred writing file: ([^'\n]+)", str(exc))
+            raise UserError(f"{out}: USD could not write the file: {reason.group(1) if reason else 'write failed'}; "
+                            "free some space or choose another --out") from None
+        if not written:
             raise UserError(f"{out}: USD could not write the file")
 
     atomic_write_path(out, export)
