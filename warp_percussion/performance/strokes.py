@@ -25,7 +25,7 @@ import numpy as np
 
 __all__ = ["REBOUND", "Strokes", "preparation_height", "tip_paths"]
 
-REBOUND = 0.6
+REBOUND = 1.0
 """Rebound speed of the reference after an impact, as a fraction of the impact speed."""
 
 _HEIGHT = {"hand": (0.03, 0.045, 0.40), "foot": (0.02, 0.025, 0.12)}
@@ -103,7 +103,7 @@ def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray) -> np.ndarr
         t0 = np.where(before, -np.inf, t[prev])
         t1 = np.where(after, np.inf, t[nxt])
         height = h[nxt]  # the height of the coming stroke (after the last: the last one's)
-        rebound = np.maximum(REBOUND * v[prev], 0.5)
+        rebound = np.maximum(REBOUND * v[prev], 1.2)
         rise = np.where(before, 0.0, 2.0 * height / rebound)
         fall = np.where(after, 0.0, 2.0 * height / v[nxt])
         interval = t1 - t0

@@ -1,0 +1,178 @@
+"""Playing scores on the kit: every reported strike is a kernel contact event, notes land at their
+times and speeds, louder notes strike faster, segments join without a seam, batches do not change
+the numbers, and the take folder opens in other tools (mido, pretty_midi, soundfile, pandas)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import mido
+import numpy as np
+import pytest
+
+from warp_percussion.bodies.kit import load_kit
+from warp_percussion.pipeline.play import PlayOptions, play, prepare_take
+from warp_percussion.score import read_score
+
+ROOT = Path(__file__).resolve().parents[2]
+GROOVE = ROOT / "examples" / "groove.mid"
+
+
+def write_midi(path: Path, notes, *, bpm: float = 120.0, ticks_per_beat: int = 480) -> Path:
+    """A type-0 drum file (channel 10) of ``notes`` = [(time [s], note, velocity)], written with mido."""
+    tempo = mido.bpm2tempo(bpm)
+    events = []
+    for t, note, velocity in notes:
+        tick = int(round(mido.second2tick(t, ticks_per_beat, tempo)))
+        events += [(tick, 1, mido.Message("note_on", note=note, velocity=velocity, channel=9)),
+                   (tick + 30, 0, mido.Message("note_off", note=note, velocity=0, channel=9))]
+    events.sort(key=lambda e: (e[0], e[1]))
+    track = mido.MidiTrack([mido.MetaMessage("set_tempo", tempo=tempo, time=0)])
+    last = 0
+    for tick, _, message in events:
+        track.append(message.copy(time=tick - last))
+        last = tick
+    midi = mido.MidiFile(type=0, ticks_per_beat=ticks_per_beat)
+    midi.tracks.append(track)
+    midi.save(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def kit():
+    return load_kit("rock")
+
+
+def _play(kit, paths, **options):
+    takes = [prepare_take(read_score(p), kit, name=Path(p).stem) for p in paths]
+    return play(takes, kit, PlayOptions(**options))
+
+
+@pytest.fixture(scope="module")
+def dynamics(tmp_path_factory, kit):
+    """Snare notes from pp to ff, kick and hi-hat pedal together, a 16th-note roll at 200 bpm."""
+    folder = tmp_path_factory.mktemp("scores")
+    velocities = [20, 45, 70, 95, 120, 127]
+    notes = [(0.6 + 0.45 * k, 38, v) for k, v in enumerate(velocities)]
+    notes += [(3.6, 36, 90), (3.6, 44, 70), (4.2, 36, 60), (4.2, 44, 60)]
+    roll = [(5.0 + k * 60.0 / 200.0 / 4.0, 38, 80) for k in range(16)]
+    path = write_midi(folder / "dynamics.mid", notes + roll)
+    (result,) = _play(kit, [path], passes=2)
+    return result, velocities
+
+
+def test_every_strike_is_a_kernel_event_at_its_notes_time(dynamics):
+    result, _ = dynamics
+    take, strikes = result.take, result.strikes
+    has = result.note_strike >= 0
+    assert has.all(), take.score.time[~has]
+    error = strikes["time"][result.note_strike] - take.score.time
+    assert np.abs(error).max() < 3e-3 and np.median(np.abs(error)) < 1e-3
+    # the strike is the kernel's contact: a force window that starts at its onset with a positive force
+    first = result.strike_force[result.note_strike, 0]
+    assert np.all(first > 0.0)
+    # its piece and limb are the note's
+    assert np.all(strikes["piece"][result.note_strike] == take.piece_name)
+    assert np.all(strikes["limb"][result.note_strike] == take.limb)
+
+
+def test_louder_notes_strike_faster_and_speeds_follow_the_map(dynamics, kit):
+    result, velocities = dynamics
+    take, strikes = result.take, result.strikes
+    snare = np.flatnonzero((take.piece_name == "snare") & (take.score.time < 3.5))
+    speed = strikes["impact_speed"][result.note_strike[snare]]
+    assert np.all(np.diff(speed) > 0), speed
+    target = kit.pieces[kit.index("snare")].speeds.speed(velocities)
+    assert np.allclose(take.target_speed[snare], target)
+    assert np.all(np.abs(speed / target - 1.0) < 0.2), speed / target
+    # the map is monotonic and its inverse returns the velocity
+    m = kit.pieces[kit.index("snare")].speeds
+    v = np.arange(1, 128)
+    assert np.all(np.diff(m.speed(v)) > 0) and np.allclose(m.velocity(m.speed(v)), v)
+
+
+def test_feet_play_kick_and_pedal_together_and_the_roll_alternates(dynamics):
+    result, _ = dynamics
+    take = result.take
+    feet = np.flatnonzero(take.score.note != 38)
+    assert take.limb[feet].tolist() == [2, 3, 2, 3]  # kick: right foot; hi-hat pedal: left foot
+    assert list(take.piece_name[feet]) == ["kick", "hihat"] * 2
+    roll = np.flatnonzero(take.score.time >= 5.0)
+    limbs = take.limb[roll]
+    assert np.all(limbs[1:] != limbs[:-1])  # 16ths at 200 bpm (75 ms apart) alternate hands
+    assert np.all(result.note_strike[roll] >= 0)
+
+
+@pytest.fixture(scope="module")
+def groove_notes(kit):
+    return prepare_take(read_score(GROOVE).clip(0.0, 6.0), kit, name="groove")
+
+
+def test_segments_join_without_a_seam(kit, groove_notes):
+    """The take in 2 s windows (three segments, each warmed up from its own posture) strikes as the
+    take in one 8 s window: no strike counted twice or lost at a seam, nine in ten at the same
+    contact sub-step (0.1 ms) and none more than three sub-steps apart (an onset is the first
+    sub-step in contact, so a state a hair apart can start the contact one sub-step earlier)."""
+    split, whole = (play([groove_notes], kit, PlayOptions(passes=0, window=w))[0] for w in (2.0, 8.0))
+    assert split.strikes["time"].shape == whole.strikes["time"].shape
+    apart = np.abs(split.strikes["time"] - whole.strikes["time"])
+    assert np.mean(apart < 1.01e-4) >= 0.9 and apart.max() < 3.1e-4, apart
+    assert np.array_equal(split.strikes["piece"], whole.strikes["piece"])
+    assert np.allclose(split.strikes["impact_speed"], whole.strikes["impact_speed"], rtol=0.02)
+
+
+def test_the_numbers_do_not_depend_on_the_batch(kit, groove_notes):
+    a = play([groove_notes], kit, PlayOptions(passes=1, window=2.0, batch_size=1))[0]
+    b = play([groove_notes], kit, PlayOptions(passes=1, window=2.0))[0]
+    for key in a.strikes:
+        assert np.array_equal(a.strikes[key], b.strikes[key]), key
+    assert np.array_equal(a.strike_force, b.strike_force)
+
+
+def test_play_command_writes_a_take_other_tools_read(tmp_path):
+    import pandas as pd
+    import pretty_midi
+    import soundfile
+
+    out = tmp_path / "perf"
+    run = subprocess.run([sys.executable, "-m", "warp_percussion.cli", "--quiet", "play", str(GROOVE), "--out",
+                          str(out), "--passes", "1"], capture_output=True, text=True, cwd=ROOT)
+    assert run.returncode == 0, run.stderr
+    take = out / "groove"
+    notes = pd.read_parquet(take / "notes.parquet")
+    strikes = pd.read_parquet(take / "strikes.parquet")
+    assert len(notes) == len(mido_notes(GROOVE))
+    assert {"time", "note", "velocity", "piece", "limb", "played", "strike_time", "time_error", "target_speed",
+            "impact_speed", "reason"} <= set(notes.columns)
+    assert notes.played.mean() > 0.95
+    assert np.allclose(notes.time_error.dropna(), (notes.strike_time - notes.time).dropna())
+    # a note's strike time is a row of the strike table, which points back at the note
+    own = strikes.dropna(subset=["note_index"])
+    assert np.allclose(notes.strike_time.iloc[own.note_index.astype(int)].to_numpy(), own.time.to_numpy())
+    audio, rate = soundfile.read(take / "audio.wav")
+    assert rate == 48000 and audio.ndim == 2 and audio.shape[1] == 2 and np.abs(audio).max() <= 1.0
+    assert np.abs(audio).max() > 0.01
+    midi = pretty_midi.PrettyMIDI(str(take / "performance.mid"))
+    played = sorted(n.start for i in midi.instruments for n in i.notes)
+    assert len(played) == len(strikes)
+    assert np.abs(np.array(played) - np.sort(strikes.time.to_numpy())).max() < 2e-3  # within a tick
+    assert mido.MidiFile(take / "performance.mid").ticks_per_beat == mido.MidiFile(GROOVE).ticks_per_beat
+    summary = pd.read_csv(out / "summary.csv")
+    assert summary["take"].tolist() == ["groove"] and summary["f1"].iloc[0] > 0.9
+
+
+def mido_notes(path):
+    return [m for m in mido.MidiFile(path) if m.type == "note_on" and m.velocity > 0 and m.channel == 9]
+
+
+def test_play_refuses_a_file_that_is_not_midi(tmp_path):
+    bad = tmp_path / "take.mid"
+    bad.write_bytes(b"not a midi file at all")
+    run = subprocess.run([sys.executable, "-m", "warp_percussion.cli", "--quiet", "play", str(bad), "--out",
+                          str(tmp_path / "perf")], capture_output=True, text=True, cwd=ROOT)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "take.mid" in lines[0] and "Traceback" not in run.stderr
+    assert not (tmp_path / "perf").exists()
