@@ -51,7 +51,9 @@ from ..outputs.usd import USD_SUFFIXES, export_usd
 from ..pipeline.run import memory_estimate, run_scenario
 from ..pipeline.scenario import bundled_scenarios, json_schema, load_scenario, lookup_field, parse_override
 from ..pipeline.sweep import bundled_sweeps, load_sweep, sweep_description
-from .bench import bench, bench_memory_estimate, bench_sweep
+from .bench import STARTUP_COMMAND, bench, bench_memory_estimate, bench_sweep, command_startup
+from .play import EXAMPLE as PLAY_EXAMPLE
+from .play import add_play_command
 
 __all__ = [
     "DEVICE",
@@ -95,6 +97,7 @@ EPILOG = """examples:
 """
 
 EXAMPLES = {
+    "play": PLAY_EXAMPLE,
     "list": "  warp-percussion list",
     "schema": "  warp-percussion schema --out scenario.schema.json",
     "run": "  warp-percussion run french-legato --out runs/legato\n"
@@ -522,6 +525,7 @@ def cmd_bench(args) -> int:
     check_memory(bench_memory_estimate(variants, args.steps, args.dt), memory_limit(args.max_memory), "bench")
     result = bench(mode=args.mode, variants=variants, steps=args.steps, dt=args.dt, device=device,
                    against=args.against, threads=args.threads, repeat=args.repeat)
+    result["command_startup_s"] = command_startup(device)
     if args.format == "json":
         print(json.dumps(result, indent=2))
         return 0
@@ -529,6 +533,7 @@ def cmd_bench(args) -> int:
           f"on {result['device']} ({result['threads']} thread(s), best of {result['repeat']})")
     print(f"  {result['variant_steps_per_s'] / 1e6:.3f} M variant-steps/s ({result['us_per_variant_step']:.3f} us "
           f"per variant-step), startup to first step {result['startup_to_first_step_s']:.2f} s")
+    print(f"  whole command `warp-percussion {' '.join(STARTUP_COMMAND)}`, warm: {result['command_startup_s']:.2f} s")
     print(f"  state + parameters {result['state_and_parameters_bytes_per_variant']:.0f} B/variant, "
           f"peak RSS {result['peak_rss_mib']:.0f} MiB")
     if "ratio" in result:
@@ -668,6 +673,8 @@ def build_parser() -> argparse.ArgumentParser:
     def add_command(name: str, help: str):
         return sub.add_parser(name, help=help, description=help, parents=[common],
                               epilog="examples:\n" + EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    add_play_command(add_command, number, device_name)
 
     p = add_command("list", "list the bundled scenarios and sweeps")
     p.set_defaults(func=cmd_list)
