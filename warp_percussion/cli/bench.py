@@ -7,12 +7,16 @@ cores with the reference angles as position-actuator controls (MuJoCo's joint mo
 
 :func:`bench_sweep`: a sweep into a temporary dataset, stage by stage, against the fused step alone
 for the same variant-steps (their ratio is the pipeline's efficiency).
+
+:func:`command_startup`: the whole ``warp-percussion run`` command of one variant, in a fresh process.
 """
 
 from __future__ import annotations
 
 import os
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -31,7 +35,8 @@ from ..pipeline.sweep import Sweep, load_sweep
 from ..sim.io import build_model, build_reference_bank
 from ..sim.simulator import SimOptions, Simulator
 
-__all__ = ["RECORD_RATE", "STRIKE_CAPACITY", "bench", "bench_memory_estimate", "bench_sweep", "mujoco_rollout", "resized"]
+__all__ = ["RECORD_RATE", "STARTUP_COMMAND", "STRIKE_CAPACITY", "bench", "bench_memory_estimate", "bench_sweep",
+           "command_startup", "mujoco_rollout", "resized"]
 
 
 def _peak_rss_mib() -> float:
@@ -151,6 +156,28 @@ def bench(
         result["mujoco_variant_steps_per_s"] = variants * steps / mujoco_seconds
         result["ratio"] = result["variant_steps_per_s"] / result["mujoco_variant_steps_per_s"]
     return result
+
+
+STARTUP_COMMAND = ("run", "french-legato", "-o", "variants=1", "--quiet")
+"""The command :func:`command_startup` times: the smallest run that plays (one variant, 2.6 s, 8 strikes)."""
+
+
+def command_startup(device=None, repeat: int = 2) -> float:
+    """Seconds of the whole ``warp-percussion run french-legato -o variants=1`` command in a fresh
+    process (the interpreter, imports, Warp's start, the kernels from its cache, the run and its
+    summary): the best of ``repeat`` runs after one that warms the kernel cache (docs/performance.md,
+    "Start-up")."""
+    command = [sys.executable, "-m", "warp_percussion.cli", *STARTUP_COMMAND, *(["--device", device] if device else [])]
+    best = np.inf
+    for k in range(repeat + 1):
+        start = time.perf_counter()
+        done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        seconds = time.perf_counter() - start
+        if done.returncode != 0:
+            raise RuntimeError(f"{' '.join(command[2:])} failed (exit {done.returncode}): {done.stderr.strip()}")
+        if k:
+            best = min(best, seconds)
+    return best
 
 
 def resized(sweep: Sweep, variants: int) -> Sweep:
