@@ -541,8 +541,8 @@ def snare_drum(**overrides) -> PieceSound:
 
 def snare_solo(**overrides) -> PieceSound:
     """A concert snare: tighter head, crisper, denser wires."""
-    return replace(snare_drum(), name="snare_solo", head=snare(fundamental=380.0, decay_time=0.25, modes=16),
-                   wires=0.4, wire_gate=0.01, glide=0.5, **overrides)
+    fields = dict(head=snare(fundamental=380.0, decay_time=0.25, modes=16), wires=0.4, wire_gate=0.01, glide=0.5)
+    return replace(snare_drum(), name="snare_solo", **{**fields, **overrides})
 
 
 def _tom(name, inches, fundamental, decay_time, overrides):
