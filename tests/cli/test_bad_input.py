@@ -104,6 +104,10 @@ def work(tmp_path_factory, struck_run):
                  axes='"control.ik_gain" = { low = 0.5, high = 1.5 }')
     _write_sweep(w / "grid-huge.toml", axes='"control.ik_gain" = { low = 0.5, high = 1.5, count = 100000 }\n'
                  '"control.ik_damping" = { low = 0.01, high = 0.1, count = 100000 }')
+    (w / "a.c3d").mkdir()
+    (w / "pickled.npz").write_bytes(b"\x80\x04\x95" + b"\x00" * 40)
+    (w / "motive-rate-0.csv").write_text("Format Version,1.23,Capture Frame Rate,240,Export Frame Rate,0,Length Units,"
+                                         "Meters,Rotation Type,Quaternion\n")
     _write_sweep(w / "reference-rate.toml", axes='"reference.rate" = [250.0, 1e300]')
     _write_sweep(w / "late-bad.toml", axes='"drum.modes" = [4, 50]', extra='"drum.preset" = "timpano"\n')
     (w / "foreign-dataset").mkdir()
@@ -186,6 +190,13 @@ CASES = [
      "non-zero direction"),
     ("import-mocap binary.csv --units mm --tip T --out r.npz --option bogus=1", "--option bogus=...: unknown import "
      "option"),
+    ("import-mocap a.c3d --tip T --out r.npz", "capture file 'a.c3d': expected a capture file, found a folder"),
+    ("import-mocap motive-rate-0.csv --tip T --out r.npz", "motive-rate-0.csv: line 1: 'Export Frame Rate' is '0'; "
+     "expected a rate > 0 Hz"),
+    ("run basic-stroke -o reference.kind=file -o reference.file=pickled.npz", "reference file '{work}/pickled.npz' is "
+     "not a warp-percussion reference: expected a .npz (zip) archive, found a file starting with b'\\x80\\x04"),
+    ("run basic-stroke -o reference.kind=file -o reference.file=other", "override 'reference.file': expected an "
+     "existing file, found '{work}/other'"),
     # bench
     ("bench --threads 0", "argument --threads: expected an integer >= 1"),
     ("bench --threads -2", "argument --threads: expected an integer >= 1"),
@@ -285,7 +296,7 @@ def test_bad_input_exits_2_with_one_line_and_leaves_nothing_behind(work, command
     monkeypatch.chdir(work)
     monkeypatch.setattr(warp_percussion.pipeline.run, "simulate", _no_simulation)
     before = _tree(work)
-    _assert_refused(command.split(), message, capsys)
+    _assert_refused(command.split(), message.format(work=work), capsys)
     assert _tree(work) == before
 
 

@@ -7,6 +7,7 @@ writer read back by our own reader.
 
 from __future__ import annotations
 
+import struct
 import warnings
 from pathlib import Path
 
@@ -357,3 +358,74 @@ def test_motive_file_without_units_is_refused_naming_the_key(tmp_path):
     path.write_text(path.read_text().replace("Length Units,Meters", "Length Units,Furlongs"))
     with pytest.raises(UserError, match=r"bad\.csv: 'Length Units'.*'Furlongs'.*Meters"):
         read_motive_csv(path)
+
+
+# --------------------------------------------------------------------------------------------
+# Damaged files: every reader names the file, the place and what it expected
+
+
+def _c3d_bytes(tmp_path: Path) -> bytes:
+    """A small valid float C3D (markers TIP and BUTT, 50 frames at 100 Hz) as bytes."""
+    t = np.arange(50)[:, None] / 100.0
+    positions = np.stack([np.hstack([0.1 * np.sin(t), 0 * t, 1 + 0.1 * t]), np.hstack([0 * t, 0.1 * np.cos(t), 1.2 + 0 * t])], 1)
+    write_c3d(tmp_path / "good.c3d", MarkerCapture(100.0, ("TIP", "BUTT"), positions))
+    return (tmp_path / "good.c3d").read_bytes()
+
+
+def _edit(data: bytes, at: int, new: bytes) -> bytes:
+    return data[:at] + new + data[at + len(new):]
+
+
+BVH_TEXT = YUP_BVH
+C3D_DAMAGE = [
+    ("parameters-past-end", lambda d: _edit(d, 0, b"\xc8"), "header byte 1 puts the parameter section at block 200; "
+     "expected a block from 2 to 5"),
+    ("frames-backwards", lambda d: _edit(d, 6, struct.pack("<HH", 5, 0)), "first frame 5, last frame 0"),
+    ("data-past-end", lambda d: _edit(d, d.index(b"DATA_START") + 14, struct.pack("<h", 300)),
+     "POINT:DATA_START (or header word 9) puts the 3D data at block 300"),
+    ("record-points-back", lambda d: _edit(d, d.index(b"USED") + 4, struct.pack("<h", -20)),
+     "parameter 'USED' at byte 526 points back to byte 512"),
+    ("same-label", lambda d: d.replace(b"BUTT", b"TIP "), "POINT:LABELS names 'TIP' more than once"),
+    ("truncated-data", lambda d: d[:-200], "the file declares 50 frames but holds only 43"),
+]
+TEXT_DAMAGE = [
+    ("short-line.bvh", BVH_TEXT.replace("2 145 -3 -40 25 60 14 21 1 50 -30 0 -5 10 70", "2 145 -3 -40 25 60 14 21 1 50 -30 0 -5"),
+     "line 25: expected 15 numbers (one per channel of the hierarchy), found 13"),
+    ("nan-row.bvh", BVH_TEXT.replace("2 145 -3", "2 nan -3"), "line 25, number 2: expected a finite number, found 'nan'"),
+    ("few-frames.bvh", BVH_TEXT.replace("Frames: 3", "Frames: 4"), "'Frames:' at line 22 gives 4 frame(s); the motion "
+     "has 3 line(s); the file ends early"),
+    ("no-rows.csv", "T_x,T_y,T_z\n", "line 1 (the header) is followed by no data rows"),
+    ("inf-cell.csv", "T_x,T_y,T_z\n1,2,3\n1,inf,3\n", "column 'T_y' has non-numeric or infinite values at line(s) 3"),
+    ("huge-cell.csv", "T_x,T_y,T_z\n" + "".join(f"{k},200,1000\n" for k in range(6)) + "1e30,200,1000\n"
+     + "".join(f"{k},200,1000\n" for k in range(6)), "no length unit mends: the farthest point is at frame 6 (line 8)"),
+    ("motive-rate.csv", None, "line 1: 'Export Frame Rate' is '0.000000'; expected a rate > 0 Hz"),
+]
+
+
+@pytest.mark.parametrize("name, damage, message", C3D_DAMAGE, ids=[c[0] for c in C3D_DAMAGE])
+def test_damaged_c3d_is_refused_naming_the_place(tmp_path, name, damage, message):
+    """Header pointers past the end, a frame range that runs backwards, a parameter record cut short,
+    a label used twice, point data cut short: one UserError naming the file and the field."""
+    path = tmp_path / f"{name}.c3d"
+    path.write_bytes(damage(_c3d_bytes(tmp_path)))
+    with pytest.raises(UserError) as error:
+        read_c3d(path)
+    assert str(error.value).startswith(f"{path}: ") and message in str(error.value) and "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize("name, text, message", TEXT_DAMAGE, ids=[c[0] for c in TEXT_DAMAGE])
+def test_damaged_bvh_and_csv_are_refused_naming_the_line(tmp_path, name, text, message):
+    """BVH motion lines short of the channels, a NaN, fewer lines than 'Frames:'; CSV with a header and no
+    rows, an infinite cell, one absurd value in mm (no unit mends it: its line is named), a Motive export
+    at 0 Hz: one UserError naming the file and the line or header field."""
+    path = tmp_path / name
+    if text is None:
+        motive_export(path, "Quaternion", "Meters", 120.0, 10, seed=9)
+        text = path.read_text().replace("Export Frame Rate,120.000000", "Export Frame Rate,0.000000")
+    path.write_text(text)
+    with pytest.raises(UserError) as error:
+        if name.endswith(".bvh"):
+            read_bvh(path, units="cm")
+        else:
+            read_capture(path, units="mm", rate=100.0, names=["T"])
+    assert str(error.value).startswith(f"{path}: ") and message in str(error.value) and "\n" not in str(error.value)

@@ -65,6 +65,30 @@ class _Tokens:
             raise UserError(f"{self.source}: line {line}: expected {expected!r}, found {tok!r}")
         return tok
 
+    def rows(self, count: int, width: int, frames_line: int) -> np.ndarray:
+        """The rest of the file as ``count`` lines of ``width`` finite numbers each, shape (count, width)."""
+        lines: dict[int, list[str]] = {}
+        for tok, line in self.items[self.pos:]:
+            lines.setdefault(line, []).append(tok)
+        self.pos = len(self.items)
+        if len(lines) != count:
+            raise UserError(f"{self.source}: 'Frames:' at line {frames_line} gives {count} frame(s); the motion has "
+                            f"{len(lines)} line(s)" + ("; the file ends early" if len(lines) < count else ""))
+        values = np.empty((count, width))
+        for f, (line, cells) in enumerate(lines.items()):
+            if len(cells) != width:
+                raise UserError(f"{self.source}: line {line}: expected {width} numbers (one per channel of the "
+                                f"hierarchy), found {len(cells)}")
+            for k, tok in enumerate(cells):
+                try:
+                    values[f, k] = float(tok)
+                except ValueError:
+                    values[f, k] = np.nan
+                if not np.isfinite(values[f, k]):
+                    raise UserError(f"{self.source}: line {line}, number {k + 1}: expected a finite number, "
+                                    f"found {tok!r}")
+        return values
+
     def numbers(self, count: int) -> np.ndarray:
         """The next ``count`` tokens as floats."""
         if self.pos + count > len(self.items):
@@ -152,14 +176,18 @@ def read_bvh(
     parse_joint(-1)
     tokens.next("MOTION")
     tokens.next("Frames:")
-    frame_count = int(tokens.numbers(1)[0])
+    count = tokens.next()
+    frames_line = tokens.items[tokens.pos - 1][1]
+    if not count.isdigit():
+        raise UserError(f"{source}: line {frames_line}: 'Frames:': expected a whole number of frames, found {count!r}")
+    frame_count = int(count)
     if frame_count < 1:
         raise UserError(f"{source}: 'Frames:': expected at least one frame of motion, found {frame_count}")
     tokens.next("Frame")
     tokens.next("Time:")
     frame_time = tokens.next()
     capture_rate = resolve_rate(_rate_of(frame_time, source), rate, source, "Frame Time")
-    values = tokens.numbers(frame_count * len(columns)).reshape(frame_count, len(columns))
+    values = tokens.rows(frame_count, len(columns), frames_line)
 
     translations: dict[str, np.ndarray] = {}
     for k, (j, channel) in enumerate(columns):

@@ -28,36 +28,53 @@ def _read_c3d_parameters(data: bytes, start: int, endian: str, source: str) -> d
     raw: list[tuple[int, str, object]] = []
     pos = start + 4
     while pos + 2 <= len(data):
-        length, gid = struct.unpack_from("bb", data, pos)
-        if length == 0:
+        try:
+            pos = _read_c3d_record(data, pos, endian, source, groups, raw)
+        except struct.error:
+            raise UserError(f"{source}: the parameter record at byte {pos} runs past the end of the file; the file "
+                            "is truncated or its parameter section damaged") from None
+        if pos is None:
             break
-        name = data[pos + 2 : pos + 2 + abs(length)].decode("latin-1").strip().upper()
-        here = pos + 2 + abs(length)
-        (step,) = struct.unpack_from(endian + "h", data, here)
-        if gid < 0:
-            groups[-gid] = name
-        else:
-            kind, ndim = struct.unpack_from("bB", data, here + 2)
-            if kind not in _C3D_TYPES:
-                raise UserError(f"{source}: parameter {name!r} has unknown data type {kind}; the file is damaged")
-            dims = list(data[here + 4 : here + 4 + ndim])
-            count = int(np.prod(dims)) if dims else 1
-            width = abs(kind)
-            body = data[here + 4 + ndim : here + 4 + ndim + count * width]
-            if kind == -1:
-                text = body.decode("latin-1")
-                if len(dims) >= 2:  # Fortran order: dims[0] characters per string (0: empty strings)
-                    strings = int(np.prod(dims[1:]))
-                    value: object = [text[k * dims[0] : (k + 1) * dims[0]].strip() for k in range(strings)]
-                else:
-                    value = text.strip()
-            else:
-                value = np.frombuffer(body, dtype=endian + _C3D_TYPES[kind]).astype(np.float64)
-            raw.append((gid, name, value))
-        if step == 0:
-            break
-        pos = here + step
     return {f"{groups.get(gid, gid)}:{name}": value for gid, name, value in raw}
+
+
+def _read_c3d_record(data: bytes, pos: int, endian: str, source: str, groups: dict, raw: list) -> int | None:
+    """Read the parameter-section record at byte ``pos`` into ``groups`` or ``raw``; the next record's
+    byte, or None after the last."""
+    length, gid = struct.unpack_from("bb", data, pos)
+    if length == 0:
+        return None
+    name = data[pos + 2 : pos + 2 + abs(length)].decode("latin-1").strip().upper()
+    here = pos + 2 + abs(length)
+    (step,) = struct.unpack_from(endian + "h", data, here)
+    if gid < 0:
+        groups[-gid] = name
+    else:
+        kind, ndim = struct.unpack_from("bB", data, here + 2)
+        if kind not in _C3D_TYPES:
+            raise UserError(f"{source}: parameter {name!r} has unknown data type {kind}; the file is damaged")
+        dims = list(data[here + 4 : here + 4 + ndim])
+        count = int(np.prod(dims)) if dims else 1
+        width = abs(kind)
+        body = data[here + 4 + ndim : here + 4 + ndim + count * width]
+        if len(body) < count * width:
+            raise struct.error("short parameter data")
+        if kind == -1:
+            text = body.decode("latin-1")
+            if len(dims) >= 2:  # Fortran order: dims[0] characters per string (0: empty strings)
+                strings = int(np.prod(dims[1:]))
+                value: object = [text[k * dims[0] : (k + 1) * dims[0]].strip() for k in range(strings)]
+            else:
+                value = text.strip()
+        else:
+            value = np.frombuffer(body, dtype=endian + _C3D_TYPES[kind]).astype(np.float64)
+        raw.append((gid, name, value))
+    if step == 0:
+        return None
+    if here + step <= pos:
+        raise UserError(f"{source}: parameter {name!r} at byte {pos} points back to byte {here + step}; expected "
+                        "the next record after it (the parameter section is damaged)")
+    return here + step
 
 
 def _c3d_float(params: dict, key: str, default: float) -> float:
@@ -115,6 +132,9 @@ def read_c3d(
     if len(data) < 1024 or data[1] != _C3D_KEY:
         raise UserError(f"{source}: not a C3D file (its second byte must be 0x50)")
     param_start = (data[0] - 1) * 512
+    if data[0] < 2 or param_start + 4 > len(data):
+        raise UserError(f"{source}: header byte 1 puts the parameter section at block {data[0]}; expected a block "
+                        f"from 2 to {len(data) // 512} (the file has {len(data)} bytes)")
     processor = data[param_start + 3]
     if processor not in _PROCESSORS:
         raise UserError(
@@ -136,7 +156,18 @@ def read_c3d(
     else:
         first, last = int(words[3]), int(words[4])
     frame_count = last - first + 1
+    if frame_count < 1:
+        raise UserError(f"{source}: first frame {first}, last frame {last} (TRIAL:ACTUAL_START_FIELD/END_FIELD or "
+                        "header words 4-5); expected last >= first")
+    if point_count < 1:
+        raise UserError(f"{source}: POINT:USED is 0; expected a file of 3D points")
+    if not np.isfinite(scale) or scale == 0:
+        raise UserError(f"{source}: POINT:SCALE is {scale}; expected a negative number (float data) or a positive "
+                        "scale of 16-bit integers")
     labels = _c3d_labels(params, point_count)
+    repeated = sorted({label for label in labels if labels.count(label) > 1})
+    if repeated:
+        raise UserError(f"{source}: POINT:LABELS names {repeated[0]!r} more than once; expected one name per point")
     units_hint = f"units={units!r}"
     if units is None:
         units = params.get("POINT:UNITS")
@@ -149,6 +180,9 @@ def read_c3d(
     is_float = scale < 0
     stride = 4 * point_count + analog_words
     offset = (data_block - 1) * 512
+    if data_block < 2 or offset >= len(data):
+        raise UserError(f"{source}: POINT:DATA_START (or header word 9) puts the 3D data at block {data_block}; "
+                        f"expected a block from 2 to {len(data) // 512} (the file has {len(data)} bytes)")
     available = (len(data) - offset) // (stride * (4 if is_float else 2)) if stride else 0
     if available < frame_count:
         raise UserError(f"{source}: the file declares {frame_count} frames but holds only {available}; it is truncated")

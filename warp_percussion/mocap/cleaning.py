@@ -76,14 +76,17 @@ def frame_span(start: int, stop: int, rate: float) -> str:
     return f"frames {start}–{stop} (t = {start / rate:.3f}–{stop / rate:.3f} s)"
 
 
-def check_units(positions: np.ndarray, rate: float, *, source: str, units_hint: str) -> None:
-    """Raise :class:`UserError` if positions in metres are not a plausible human performance.
+def check_units(positions: np.ndarray, rate: float, *, source: str, units_hint: str, line_of=None) -> None:
+    """Raise :class:`UserError` if positions in metres are not a plausible human performance: a
+    hint at the units that fit, or where none does (values far off in one place), the frame (and
+    with ``line_of(frame)``, the file's line) farthest from the capture's median point.
 
     Args:
         positions: Positions [m], shape (frames, points, 3); NaN where missing.
         rate: Capture rate [Hz].
         source: File path for the message.
         units_hint: Where the units came from, e.g. ``"units='m'"`` or ``"POINT:UNITS = 'm'"``.
+        line_of: The file line of a frame, where frames are lines.
     """
     flat = positions.reshape(positions.shape[0], -1, 3)
     if not np.isfinite(flat).any():
@@ -96,6 +99,16 @@ def check_units(positions: np.ndarray, rate: float, *, source: str, units_hint: 
         return
     # The unit that brings the span closest to a body's size (about 1 m).
     likely = min(("mm", "cm"), key=lambda u: abs(math.log10(max(span * LENGTH_UNITS[u], 1e-12))))
+    if span * LENGTH_UNITS["mm"] > MAX_PLAUSIBLE_SPAN or repr(likely) in units_hint or not math.isfinite(span):
+        offset = np.linalg.norm(flat - np.nanmedian(flat, axis=(0, 1)), axis=2)
+        frame = int(np.unravel_index(np.nanargmax(np.where(np.isfinite(offset), offset, np.inf)), offset.shape)[0])
+        where = f"frame {frame}" + (f" (line {line_of(frame)})" if line_of else "")
+        raise UserError(
+            f"{source}: with {units_hint} the positions span {span:.4g} m and move at {speed:.4g} m/s (95th "
+            f"percentile), which no performer does (limits {MAX_PLAUSIBLE_SPAN:g} m, {MAX_PLAUSIBLE_SPEED:g} m/s) "
+            f"and no length unit mends: the farthest point is at {where}, "
+            f"t = {frame / rate:.3f} s; expected positions of one performance"
+        )
     name = {"mm": "millimetres", "cm": "centimetres"}[likely]
     raise UserError(
         f"{source}: with {units_hint} the positions span {span:.4g} m and move at {speed:.4g} m/s "

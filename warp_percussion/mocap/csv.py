@@ -40,12 +40,12 @@ def _numeric_columns(table: pd.DataFrame, names: Sequence[str], first_line: int,
         lookup(source, "column", name, [str(c) for c in table.columns])
         column = table[name]
         values = pd.to_numeric(column, errors="coerce")
-        bad = np.flatnonzero(values.isna().to_numpy() & column.notna().to_numpy())
+        bad = np.flatnonzero((values.isna().to_numpy() & column.notna().to_numpy()) | np.isinf(values.to_numpy()))
         if bad.size:
             lines = ", ".join(str(first_line + i) for i in bad[:5])
             raise UserError(
-                f"{source}: column {name!r} has non-numeric values at line(s) {lines} "
-                f"(first: {column.iloc[bad[0]]!r}); expected numbers or empty cells"
+                f"{source}: column {name!r} has non-numeric or infinite values at line(s) {lines} "
+                f"(first: {column.iloc[bad[0]]!r}); expected finite numbers or empty cells"
             )
         out[:, k] = values.to_numpy(dtype=np.float64)
     return out
@@ -131,6 +131,9 @@ def read_csv(
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
         raise UserError(f"{source}: cannot read the CSV file: {error}") from None
     first_line = skip_rows + 2  # file line of the first data row
+    if table.empty:
+        raise UserError(f"{source}: line {first_line - 1} (the header) is followed by no data rows; expected one row "
+                        "per frame")
     names = list(columns)
     wanted = [c for cols in columns.values() for c in cols]
     values = _numeric_columns(table, wanted, first_line, source).reshape(len(table), len(names), width)
@@ -151,7 +154,8 @@ def read_csv(
         rotation = _quaternion_rotations(grid[..., 3:])
     labels = [f"{name!r} (columns {', '.join(columns[name])})" for name in names]
     return _capture(grid[..., :3], rotation, capture_rate, names, labels, units=units, up_axis=up_axis,
-                    handedness=handedness, frames=frames, max_gap=max_gap, gap_method=gap_method, source=source)
+                    handedness=handedness, frames=frames, max_gap=max_gap, gap_method=gap_method, source=source,
+                    first_line=first_line if time_column is None else None)
 
 
 def _quaternion_rotations(quaternion: np.ndarray) -> np.ndarray:
@@ -177,6 +181,7 @@ def _capture(
     max_gap: int | None,
     gap_method: str,
     source: str,
+    first_line: int | None = None,
 ) -> MarkerCapture | RigidBodyCapture:
     """Tracks in the file's units and axes to a capture in metres and world axes, gaps filled.
 
@@ -185,11 +190,13 @@ def _capture(
         rotation: Body-to-file rotations, shape (frames, tracks, 3, 3), or None for markers.
         rate: Capture rate [Hz].
         names: Track names; ``labels`` name them in messages (e.g. with their columns).
+        first_line: The file line of frame 0, where each frame is a line (for messages).
     """
     window = frame_slice(frames, position.shape[0], source)
     c = axes_matrix(up_axis=up_axis, handedness=handedness)
     translation = to_world(position[window] * unit_scale(units, source=source), c)
-    check_units(translation, rate, source=source, units_hint=f"units={units!r}")
+    check_units(translation, rate, source=source, units_hint=f"units={units!r}",
+                line_of=None if first_line is None else lambda f: first_line + window.start + f)
     tracks = translation
     if rotation is not None:
         world = c @ rotation[window] @ c.T
@@ -333,10 +340,14 @@ def read_motive_csv(
     if units is None:
         raise UserError(f"{source}: 'Length Units' in the first line is {meta.get('Length Units')!r}; expected one of "
                         f"{', '.join(u.title() for u in _MOTIVE_UNITS)}")
+    field = "Export Frame Rate" if meta.get("Export Frame Rate") else "Capture Frame Rate"
     try:
-        rate = float(meta.get("Export Frame Rate") or meta["Capture Frame Rate"])
+        rate = float(meta[field])
     except (KeyError, ValueError):
-        raise UserError(f"{source}: the first line gives no 'Export Frame Rate' (Hz)") from None
+        raise UserError(f"{source}: line 1: no 'Export Frame Rate' (or 'Capture Frame Rate'); expected the rate "
+                        "in Hz") from None
+    if not (np.isfinite(rate) and rate > 0):
+        raise UserError(f"{source}: line 1: {field!r} is {meta[field]!r}; expected a rate > 0 Hz")
     rotation_type = meta.get("Rotation Type", "Quaternion")
     quaternion = rotation_type.lower() == "quaternion"
     order = rotation_order or rotation_type

@@ -69,6 +69,8 @@ def read_capture(path, *, format: str | None = None, units: str | None = None, u
     without ``columns`` is read with columns ``<name>_x, <name>_y, <name>_z`` for each."""
     path = Path(path)
     source = str(path)
+    if path.is_dir():
+        raise UserError(f"capture file {source!r}: expected a capture file, found a folder")
     if not path.is_file():
         raise UserError(f"capture file {source!r} does not exist")
     fmt = (format or path.suffix.lstrip(".")).lower()

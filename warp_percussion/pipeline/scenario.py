@@ -631,8 +631,19 @@ def load_scenario(name_or_path, *, overrides: dict | list | None = None) -> Scen
     if isinstance(overrides, dict):
         overrides = list(overrides.items())
     else:
-        overrides = [parse_override(o) if isinstance(o, str) else o for o in (overrides or [])]
+        overrides = [_from_here(parse_override(o)) if isinstance(o, str) else o for o in (overrides or [])]
     return _overridden(parse_toml(text, source), overrides, source, text, path.parent)
+
+
+def _from_here(override: tuple[str, object]) -> tuple[str, object]:
+    """A ``"key.path=value"`` override of a file key (``reference.file``, ``mocap.file``) names the file
+    from the current folder, where it was typed, not from the scenario file's (a bundled one's is
+    the installed package)."""
+    key, value = override
+    spec, rest = lookup_field(key)
+    if spec is not None and spec.path and not rest and isinstance(value, str) and value:
+        value = str(Path(value).absolute())
+    return key, value
 
 
 def parse_toml(text: str, source: str) -> dict:
