@@ -43,6 +43,7 @@ if _wp.config.log_level == _wp.LOG_INFO:  # Warp's default, not the user's choic
 
 from .bodies.character import Character, load_character
 from .bodies.drum import Drum, load_drum
+from .bodies.kit import Kit, load_kit
 from .bodies.reference import IntendedStrikes, Reference, load_reference, save_reference
 from .core.errors import UserError
 from .gestures.editing import Edit, edit_reference
@@ -55,6 +56,8 @@ from .outputs.render import render
 from .outputs.report import compare_modes
 from .outputs.rundir import load_run
 from .outputs.usd import export_usd
+from .pipeline.play import PlayResult
+from .pipeline.play import play_files as play
 from .pipeline.run import RunResult, run_scenario, run_scenarios
 from .pipeline.sweep import load_sweep
 from .sim.kinematics import forward_dynamics, forward_kinematics
@@ -64,6 +67,8 @@ __all__ = [
     "Drum",
     "Edit",
     "IntendedStrikes",
+    "Kit",
+    "PlayResult",
     "Reference",
     "RunResult",
     "UserError",
@@ -77,11 +82,13 @@ __all__ = [
     "load_character",
     "load_dataset",
     "load_drum",
+    "load_kit",
     "load_reference",
     "load_run",
     "load_sweep",
     "load_variants",
     "perform",
+    "play",
     "render",
     "run_scenario",
     "run_scenarios",

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
+from .. import __version__
 from ..bodies.kit import kit_names, load_kit
 from ..core.errors import UserError
 from ..outputs.takes import TAKE_MARKER, write_overall_summary, write_take
@@ -97,8 +99,6 @@ def cmd_play(args) -> int:
     options = PlayOptions(passes=args.passes, batch_size=args.batch_size, device=args.device)
     results: list[TakeResult] = play(takes, kit, options, progress=not args.quiet) if takes else []
     summaries = []
-    from .. import __version__
-
     versions = {"warp_percussion": __version__}
     for r in results:  # outputs first; nothing printed before them
         summaries.append(write_take(r, out / r.take.name, kit, versions=versions, wall_time=0.0,
@@ -122,6 +122,4 @@ def _ms(value) -> str:
 
 
 def _read_summary(folder: Path) -> dict:
-    import json
-
     return json.loads((folder / TAKE_MARKER).read_text())

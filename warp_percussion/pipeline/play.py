@@ -41,8 +41,8 @@ from ..sim.io import build_model, build_reference_bank
 from ..sim.kinematics import forward_kinematics
 from ..sim.simulator import SimOptions, Simulator
 
-__all__ = ["MERGE_NOTES", "MATCH_WINDOW", "PlayOptions", "PlayResult", "TakeNotes", "TakeResult", "play",
-           "prepare_take", "segments"]
+__all__ = ["MATCH_WINDOW", "MERGE_NOTES", "PlayOptions", "PlayResult", "TakeNotes", "TakeResult", "play", "play_files",
+           "play_scores", "prepare_take", "segments"]
 
 MERGE_NOTES = 0.005
 """Notes of one piece closer than this [s] are one stroke (an e-kit's head and rim of one rimshot)."""
@@ -172,7 +172,7 @@ def _kit_pieces(kit: Kit, score: Score, note_map: str) -> tuple[str, np.ndarray,
         piece[mine] = lookup.get(name, -1)
         if name in stops:
             piece[mine & (articulation == "pedal")] = stops[name]
-    lost = (piece < 0) & (names != None)  # noqa: E711: mapped to a piece this kit lacks
+    lost = (piece < 0) & (names != None)  # noqa: E711 (object array): mapped to a piece this kit lacks
     for note, count in zip(*np.unique(score.note[lost], return_counts=True)):
         unmapped[int(note)] = unmapped.get(int(note), 0) + int(count)
     return mapping.name, piece, articulation, unmapped
@@ -459,7 +459,8 @@ def _learn(take: TakeNotes, learned: _Corrections, strikes: dict, note_strike: n
 
 @dataclass
 class PlayResult:
-    """Played takes, as tables (``wpc.play``'s answer)."""
+    """Played takes (what :func:`play_files` returns): per take its :class:`TakeResult`, and every
+    take's tables as pandas DataFrames with a ``take`` column."""
 
     results: list[TakeResult]
     kit: Kit
@@ -469,14 +470,76 @@ class PlayResult:
         notes = sum(r.take.count for r in self.results)
         return f"<PlayResult: {len(self.results)} take(s), {notes} notes on kit {self.kit.name!r}>"
 
+    def _tables(self, make):
+        import pandas as pd
+
+        frames = [make(r).assign(take=r.take.name) for r in self.results]
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+    @property
+    def notes(self):
+        """One row per note (``notes.parquet``'s columns and ``take``)."""
+        from .take_tables import notes_table
+
+        return self._tables(notes_table)
+
+    @property
+    def strikes(self):
+        """One row per strike (``strikes.parquet``'s columns and ``take``)."""
+        from .take_tables import strikes_table
+
+        return self._tables(strikes_table)
+
+    @property
+    def summary(self):
+        """One row per take: counts, F1, timing and speed errors (``summary.csv``)."""
+        import pandas as pd
+
+        from .take_tables import take_summary
+
+        return pd.DataFrame([{k: v for k, v in take_summary(r).items() if not isinstance(v, (dict, list))}
+                             for r in self.results])
+
+
+def play_files(paths, *, kit: str | Kit = "rock", note_map: str = "auto", channel: int | None = 9,
+               left_handed: bool = False, progress=None, **options) -> PlayResult:
+    """Play MIDI files or note lists (a path, or a list of paths and folders) on ``kit``.
+
+    Args:
+        paths: ``.mid``/``.midi``/``.csv``/``.parquet`` files or folders of them.
+        kit: A bundled kit name, a kit TOML file or a :class:`~warp_percussion.bodies.kit.Kit`.
+        note_map: ``auto``, ``gm``, ``td11`` or a TOML map (docs/score.md).
+        channel: MIDI channel of the drums, 0-based (9: General MIDI's channel 10); None: all.
+        left_handed: Mirror the kit and the player.
+        progress: True for a bar, or a callback (:mod:`warp_percussion.core.progress`).
+        **options: Fields of :class:`PlayOptions` (``passes``, ``window``, ``batch_size``, ...).
+
+    Returns:
+        A :class:`PlayResult` (``.notes``, ``.strikes``, ``.summary`` as DataFrames).
+    """
+    from pathlib import Path
+
+    from ..score.notelist import find_scores, read_score
+
+    items = [paths] if isinstance(paths, (str, Path)) else list(paths)
+    scores, names = [], []
+    for given in items:
+        root = Path(given)
+        for path in find_scores(root):
+            scores.append(read_score(path, channel=channel))
+            names.append(path.with_suffix("").name if root.is_file() else str(path.relative_to(root).with_suffix("")))
+    return play_scores(scores, names, kit=kit, note_map=note_map, left_handed=left_handed,
+                       options=PlayOptions(**options), progress=progress)
+
 
 def load_kit_for(kit: str | Kit, left_handed: bool = False) -> Kit:
+    """``kit`` itself, or the bundled kit or TOML file it names."""
     return kit if isinstance(kit, Kit) else load_kit(kit, left_handed=left_handed)
 
 
 def play_scores(scores: list[Score], names: list[str], *, kit: str | Kit = "rock", note_map: str = "auto",
                 left_handed: bool = False, options: PlayOptions = PlayOptions(), progress=None) -> PlayResult:
-    """Stages 1–4 for ``scores``."""
+    """Stages 1–4 for ``scores`` (one take each, named ``names``)."""
     start = _time.perf_counter()
     kit = load_kit_for(kit, left_handed)
     takes = [prepare_take(s, kit, name=n, note_map=note_map) for s, n in zip(scores, names)]
