@@ -144,7 +144,7 @@ SCHEMA: dict = {
     "seed": Field((int,), 0, "Seed of every random choice (jitter, sampling).", ge=0),
     "character": {
         "preset": Field((str,), "adult", "Character preset: adult (right arm) or adult_two_hands (both arms).",
-                        choices=tuple(CHARACTER_PRESETS)),
+                        choices=tuple(p for p in CHARACTER_PRESETS if p != "drummer")),  # drummer: play's kits
         "stature": Field(NUMBER, 1.74, "Standing height [m].", gt=0, le=MAX_STATURE),
         "body_mass": Field(NUMBER, 73.0, "Body mass [kg].", gt=0, le=MAX_BODY_MASS),
         "params": Field((dict,), {}, "Any other preset parameter (see ADULT_DEFAULTS), e.g. grip = \"french\"."),
