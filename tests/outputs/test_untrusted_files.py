@@ -92,7 +92,7 @@ REFERENCE_DAMAGE = [
     ("short-tip", lambda a: _with(a, tip=a["tip"][:-1]),
      "'tip': expected numbers of shape (frames, hands, 3), found float64 shape (250, 1, 3) (so far frames = 251"),
     ("nan-angle", lambda a: _with(a, q=np.where(np.arange(a["q"].size).reshape(a["q"].shape) == 9, np.nan, a["q"])),
-     "'q' holds nan at index [1, 1]; expected finite numbers"),
+     "'q': NaN or infinite values at 1 frame(s), first at frame 1 (t = 0.0040 s); expected finite numbers"),
     ("backwards", lambda a: _with(a, strike_time=a["strike_time"][::-1].copy()),
      "'strike_time' of hand 0 goes back in time after 0.948 s"),
     ("negative-rate", lambda a: _with(a, rate=np.array(-250.0)), "'rate': expected a positive number of Hz"),

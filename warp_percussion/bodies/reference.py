@@ -247,6 +247,10 @@ def _check_arrays(arrays: dict, shown: str) -> None:
     for key in ("q", "tip", "butt", "strike_time", "strike_position", "strike_velocity"):
         value = arrays.get(key)
         bad = None if value is None else np.isinf(value) if key == "strike_velocity" else ~np.isfinite(value)
+        if bad is not None and bad.any() and key in ("q", "tip", "butt"):
+            frames = np.flatnonzero(bad.reshape(len(bad), -1).any(axis=1))
+            raise UserError(f"{shown}: {key!r}: NaN or infinite values at {frames.size} frame(s), first at frame "
+                            f"{frames[0]} (t = {frames[0] / rate:.4f} s); expected finite numbers")
         if bad is not None and bad.any():
             where = np.unravel_index(int(np.flatnonzero(bad)[0]), value.shape)
             raise UserError(f"{shown}: {key!r} holds {value[where]} at index {list(map(int, where))}; expected "
