@@ -6,11 +6,14 @@ import json
 import logging
 from pathlib import Path
 
+import numpy as np
+
 from .. import __version__
 from ..bodies.kit import kit_names, load_kit
 from ..core.errors import UserError
+from ..core.memory import check_memory, memory_limit
 from ..outputs.takes import TAKE_MARKER, write_overall_summary, write_take
-from ..pipeline.play import PlayOptions, TakeResult, play, prepare_take
+from ..pipeline.play import PlayOptions, TakeResult, memory_estimate, play, prepare_take, segments
 from ..score.notelist import find_scores, read_score
 
 __all__ = ["EXAMPLE", "add_play_command", "cmd_play"]
@@ -97,6 +100,11 @@ def cmd_play(args) -> int:
         if t.map_name not in ("pitch",) and not args.quiet:
             log.info(f"{t.name}: note map {t.map_name}")
     options = PlayOptions(passes=args.passes, batch_size=args.batch_size, device=args.device)
+    if takes:  # before any work: what the batch and the longest take's sound allocate
+        durations = np.array([t.score.duration for t in takes])
+        count = segments(durations, options)[0].shape[0]
+        check_memory(memory_estimate(count, float(durations.max()), kit, options, sample_rate=args.rate,
+                                     stems=args.stems), memory_limit(args.max_memory), "play")
     results: list[TakeResult] = play(takes, kit, options, progress=not args.quiet) if takes else []
     summaries = []
     versions = {"warp_percussion": __version__}

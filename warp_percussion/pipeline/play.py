@@ -31,6 +31,7 @@ from ..bodies.character import PLAYER_IK_GAIN, player_arm
 from ..bodies.kit import Kit, load_kit
 from ..bodies.reference import Reference
 from ..core.errors import UserError
+from ..core.memory import Estimate, reference_floats
 from ..core.progress import progress_reporter
 from ..gestures.ik import solve_ik
 from ..performance.sticking import assign_limbs
@@ -41,8 +42,8 @@ from ..sim.io import build_model, build_reference_bank
 from ..sim.kinematics import forward_kinematics
 from ..sim.simulator import SimOptions, Simulator
 
-__all__ = ["MATCH_WINDOW", "MERGE_NOTES", "PlayOptions", "PlayResult", "TakeNotes", "TakeResult", "play", "play_files",
-           "play_scores", "prepare_take", "segments"]
+__all__ = ["MATCH_WINDOW", "MERGE_NOTES", "PlayOptions", "PlayResult", "TakeNotes", "TakeResult", "memory_estimate",
+           "play", "play_files", "play_scores", "prepare_take", "segments"]
 
 MERGE_NOTES = 0.005
 """Notes of one piece closer than this [s] are one stroke (an e-kit's head and rim of one rimshot)."""
@@ -339,6 +340,24 @@ class _Batch:
             self.simulator.bank = bank
             self.simulator.reset(q0)
         return self.simulator.run(progress=progress)
+
+
+def memory_estimate(segment_count: int, longest_take: float, kit: Kit, options: PlayOptions,
+                    *, sample_rate: int = 48000, stems: bool = False) -> Estimate:
+    """What playing ``segment_count`` segments (the longest take ``longest_take`` [s]) allocates at
+    once: a batch's references (host paths in float64 and the device bank), strike buffers and force
+    windows, and the longest take's audio (mix and stems, float64 while mixing)."""
+    batch = options.batch_size or min(DEFAULT_BATCH, max(segment_count, 1))
+    c = kit.character
+    frames = options.duration * REFERENCE_RATE + 2
+    sim = SimOptions(dt=options.dt, duration=options.duration, contact_substeps=options.contact_substeps,
+                     strike_capacity=_capacity(options), force_window=0.02)
+    reference = batch * frames * (8.0 * 3 * c.hand_count + 4.0 * reference_floats(c.dof_count, c.hand_count))
+    strikes = batch * sim.strike_capacity * 4.0 * (sim.window_length + 16) * 2  # device buffers and host copy
+    channels = 2 * (1 + (kit.piece_count if stems else 0))
+    audio = (longest_take + 2.0) * sample_rate * channels * 8.0 * 2
+    return Estimate({"references": reference, "strike buffers": strikes, "audio": audio},
+                    "the takes' length, --batch-size" + (", --stems" if stems else ""))
 
 
 def _capacity(options: PlayOptions) -> int:
