@@ -22,14 +22,22 @@ from ..sound.kit import KitStrikes, load_piece_sound, render_kit
 from ..sound.mix import pan_from_positions
 from .audiofiles import write_kit_audio
 
-__all__ = ["TAKE_MARKER", "take_audio", "write_overall_summary", "write_take", "write_takes"]
+__all__ = ["TAKE_MARKER", "strike_sounds", "take_audio", "write_overall_summary", "write_take", "write_takes"]
 
 TAKE_MARKER = "summary.json"
 """The file that marks a folder as a take folder (and a take as complete, for ``--resume``)."""
 
 def take_audio(result: TakeResult, kit, *, sample_rate: int = 48000, stems: bool = False, limiter: bool = False):
     """The take's stereo sound: each strike's kernel force through its piece's sound model."""
-    s = result.strikes
+    strikes, sounds, pan = strike_sounds(result.strikes, result.strike_force, result.force_rate, kit)
+    duration = float(result.take.score.duration) + 2.0
+    return render_kit(strikes, sounds, pan, duration=duration, sample_rate=sample_rate, stems=stems, limiter=limiter)
+
+
+def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit):
+    """What the kit's sound models need of a strike table ``s`` (a take's ``strikes``, (k,) arrays)
+    and its force windows ``force`` (k, w) at ``force_rate`` [Hz]: the :class:`KitStrikes` (one piece
+    per reported name), the pieces' sound models and their pans."""
     names = list(kit.reported_names)
     pieces = [next(p for p in kit.pieces if p.reported == name and p.kind != "stop") if any(
         p.reported == name and p.kind != "stop" for p in kit.pieces) else next(
@@ -46,14 +54,13 @@ def take_audio(result: TakeResult, kit, *, sample_rate: int = 48000, stems: bool
     chick = np.array([str(x) == "hihat" for x in s["piece"]]) & (s["limb"] == 3)
     zone = np.where(chick, 4, np.where(s["rim"], 1, np.where((radius < 0.2) & np.isin(
         [pieces[k].kind for k in piece] if piece.size else [], ["plate"]), 2, 0))).astype(np.int8)
-    strikes = KitStrikes(piece=piece, time=s["time"], force=result.strike_force, force_rate=result.force_rate,
+    strikes = KitStrikes(piece=piece, time=s["time"], force=force, force_rate=force_rate,
                          radius=radius, angle=np.arctan2(local[:, 1], local[:, 0]), speed=s["impact_speed"],
                          zone=zone, closure=np.where([str(x) == "hihat" for x in s["piece"]], 1.0, 0.0),
                          choke=np.full(piece.shape[0], np.inf))
     sounds = [load_piece_sound(p.sound) for p in pieces]
     pan = pan_from_positions(np.array([p.drum.center[1] for p in pieces]))
-    duration = float(result.take.score.duration) + 2.0
-    return render_kit(strikes, sounds, pan, duration=duration, sample_rate=sample_rate, stems=stems, limiter=limiter)
+    return strikes, sounds, pan
 
 
 def write_take(result: TakeResult, folder, kit, *, versions: dict, wall_time: float, sample_rate: int = 48000,

@@ -114,6 +114,10 @@ class SimOutput:
     """Seconds spent stepping."""
 
 
+_OPEN_ENDED = 2**31 - 1
+"""The ``step_total`` of an open-ended run: every step integrates, no final frame is recorded."""
+
+
 def thread_shards(variant_count: int, thread_count: int) -> list[tuple[int, int]]:
     """Contiguous ``(offset, count)`` shards of nearly equal size."""
     thread_count = max(1, min(thread_count, variant_count))
@@ -169,7 +173,8 @@ class Simulator:
         if self.head_state is not None:
             self.head_state.zero_()
 
-    def _launch(self, offset: int, count: int, step_begin: int, step_end: int) -> None:
+    def _launch(self, offset: int, count: int, step_begin: int, step_end: int, *, step_total: int | None = None,
+                frame_offset: int = 0) -> None:
         b, o, s, r, e = self.bank, self.options, self.state, self.recording, self.strikes
         values = {
             **{f"ref_{f.name}": getattr(b, f.name) for f in fields(b)},
@@ -177,9 +182,9 @@ class Simulator:
             "variant_offset": offset,
             "step_begin": step_begin,
             "step_end": step_end,
-            "step_total": o.step_count,
+            "step_total": o.step_count if step_total is None else step_total,
             "record_every": o.record_every,
-            "record_frame_offset": 0,
+            "record_frame_offset": frame_offset,
             "contact_substeps": int(o.contact_substeps),
             "merge_gap": float(o.merge_gap),
             **{f"{f.name}_io": getattr(s, f.name) for f in fields(s)},
@@ -194,6 +199,49 @@ class Simulator:
         }
         wp.launch(self.kernel, dim=count, inputs=kernel_arguments(self.kernel, values, model=self.model),
                   device=self.device)
+
+    def advance(self, step_begin: int, step_end: int) -> None:
+        """Step ``[step_begin, step_end)`` of an open-ended run (a live session, docs/live.md): the state,
+        the strike buffers and the heads carry over from the last call, the reference is read at the
+        steps' own times, and the recording holds the frames of these steps from frame 0 (at most
+        ``options.step_count`` steps a call). One launch over the whole batch, on the calling thread."""
+        if not 0 <= step_end - step_begin <= self.options.step_count:
+            raise ValueError(f"advance: {step_end - step_begin} steps, at most {self.options.step_count} a call")
+        o = self.options
+        self._launch(0, self.model.variant_count, step_begin, step_end, step_total=_OPEN_ENDED,
+                     frame_offset=step_begin // o.record_every)
+
+    def rebase(self, steps: int, now: float) -> np.ndarray:
+        """Move the clock back by ``steps`` steps for an open-ended run at time ``now`` [s] (before the
+        move): the strike events still open (a contact within ``merge_gap`` of ``now``) move to the front
+        of the buffer with their onsets and their trackers' last contacts shifted by ``−steps · dt``; the
+        others leave it. Returns the old buffer index of each kept event, in its new order (shape (k,))."""
+        shift, gap = steps * self.options.dt, self.options.merge_gap
+        trackers = self.strikes.trackers.numpy().copy()
+        events = self.strikes.events.numpy().copy()
+        window = self.strikes.force_window.numpy().copy()
+        count = self.strikes.count.numpy().copy()
+        kept_all = []
+        for v in range(self.model.variant_count):  # one variant in a live session
+            t = trackers[v]
+            recent = now - t["last_contact"] <= gap
+            open_ = (t["slot"] >= 0) & recent
+            t["slot"][~recent] = -1  # closed: the kernel would reopen at the next contact anyway
+            kept = np.unique(t["slot"][open_])
+            remap = np.full(max(int(count[v]), 1), -1, np.int64)
+            remap[kept] = np.arange(kept.size)
+            t["slot"][open_] = remap[t["slot"][open_]]
+            t["last_contact"] -= shift
+            events[v, : kept.size] = events[v, kept]
+            events[v, : kept.size]["onset"] -= shift
+            window[v, : kept.size] = window[v, kept]
+            window[v, kept.size :] = 0.0
+            count[v] = kept.size
+            kept_all.append(kept)
+        for array, host in ((self.strikes.trackers, trackers), (self.strikes.events, events),
+                            (self.strikes.force_window, window), (self.strikes.count, count)):
+            array.assign(host)
+        return kept_all[0] if len(kept_all) == 1 else kept_all
 
     def _chunks(self) -> list[tuple[int, int]]:
         steps = self.options.step_count
