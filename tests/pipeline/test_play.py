@@ -176,3 +176,21 @@ def test_play_refuses_a_file_that_is_not_midi(tmp_path):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and "take.mid" in lines[0] and "Traceback" not in run.stderr
     assert not (tmp_path / "perf").exists()
+
+
+def test_timpani_notes_go_to_the_drum_whose_range_holds_their_pitch(tmp_path):
+    """On the timpani the note number is the pitch: each goes to the largest drum whose range holds
+    it; a roll of 16 notes 70 ms apart on the 29-inch drum is played by both mallets, every note
+    struck on its drum at its time."""
+    kit = load_kit("timpani")
+    notes = [(0.6, 40, 80), (1.2, 47, 90), (1.8, 52, 70), (2.4, 56, 100)]
+    notes += [(3.0 + 0.07 * k, 48, 70) for k in range(16)]
+    (result,) = _play(kit, [write_midi(tmp_path / "timpani.mid", notes, bpm=100)], passes=2)
+    take = result.take
+    assert list(take.piece_name[:4]) == ["timpani_32", "timpani_29", "timpani_26", "timpani_23"]
+    roll = take.score.time >= 3.0
+    assert set(take.piece_name[roll]) == {"timpani_29"} and set(take.limb[roll]) == {0, 1}
+    assert np.all(result.note_strike >= 0)
+    error = result.strikes["time"][result.note_strike] - take.score.time
+    assert np.abs(error).max() < 3e-3
+    assert np.all(result.strikes["piece"][result.note_strike] == take.piece_name)

@@ -40,6 +40,9 @@ KIND_NAMES = ("drum", "plate", "kick", "stop")
 """Kinds of piece: a drum struck from above, a cymbal (plate), the kick (struck by the right foot's
 beater) and a pedal stop (the hi-hat's cymbals closing, struck by the left foot)."""
 
+REACH_MARGIN = 0.95
+"""A hand reaches a strike point no farther from its shoulder than this share of its straight arm's length."""
+
 _PLACE = {"head": 0.25, "rim": 0.92, "cross_stick": 0.85, "bow": 0.6, "edge": 0.93, "bell": 0.12, "open": 0.6,
           "closed": 0.6, "open_edge": 0.93, "closed_edge": 0.93, "pedal": 0.0, "kick": 0.0}
 """Default strike place of each articulation: radius as a fraction of the piece's radius, on the
@@ -80,6 +83,8 @@ class Piece:
         speeds: Its velocity → impact speed map.
         reports_as: The piece its strikes are reported as (the hi-hat pedal's stop reports ``hihat``).
         pitch: MIDI pitch range (low, high) of a tuned drum (timpani), else None.
+        places: Strike place of an articulation as a fraction of the radius, where it differs from the
+            default (:data:`_PLACE`): a timpanist plays a hand's breadth in from the rim.
     """
 
     name: str
@@ -90,6 +95,7 @@ class Piece:
     speeds: SpeedMap = field(default_factory=SpeedMap)
     reports_as: str = ""
     pitch: tuple[int, int] | None = None
+    places: dict = field(default_factory=dict)
 
     @property
     def reported(self) -> str:
@@ -102,7 +108,7 @@ class Piece:
         toward = -np.array([d.center[0], d.center[1], 0.0])  # horizontally, from the piece to the player
         toward -= np.dot(toward, d.normal) * d.normal
         toward /= max(np.linalg.norm(toward), 1e-9)
-        return d.center + _PLACE.get(articulation, 0.25) * d.radius * toward
+        return d.center + self.places.get(articulation, _PLACE.get(articulation, 0.25)) * d.radius * toward
 
 
 @dataclass(frozen=True)
@@ -141,6 +147,21 @@ class Kit:
 
     def drums(self) -> tuple[Drum, ...]:
         return tuple(p.drum for p in self.pieces)
+
+    def reachable(self, piece: np.ndarray, point: np.ndarray) -> np.ndarray:
+        """Which limbs can strike each note, (n, 4) bool: a limb the piece allows (:attr:`Piece.limbs`)
+        and, for a hand, a strike point within :data:`REACH_MARGIN` of the arm's length (shoulder to
+        stick tip, the arm straight) from its shoulder."""
+        allowed = np.array([[k in p.limbs for k in range(len(LIMBS))] for p in self.pieces])[piece]
+        c = self.character
+        for hand in (0, 1):
+            stick = c.sticks[hand]
+            chain = c.topology.ancestors(stick.body)
+            shoulder = c.root_position + c.joints[chain[-1]].offset
+            length = sum(float(np.linalg.norm(c.joints[b].offset)) for b in chain[:-1]) + float(
+                np.linalg.norm(stick.tip))
+            allowed[:, hand] &= np.linalg.norm(point - shoulder, axis=1) <= REACH_MARGIN * length
+        return allowed
 
     def strike_points(self, piece: np.ndarray, articulation: np.ndarray) -> np.ndarray:
         """World points [m] where notes land, for piece indices (n,) and articulations (n,): shape (n, 3).
@@ -191,7 +212,7 @@ def kit_names() -> list[str]:
 
 _PIECE_KEYS = {"kind", "sound", "center", "diameter", "tilt", "tilt_axis", "normal", "rim_height", "rim_radius",
                "shell_depth", "head_stiffness", "head_damping", "rim_stiffness", "rim_damping", "friction", "limbs",
-               "speed", "reports_as", "pitch"}
+               "speed", "reports_as", "pitch", "places"}
 _KIND_DEFAULTS = {
     # rim_height, rim_radius, shell depth, head k, head c, rim k, rim c, friction
     "drum": (0.012, 0.004, 0.2, 5.0e4, 0.6, 1.0e6, 0.3, 0.3),
@@ -304,6 +325,10 @@ def _piece(name: str, spec: dict, where: str) -> Piece:
                 or pitch[0] > pitch[1]):
             raise UserError(f"{where}.pitch: expected [low, high] MIDI notes, got {pitch!r}")
         pitch = (int(pitch[0]), int(pitch[1]))
+    places = spec.get("places", {})
+    if not isinstance(places, dict) or any(k not in ARTICULATIONS or not isinstance(v, (int, float)) or not 0 <= v <= 1
+                                           for k, v in places.items()):
+        raise UserError(f"{where}.places: expected articulation = fraction of the radius (0..1), got {places!r}")
     drum = Drum(
         name=name, center=center, normal=normal,
         radius=0.5 * _number(spec, "diameter", 0.0, where, positive=True),
@@ -320,4 +345,5 @@ def _piece(name: str, spec: dict, where: str) -> Piece:
     )
     return Piece(name=name, kind=kind, drum=drum, sound=str(spec.get("sound", name)),
                  limbs=tuple(LIMBS.index(x) for x in limbs_spec), speeds=speeds,
-                 reports_as=str(spec.get("reports_as", "")), pitch=pitch)
+                 reports_as=str(spec.get("reports_as", "")), pitch=pitch,
+                 places={k: float(v) for k, v in places.items()})

@@ -43,7 +43,7 @@ def _preferred(piece: str, side: float) -> tuple[int, int]:
     return LEFT_HAND, RIGHT_HAND
 
 
-def assign_limbs(time, piece, articulation, side, limb_override=None, *, min_interval: float = 0.1,
+def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed=None, min_interval: float = 0.1,
                  double_interval: float = 0.06, far: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
     """Assign a limb to every note.
 
@@ -53,6 +53,7 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, min_int
         articulation: Each note's articulation, (n,) object (``"kick"`` and ``"pedal"`` are the feet's).
         side: Lateral position of each note's piece, world y [m], (n,); +y is the player's left.
         limb_override: A limb name of :data:`LIMBS` or None per note, (n,) object; a name wins.
+        allowed: Which hands can reach each note's place, (n, 4) bool by limb (default: both hands).
         min_interval: Least time [s] between two single strokes of one limb.
         double_interval: Least time [s] between the two strokes of a double (the second from the rebound).
         far: |side| [m] beyond which a piece is far left or far right, for the crossing rule.
@@ -98,6 +99,8 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, min_int
             chosen, crossed = -1, False
             for least in (min_interval, double_interval):  # a single stroke if a hand has time, else a double
                 for hand in _preferred(piece[i], side[i]):
+                    if allowed is not None and not allowed[i, hand]:
+                        continue
                     other, across = LEFT_HAND + RIGHT_HAND - hand, 1.0 if hand == RIGHT_HAND else -1.0
                     if t - last[hand] < least:
                         continue
@@ -109,7 +112,9 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, min_int
                     break
                 if chosen >= 0:
                     break
-            reason[i] = None if chosen >= 0 else "arms would cross" if crossed else "no free hand"
+            unreachable = allowed is not None and not allowed[i, :2].any()
+            reason[i] = (None if chosen >= 0 else "out of reach" if unreachable else "arms would cross" if crossed
+                         else "no free hand")
         limb[i] = chosen
         if chosen >= 0:
             last[chosen], last_side[chosen] = t, side[i]

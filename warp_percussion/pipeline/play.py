@@ -204,12 +204,12 @@ def prepare_take(score: Score, kit: Kit, *, name: str | None = None, note_map: s
     lead = np.flatnonzero(leader)
     reported = np.array([p.reported for p in kit.pieces] + [None], dtype=object)
     override = score.limb[lead] if score.limb is not None else None
+    allowed = kit.reachable(piece[lead], points[lead])
     lead_limb, lead_reason = assign_limbs(score.time[lead], reported[piece[lead]], articulation[lead],
-                                          points[lead, 1], override)
+                                          points[lead, 1], override, allowed=allowed)
     lead_limb = lead_limb.astype(np.int64)
-    allowed = np.array([[k in p.limbs for k in range(len(LIMBS))] for p in kit.pieces])
-    bad = (lead_limb >= 0) & ~allowed[piece[lead], np.maximum(lead_limb, 0)]
-    lead_reason = np.where(bad, "limb cannot reach the piece", lead_reason)
+    bad = (lead_limb >= 0) & ~allowed[np.arange(lead.shape[0]), np.maximum(lead_limb, 0)]  # an override out of reach
+    lead_reason = np.where(bad, "out of reach", lead_reason)
     lead_limb = np.where(bad, -1, lead_limb)
     limb[lead] = lead_limb
     reason[lead] = np.where(lead_limb < 0, lead_reason, None)
