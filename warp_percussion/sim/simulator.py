@@ -174,7 +174,7 @@ class Simulator:
             self.head_state.zero_()
 
     def _launch(self, offset: int, count: int, step_begin: int, step_end: int, *, step_total: int | None = None,
-                frame_offset: int = 0) -> None:
+                frame_offset: int = 0, record: bool = False):
         b, o, s, r, e = self.bank, self.options, self.state, self.recording, self.strikes
         values = {
             **{f"ref_{f.name}": getattr(b, f.name) for f in fields(b)},
@@ -197,8 +197,8 @@ class Simulator:
                        self.head_arrays)),
             **{f"{f.name}_out": getattr(r, f.name) for f in fields(r)},
         }
-        wp.launch(self.kernel, dim=count, inputs=kernel_arguments(self.kernel, values, model=self.model),
-                  device=self.device)
+        return wp.launch(self.kernel, dim=count, inputs=kernel_arguments(self.kernel, values, model=self.model),
+                         device=self.device, record_cmd=record)
 
     def advance(self, step_begin: int, step_end: int) -> None:
         """Step ``[step_begin, step_end)`` of an open-ended run (a live session, docs/live.md): the state,
@@ -208,8 +208,16 @@ class Simulator:
         if not 0 <= step_end - step_begin <= self.options.step_count:
             raise ValueError(f"advance: {step_end - step_begin} steps, at most {self.options.step_count} a call")
         o = self.options
-        self._launch(0, self.model.variant_count, step_begin, step_end, step_total=_OPEN_ENDED,
-                     frame_offset=step_begin // o.record_every)
+        arrays = (self.bank, self.state, self.strikes)
+        if getattr(self, "_open_arrays", None) != tuple(map(id, arrays)):  # recorded once per set of buffers:
+            # packing the kernel's 70 arguments costs 30 times its step
+            self._open_launch = self._launch(0, self.model.variant_count, 0, 0, step_total=_OPEN_ENDED, record=True)
+            self._open_arrays = tuple(map(id, arrays))
+        launch = self._open_launch
+        launch.set_param_by_name("step_begin", step_begin)
+        launch.set_param_by_name("step_end", step_end)
+        launch.set_param_by_name("record_frame_offset", step_begin // o.record_every)
+        launch.launch()
 
     def rebase(self, steps: int, now: float) -> np.ndarray:
         """Move the clock back by ``steps`` steps for an open-ended run at time ``now`` [s] (before the
