@@ -208,7 +208,7 @@ def test_block_synthesis_equals_the_warp_membrane_kernels(device):
     :mod:`warp_percussion.sound.synthesis` (Warp kernels, which hold each audio sample's mean force
     where this holds the 10 kHz samples themselves): the same samples to 0.1 % of the peak."""
     head = Membrane(radius=0.15, fundamental=160.0, decay_time=0.4, modes=12)
-    sound = kit.PieceSound(name="plain", head=head, glide=0.0)
+    sound = kit.PieceSound(name="plain", head=head, glide=0.0, air_density=0.0)
     strikes = _strikes(0, [0.0131, 0.4017], peak=[50.0, 120.0], contact=[0.003, 0.0012], radius=[0.3, 0.7],
                        angle=[0.2, 1.1])
     ours = kit.piece_signal(sound, strikes, np.arange(2), sample_rate=FS, sample_count=FS, floor=1e-12)

@@ -33,7 +33,7 @@ from ..bodies.membrane import MYLAR_HEAD_DENSITY, Membrane, bessel_zero, snare, 
 from ..core.errors import UserError
 from ..core.units import INCH
 from .mix import limit, pan_from_positions, pan_gains
-from .modalbank import BLOCK, ModeBank, render_bank
+from .modalbank import BLOCK, ModeBank, contact_integrals, render_bank
 from .plates import Plate, plate_modes
 from .synthesis import DEFAULT_PEAK, SAMPLE_RATE, sample_count
 
@@ -63,6 +63,10 @@ the rim), the hi-hat's pedal chick."""
 
 MYLAR_STIFFNESS = 4.5e9 * 0.25e-3 / (1.0 - 0.38**2)
 """In-plane stiffness ``E h / (1 − ν²)`` of a 10-mil Mylar head [N/m] (E ≈ 4.5 GPa, ν ≈ 0.38)."""
+
+AIR_DENSITY = 1.2
+"""Density of air [kg/m³]: a head mode of wavenumber ``k = j_mn / R`` carries ``ρ / k`` of air per
+unit area on each face (the near field of a subsonic bending wave; docs/sound.md)."""
 
 GLIDE_MAX = 0.06
 """Largest pitch glide (a semitone): beyond it the small-amplitude tension formula does not hold."""
@@ -108,6 +112,8 @@ class PieceSound:
             (None: no pedal).
         choke_decay_time: Longest decay time [s] of any mode while a hand holds the piece.
         glide: Scale of the tension-modulation glide (1: Mylar's, 0: none).
+        air_density: Density of the air loading the heads' modes [kg/m³] (0: a head in vacuum, as
+            the Warp membrane kernels model it).
         level: Weight of the piece's radiated velocity in the mix (the kit's balance).
         listener_azimuth: Azimuth of the listener around the piece's axis [rad].
     """
@@ -127,6 +133,7 @@ class PieceSound:
     closed_decay_time: float | None = None
     choke_decay_time: float = 0.05
     glide: float = 1.0
+    air_density: float = AIR_DENSITY
     level: float = 1.0
     listener_azimuth: float = 0.0
 
@@ -138,7 +145,7 @@ class PieceSound:
         for key in ("rim_decay_time", "rim_mass", "choke_decay_time", "level"):
             if not getattr(self, key) > 0:
                 raise UserError(f"piece sound {self.name}: {key} must be positive, got {getattr(self, key)}")
-        for key in ("click", "wires", "wire_gate", "glide"):
+        for key in ("click", "wires", "wire_gate", "glide", "air_density"):
             if not getattr(self, key) >= 0:
                 raise UserError(f"piece sound {self.name}: {key} must be ≥ 0, got {getattr(self, key)}")
         if self.closed_decay_time is not None and not self.closed_decay_time > 0:
@@ -196,9 +203,10 @@ def _piece_modes(sound: PieceSound, sample_rate: float) -> PieceModes:
         head = sound.head
         frequency = head.mode_frequencies()[0]
         decay = head.mode_decay_times()[0]
-        mass = head.modal_masses()[0]
         argument = np.array([bessel_zero(m, n) for m, n in head.modes])
-        weight = (argument / head.radius) ** 2 * mass / np.ravel(head.areal_density)[0]
+        density = np.ravel(head.areal_density)[0]
+        weight = (argument / head.radius) ** 2 * head.modal_masses()[0] / density
+        mass = head.modal_masses()[0] * _air_loading(sound, head, argument)
         for k, (m, _) in enumerate(head.modes):
             if frequency[k] >= top:
                 continue
@@ -235,7 +243,7 @@ def _coupled_modes(sound: PieceSound, frequency, decay, mass, argument, weight) 
     ``v_r / √M_r``, decay rate ``v_b² σ_b + v_r² σ_r``."""
     other = sound.resonant
     other_frequency = float(other.mode_frequencies()[0, 0])
-    other_mass = float(other.modal_masses()[0, 0])
+    other_mass = float(other.modal_masses()[0, 0] * _air_loading(sound, other, np.array([bessel_zero(0, 1)]))[0])
     other_decay = float(other.mode_decay_times()[0, 0])
     wb, wr = 2.0 * math.pi * frequency, 2.0 * math.pi * other_frequency
     kappa = sound.head_coupling
@@ -248,6 +256,11 @@ def _coupled_modes(sound: PieceSound, frequency, decay, mass, argument, weight) 
                         math.sqrt(omega_sq[j]) / (2.0 * math.pi), 1.0 / rate, 1.0,
                         vb / math.sqrt(mass) + vr / math.sqrt(other_mass), vr / math.sqrt(other_mass)))
     return columns
+
+
+def _air_loading(sound: PieceSound, head: Membrane, argument: np.ndarray) -> np.ndarray:
+    """Factor ``1 + 2ρ / (σ k)`` on a head's modal masses, ``k = j_mn / R`` (air on both faces)."""
+    return 1.0 + 2.0 * sound.air_density * head.radius / (np.ravel(head.areal_density)[0] * argument)
 
 
 @dataclass(frozen=True)
@@ -370,7 +383,7 @@ def render_kit(
     from threadpoolctl import threadpool_limits
 
     count = sample_count(duration, sample_rate)
-    mix = np.zeros((count, 2), dtype=np.float64)
+    mix = np.zeros((2, count), dtype=np.float64)  # channel rows: whole-row adds and reductions are fast
     stem_signals = {} if stems else None
     played = [p for p in range(len(sounds)) if stems or np.any(strikes.piece == p)]
 
@@ -382,17 +395,17 @@ def render_kit(
     with threadpool_limits(1, user_api="blas"), ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         monos = list(pool.map(render, played))
     for p, mono in zip(played, monos):
-        sound = sounds[p]
-        stereo = gain * mono[:, None] * sides[p][None, :]
-        mix += stereo
+        for channel in range(2):
+            mix[channel] += gain * sides[p, channel] * mono
         if stems:
-            stem_signals[sound.name] = np.clip(stereo, -1.0, 1.0).astype(np.float32)
+            stem_signals[sounds[p].name] = np.clip(gain * mono[:, None] * sides[p][None, :], -1.0, 1.0).astype(np.float32)
     if limiter:
-        mix, touched = limit(mix, ceiling=DEFAULT_PEAK, sample_rate=sample_rate)
+        mix, touched = limit(mix.T, ceiling=DEFAULT_PEAK, sample_rate=sample_rate)
+        mix = mix.T
     else:
-        touched = int(np.count_nonzero(np.any(np.abs(mix) > 1.0, axis=1)))
-    return KitAudio(mix=np.clip(mix, -1.0, 1.0).astype(np.float32), stems=stem_signals, sample_rate=int(sample_rate),
-                    clipped=touched)
+        touched = int(np.count_nonzero(np.abs(mix).max(axis=0) > 1.0))
+    return KitAudio(mix=np.ascontiguousarray(np.clip(mix, -1.0, 1.0).astype(np.float32).T), stems=stem_signals,
+                    sample_rate=int(sample_rate), clipped=touched)
 
 
 def piece_signal(sound: PieceSound, strikes: KitStrikes, rows: np.ndarray, *, sample_rate: float, sample_count: int,
@@ -450,7 +463,8 @@ def _damping(sound, modes, strikes, rows, onset_block, block_count, sample_rate)
 
 def _glide(sound, modes, gain, onset_block, force, force_rate, block_count, sample_rate):
     """Glide level of each block: ``δ / GLIDE_STEP`` with ``δ = glide · E h / (4 T π R²) ∫|∇w|² dA``
-    (``ΔT/T`` of the mean square slope, halved for the frequency), ≤ :data:`GLIDE_MAX`."""
+    (``ΔT/T`` of the mean square slope, halved for the frequency), ≤ :data:`GLIDE_MAX`; each mode's
+    displacement amplitude is ``|g| |∫F e^{−sτ} dτ| / (M |s|)``, the contact's spectrum at its pole."""
     from scipy.signal import lfilter
 
     level = np.zeros(block_count, dtype=np.int64)
@@ -458,11 +472,11 @@ def _glide(sound, modes, gain, onset_block, force, force_rate, block_count, samp
     if sound.glide == 0 or sound.head is None or batter.size == 0 or onset_block.size == 0:
         return level
     bank = modes.bank
-    impulse = force.sum(axis=1) / force_rate
-    omega = 2.0 * np.pi * bank.frequency[batter]
-    amplitude = np.abs(gain[:, batter]) * impulse[:, None] / (bank.modal_mass[batter] * omega)
+    pole = np.broadcast_to(bank.poles()[batter], (force.shape[0], batter.size))
+    drive = np.abs(contact_integrals(pole, force, force_rate)[0])  # |F̂(ω)|: a long contact drives high modes less
+    amplitude = np.abs(gain[:, batter]) * drive / (bank.modal_mass[batter] * np.abs(pole))
     head = sound.head
-    tension = float(head.tension[0])
+    tension = float(head.tension[0] * _air_loading(sound, head, np.array([bessel_zero(0, 1)]))[0])  # tuned with its air
     coefficient = sound.glide * MYLAR_STIFFNESS / (4.0 * tension * math.pi * head.radius**2)
     energy = np.zeros(block_count)
     for k, mode in enumerate(batter):

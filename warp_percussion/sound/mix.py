@@ -68,7 +68,7 @@ def limit(signal: np.ndarray, *, ceiling: float, sample_rate: float) -> tuple[np
     """
     from scipy import ndimage
 
-    peak = np.max(np.abs(signal), axis=1)
+    peak = np.maximum.reduce(np.abs(signal), axis=1)
     wanted = np.minimum(1.0, ceiling / np.maximum(peak, 1e-30))
     if wanted.min(initial=1.0) >= 1.0:
         return signal.astype(np.float32), 0

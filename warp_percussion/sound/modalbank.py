@@ -22,6 +22,7 @@ not computed.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -140,53 +141,61 @@ def render_bank(
     out = np.zeros((channels, (block_count + 1) * BLOCK + contact + 2), dtype=np.float64)
     injection: dict[int, np.ndarray] = {}
     loudness = np.abs(bank.readout).max(axis=0)
+    tables = _Tables(bank, state_poles, sample_rate, BLOCK + contact + 2, int(np.ceil(sample_rate / force_rate)) + 1)
     for first in range(0, onset.shape[0], _STRIKE_CHUNK):
         chunk = slice(first, first + _STRIKE_CHUNK)
         _strike_chunk(bank, gain[chunk], onset[chunk], force[chunk], force_rate, sample_rate, block_state,
-                      state_poles, floor, loudness, out, injection)
-    _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, loudness, out)
+                      state_poles, floor, loudness, out, injection, tables)
+    _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, loudness, out, tables)
     return out[:, :sample_count].astype(np.float32)
 
 
 def _strike_chunk(bank, gain, onset, force, force_rate, sample_rate, block_state, state_poles, floor, loudness, out,
-                  injection) -> None:
+                  injection, tables) -> None:
     """Add some strikes' free-decay amplitudes to ``injection`` (block → amplitudes at its start)
-    and their direct samples (before the onset in their first block, and during the contact) to ``out``."""
+    and their direct samples (before the onset in their first block, and during the contact) to ``out``.
+
+    With ``A = c · total · e^{s (start/fs − onset)}`` injected at the block start ``start``, the
+    exact response differs from ``Re(readout · A e^{s(n − start)/fs})`` only up to the contact's
+    end: by ``−Re(readout · A P[n − start])`` there, plus, during the contact (audio sample ``n`` in
+    force sample ``k``, ``j = n − n_k``), ``Re(readout · c (D_k e^{s τ_k} e^{s j/fs} − F_k / s))``
+    with ``τ_k = n_k/fs − onset``. Both are matrix products with per-state tables."""
     nonzero = np.flatnonzero(np.any(force != 0.0, axis=0))
     window = int(nonzero[-1]) + 1 if nonzero.size else 1
     force = force[:, :window].astype(np.float64)
     onset_block = np.minimum((onset * sample_rate).astype(np.int64) // BLOCK, block_state.shape[0] - 1)
-    pole = state_poles[block_state[onset_block]]
+    state = block_state[onset_block]
+    pole = state_poles[state]
     coefficient = (1.0 + 1j * -pole.real / pole.imag) / bank.modal_mass * gain
     total, partial = contact_integrals(pole, force, force_rate)
     audible = np.abs(coefficient * total) * loudness >= floor
     coefficient = np.where(audible, coefficient, 0.0)
     start = onset_block * BLOCK
+    amplitude = coefficient * total * np.exp(pole * (start / sample_rate - onset)[:, None])
     for s in range(onset.shape[0]):
-        amplitude = coefficient[s] * total[s] * np.exp(pole[s] * (start[s] / sample_rate - onset[s]))
-        injection[int(onset_block[s])] = injection.get(int(onset_block[s]), 0.0) + amplitude
-    end = np.ceil((onset + window / force_rate) * sample_rate).astype(np.int64)
-    span = int((end - start).max())
-    n = start[:, None] + np.arange(span)[None, :]
-    tau = n / sample_rate - onset[:, None]
-    index = np.floor(tau * force_rate).astype(np.int64)
-    during = (tau >= 0.0) & (index < window)
-    rows = np.arange(onset.shape[0])[:, None]
-    k = np.clip(index, 0, window - 1)
-    state = block_state[onset_block]
-    grow = np.empty(tau.shape + pole.shape[1:], dtype=np.complex128)
+        injection[int(onset_block[s])] = injection.get(int(onset_block[s]), 0.0) + amplitude[s]
+    # n_k: the first audio sample in force sample k (k = window: the first after the contact)
+    first = np.ceil((onset[:, None] + np.arange(window + 1)[None, :] / force_rate) * sample_rate).astype(np.int64)
+    held = np.diff(first, axis=1)  # audio samples in each force sample, (strikes, window)
+    lead = coefficient[:, None, :] * partial * np.exp(pole[:, None, :] * (first[:, :-1, None] / sample_rate
+                                                                             - onset[:, None, None]))
+    hold = -((bank.readout[None, :, :] * (coefficient / pole)[:, None, :]).sum(axis=2)).real  # (strikes, channels)
+    channels = bank.readout.shape[0]
     for u in np.unique(state):
-        same = state == u
-        steps = _powers(np.exp(state_poles[u] / sample_rate), span)
-        grow[same] = np.exp(pole[same] * tau[same, :1])[:, None, :] * steps[None, :, :]
-    held = np.where(during, force[rows, k], 0.0)[:, :, None] / pole[:, None, :]
-    value = np.where(during[:, :, None], grow * (partial[rows, k] - total[:, None, :]) - held,
-                     np.where((tau < 0.0)[:, :, None], -grow * total[:, None, :], 0.0))
-    for s in range(onset.shape[0]):
-        out[:, start[s] : start[s] + span] += ((bank.readout * coefficient[s]) @ value[s].T).real
+        table = tables.get(int(u))
+        same = np.flatnonzero(state == u)
+        before = -(amplitude[same] @ table.direct).real.reshape(same.size, channels, -1)
+        during = (lead[same].reshape(-1, bank.mode_count) @ table.held).real
+        during = during.reshape(same.size, window, channels, -1).transpose(0, 2, 1, 3)
+        for row, s in enumerate(same):
+            length = int(first[s, -1] - start[s])
+            out[:, start[s] : start[s] + length] += before[row, :, :length]
+            runs = np.arange(during.shape[3])[None, :] < held[s][:, None]
+            contact = during[row][:, runs] + hold[s][:, None] * np.repeat(force[s], held[s])[None, :]
+            out[:, first[s, 0] : first[s, -1]] += contact
 
 
-def _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, loudness, out) -> None:
+def _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, loudness, out, tables) -> None:
     """Run the amplitudes through the blocks. Between events (an injection or a change of state) the
     amplitudes at block ``j`` of a segment are ``Z e^{s L j / fs}``; the segment's output is their
     product with the state's table, :data:`_ROWS` blocks at a time, leaving out the modes that have
@@ -194,16 +203,14 @@ def _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, l
     block_count = block_state.shape[0]
     events = set(injection) | set((np.flatnonzero(np.diff(block_state)) + 1).tolist())
     boundaries = sorted(events | {block_count})
-    tables: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     amplitude = np.zeros(bank.mode_count, dtype=np.complex128)
     channels = bank.readout.shape[0]
     at = 0
     for b in boundaries:
         if b > at and np.any(amplitude):
             state = int(block_state[at])
-            if state not in tables:
-                tables[state] = _block_table(bank, state_poles[state], sample_rate)
-            real, imag, powers = tables[state]
+            table = tables.get(state)
+            real, imag, powers = table.real, table.imag, table.powers
             pole = state_poles[state]
             level = np.abs(amplitude) * loudness
             alive = np.ceil(np.log(np.maximum(level, floor) / floor) / (-pole.real * BLOCK / sample_rate))
@@ -223,12 +230,30 @@ def _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, l
         at = b
 
 
-def _block_table(bank: ModeBank, pole: np.ndarray, sample_rate: float) -> tuple[np.ndarray, ...]:
-    """A state's tables: ``Re`` and ``−Im`` of ``readout[ch, m] · P[m, k]`` with ``P[m, k] = e^{s_m k / fs}``,
-    channels side by side, each shape (modes, channels · BLOCK), float32, so that
-    ``Re Z @ real + Im Z @ imag = Re(Z @ (readout · P))``; and ``e^{s_m L j / fs}`` for ``j < _ROWS``,
-    shape (_ROWS, modes)."""
-    grow = _powers(np.exp(pole / sample_rate), BLOCK).T
-    weighted = (bank.readout[:, :, None] * grow[None, :, :]).transpose(1, 0, 2).reshape(bank.mode_count, -1)
-    powers = _powers(np.exp(pole * BLOCK / sample_rate), _ROWS)
-    return weighted.real.astype(np.float32), (-weighted.imag).astype(np.float32), powers
+class _Tables:
+    """Each state's tables, built when first asked for (``get(state)``).
+
+    ``direct``: ``readout[ch, m] · e^{s_m k / fs}`` for ``k < span``, shape (modes, channels · span),
+    complex; ``held``: the same for ``k < ceil(fs / fr) + 1``, shape (modes, channels · that);
+    ``real``, ``imag``: ``Re`` and ``−Im`` of its first :data:`BLOCK` samples, float32, so that
+    ``Re Z @ real + Im Z @ imag = Re(Z @ (readout · P))``; ``powers``: ``e^{s_m L j / fs}`` for
+    ``j < _ROWS``, shape (_ROWS, modes).
+    """
+
+    def __init__(self, bank: ModeBank, state_poles: np.ndarray, sample_rate: float, span: int, held: int):
+        self.bank, self.state_poles, self.sample_rate, self.span, self.held_span = bank, state_poles, sample_rate, span, held
+        self._built: dict[int, SimpleNamespace] = {}
+
+    def get(self, state: int) -> SimpleNamespace:
+        if state not in self._built:
+            bank, pole = self.bank, self.state_poles[state]
+            grow = _powers(np.exp(pole / self.sample_rate), max(self.span, BLOCK)).T  # (modes, k)
+            weighted = bank.readout[:, :, None] * grow[None, :, :]  # (channels, modes, k)
+            block = weighted[:, :, :BLOCK].transpose(1, 0, 2).reshape(bank.mode_count, -1)
+            self._built[state] = SimpleNamespace(
+                direct=weighted[:, :, : self.span].transpose(1, 0, 2).reshape(bank.mode_count, -1),
+                held=np.ascontiguousarray(weighted[:, :, : self.held_span].transpose(1, 0, 2)).reshape(
+                    bank.mode_count, -1),
+                real=block.real.astype(np.float32), imag=(-block.imag).astype(np.float32),
+                powers=_powers(np.exp(pole * BLOCK / self.sample_rate), _ROWS))
+        return self._built[state]
