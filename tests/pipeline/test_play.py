@@ -64,6 +64,8 @@ def dynamics(tmp_path_factory, kit):
 
 
 def test_every_strike_is_a_kernel_event_at_its_notes_time(dynamics):
+    """Every note struck by its own limb on its own piece within 3 ms of its time, each strike a kernel
+    contact whose force window starts positive at its onset."""
     result, _ = dynamics
     take, strikes = result.take, result.strikes
     has = result.note_strike >= 0
@@ -79,6 +81,8 @@ def test_every_strike_is_a_kernel_event_at_its_notes_time(dynamics):
 
 
 def test_louder_notes_strike_faster_and_speeds_follow_the_map(dynamics, kit):
+    """Snare notes from velocity 20 to 127 strike faster and faster, each within 20 % of the speed the
+    kit's velocity map asks (the TOML's numbers), and the map inverts."""
     result, velocities = dynamics
     take, strikes = result.take, result.strikes
     snare = np.flatnonzero((take.piece_name == "snare") & (take.score.time < 3.5))
@@ -94,6 +98,8 @@ def test_louder_notes_strike_faster_and_speeds_follow_the_map(dynamics, kit):
 
 
 def test_feet_play_kick_and_pedal_together_and_the_roll_alternates(dynamics):
+    """Kick and hi-hat pedal at one instant go to the right and left foot; a 16th-note roll at 200 bpm
+    alternates the hands and every note of it is struck."""
     result, _ = dynamics
     take = result.take
     feet = np.flatnonzero(take.score.note != 38)
@@ -124,6 +130,7 @@ def test_segments_join_without_a_seam(kit, groove_notes):
 
 
 def test_the_numbers_do_not_depend_on_the_batch(kit, groove_notes):
+    """One segment per batch or all in one: the same strikes to the last bit (rehearsal included)."""
     a = play([groove_notes], kit, PlayOptions(passes=1, window=2.0, batch_size=1))[0]
     b = play([groove_notes], kit, PlayOptions(passes=1, window=2.0))[0]
     for key in a.strikes:
@@ -132,6 +139,9 @@ def test_the_numbers_do_not_depend_on_the_batch(kit, groove_notes):
 
 
 def test_play_command_writes_a_take_other_tools_read(tmp_path):
+    """`play` writes a take folder that pandas, soundfile, mido and pretty_midi read: one note row per
+    input note, strike rows pointing back at their notes, stereo 48 kHz audio within full scale, and
+    performance.mid with one note per strike at its time, on the input's resolution."""
     import pandas as pd
     import pretty_midi
     import soundfile
@@ -164,10 +174,12 @@ def test_play_command_writes_a_take_other_tools_read(tmp_path):
 
 
 def mido_notes(path):
+    """Note-ons of channel 10 in a file, as mido reads them."""
     return [m for m in mido.MidiFile(path) if m.type == "note_on" and m.velocity > 0 and m.channel == 9]
 
 
 def test_play_refuses_a_file_that_is_not_midi(tmp_path):
+    """A file that is not MIDI: exit 2, one line naming it, no traceback, nothing written."""
     bad = tmp_path / "take.mid"
     bad.write_bytes(b"not a midi file at all")
     run = subprocess.run([sys.executable, "-m", "warp_percussion.cli", "--quiet", "play", str(bad), "--out",

@@ -221,6 +221,8 @@ def _read_trajectories(path: Path, variants: int, duration: float, diverged: np.
 
 def _check_finite(values: np.ndarray, path: Path, what: str, excused: np.ndarray, row: str) -> None:
     """Refuse NaN or infinite ``values`` (rows along axis 0, ``excused[i]``: row i may hold them)."""
+    if not values.size:
+        return
     bad = ~np.isfinite(values.reshape(len(values), -1)).all(axis=1) & ~excused
     if bad.any():
         first = int(np.flatnonzero(bad)[0])

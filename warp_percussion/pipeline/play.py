@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import time as _time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import warp as wp
@@ -36,20 +37,19 @@ from ..core.progress import progress_reporter
 from ..gestures.ik import solve_ik
 from ..performance.sticking import assign_limbs
 from ..performance.strokes import Strokes, preparation_height, tip_paths
+from ..score.notelist import find_scores, read_score
 from ..score.notemap import load_note_map
-from ..score.notes import LIMBS, Score
+from ..score.notes import Score
 from ..sim.io import build_model, build_reference_bank
 from ..sim.kinematics import forward_kinematics
 from ..sim.simulator import SimOptions, Simulator
+from .take_tables import MATCH_WINDOW, notes_table, strikes_table, take_summary
 
 __all__ = ["MATCH_WINDOW", "MERGE_NOTES", "PlayOptions", "PlayResult", "TakeNotes", "TakeResult", "memory_estimate",
            "play", "play_files", "play_scores", "prepare_take", "segments"]
 
 MERGE_NOTES = 0.005
 """Notes of one piece closer than this [s] are one stroke (an e-kit's head and rim of one rimshot)."""
-
-MATCH_WINDOW = 0.010
-"""A strike matches a note of the same piece within this [s] (the onset F1's window)."""
 
 REFERENCE_RATE = 1000.0
 """Rate [Hz] the planned tip paths are sampled at for the kernel."""
@@ -498,23 +498,17 @@ class PlayResult:
     @property
     def notes(self):
         """One row per note (``notes.parquet``'s columns and ``take``)."""
-        from .take_tables import notes_table
-
         return self._tables(notes_table)
 
     @property
     def strikes(self):
         """One row per strike (``strikes.parquet``'s columns and ``take``)."""
-        from .take_tables import strikes_table
-
         return self._tables(strikes_table)
 
     @property
     def summary(self):
         """One row per take: counts, F1, timing and speed errors (``summary.csv``)."""
         import pandas as pd
-
-        from .take_tables import take_summary
 
         return pd.DataFrame([{k: v for k, v in take_summary(r).items() if not isinstance(v, (dict, list))}
                              for r in self.results])
@@ -536,10 +530,6 @@ def play_files(paths, *, kit: str | Kit = "rock", note_map: str = "auto", channe
     Returns:
         A :class:`PlayResult` (``.notes``, ``.strikes``, ``.summary`` as DataFrames).
     """
-    from pathlib import Path
-
-    from ..score.notelist import find_scores, read_score
-
     items = [paths] if isinstance(paths, (str, Path)) else list(paths)
     scores, names = [], []
     for given in items:

@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..score.notes import LIMBS
-from .play import MATCH_WINDOW, TakeResult
 
-__all__ = ["SPEED_TOLERANCE", "notes_table", "strikes_table", "take_summary"]
+if TYPE_CHECKING:  # the tables read a played take; play builds them (no import cycle at run time)
+    from .play import TakeResult
+
+__all__ = ["MATCH_WINDOW", "SPEED_TOLERANCE", "notes_table", "strikes_table", "take_summary"]
+
+MATCH_WINDOW = 0.010
+"""A strike matches a note of the same piece within this [s] (the onset F1's window)."""
 
 SPEED_TOLERANCE = 0.10
 """A note's impact speed is on target within this relative error."""
