@@ -164,10 +164,12 @@ def test_a_piece_panned_left_is_louder_on_the_left():
         assert rms[side] > 2.0 * rms[1 - side]
 
 
-@pytest.mark.xfail(strict=True, reason="open: one of the groove's assertions fails; see the issue 23 report")
 def test_a_loud_dense_groove_never_clips():
     """Eight pieces, 130–400 N strokes every 60 ms: the limiter keeps every sample at or below −1 dBFS
-    (and reports what it touched); without it, samples are clipped at ±1 and counted."""
+    (and reports what it touched); without it, samples are clipped at ±1 and counted. Farther than
+    its reach (3 × 3 ms) from every sample over the ceiling, the limited mix is the stems' sum."""
+    from scipy import ndimage
+
     rng = np.random.default_rng(3)
     times = np.arange(0.01, 3.0, 0.06)
     strikes = _strikes(rng.integers(0, 8, times.size), times, peak=rng.uniform(130.0, 400.0, times.size))
@@ -180,7 +182,13 @@ def test_a_loud_dense_groove_never_clips():
     raw = kit.render_kit(strikes, sounds, pan, duration=3.5)
     assert np.abs(raw.mix).max() <= 1.0 and raw.clipped > 0
     summed = sum(limited.stems.values())
-    untouched = np.max(np.abs(summed), axis=1) < 0.5 * synthesis.DEFAULT_PEAK
+    loud = np.max(np.abs(summed), axis=1) > synthesis.DEFAULT_PEAK
+    for stem in limited.stems.values():  # a stem clipped at ±1 is not its share of the mix
+        loud |= np.max(np.abs(stem), axis=1) >= 1.0
+    reach = 3 * round(mix.LIMITER_TIME * FS)
+    untouched = ~ndimage.maximum_filter1d(loud, 2 * reach + 3)
+    assert np.count_nonzero(untouched) > FS // 10  # at least 0.1 s of the mix checked
+    assert limited.clipped <= np.count_nonzero(~untouched)
     np.testing.assert_allclose(limited.mix[untouched], summed[untouched], atol=2e-6)
 
 

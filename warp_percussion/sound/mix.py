@@ -55,7 +55,8 @@ def limit(signal: np.ndarray, *, ceiling: float, sample_rate: float) -> tuple[np
 
     With ``w = LIMITER_TIME · sample_rate`` samples, the wanted gain ``g = min(1, ceiling / peak)``
     (peak over the channels) is replaced by the mean over ``±w`` of its minimum over ``±2w``; every
-    term of that mean is at most ``g`` at the sample itself, so no sample exceeds the ceiling.
+    term of that mean is at most ``g`` at the sample itself, so no sample exceeds the ceiling; farther
+    than ``3w`` from any sample over the ceiling the gain is exactly 1.
 
     Args:
         signal: Shape (samples, channels).
@@ -75,4 +76,5 @@ def limit(signal: np.ndarray, *, ceiling: float, sample_rate: float) -> tuple[np
     w = max(1, int(round(LIMITER_TIME * sample_rate)))
     floor = ndimage.minimum_filter1d(wanted, 4 * w + 1, mode="nearest")
     gain = np.minimum(ndimage.uniform_filter1d(floor, 2 * w + 1, mode="nearest"), wanted)
+    gain[ndimage.minimum_filter1d(floor, 2 * w + 1, mode="nearest") >= 1.0] = 1.0  # a mean of ones (no running-sum drift)
     return (signal * gain[:, None]).astype(np.float32), int(np.count_nonzero(gain < 1.0))
