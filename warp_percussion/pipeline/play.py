@@ -394,11 +394,17 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                 rows = np.arange(b0, min(b0 + batch, seg_take.shape[0]))
                 if runner is None or runner.model.variant_count != rows.shape[0]:
                     runner = _Batch(kit, options, rows.shape[0])
-                paths = np.stack([tip_paths(planned[seg_take[r]], ready, seg_start[r] + local_time)
-                                  for r in rows])
-                out = runner.play(paths.astype(np.float32), progress=report)
-                for k, r in enumerate(rows):
-                    collected[seg_take[r]].append(_segment_strikes(out, k, seg_start[r], options, kit))
+                paths = np.empty((rows.shape[0], frames, kit.character.hand_count, 3), np.float32)
+                for k in np.unique(seg_take[rows]):  # a loop over the batch's takes; their segments at once
+                    mine = np.flatnonzero(seg_take[rows] == k)
+                    times = (seg_start[rows[mine], None] + local_time[None, :]).ravel()
+                    paths[mine] = tip_paths(planned[k], ready, times).reshape(mine.shape[0], frames, -1, 3)
+                out = runner.play(paths, progress=report)
+                table, force = _batch_strikes(out, seg_start[rows], options, kit)
+                take_of = seg_take[rows][table.pop("variant")]
+                for k in np.unique(seg_take[rows]):
+                    mine = take_of == k
+                    collected[k].append(({f: v[mine] for f, v in table.items()}, force[mine]))
             results = []
             for k, t in enumerate(takes):
                 strikes, force = _join(collected[k])
@@ -416,21 +422,23 @@ _STRIKE_FIELDS = ("time", "piece", "limb", "impact_speed", "x", "y", "z", "peak_
                   "bounces", "rim")
 
 
-def _segment_strikes(out, variant: int, start: float, options: PlayOptions, kit: Kit) -> tuple[dict, np.ndarray]:
-    """The strikes of one segment whose onset lies in its own window, in take time."""
-    count = int(out.event_count[variant])
-    e = out.events[variant, :count]
-    onset = start - options.warmup + e["onset"].astype(np.float64)
-    keep = (onset >= start) & (onset < start + options.window)
-    e = e[keep]
+def _batch_strikes(out, start: np.ndarray, options: PlayOptions, kit: Kit) -> tuple[dict, np.ndarray]:
+    """The strikes of a batch's segments (window starts ``start`` [s], (s,)) whose onset lies in their
+    own segment's window, in take time, with each one's ``variant``; and their force windows."""
+    capacity = out.events.shape[1]
+    valid = np.arange(capacity)[None, :] < out.event_count[:, None]
+    onset = start[:, None] - options.warmup + out.events["onset"].astype(np.float64)
+    keep = valid & (onset >= start[:, None]) & (onset < start[:, None] + options.window)
+    variant, slot = np.nonzero(keep)
+    e = out.events[variant, slot]
     reported = np.array([p.reported for p in kit.pieces], dtype=object)
     point = e["point"].astype(np.float64).reshape(-1, 3)
-    table = {"time": onset[keep], "piece": reported[e["piece"]], "limb": e["hand"].astype(np.int64),
-             "impact_speed": e["velocity"].astype(np.float64), "x": point[:, 0], "y": point[:, 1], "z": point[:, 2],
-             "peak_force": e["peak_force"].astype(np.float64), "impulse": e["impulse"].astype(np.float64),
-             "duration": e["duration"].astype(np.float64), "bounces": e["bounces"].astype(np.int64),
-             "rim": e["surface"].astype(np.int64) == 1}
-    return table, out.force_window[variant, :count][keep]
+    table = {"variant": variant, "time": onset[variant, slot], "piece": reported[e["piece"]],
+             "limb": e["hand"].astype(np.int64), "impact_speed": e["velocity"].astype(np.float64),
+             "x": point[:, 0], "y": point[:, 1], "z": point[:, 2], "peak_force": e["peak_force"].astype(np.float64),
+             "impulse": e["impulse"].astype(np.float64), "duration": e["duration"].astype(np.float64),
+             "bounces": e["bounces"].astype(np.int64), "rim": e["surface"].astype(np.int64) == 1}
+    return table, out.force_window[variant, slot]
 
 
 def _join(parts: list) -> tuple[dict, np.ndarray]:
