@@ -140,8 +140,7 @@ def test_a_choke_stops_the_crash():
 
 
 @pytest.mark.parametrize("preset", [
-    pytest.param("snare", marks=pytest.mark.xfail(strict=True, reason="open: the attack's centroid falls (wires)")),
-    "tom_mid", "ride", "kick"])
+"snare", "tom_mid", "ride", "kick"])
 def test_a_faster_impact_is_louder_and_brighter(preset):
     """A faster impact (higher peak force, shorter contact, as a stiffer contact law gives) raises
     the peak level and the spectral centroid."""

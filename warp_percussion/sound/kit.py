@@ -8,8 +8,8 @@ Each :class:`PieceSound` becomes one :class:`~warp_percussion.sound.modalbank.Mo
   ``(0, 1)`` mode coupled to the batter's through the enclosed air (two normal modes, κ); the hoop's
   few short modes, struck by rim shots and cross-sticks; the pitch glide of a hard stroke
   (tension modulation: frequency up by ``δ ∝`` the head's mean square slope, decaying with it);
-- the snare's wires: band-passed noise whose level follows the snare-side head's velocity above a
-  gate;
+- the snare's wires: band-passed noise whose level follows the snare-side head's velocity while
+  its acceleration outruns the wires' hold;
 - cymbals and hi-hat: plates (:mod:`warp_percussion.sound.plates`), a bell's modes struck by zone 2,
   the hi-hat's decay set by its pedal closure, a hand's choke.
 
@@ -105,8 +105,9 @@ class PieceSound:
         rim_decay_time: Their decay time [s].
         rim_mass: Their modal mass [kg].
         click: Dipole radiation of the striking body [m/N]: ``click · dF/dt`` joins the velocity.
-        wires: Snare wire rattle per snare-side head velocity above the gate (0: wires off).
-        wire_gate: Snare-side head velocity [m/s] below which the wires stay on the head.
+        wires: Snare wire rattle per snare-side head velocity of the loose wires (0: wires off).
+        wire_gate: The wires' hold [m/s²]: the acceleration the strainer's tension gives their mass;
+            while the snare-side head accelerates less, they stay on it.
         wire_band: Band of the rattle [Hz] (low, high).
         closed_decay_time: Decay time of the lowest plate mode with the hi-hat fully closed [s]
             (None: no pedal).
@@ -505,13 +506,17 @@ def _force_rate_of_change(onset, force, force_rate, sample_rate, sample_count) -
 
 
 def _wires(sound: PieceSound, snare_side: np.ndarray, sample_rate: float) -> np.ndarray:
-    """Snare wire rattle [m/s]: band-passed unit noise times ``wires · max(0, |v| − gate)`` of the
-    snare-side head's velocity ``v``, its magnitude smoothed over 1 ms."""
+    """Snare wire rattle [m/s]: band-passed unit noise times ``wires · |v| · max(0, 1 − gate / |a|)``
+    of the snare-side head's velocity ``v`` and acceleration ``a``, magnitudes smoothed over 1 ms: the
+    wires leave a head that accelerates away faster than their hold and strike it back at about its
+    speed, for the share of the motion that outruns the hold (docs/sound.md)."""
     from scipy import signal
 
     smooth = 1.0 - math.exp(-1.0 / (0.001 * sample_rate))
-    envelope = signal.lfilter([smooth], [1.0, smooth - 1.0], np.abs(snare_side.astype(np.float64)))
-    drive = np.maximum(envelope - sound.wire_gate, 0.0)
+    velocity = snare_side.astype(np.float64)
+    acceleration = np.diff(velocity, prepend=0.0) * sample_rate
+    envelope = signal.lfilter([smooth], [1.0, smooth - 1.0], np.abs(np.stack([velocity, acceleration])), axis=1)
+    drive = envelope[0] * np.maximum(1.0 - sound.wire_gate / np.maximum(envelope[1], 1e-30), 0.0)
     noise = _wire_noise(sound.name, sound.wire_band, float(sample_rate))
     return sound.wires * drive * np.resize(noise, drive.shape[0])
 
@@ -546,16 +551,16 @@ def kick(**overrides) -> PieceSound:
 
 def snare_drum(**overrides) -> PieceSound:
     """14 × 5.5-inch snare: the batter of :func:`~warp_percussion.bodies.membrane.snare`, a thin
-    snare-side head under the wires."""
+    snare-side head under the wires (held at ≈ 50 g: some 10 N of strainer tension on ≈ 20 g of wire)."""
     head = snare(decay_time=0.35, modes=16)
     base = _drum("snare", head.radius, float(head.fundamental), 0.35, resonant_ratio=1.35,
-                 modes=16, wires=0.25, wire_gate=0.02)
+                 modes=16, wires=1.0, wire_gate=500.0)
     return replace(base, **overrides)
 
 
 def snare_solo(**overrides) -> PieceSound:
     """A concert snare: tighter head, crisper, denser wires."""
-    fields = dict(head=snare(fundamental=380.0, decay_time=0.25, modes=16), wires=0.4, wire_gate=0.01, glide=0.5)
+    fields = dict(head=snare(fundamental=380.0, decay_time=0.25, modes=16), wires=1.5, wire_gate=300.0, glide=0.5)
     return replace(snare_drum(), name="snare_solo", **{**fields, **overrides})
 
 
