@@ -48,6 +48,8 @@ WINDOW_TIMING = ("tests/sim/test_timing_exact.py", "-k", "window")
 SOUND_TIMING = ("tests/sim/test_timing_exact.py", "-k", "sound")
 EDIT_EFFECTS = ("tests/gestures/test_edit_effects.py",)
 MOVING_HEAD = ("tests/sim/test_moving_head.py",)
+MIDI_TIMES = ("tests/score/test_midi.py",)
+PLAY_CHECKS = ("tests/pipeline/test_play_mutants.py",)
 
 MUTANTS = (
     Mutant("strike time +1 ms", "warp_percussion/sim/strikes.py",
@@ -135,6 +137,24 @@ MUTANTS = (
     Mutant("membrane 10 % light", "warp_percussion/bodies/membrane.py",
            'return self._column("areal_density")[:, None] * per_mode[None, :]',
            'return 0.9 * self._column("areal_density")[:, None] * per_mode[None, :]', MOVING_HEAD),
+    # issue 26: the play headline (score reader, velocity map, sticking, segments, matching)
+    Mutant("tempo changes ignored (the first tempo throughout)", "warp_percussion/score/notes.py",
+           "return (self._start[i] + (ticks - self.tick[i]) * self.tempo[i]) / self._scale",
+           "return ticks * self.tempo[0] / self._scale", MIDI_TIMES),
+    Mutant("a note-on of velocity 0 read as a note", "warp_percussion/score/midi.py",
+           "return 0 if message.velocity > 0 else 1", "return 0", MIDI_TIMES),
+    Mutant("velocity map 4 % fast", "warp_percussion/bodies/kit.py",
+           "return self.slowest + (self.fastest - self.slowest) * u**self.exponent",
+           "return 1.04 * (self.slowest + (self.fastest - self.slowest) * u**self.exponent)", PLAY_CHECKS),
+    Mutant("feet swapped in the sticking", "warp_percussion/performance/sticking.py",
+           "RIGHT_HAND, LEFT_HAND, RIGHT_FOOT, LEFT_FOOT = range(4)",
+           "RIGHT_HAND, LEFT_HAND, LEFT_FOOT, RIGHT_FOOT = range(4)", PLAY_CHECKS),
+    Mutant("a seam's strike counted in both segments", "warp_percussion/pipeline/play.py",
+           "(onset < start[:, None] + options.window)", "(onset <= start[:, None] + options.window + options.tail)",
+           PLAY_CHECKS),
+    Mutant("a strike matched to a note of another piece", "warp_percussion/pipeline/play.py",
+           'same = (take.limb[note] == strikes["limb"]) & (take.piece_name[note] == strikes["piece"])',
+           'same = take.limb[note] == strikes["limb"]', PLAY_CHECKS),
 )
 """The planted bugs, at least those of issue 16's table."""
 
