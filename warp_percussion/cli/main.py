@@ -52,6 +52,8 @@ from ..pipeline.run import memory_estimate, run_scenario
 from ..pipeline.scenario import bundled_scenarios, json_schema, load_scenario, lookup_field, parse_override
 from ..pipeline.sweep import bundled_sweeps, load_sweep, sweep_description
 from .bench import STARTUP_COMMAND, bench, bench_memory_estimate, bench_sweep, command_startup
+from .live import EXAMPLE as LIVE_EXAMPLE
+from .live import add_live_command
 from .play import EXAMPLE as PLAY_EXAMPLE
 from .play import add_play_command
 
@@ -98,6 +100,7 @@ EPILOG = """examples:
 
 EXAMPLES = {
     "play": PLAY_EXAMPLE,
+    "live": LIVE_EXAMPLE,
     "list": "  warp-percussion list",
     "schema": "  warp-percussion schema --out scenario.schema.json",
     "run": "  warp-percussion run french-legato --out runs/legato\n"
@@ -675,6 +678,7 @@ def build_parser() -> argparse.ArgumentParser:
                               epilog="examples:\n" + EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter)
 
     add_play_command(add_command, number, device_name)
+    add_live_command(add_command, number, device_name)
 
     p = add_command("list", "list the bundled scenarios and sweeps")
     p.set_defaults(func=cmd_list)

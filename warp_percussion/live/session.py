@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -50,7 +51,9 @@ CHUNK = 0.05
 """Most steps [s] of one launch (the planner runs between launches)."""
 FORCE_WINDOW = 0.02
 """Each strike's force window [s]: its sound is made when the window is complete."""
-AUDIO_DELAY = FORCE_WINDOW
+RENDER_TIME = 0.03
+"""Time [s] of the session clock a strike's sound has to be made in (beside the simulation, on a thread of its own)."""
+AUDIO_DELAY = FORCE_WINDOW + RENDER_TIME
 """The audio a step returns lags the simulation clock by this [s]."""
 MIN_BLEND = 0.02
 """Shortest blend [s] from the written reference to a new plan."""
@@ -145,6 +148,7 @@ class Session:
         self.kit = kit if isinstance(kit, Kit) else load_kit(kit)
         self.latency, self.mode, self.sample_rate, self.dt = float(latency), mode, sample_rate, dt
         self.note_map = note_map
+        self._renderer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-sound")
         self.device = wp.get_device(device)
         self.character = player_arm(self.kit.character, "trained")
         self.epoch_steps = int(round(EPOCH / dt))
@@ -185,6 +189,7 @@ class Session:
         self._upload()
         self.simulator.reset(self._q0())
         self._reported_events = np.zeros(self.options.strike_capacity, bool)
+        self._pending = []  # (first sample, the render of a strike's sound)
         self._ring = np.zeros((self._ring_length, 2), np.float64)
         self._sample = 0  # the next audio sample step() returns
         self._strikes: list[dict] = []
@@ -269,6 +274,7 @@ class Session:
         buffers, the written reference, the planner and the audio still ringing. :meth:`set_state` of it
         replays the same steps bit for bit."""
         s, e = self.simulator.state, self.simulator.strikes
+        self._mix_pending()
         return {"origin": self._origin, "step": self._step, "sample": self._sample,
                 "q": s.q.numpy().copy(), "qd": s.qd.numpy().copy(), "diverged": s.diverged.numpy().copy(),
                 "events": e.events.numpy().copy(), "count": e.count.numpy().copy(),
@@ -289,6 +295,7 @@ class Session:
         self._centers = state["centers"].copy()
         self.model.drum_center.assign(self._centers)
         self._reported_events = state["reported"].copy()
+        self._mix_pending()
         self._ring = state["ring"].copy()
         self._planner = copy.deepcopy(state["planner"])
         self._strikes, self._forces = copy.deepcopy(state["strikes"])
@@ -530,13 +537,28 @@ class Session:
             start = int(math.floor(strikes.time[i] * self.sample_rate))
             one = replace(strikes, **{k: getattr(strikes, k)[i : i + 1] for k in _PER_STRIKE})
             one = replace(one, time=one.time - start / self.sample_rate)  # from the sample it starts in
-            mono = piece_signal(self._sounds[p], one, np.zeros(1, np.int64), sample_rate=self.sample_rate,
-                                sample_count=self._tails[p], floor=AUDIBLE / KIT_GAIN)
             gain = KIT_GAIN * settings["gain"] * settings.get(f"gain.{self._sound_names[p]}", 1.0)
-            for ring, part in _ring_spans(start, mono.shape[0], self._ring_length):
-                self._ring[ring] += gain * mono[part, None] * self._sides[p][None, :]
+            self._pending.append((start, self._renderer.submit(self._render, p, one, gain)))
+
+    def _render(self, p: int, one, gain: float) -> np.ndarray:
+        mono = piece_signal(self._sounds[p], one, np.zeros(1, np.int64), sample_rate=self.sample_rate,
+                            sample_count=self._tails[p], floor=AUDIBLE / KIT_GAIN)
+        return gain * mono[:, None] * self._sides[p][None, :]
+
+    def _mix_pending(self, end: int | None = None) -> None:
+        """Add the sounds of the strikes that start before sample ``end`` (None: all) to the ring, waiting for them."""
+        keep = []
+        for start, job in self._pending:
+            if end is None or start < end:
+                stereo = job.result()
+                for ring, part in _ring_spans(start, stereo.shape[0], self._ring_length):
+                    self._ring[ring] += stereo[part]
+            else:
+                keep.append((start, job))
+        self._pending = keep
 
     def _take_audio(self, end: int) -> np.ndarray:
+        self._mix_pending(end)
         out = np.empty((end - self._sample, 2), np.float32)
         for ring, part in _ring_spans(self._sample, end - self._sample, self._ring_length):
             np.clip(self._ring[ring], -1.0, 1.0, out=out[part])

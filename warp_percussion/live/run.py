@@ -1,0 +1,397 @@
+"""The live loop: a :class:`~warp_percussion.live.session.Session` stepped ahead of an audio stream, notes
+in from MIDI, a MIDI file or OSC, statistics and a recording (docs/live.md).
+
+Three kinds of thread: the audio callback (the device's, or the null sink's real-time clock) only copies
+ready samples out of a preallocated ring, counting an xrun when a block is not ready by its deadline;
+the producer plans, steps the session and fills the ring :data:`LEAD` seconds ahead of the callback;
+the inputs (MIDI, OSC) put notes and edits on a queue the producer drains. A note's arrival is the audio
+clock when it came (the samples the callback has played); a MIDI file's notes arrive at their own times.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import sys
+import threading
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core.errors import UserError
+from ..core.files import atomic_folder, check_output_folder, json_default, write_text
+from ..outputs.audiofiles import write_kit_audio
+from ..outputs.takes import TAKE_MARKER
+from ..pipeline.play import TakeNotes, TakeResult, _match
+from ..pipeline.take_tables import notes_table, strikes_table, take_summary
+from ..score.notelist import read_score
+from ..score.notemap import load_note_map
+from ..score.notes import LIMBS, Score, TempoMap
+from ..sound.kit import KitAudio
+from .session import AUDIO_DELAY, Session
+
+__all__ = ["LEAD", "LiveOptions", "list_ports", "run_live", "session_take"]
+
+LEAD = 0.03
+"""How far [s] the producer keeps the ring ahead of the audio callback."""
+RING = 1.0
+"""Length [s] of the output ring."""
+SWITCH_INTERVAL = 2e-4
+"""Python's thread switch interval [s] while live (default 5 ms: a sound render would hold the producer and
+the callback that long)."""
+
+
+@dataclass(frozen=True)
+class LiveOptions:
+    """A live run's settings (the ``live`` command's options)."""
+
+    kit: str = "rock"
+    mode: str = "lookahead"
+    latency: float = 0.15
+    block: int = 64
+    rate: int = 48000
+    seconds: float | None = None
+    audio_out: str = "null"
+    midi_in: str | None = None
+    midi_file: str | None = None
+    channel: int | None = 9
+    osc_port: int | None = None
+    note_map: str = "auto"
+    device: str | None = None
+
+
+class _Ring:
+    """Preallocated stereo ring: the producer writes, the callback reads; counters only grow."""
+
+    def __init__(self, samples: int):
+        self.data = np.zeros((samples, 2), np.float32)
+        self.written = 0
+        self.read = 0
+
+    def write(self, audio: np.ndarray) -> None:
+        n, size = audio.shape[0], self.data.shape[0]
+        a = self.written % size
+        first = min(n, size - a)
+        self.data[a : a + first] = audio[:first]
+        self.data[: n - first] = audio[first:]
+        self.written += n
+
+    def read_into(self, out: np.ndarray) -> bool:
+        """Fill ``out`` (frames, 2) with the next samples; False (and silence) if they are not ready."""
+        n, size = out.shape[0], self.data.shape[0]
+        if self.written - self.read < n:
+            out.fill(0.0)
+            self.read += n  # the clock goes on: a late block is lost, not delayed
+            return False
+        a = self.read % size
+        first = min(n, size - a)
+        out[:first] = self.data[a : a + first]
+        out[first:] = self.data[: n - first]
+        self.read += n
+        return True
+
+
+class _Clock:
+    """The audio side: the callback, its xruns and the samples played (the audio clock)."""
+
+    def __init__(self, ring: _Ring, block: int):
+        self.ring, self.block = ring, block
+        self.xruns = 0
+        self.blocks = 0
+        self.callback_time = np.zeros(1 << 20)  # preallocated: the callback allocates nothing
+
+    def callback(self, out: np.ndarray) -> None:
+        start = _time.perf_counter()
+        if not self.ring.read_into(out):
+            self.xruns += 1
+        self.callback_time[self.blocks % self.callback_time.shape[0]] = _time.perf_counter() - start
+        self.blocks += 1
+
+
+def _null_sink(clock: _Clock, rate: int, stop: threading.Event) -> None:
+    """The null sink: the callback every block at the real-time clock, its output dropped."""
+    out = np.zeros((clock.block, 2), np.float32)
+    period = clock.block / rate
+    start = _time.perf_counter()
+    k = 0
+    while not stop.is_set():
+        k += 1
+        delay = start + k * period - _time.perf_counter()
+        if delay > 0:
+            _time.sleep(delay)
+        clock.callback(out)
+
+
+def _device_stream(clock: _Clock, rate: int, device: str):
+    """A PortAudio output stream (sounddevice) that runs the callback; underflows count as xruns."""
+    import sounddevice as sd
+
+    def callback(outdata, frames, time_info, status):
+        if status.output_underflow:
+            clock.xruns += 1
+        clock.callback(outdata)
+
+    name = None if device == "default" else (int(device) if device.isdigit() else device)
+    try:
+        return sd.OutputStream(samplerate=rate, blocksize=clock.block, channels=2, dtype="float32", device=name,
+                               callback=callback)
+    except (sd.PortAudioError, ValueError) as exc:
+        raise UserError(f"--audio-out {device!r}: {exc} (see --list-ports)") from None
+
+
+def list_ports() -> str:
+    """MIDI inputs (mido with python-rtmidi) and audio outputs (sounddevice), one per line."""
+    lines = []
+    try:
+        import mido
+
+        lines += ["MIDI inputs:"] + [f"  {name}" for name in mido.get_input_names()]
+    except (ImportError, OSError) as exc:
+        lines.append(f"MIDI inputs: unavailable ({exc})")
+    try:
+        import sounddevice as sd
+
+        lines.append("audio outputs:")
+        lines += [f"  {k}: {d['name']}" for k, d in enumerate(sd.query_devices()) if d["max_output_channels"] >= 2]
+    except (ImportError, OSError) as exc:
+        lines.append(f"audio outputs: unavailable ({exc})")
+    return "\n".join(lines)
+
+
+def _midi_input(port: str, inbox: queue.Queue, now):
+    """Open MIDI input ``port`` (``virtual``: a new virtual port named warp-percussion) whose note-ons go to ``inbox``."""
+    import mido
+
+    def received(message):
+        if message.type == "note_on" and message.velocity > 0:
+            inbox.put(("note", message.note, message.velocity, now()))
+
+    try:
+        if port == "virtual":
+            return mido.open_input("warp-percussion", virtual=True, callback=received)
+        return mido.open_input(port, callback=received)
+    except (OSError, ImportError) as exc:
+        raise UserError(f"--midi-in {port!r}: {exc} (see --list-ports)") from None
+
+
+def _osc_server(port: int, inbox: queue.Queue, now):
+    """An OSC server on UDP ``port``: ``/note PIECE VELOCITY``, ``/midi NOTE VELOCITY``, ``/set KEY VALUE...``."""
+    from pythonosc import dispatcher, osc_server
+
+    d = dispatcher.Dispatcher()
+    d.map("/note", lambda _, piece, velocity: inbox.put(("piece", str(piece), int(velocity), now())))
+    d.map("/midi", lambda _, note, velocity: inbox.put(("note", int(note), int(velocity), now())))
+    d.map("/set", lambda _, key, *value: inbox.put(("set", str(key), value[0] if len(value) == 1 else list(value))))
+    try:
+        server = osc_server.ThreadingOSCUDPServer(("127.0.0.1", port), d)
+    except OSError as exc:
+        raise UserError(f"--osc {port}: {exc}") from None
+    threading.Thread(target=server.serve_forever, daemon=True, name="osc").start()
+    return server
+
+
+def _handle(session: Session, message, errors: list) -> None:
+    """One input message into the session; a bad one is counted and reported, not fatal."""
+    kind = message[0]
+    try:
+        if kind == "note":
+            session.note(message[1], message[2], time=message[3])
+        elif kind == "piece":
+            session.schedule(message[3], message[1], message[2])
+        else:
+            session.set(message[1], message[2])
+    except UserError as exc:
+        errors.append(str(exc))
+
+
+def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -> dict:
+    """Run live until ``options.seconds`` of audio (None: until Ctrl-C); the statistics (also written
+    to ``stats_path``) and, with ``out``, the session recorded as a take folder."""
+    if out is not None:  # refused before any work
+        check_output_folder(out, marker=TAKE_MARKER, what="live take")
+    score = read_score(options.midi_file, channel=options.channel) if options.midi_file else None
+    note_map = options.note_map
+    if note_map == "auto":  # TD-11 for a file that uses a note only it defines, else GM (as play)
+        note_map = load_note_map("auto", score.note).name if score is not None else "gm"
+    session = Session(options.kit, latency=options.latency, mode=options.mode, sample_rate=options.rate,
+                      note_map=note_map, device=options.device)
+    if score is not None:
+        for t, n, v in zip(score.time, score.note, score.velocity):
+            session.note(int(n), int(v), time=float(t))
+    sys.setswitchinterval(SWITCH_INTERVAL)
+    ring = _Ring(int(RING * options.rate))
+    clock = _Clock(ring, options.block)
+    inbox: queue.Queue = queue.Queue()
+
+    def audio_time() -> float:
+        return ring.read / options.rate
+
+    inputs = []
+    if options.midi_in:
+        inputs.append(_midi_input(options.midi_in, inbox, audio_time))
+    if options.osc_port is not None:
+        inputs.append(_osc_server(options.osc_port, inbox, audio_time))
+    stop = threading.Event()
+    compute: list[float] = []
+    recorded: list[np.ndarray] = []
+    errors: list[str] = []
+    steps_per_block = options.block / options.rate / session.dt
+    lead = int(LEAD * options.rate)
+
+    def produce():
+        debt = 0.0
+        while not stop.is_set():
+            if ring.written - ring.read >= lead + options.block:
+                _time.sleep(options.block / options.rate / 4)
+                continue
+            start = _time.perf_counter()
+            while True:
+                try:
+                    _handle(session, inbox.get_nowait(), errors)
+                except queue.Empty:
+                    break
+            debt += steps_per_block
+            n = int(debt)
+            debt -= n
+            emit(session.step(n).audio)
+            compute.append(_time.perf_counter() - start)
+
+    def emit(audio):
+        ring.write(audio)
+        if out is not None:
+            recorded.append(audio)
+
+    while ring.written < lead:  # the ring primed to its lead before the callback starts
+        emit(session.step(1).audio)
+    producer = threading.Thread(target=produce, daemon=True, name="live-producer")
+    producer.start()
+    stream = None
+    if options.audio_out == "null":
+        sink = threading.Thread(target=_null_sink, args=(clock, options.rate, stop), daemon=True, name="null-sink")
+        sink.start()
+    else:
+        stream = _device_stream(clock, options.rate, options.audio_out)
+        stream.start()
+    interrupted = False
+    try:
+        while options.seconds is None or ring.read < options.seconds * options.rate:
+            _time.sleep(0.01)
+    except KeyboardInterrupt:
+        interrupted = True
+    stop.set()
+    producer.join()
+    if stream is not None:
+        stream.stop()
+        stream.close()
+    for source in inputs:
+        (source.shutdown if hasattr(source, "shutdown") else source.close)()
+    stats = _stats(session, clock, compute, options, errors, interrupted)
+    if stats_path is not None:
+        write_text(Path(stats_path), json.dumps(stats, indent=2, default=json_default) + "\n")
+    if out is not None:
+        _record(session, recorded, out, options)
+    report(_summary_line(stats))
+    return stats
+
+
+def session_take(session: Session) -> tuple[TakeResult, np.ndarray]:
+    """The session's notes and strikes as a played take (notes sorted by due time), and each note's arrival [s]."""
+    notes = session.notes
+    order = np.argsort(np.asarray(notes["due"], np.float64), kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    n = order.size
+    limb = np.asarray(notes["limb"], np.int64)[order] if n else np.zeros(0, np.int64)
+    piece = np.asarray(notes["piece"], np.int64)[order] if n else np.zeros(0, np.int64)
+    reported = np.array([p.reported for p in session.kit.pieces] + [None], dtype=object)
+    due = np.asarray(notes["due"], np.float64)[order] if n else np.zeros(0)
+    strikes, force = session.recorded_strikes()
+    score = Score("live", due, np.asarray(notes["note"], np.int16)[order] if n else np.zeros(0, np.int16),
+                  np.asarray(notes["velocity"], np.int16)[order] if n else np.zeros(0, np.int16),
+                  np.array([LIMBS[k] if k >= 0 else None for k in limb], dtype=object),
+                  float(max(session.time, due.max(initial=0.0))), TempoMap.constant(), np.zeros(0),
+                  np.zeros(0, np.int16))
+    take = TakeNotes(name="live", score=score, map_name=session.note_map, piece=piece, piece_name=reported[piece],
+                     articulation=np.asarray(notes["articulation"], dtype=object)[order] if n else np.zeros(0, object),
+                     limb=limb, reason=np.asarray(notes["reason"], dtype=object)[order] if n else np.zeros(0, object),
+                     stroke=rank[np.asarray(notes["stroke"], np.int64)[order]] if n else np.zeros(0, np.int64),
+                     target_speed=np.asarray(notes["speed"], np.float64)[order] if n else np.zeros(0),
+                     point=notes["point"][order], normal=notes["normal"][order])
+    result = TakeResult(take=take, strikes=strikes, strike_force=force, force_rate=session.options.force_rate,
+                        note_strike=_match(take, strikes))
+    arrival = np.asarray(notes["arrival"], np.float64)[order] if n else np.zeros(0)
+    return result, arrival
+
+
+def _stats(session: Session, clock: _Clock, compute: list[float], options: LiveOptions, errors: list[str],
+           interrupted: bool) -> dict:
+    block = options.block / options.rate
+    per_block = np.asarray(compute, np.float64)  # the producer makes one block's steps at a time
+    result, arrival = session_take(session)
+    has = result.note_strike >= 0
+    strike = np.full(has.shape, np.nan)
+    strike[has] = result.strikes["time"][result.note_strike[has]]
+    error = strike - result.take.score.time
+    latency = strike - arrival
+    played = result.take.limb >= 0
+
+    def figures(values):
+        values = values[np.isfinite(values)]
+        if not values.size:
+            return None
+        return {"mean": float(values.mean()), "std": float(values.std()), "p95_abs": float(np.percentile(
+            np.abs(values), 95)), "max_abs": float(np.abs(values).max()), "count": int(values.size)}
+
+    callbacks = clock.callback_time[: min(clock.blocks, clock.callback_time.shape[0])]
+    stats = {
+        "mode": options.mode, "kit": session.kit.name, "block": options.block, "rate": options.rate,
+        "block_s": block, "seconds": clock.blocks * block, "blocks": clock.blocks, "xruns": clock.xruns,
+        "block_compute_s": _spread(per_block), "block_compute_share_p99": (
+            float(np.percentile(per_block, 99)) / block if per_block.size else None),
+        "callback_s": _spread(callbacks),
+        "latency_s": options.latency if options.mode == "lookahead" else None, "audio_delay_s": AUDIO_DELAY,
+        "notes": int(result.take.count), "played": int(played.sum()), "struck": int(has.sum()),
+        "strikes": int(result.strikes["time"].shape[0]),
+        "time_error_s": figures(error[played]),
+        "note_latency_s": figures(latency[played]),
+        "input_errors": errors[:20], "interrupted": interrupted,
+    }
+    if options.mode == "immediate":
+        stats["per_note_latency_s"] = [None if not np.isfinite(x) else float(x) for x in latency]
+        stats["jitter_s"] = stats["note_latency_s"]["std"] if stats["note_latency_s"] else None
+    else:
+        stats["jitter_s"] = stats["time_error_s"]["std"] if stats["time_error_s"] else None
+    return stats
+
+
+def _spread(values: np.ndarray) -> dict | None:
+    if not values.size:
+        return None
+    return {"mean": float(values.mean()), "p99": float(np.percentile(values, 99)), "max": float(values.max())}
+
+
+def _summary_line(stats: dict) -> str:
+    share = stats["block_compute_share_p99"]
+    error = stats["time_error_s"]
+    return (f"live {stats['mode']}: {stats['seconds']:.1f} s, {stats['blocks']} blocks of {stats['block']}, "
+            f"{stats['xruns']} xruns, compute p99 {share * 100 if share is not None else float('nan'):.1f} % of a block, "
+            f"{stats['struck']}/{stats['played']} notes struck"
+            + (f", |time error| p95 {error['p95_abs'] * 1e3:.2f} ms, jitter {error['std'] * 1e3:.2f} ms" if error else ""))
+
+
+def _record(session: Session, recorded: list[np.ndarray], out, options: LiveOptions) -> None:
+    """The session as a take folder: notes.parquet (``time``: when each note was due; ``arrival``),
+    strikes.parquet, audio.wav (the audio as streamed), summary.json."""
+    result, arrival = session_take(session)
+    audio = np.concatenate(recorded) if recorded else np.zeros((0, 2), np.float32)  # sample 0 is time 0
+    summary = take_summary(result)
+    summary.update({"kit": session.kit.name, "mode": options.mode, "latency_s": options.latency})
+    with atomic_folder(out, marker=TAKE_MARKER, what="live take") as tmp:
+        notes = notes_table(result)
+        notes.insert(1, "arrival", arrival)
+        notes.to_parquet(tmp / "notes.parquet", index=False)
+        strikes_table(result).to_parquet(tmp / "strikes.parquet", index=False)
+        write_kit_audio(tmp / "audio.wav", KitAudio(mix=audio, stems=None, sample_rate=options.rate, clipped=0))
+        write_text(tmp / TAKE_MARKER, json.dumps(summary, indent=2, default=json_default) + "\n")
