@@ -106,8 +106,6 @@ def test_the_sticking_plays_the_groove_with_the_limbs_a_drummer_names(tmp_path, 
     assert np.all(np.abs(speed[limbs != 2] - 1.0) < 0.02), speed
 
 
-@pytest.mark.xfail(strict=True, reason="a loud floor-tom stroke lifts the right stick into the ride's underside; "
-                   "the contact then blows up (impact speeds of 30-300 m/s)")
 def test_a_loud_floor_tom_stroke_clears_the_ride(tmp_path, kit):
     """A floor tom note at velocity 127 from the ready posture: one strike, on the floor tom, near its
     time and speed; the stick's preparation (louder strokes start higher) does not touch the ride."""

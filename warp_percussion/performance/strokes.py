@@ -13,7 +13,8 @@ Hermite pieces in time:
   impact's ``−v_{k+1}`` (fast runs and doubles: the stroke reuses the rebound).
 
 The lateral move between the pieces (a smooth quintic) ends before the down-stroke, which falls
-along the piece's normal. The timing, depth and speed corrections a rehearsal learns
+along the piece's normal; toward a higher piece the tip climbs in the move's first half, so that it
+passes over that piece's edge rather than under it. The timing, depth and speed corrections a rehearsal learns
 (:mod:`warp_percussion.pipeline.play`) enter as each stroke's ``t_k``, ``depth_k`` and ``v_k``.
 """
 
@@ -120,9 +121,14 @@ def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray) -> np.ndarr
         # the lateral move: from the last aim point to the next, done before the down-stroke
         move = np.where(held, np.maximum(interval - fall, 1e-9), 0.7 * interval)
         with np.errstate(invalid="ignore", divide="ignore"):
-            w = np.where(before, 1.0, np.where(after, 0.0, _smooth(dt0 / move)))
-        w = w[:, None]
+            s = np.where(before, 1.0, np.where(after, 0.0, np.clip(dt0 / move, 0.0, 1.0)))
+        # up to a higher piece the tip climbs in the first half of the move: it passes over the
+        # higher piece's edge, never under it (down to a lower one it descends with the move)
+        up = q[nxt, 2] > q[prev, 2]
+        w = _smooth(s)[:, None]
+        w_height = np.where(up, _smooth(2.0 * s), w[:, 0])
         base = (1.0 - w) * q[prev] + w * q[nxt]
+        base[:, 2] = (1.0 - w_height) * q[prev, 2] + w_height * q[nxt, 2]
         normal = (1.0 - w) * n[prev] + w * n[nxt]
         normal /= np.linalg.norm(normal, axis=1, keepdims=True)
         out[:, limb] = base + z[:, None] * normal
