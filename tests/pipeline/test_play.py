@@ -148,7 +148,7 @@ def test_play_command_writes_a_take_other_tools_read(tmp_path):
 
     out = tmp_path / "perf"
     run = subprocess.run([sys.executable, "-m", "warp_percussion.cli", "--quiet", "play", str(GROOVE), "--out",
-                          str(out), "--passes", "1"], capture_output=True, text=True, cwd=ROOT)
+                          str(out), "--passes", "1", "--motion", "1000"], capture_output=True, text=True, cwd=ROOT)
     assert run.returncode == 0, run.stderr
     take = out / "groove"
     notes = pd.read_parquet(take / "notes.parquet")
@@ -169,6 +169,14 @@ def test_play_command_writes_a_take_other_tools_read(tmp_path):
     assert len(played) == len(strikes)
     assert np.abs(np.array(played) - np.sort(strikes.time.to_numpy())).max() < 2e-3  # within a tick
     assert mido.MidiFile(take / "performance.mid").ticks_per_beat == mido.MidiFile(GROOVE).ticks_per_beat
+    # motion.parquet: at each strike's onset the striking limb's tip is where the strike table says
+    # the contact was, one tip radius (a stick's bead, the beater's ball) off the surface
+    motion = pd.read_parquet(take / "motion.parquet")
+    assert np.allclose(np.diff(motion.time), 1e-3) and motion.time.iloc[-1] <= 9.2
+    frame = np.searchsorted(motion.time.to_numpy(), strikes.time.to_numpy() - 5e-4)
+    tip = np.stack([motion[[f"{limb}_{a}" for a in "xyz"]].to_numpy()[f] for limb, f in zip(strikes.limb, frame)])
+    apart = np.linalg.norm(tip - strikes[["x", "y", "z"]].to_numpy(), axis=1)
+    assert np.median(apart) < 0.02 and np.mean(apart < 0.04) > 0.9, apart
     summary = pd.read_csv(out / "summary.csv")
     assert summary["take"].tolist() == ["groove"] and summary["f1"].iloc[0] > 0.9
 

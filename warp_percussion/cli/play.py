@@ -49,6 +49,8 @@ def add_play_command(add_command, number, device_name) -> None:
     p.add_argument("--skip-bad", action="store_true",
                    help="play the other inputs when one cannot be read, and list what was skipped and why")
     p.add_argument("--stems", action="store_true", help="also write stems/<piece>.wav per take")
+    p.add_argument("--motion", nargs="?", const=100.0, type=number(gt=0, le=1000), metavar="RATE",
+                   help="also write motion.parquet: joint angles and tips at RATE Hz (default 100)")
     p.add_argument("--rate", type=number(int, ge=8000, le=192000), default=48000, help="audio rate [Hz] (default 48000)")
     p.add_argument("--device", type=device_name, help="Warp device, e.g. cpu or cuda:0 (default: cpu)")
     p.set_defaults(func=cmd_play)
@@ -99,7 +101,7 @@ def cmd_play(args) -> int:
     for t in takes:
         if t.map_name not in ("pitch",) and not args.quiet:
             log.info(f"{t.name}: note map {t.map_name}")
-    options = PlayOptions(passes=args.passes, batch_size=args.batch_size, device=args.device)
+    options = PlayOptions(passes=args.passes, batch_size=args.batch_size, device=args.device, motion_rate=args.motion)
     if takes:  # before any work: what the batch and the longest take's sound allocate
         durations = np.array([t.score.duration for t in takes])
         count = segments(durations, options)[0].shape[0]

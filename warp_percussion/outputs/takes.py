@@ -16,7 +16,7 @@ import numpy as np
 
 from ..core.files import atomic_folder, json_default, write_text
 from ..pipeline.play import PlayResult, TakeResult
-from ..pipeline.take_tables import notes_table, strikes_table, take_summary
+from ..pipeline.take_tables import motion_table, notes_table, strikes_table, take_summary
 from ..score.midi import write_midi
 from ..sound.kit import KitStrikes, load_piece_sound, render_kit
 from ..sound.mix import pan_from_positions
@@ -80,6 +80,8 @@ def write_take(result: TakeResult, folder, kit, *, versions: dict, wall_time: fl
                 write_kit_audio(tmp / "stems" / f"{name}.wav", type(audio)(mix=signal, stems=None,
                                                                              sample_rate=audio.sample_rate, clipped=0))
         summary["clipped_samples"] = int(audio.clipped)
+        if result.motion is not None:
+            motion_table(result, kit.character.joint_names).to_parquet(tmp / "motion.parquet", index=False)
         _write_performance_midi(result, kit, tmp / "performance.mid")
         write_text(tmp / TAKE_MARKER, json.dumps(summary, indent=2, default=json_default) + "\n")
     return summary

@@ -390,6 +390,8 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
         for rehearsal in range(options.passes + 1):
             planned = [_strokes(t, learned[k], tip_radius) for k, t in enumerate(takes)]
             collected = [[] for _ in takes]
+            moving = [[] for _ in takes]
+            last = rehearsal == options.passes
             for b0 in range(0, seg_take.shape[0], batch):
                 rows = np.arange(b0, min(b0 + batch, seg_take.shape[0]))
                 if runner is None or runner.model.variant_count != rows.shape[0]:
@@ -405,6 +407,11 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                 for k in np.unique(seg_take[rows]):
                     mine = take_of == k
                     collected[k].append(({f: v[mine] for f, v in table.items()}, force[mine]))
+                if last and options.motion_rate:
+                    motion = _batch_motion(out, seg_start[rows], options, runner.sim_options)
+                    for k in np.unique(seg_take[rows]):
+                        mine = seg_take[rows] == k  # the take's segments, in time order
+                        moving[k].append({f: v[mine].reshape((-1,) + v.shape[2:]) for f, v in motion.items()})
             results = []
             for k, t in enumerate(takes):
                 strikes, force = _join(collected[k])
@@ -412,9 +419,11 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                 history[k].append(_pass_figures(t, strikes, note_strike))
                 if rehearsal < options.passes:
                     _learn(t, learned[k], strikes, note_strike)
+                motion = ({f: np.concatenate([m[f] for m in moving[k]]) for f in moving[k][0]}
+                          if moving[k] else None)
                 results.append(TakeResult(take=t, strikes=strikes, strike_force=force,
                                           force_rate=runner.sim_options.force_rate, note_strike=note_strike,
-                                          passes=history[k]))
+                                          passes=history[k], motion=motion))
     return results
 
 
@@ -439,6 +448,15 @@ def _batch_strikes(out, start: np.ndarray, options: PlayOptions, kit: Kit) -> tu
              "impulse": e["impulse"].astype(np.float64), "duration": e["duration"].astype(np.float64),
              "bounces": e["bounces"].astype(np.int64), "rim": e["surface"].astype(np.int64) == 1}
     return table, out.force_window[variant, slot]
+
+
+def _batch_motion(out, start: np.ndarray, options: PlayOptions, sim: SimOptions) -> dict:
+    """The batch's recorded frames inside each segment's own window, in take time: ``time`` (s, f)
+    [s], ``q`` (s, f, dof) [rad] and ``tip`` (s, f, limbs, 3) [m]."""
+    frame_time = np.arange(out.recording["q"].shape[1]) * sim.record_every * sim.dt - options.warmup
+    inside = (frame_time >= -1e-9) & (frame_time < options.window - 1e-9)
+    return {"time": start[:, None] + frame_time[None, inside], "q": out.recording["q"][:, inside],
+            "tip": out.recording["tip"][:, inside]}
 
 
 def _join(parts: list) -> tuple[dict, np.ndarray]:

@@ -11,7 +11,7 @@ from ..score.notes import LIMBS
 if TYPE_CHECKING:  # the tables read a played take; play builds them (no import cycle at run time)
     from .play import TakeResult
 
-__all__ = ["MATCH_WINDOW", "SPEED_TOLERANCE", "notes_table", "strikes_table", "take_summary"]
+__all__ = ["MATCH_WINDOW", "SPEED_TOLERANCE", "motion_table", "notes_table", "strikes_table", "take_summary"]
 
 MATCH_WINDOW = 0.010
 """A strike matches a note of the same piece within this [s] (the onset F1's window)."""
@@ -96,3 +96,18 @@ def take_summary(result: TakeResult) -> dict:
         "speed_within_10_percent": float(within.sum() / notes) if notes else 0.0,
         "rehearsal": result.passes,
     }
+
+
+def motion_table(result: TakeResult, joint_names: tuple[str, ...]):
+    """``motion.parquet``'s rows: the take's joint angles [rad] and each limb's tip [m] at the motion
+    rate (pandas DataFrame: ``time``, one column per joint, ``<limb>_x/_y/_z``)."""
+    import pandas as pd
+
+    m = result.motion
+    keep = m["time"] <= result.take.score.duration  # the last window runs past the take's end
+    columns = {"time": m["time"][keep]}
+    columns.update({name: m["q"][keep, i] for i, name in enumerate(joint_names)})
+    for limb, name in enumerate(LIMBS[: m["tip"].shape[1]]):
+        for axis, suffix in enumerate("xyz"):
+            columns[f"{name}_{suffix}"] = m["tip"][keep, limb, axis]
+    return pd.DataFrame(columns)
