@@ -20,6 +20,7 @@ __all__ = [
     "drum_gap",
     "drum_out_of_reach",
     "head_gap",
+    "piece_side",
     "hunt_crossley",
     "rim_offset",
     "surface_force",
@@ -105,6 +106,20 @@ def drum_gap(local: wp.vec3, tip_radius: float, radius: float, rim_radius: float
     head or rim (negative in contact)."""
     rim = rim_offset(local, radius, rim_radius, rim_height)
     return wp.min(head_gap(local, radius, tip_radius), wp.length(rim) - rim_radius - tip_radius)
+
+
+@wp.func
+def piece_side(frame: wp.mat33, center: wp.vec3, tip: wp.vec3, two_sided: int):
+    """The axes (rows u, v, n) a tip at ``tip`` [m] meets a piece by, and the tip centre in them: the
+    piece's own, or for a plate struck from below (``two_sided``, the tip under its plane) the axes
+    turned over about u, so that its underside is a surface like its top."""
+    local = frame * (tip - center)
+    if two_sided == 1 and local[2] < 0.0:
+        flipped = wp.matrix_from_rows(wp.vec3(frame[0, 0], frame[0, 1], frame[0, 2]),
+                                      -wp.vec3(frame[1, 0], frame[1, 1], frame[1, 2]),
+                                      -wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2]))
+        return flipped, wp.vec3(local[0], -local[1], -local[2])
+    return frame, local
 
 
 @wp.func

@@ -27,7 +27,7 @@ import warp as wp
 from ..core.enums import Mode
 from .articulation import Topology, articulation_funcs
 from .cache import cached_kernel
-from .contact import drum_force, drum_gap, drum_out_of_reach
+from .contact import drum_force, drum_gap, drum_out_of_reach, piece_side
 from .control import limit_torque, make_dls_step, pd_torque, reference_frame, reference_tip
 from .events import StrikeEvent, StrikeTracker, track_strike
 from .math import rotate_about_axis
@@ -125,6 +125,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
         rim_damping: wp.array2d[float],
         friction: wp.array2d[float],
         friction_velocity: wp.array2d[float],
+        two_sided: wp.array2d[int],
         ik_gain: wp.array[float],
         ik_damping: wp.array[float],
         ik_nullspace_gain: wp.array[float],
@@ -220,8 +221,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                     for p in range(wp.static(pieces)):
                         # only a tip that could reach the piece within two steps needs its velocity
                         # (Jacobian), the piece's force and the torques Jᵀ f
-                        frame = drum_frame[v, p]
-                        local = frame * (tip - drum_center[v, p])  # the tip centre in the piece's coordinates
+                        frame, local = piece_side(drum_frame[v, p], drum_center[v, p], tip, two_sided[v, p])
                         radius = drum_radius[v, p]
                         if not drum_out_of_reach(local, tip_r, radius, rim_radius[v, p], rim_height[v, p], reach):
                             gap = drum_gap(local, tip_r, radius, rim_radius[v, p], rim_height[v, p])
@@ -373,12 +373,12 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                         for p in range(wp.static(pieces)):
                             if close[hand, p] == 1:
                                 tip = tips[hand]
-                                frame = drum_frame[v, p]
+                                frame, local = piece_side(drum_frame[v, p], drum_center[v, p], tip, two_sided[v, p])
                                 normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
                                 track_strike(
                                     event_io, event_count_io, event_overflow_io, tracker_io, force_window_io, v,
                                     hand, p, pieces, time, sub_dt, force_rate, merge_gap,
-                                    normal_forces[hand, p], rim_touched[hand, p], frame * (tip - drum_center[v, p]),
+                                    normal_forces[hand, p], rim_touched[hand, p], local,
                                     tip - tip_radius[v, hand] * normal, -wp.dot(tip_velocities[hand], normal),
                                 )
                 sub += 1

@@ -46,6 +46,8 @@ class Drum:
         friction: Coulomb friction coefficient [-] (head and rim).
         friction_velocity: Slip speed [m/s] below which friction is regularised (linear).
         membrane: Membrane sound preset of :mod:`warp_percussion.bodies.membrane` (snare, tom, timpano).
+        two_sided: A plate struck from either side (a cymbal): below its plane the underside is a
+            surface like the top; a drum's head pushes only up (from ``BELOW_HEAD`` under it).
         params: The parameters it was built from.
     """
 
@@ -63,6 +65,7 @@ class Drum:
     friction: float = 0.3
     friction_velocity: float = 0.05
     membrane: str = "snare"
+    two_sided: bool = False
     params: dict = field(default_factory=dict)
 
     def frame(self) -> np.ndarray:
@@ -103,6 +106,8 @@ class Drum:
         and rim torus), for checks before a run.
         """
         local = self.head_coordinates(centres)
+        if self.two_sided:  # the underside is a surface like the top
+            local = local * np.where(local[..., 2:] < 0, [1.0, -1.0, -1.0], 1.0)
         tip_radius = np.broadcast_to(np.asarray(tip_radius, dtype=np.float64), local.shape[:-1])
         rho = np.hypot(local[..., 0], local[..., 1])
         on_head = (rho <= self.radius) & (local[..., 2] >= -BELOW_HEAD)

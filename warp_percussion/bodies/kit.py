@@ -341,6 +341,7 @@ def _piece(name: str, spec: dict, where: str) -> Piece:
         rim_damping=_number(spec, "rim_damping", rc, where),
         friction=_number(spec, "friction", mu, where),
         membrane=str(spec.get("sound", name)),
+        two_sided=kind == "plate",
         params={"kit_piece": name, "kind": kind},
     )
     return Piece(name=name, kind=kind, drum=drum, sound=str(spec.get("sound", name)),

@@ -134,6 +134,7 @@ def build_model(
         rim_damping=per_drum(lambda d: d.rim_damping),
         friction=per_drum(lambda d: d.friction),
         friction_velocity=per_drum(lambda d: d.friction_velocity),
+        two_sided=arr(each_piece(lambda d: d.two_sided).astype(np.int32), int),
         ik_gain=per_variant(ik_gain, "ik_gain"),
         ik_damping=per_variant(ik_damping, "ik_damping"),
         ik_nullspace_gain=per_variant(ik_nullspace_gain, "ik_nullspace_gain"),

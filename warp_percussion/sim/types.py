@@ -84,6 +84,9 @@ class Model:
     """Coulomb friction coefficient [-], shape (variant_count, piece_count)."""
     friction_velocity: wp.array
     """Friction regularisation speed [m/s], shape (variant_count, piece_count)."""
+    two_sided: wp.array
+    """1 where a piece is a plate struck from either side (a cymbal), 0 for a drum's one-sided head,
+    shape (variant_count, piece_count), int32."""
     ik_gain: wp.array
     """DLS IK gain λ [-], shape (variant_count,)."""
     ik_damping: wp.array
