@@ -40,6 +40,7 @@ from ..performance.strokes import Strokes, preparation_height, tip_paths
 from ..score.notelist import find_scores, read_score
 from ..score.notemap import load_note_map
 from ..score.notes import Score
+from ..sim.collisions import find_stick_collisions
 from ..sim.io import build_model, build_reference_bank
 from ..sim.kinematics import forward_kinematics
 from ..sim.simulator import SimOptions, Simulator
@@ -272,6 +273,9 @@ class TakeResult:
         note_strike: Index into ``strikes`` of each note's own stroke's strike (−1: none), (n,).
         passes: The rehearsal's per-pass figures (F1, median |time error|), for the record.
         motion: Joint angles and tips at the motion rate, when asked for.
+        stick_crossings: Episodes of the two sticks passing through each other (the kernel does
+            not make them push apart: :mod:`warp_percussion.sim.collisions` finds them in the last
+            play's recording at :data:`CROSSING_RATE` or the motion rate).
     """
 
     take: TakeNotes
@@ -281,6 +285,7 @@ class TakeResult:
     note_strike: np.ndarray
     passes: list = field(default_factory=list)
     motion: dict | None = None
+    stick_crossings: int = 0
 
 
 def _match(take: TakeNotes, strikes: dict) -> np.ndarray:
@@ -318,7 +323,7 @@ class _Batch:
         character = player_arm(kit.character, "trained")
         self.character = character
         self.model = build_model([character] * count, [kit.drums()] * count, ik_gain=options.ik_gain)
-        record_rate = options.motion_rate or 1.0 / options.duration
+        record_rate = options.motion_rate or CROSSING_RATE
         self.sim_options = SimOptions(mode="hybrid", dt=options.dt, duration=options.duration,
                                       record_rate=min(record_rate, 1.0 / options.dt),
                                       thread_count=options.thread_count, contact_substeps=options.contact_substeps,
@@ -391,6 +396,7 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
             planned = [_strokes(t, learned[k], tip_radius) for k, t in enumerate(takes)]
             collected = [[] for _ in takes]
             moving = [[] for _ in takes]
+            crossings = np.zeros(len(takes), np.int64)
             last = rehearsal == options.passes
             for b0 in range(0, seg_take.shape[0], batch):
                 rows = np.arange(b0, min(b0 + batch, seg_take.shape[0]))
@@ -407,6 +413,8 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                 for k in np.unique(seg_take[rows]):
                     mine = take_of == k
                     collected[k].append(({f: v[mine] for f, v in table.items()}, force[mine]))
+                if last:
+                    np.add.at(crossings, seg_take[rows], _batch_crossings(out, options, runner.sim_options, kit))
                 if last and options.motion_rate:
                     motion = _batch_motion(out, seg_start[rows], options, runner.sim_options)
                     for k in np.unique(seg_take[rows]):
@@ -423,7 +431,7 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                           if moving[k] else None)
                 results.append(TakeResult(take=t, strikes=strikes, strike_force=force,
                                           force_rate=runner.sim_options.force_rate, note_strike=note_strike,
-                                          passes=history[k], motion=motion))
+                                          passes=history[k], motion=motion, stick_crossings=int(crossings[k])))
     return results
 
 
@@ -448,6 +456,21 @@ def _batch_strikes(out, start: np.ndarray, options: PlayOptions, kit: Kit) -> tu
              "impulse": e["impulse"].astype(np.float64), "duration": e["duration"].astype(np.float64),
              "bounces": e["bounces"].astype(np.int64), "rim": e["surface"].astype(np.int64) == 1}
     return table, out.force_window[variant, slot]
+
+
+CROSSING_RATE = 100.0
+"""Rate [Hz] the last play is recorded at to look for sticks passing through each other."""
+
+
+def _batch_crossings(out, options: PlayOptions, sim: SimOptions, kit: Kit) -> np.ndarray:
+    """Stick-stick crossing episodes inside each segment's own window, (s,)."""
+    frame_time = np.arange(out.recording["q"].shape[1]) * sim.record_every * sim.dt - options.warmup
+    inside = (frame_time >= -1e-9) & (frame_time < options.window - 1e-9)
+    sticks = [0, 1]  # the hands' sticks; the feet's beater and footboard never meet them
+    radius = np.array([kit.character.sticks[h].radius for h in sticks])
+    found = find_stick_collisions(frame_time[inside], out.recording["tip"][:, inside][:, :, sticks],
+                                  out.recording["butt"][:, inside][:, :, sticks], radius)
+    return found.count
 
 
 def _batch_motion(out, start: np.ndarray, options: PlayOptions, sim: SimOptions) -> dict:

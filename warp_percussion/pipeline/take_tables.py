@@ -94,6 +94,7 @@ def take_summary(result: TakeResult) -> dict:
         "median_abs_time_error": q(abs_error, 50), "p95_abs_time_error": q(abs_error, 95),
         "median_abs_speed_error": q(abs_speed, 50), "p95_abs_speed_error": q(abs_speed, 95),
         "speed_within_10_percent": float(within.sum() / notes) if notes else 0.0,
+        "stick_crossings": int(result.stick_crossings),
         "rehearsal": result.passes,
     }
 
