@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from pathlib import Path
 
 import numpy as np
@@ -107,11 +108,13 @@ def cmd_play(args) -> int:
         count = segments(durations, options)[0].shape[0]
         check_memory(memory_estimate(count, float(durations.max()), kit, options, sample_rate=args.rate,
                                      stems=args.stems), memory_limit(args.max_memory), "play")
+    start = time.perf_counter()
     results: list[TakeResult] = play(takes, kit, options, progress=not args.quiet) if takes else []
+    share = (time.perf_counter() - start) / max(len(results), 1)  # the batch's wall time, shared by its takes
     summaries = []
     versions = {"warp_percussion": __version__}
     for r in results:  # outputs first; nothing printed before them
-        summaries.append(write_take(r, out / r.take.name, kit, versions=versions, wall_time=0.0,
+        summaries.append(write_take(r, out / r.take.name, kit, versions=versions, wall_time=share,
                                     sample_rate=args.rate, stems=args.stems))
     done = [_read_summary(out / name) for _, name in _take_names(args.inputs) if (out / name / TAKE_MARKER).is_file()]
     overall = write_overall_summary(out, done)
