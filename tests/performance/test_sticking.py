@@ -11,7 +11,7 @@ import pytest
 from warp_percussion.performance.sticking import LIMBS, assign_limbs
 from warp_percussion.score import find_scores, load_note_map, read_score
 
-GMD = Path("/work/shared/gmd")
+GMD = Path(__file__).resolve().parents[3] / "shared" / "gmd"  # ../shared beside the checkout
 SIDE = {"hihat": 0.30, "snare": 0.05, "tom_high": 0.12, "tom_mid": -0.12, "tom_floor": -0.35, "crash": 0.40,
         "ride": -0.45, "kick": 0.0}
 """World y [m] of a rock kit's pieces (+y the player's left), as a right-handed kit sets them."""

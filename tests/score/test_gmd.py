@@ -15,7 +15,7 @@ from warp_percussion.core.errors import UserError
 from warp_percussion.score import TD11, find_scores, load_note_map, read_score
 
 ROOT = Path(__file__).resolve().parents[2]
-GMD = Path("/work/shared/gmd")
+GMD = Path(__file__).resolve().parents[3] / "shared" / "gmd"  # ../shared beside the checkout
 CLIP = ROOT / "tests" / "data" / "gmd" / "groove_rock_93.mid"
 CLIP_TAKE = GMD / "drummer7" / "session1" / "7_rock_93_beat_4-4.mid"
 needs_gmd = pytest.mark.skipif(not GMD.is_dir(), reason="the shared Groove MIDI Dataset is not here")

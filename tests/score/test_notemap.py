@@ -13,7 +13,7 @@ from warp_percussion.core.errors import UserError
 from warp_percussion.score import GM, PIECES, TD11, load_note_map
 from warp_percussion.score.notemap import PIECE_ARTICULATIONS
 
-GMD_README = Path("/work/shared/gmd/README.md")
+GMD_README = Path(__file__).resolve().parents[3] / "shared" / "gmd" / "README.md"  # ../shared beside the checkout
 
 GM_PERCUSSION = [
     "Acoustic Bass Drum", "Bass Drum 1", "Side Stick", "Acoustic Snare", "Hand Clap", "Electric Snare",
