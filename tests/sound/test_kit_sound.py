@@ -139,8 +139,7 @@ def test_a_choke_stops_the_crash():
     np.testing.assert_allclose(held[: int(0.49 * FS)], free[: int(0.49 * FS)], atol=1e-6)
 
 
-@pytest.mark.parametrize("preset", [
-"snare", "tom_mid", "ride", "kick"])
+@pytest.mark.parametrize("preset", ["snare", "tom_mid", "ride", "kick"])
 def test_a_faster_impact_is_louder_and_brighter(preset):
     """A faster impact (higher peak force, shorter contact, as a stiffer contact law gives) raises
     the peak level and the spectral centroid."""
@@ -191,9 +190,12 @@ def test_a_loud_dense_groove_never_clips():
     np.testing.assert_allclose(limited.mix[untouched], summed[untouched], atol=2e-6)
 
 
-@pytest.mark.xfail(strict=True, reason="open: 22 of 24 strikes found within 5 ms (92 %), below the 95 % asked")
+@pytest.mark.xfail(strict=True, reason="open (issue 23): 20 of 24 found within 5 ms (83 %); missed: two mid-tom "
+                   "and a floor-tom stroke (14 modes, nothing above ~1 kHz) and a ride stroke on the bow (r/R 0.45, "
+                   "where the plate shapes are small), under the snare's wires that set the envelope's scale")
 def test_onsets_found_by_librosa_match_the_strikes():
-    """librosa's onset detector finds ≥ 95 % of isolated strikes (drums and cymbals) within 5 ms."""
+    """librosa's onset detector finds ≥ 95 % of isolated strikes (drums and cymbals) within 5 ms; its
+    peak picker may not merge onsets closer than the issue's 15 ms (``wait``, ``pre_max`` 10 ms)."""
     librosa = pytest.importorskip("librosa")
     rng = np.random.default_rng(7)
     names = ("kick", "snare", "tom_high", "tom_mid", "tom_floor", "hihat", "ride")
@@ -205,7 +207,9 @@ def test_onsets_found_by_librosa_match_the_strikes():
     signal = audio.mix.mean(axis=1)
     hop = 64
     strength = librosa.onset.onset_strength(y=signal, sr=FS, hop_length=hop, n_fft=1024)
-    found = librosa.onset.onset_detect(onset_envelope=strength, sr=FS, hop_length=hop, units="time", backtrack=True)
+    frames = int(round(0.01 * FS / hop))
+    found = librosa.onset.onset_detect(onset_envelope=strength, sr=FS, hop_length=hop, units="time", backtrack=True,
+                                       wait=frames, pre_max=frames)
     error = np.min(np.abs(found[None, :] - times[:, None]), axis=1)
     assert np.mean(error <= 0.005) >= 0.95, np.round(error * 1e3, 1)
 

@@ -29,15 +29,20 @@ TAKE_MARKER = "summary.json"
 
 def take_audio(result: TakeResult, kit, *, sample_rate: int = 48000, stems: bool = False, limiter: bool = False):
     """The take's stereo sound: each strike's kernel force through its piece's sound model."""
-    strikes, sounds, pan = strike_sounds(result.strikes, result.strike_force, result.force_rate, kit)
+    articulation = np.full(result.strikes["time"].shape[0], "", dtype=object)  # "": an extra strike
+    has = result.note_strike >= 0
+    articulation[result.note_strike[has]] = result.take.articulation[has]
+    strikes, sounds, pan = strike_sounds(result.strikes, result.strike_force, result.force_rate, kit,
+                                         articulation=articulation)
     duration = float(result.take.score.duration) + 2.0
     return render_kit(strikes, sounds, pan, duration=duration, sample_rate=sample_rate, stems=stems, limiter=limiter)
 
 
-def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit):
+def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit, *, articulation: np.ndarray | None = None):
     """What the kit's sound models need of a strike table ``s`` (a take's ``strikes``, (k,) arrays)
     and its force windows ``force`` (k, w) at ``force_rate`` [Hz]: the :class:`KitStrikes` (one piece
-    per reported name), the pieces' sound models and their pans."""
+    per reported name), the pieces' sound models and their pans. ``articulation`` (k,), each strike's
+    note's (None: all closed): ``open`` and ``open_edge`` strike the hi-hat with its pedal up."""
     names = list(kit.reported_names)
     pieces = [next(p for p in kit.pieces if p.reported == name and p.kind != "stop") if any(
         p.reported == name and p.kind != "stop" for p in kit.pieces) else next(
@@ -51,13 +56,15 @@ def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit):
             local[mine] = p.drum.head_coordinates(np.stack([s["x"][mine], s["y"][mine], s["z"][mine]], axis=1))
     radius = np.clip(np.hypot(local[:, 0], local[:, 1]) / np.array([p.drum.radius for p in pieces])[piece], 0, 1) \
         if piece.size else np.zeros(0)
-    chick = np.array([str(x) == "hihat" for x in s["piece"]]) & (s["limb"] == 3)
+    hihat = np.array([str(x) == "hihat" for x in s["piece"]], dtype=bool)
+    chick = hihat & (s["limb"] == 3)
+    opened = np.array([str(a).startswith("open") for a in articulation], dtype=bool) if articulation is not None \
+        else np.zeros(piece.shape[0], dtype=bool)
     zone = np.where(chick, 4, np.where(s["rim"], 1, np.where((radius < 0.2) & np.isin(
         [pieces[k].kind for k in piece] if piece.size else [], ["plate"]), 2, 0))).astype(np.int8)
     strikes = KitStrikes(piece=piece, time=s["time"], force=force, force_rate=force_rate,
                          radius=radius, angle=np.arctan2(local[:, 1], local[:, 0]), speed=s["impact_speed"],
-                         zone=zone, closure=np.where([str(x) == "hihat" for x in s["piece"]], 1.0, 0.0),
-                         choke=np.full(piece.shape[0], np.inf))
+                         zone=zone, closure=np.where(hihat & ~opened, 1.0, 0.0), choke=np.full(piece.shape[0], np.inf))
     sounds = [load_piece_sound(p.sound) for p in pieces]
     pan = pan_from_positions(np.array([p.drum.center[1] for p in pieces]))
     return strikes, sounds, pan

@@ -51,7 +51,7 @@ __all__ = [
     "render_kit",
 ]
 
-KIT_GAIN = 0.025
+KIT_GAIN = 0.0125
 """Full-scale units per signal unit [s/m]: the mix is ``KIT_GAIN · Σ`` pieces' radiated velocity."""
 
 AUDIBLE = 10.0 ** (-90.0 / 20.0)

@@ -1,0 +1,98 @@
+"""A played take's sound (issue 23): examples/groove.mid played once on the rock kit, its audio as
+``play`` writes it (``outputs.takes.take_audio``, the kernel's contact forces through the kit's sound
+models at the kit's fixed gain): nothing clips, the pieces on the drummer's left are louder in the
+left channel, and librosa's onset detector finds the strikes of the strike table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warp_percussion.bodies.kit import load_kit
+from warp_percussion.outputs.takes import strike_sounds, take_audio
+from warp_percussion.pipeline.play import PlayOptions, play, prepare_take
+from warp_percussion.score import read_score
+from warp_percussion.sound import synthesis
+
+GROOVE = Path(__file__).resolve().parents[2] / "examples" / "groove.mid"
+
+ISOLATION = 0.015
+"""A strike counts for the onset check when no other strike lies within this time [s] (the issue's)."""
+
+
+@pytest.fixture(scope="module")
+def take():
+    kit = load_kit("rock")
+    (result,) = play([prepare_take(read_score(GROOVE), kit, name="groove")], kit, PlayOptions(passes=1))
+    return result, kit, take_audio(result, kit, stems=True)
+
+
+def test_nothing_clips_at_the_kits_fixed_gain(take):
+    """Without a limiter the mix stays under the limiter's ceiling (−1 dBFS): no sample clipped."""
+    _, _, audio = take
+    assert audio.clipped == 0
+    assert 0.05 < np.abs(audio.mix).max() < synthesis.DEFAULT_PEAK
+
+
+def test_pieces_on_the_left_are_louder_on_the_left(take):
+    """Drummer's view: a piece at +y (the player's left: hi-hat, crash) is louder in the left
+    channel, one at −y (floor tom) in the right, in its stem and in the mix while it sounds alone."""
+    result, kit, audio = take
+    fs = audio.sample_rate
+    y = {p.reported: float(p.drum.center[1]) for p in kit.pieces if p.kind != "stop"}
+    times = result.strikes["time"]
+    played = {str(x) for x in result.strikes["piece"]}
+    checked = 0
+    for name, stem in audio.stems.items():
+        if name not in played or abs(y[name]) < 0.2:
+            continue
+        left, right = np.sqrt(np.mean(stem.astype(np.float64) ** 2, axis=0))
+        assert (left > 2.0 * right) if y[name] > 0 else (right > 2.0 * left), (name, left, right)
+        checked += 1
+    assert checked >= 3
+    hihat = np.array([str(x) == "hihat" for x in result.strikes["piece"]])
+    gap = np.array([np.min(np.abs(np.delete(times, i) - t), initial=np.inf) for i, t in enumerate(times)])
+    for t in times[hihat & (gap > 0.1)]:  # the hi-hat with no other strike 100 ms either side
+        window = audio.mix[int(t * fs) : int((t + 0.02) * fs)].astype(np.float64)
+        left, right = np.sqrt(np.mean(window**2, axis=0))
+        assert left > right, (t, left, right)
+
+
+def test_open_hihat_notes_open_the_pedal(take):
+    """A hi-hat strike whose note is ``open`` or ``open_edge`` sounds with the pedal up (closure 0), the
+    others closed; the groove's own hi-hat (closed notes, pedal chicks) is closed throughout."""
+    result, kit, _ = take
+    s = result.strikes
+    hihat = np.array([str(x) == "hihat" for x in s["piece"]])
+    strikes, _, _ = strike_sounds(s, result.strike_force, result.force_rate, kit)
+    np.testing.assert_array_equal(strikes.closure, hihat.astype(float))
+    articulation = np.where(hihat & (np.arange(hihat.size) % 2 == 0), "open", "closed").astype(object)
+    strikes, _, _ = strike_sounds(s, result.strike_force, result.force_rate, kit, articulation=articulation)
+    np.testing.assert_array_equal(strikes.closure, (hihat & (articulation != "open")).astype(float))
+
+
+@pytest.mark.xfail(strict=True, reason="open (issue 23): 28 of 45 isolated strikes (62 %) found within 5 ms; the misses "
+                   "are strikes the simulation makes quiet: kick contacts of 2-5 N, head strikes at r/R 0.95, "
+                   "closed hi-hat bow strokes of 16-25 N (r/R 0.6), 15-30 N fill strokes under the crash")
+def test_onsets_in_the_mix_match_the_strike_table(take):
+    """librosa's onset detector finds ≥ 95 % of the strikes that have no other strike within 15 ms
+    within 5 ms of their onset. Its peak picker may not merge or skip onsets closer than that
+    (``wait`` and ``pre_max`` 10 ms, its defaults being 30 ms); onsets are moved back to the rise
+    they top (``backtrack``)."""
+    librosa = pytest.importorskip("librosa")
+    result, _, audio = take
+    fs = audio.sample_rate
+    times = result.strikes["time"]
+    gap = np.array([np.min(np.abs(np.delete(times, i) - t), initial=np.inf) for i, t in enumerate(times)])
+    isolated = times[gap > ISOLATION]
+    assert isolated.size >= 30
+    hop = 64
+    frames = int(round(0.01 * fs / hop))
+    strength = librosa.onset.onset_strength(y=audio.mix.mean(axis=1), sr=fs, hop_length=hop, n_fft=1024)
+    found = librosa.onset.onset_detect(onset_envelope=strength, sr=fs, hop_length=hop, units="time", backtrack=True,
+                                       wait=frames, pre_max=frames)
+    assert found.size <= 1.5 * times.size  # not a detector that fires everywhere
+    error = np.min(np.abs(found[None, :] - isolated[:, None]), axis=1)
+    assert np.mean(error <= 0.005) >= 0.95, np.round(error * 1e3, 1)
