@@ -214,3 +214,33 @@ def test_timpani_notes_go_to_the_drum_whose_range_holds_their_pitch(tmp_path):
     error = result.strikes["time"][result.note_strike] - take.score.time
     assert np.abs(error).max() < 3e-3
     assert np.all(result.strikes["piece"][result.note_strike] == take.piece_name)
+
+
+def test_take_stage_puts_each_strikes_stick_tip_at_its_contact(tmp_path):
+    """`play --usd`: pxr opens take.usdc (z up, metres, 60 time codes per second over the take) with
+    every kit piece and a marker per strike; composed by pxr, the striking stick's tip sphere at each
+    hand strike's frame sits where the strike table puts the contact, a tip radius off the surface."""
+    import pandas as pd
+    from pxr import Usd, UsdGeom
+
+    out = tmp_path / "perf"
+    run = subprocess.run([sys.executable, "-m", "warp_percussion.cli", "--quiet", "play", str(GROOVE), "--out",
+                          str(out), "--passes", "0", "--usd"], capture_output=True, text=True, cwd=ROOT)
+    assert run.returncode == 0, run.stderr
+    stage = Usd.Stage.Open(str(out / "groove" / "take.usdc"))
+    assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z and UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    assert stage.GetTimeCodesPerSecond() == 60.0 and abs(stage.GetEndTimeCode() / 60.0 - 9.13) < 0.05
+    kit = load_kit("rock")
+    assert [p.GetName() for p in stage.GetPrimAtPath("/World/Kit").GetChildren()] == list(kit.piece_names)
+    strikes = pd.read_parquet(out / "groove" / "strikes.parquet")
+    assert len(stage.GetPrimAtPath("/World/Strikes").GetChildren()) == len(strikes)
+    cache = UsdGeom.XformCache()
+    apart = []
+    for _, row in strikes[strikes.limb.isin(["right_hand", "left_hand"])].iterrows():
+        side = "Right" if row.limb == "right_hand" else "Left"
+        prim = stage.GetPrimAtPath(f"/World/Drummer/{side}StickBody/{side}Tip")
+        cache.SetTime(Usd.TimeCode(row.time * 60.0))  # between samples: pxr interpolates the pose
+        centre = np.array(cache.GetLocalToWorldTransform(prim).ExtractTranslation())
+        apart.append(np.linalg.norm(centre - row[["x", "y", "z"]].to_numpy(float)))
+    # the stick tip at the contact's time, between the 60 fps samples pxr interpolates
+    assert np.median(apart) < 0.03 and np.max(apart) < 0.08, apart

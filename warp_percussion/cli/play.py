@@ -52,6 +52,9 @@ def add_play_command(add_command, number, device_name) -> None:
     p.add_argument("--stems", action="store_true", help="also write stems/<piece>.wav per take")
     p.add_argument("--motion", nargs="?", const=100.0, type=number(gt=0, le=1000), metavar="RATE",
                    help="also write motion.parquet: joint angles and tips at RATE Hz (default 100)")
+    p.add_argument("--usd", action="store_true",
+                   help="also write take.usdc: the kit and the drummer animated at 60 fps, a marker per strike "
+                        "(Blender, usdview, Houdini, Omniverse)")
     p.add_argument("--rate", type=number(int, ge=8000, le=192000), default=48000, help="audio rate [Hz] (default 48000)")
     p.add_argument("--device", type=device_name, help="Warp device, e.g. cpu or cuda:0 (default: cpu)")
     p.set_defaults(func=cmd_play)
@@ -102,7 +105,8 @@ def cmd_play(args) -> int:
     for t in takes:
         if t.map_name not in ("pitch",) and not args.quiet:
             log.info(f"{t.name}: note map {t.map_name}")
-    options = PlayOptions(passes=args.passes, batch_size=args.batch_size, device=args.device, motion_rate=args.motion)
+    motion_rate = max(args.motion or 0.0, 60.0 if args.usd else 0.0) or None  # the stage's 60 fps, at least
+    options = PlayOptions(passes=args.passes, batch_size=args.batch_size, device=args.device, motion_rate=motion_rate)
     if takes:  # before any work: what the batch and the longest take's sound allocate
         durations = np.array([t.score.duration for t in takes])
         count = segments(durations, options)[0].shape[0]
@@ -115,7 +119,8 @@ def cmd_play(args) -> int:
     versions = {"warp_percussion": __version__}
     for r in results:  # outputs first; nothing printed before them
         summaries.append(write_take(r, out / r.take.name, kit, versions=versions, wall_time=share,
-                                    sample_rate=args.rate, stems=args.stems))
+                                    sample_rate=args.rate, stems=args.stems, motion=args.motion is not None,
+                                    usd=args.usd))
     done = [_read_summary(out / name) for _, name in _take_names(args.inputs) if (out / name / TAKE_MARKER).is_file()]
     overall = write_overall_summary(out, done)
     overall_skipped = skipped

@@ -21,6 +21,7 @@ from ..score.midi import write_midi
 from ..sound.kit import KitStrikes, load_piece_sound, render_kit
 from ..sound.mix import pan_from_positions
 from .audiofiles import write_kit_audio
+from .usd import export_take_usd
 
 __all__ = ["TAKE_MARKER", "strike_sounds", "take_audio", "write_overall_summary", "write_take", "write_takes"]
 
@@ -71,8 +72,9 @@ def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit, *, articul
 
 
 def write_take(result: TakeResult, folder, kit, *, versions: dict, wall_time: float, sample_rate: int = 48000,
-               stems: bool = False) -> dict:
-    """Write one take's folder atomically; returns its summary."""
+               stems: bool = False, motion: bool = False, usd: bool = False) -> dict:
+    """Write one take's folder atomically; returns its summary. ``motion``: also ``motion.parquet``,
+    ``usd``: also ``take.usdc`` (both need the take played with a motion rate)."""
     summary = take_summary(result)
     summary.update({"kit": kit.name, "wall_time": wall_time, "versions": versions})
     with atomic_folder(folder, marker=TAKE_MARKER, what="take") as tmp:
@@ -87,8 +89,10 @@ def write_take(result: TakeResult, folder, kit, *, versions: dict, wall_time: fl
                 write_kit_audio(tmp / "stems" / f"{name}.wav", type(audio)(mix=signal, stems=None,
                                                                              sample_rate=audio.sample_rate, clipped=0))
         summary["clipped_samples"] = int(audio.clipped)
-        if result.motion is not None:
+        if motion:
             motion_table(result, kit.character.joint_names).to_parquet(tmp / "motion.parquet", index=False)
+        if usd:
+            export_take_usd(result, kit, tmp / "take.usdc")
         _write_performance_midi(result, kit, tmp / "performance.mid")
         write_text(tmp / TAKE_MARKER, json.dumps(summary, indent=2, default=json_default) + "\n")
     return summary

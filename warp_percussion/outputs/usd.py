@@ -78,6 +78,7 @@ __all__ = [
     "PATH_WIDTH",
     "USD_SUFFIXES",
     "UsdExport",
+    "export_take_usd",
     "export_usd",
     "grid_offsets",
     "variant_names",
@@ -233,7 +234,7 @@ def _material_path(role: str) -> str:
 def _author_variant(stage, result, v: int, name: str, params: dict, offset, frames: Playback, skeleton: bool,
                     samples: list):
     """Make the prims of variant ``v`` under ``/World/<name>``; queue its time samples in ``samples``."""
-    from pxr import Gf, Sdf, UsdGeom, Vt
+    from pxr import Gf, Sdf, UsdGeom
 
     traj = result.trajectories
     character = result.characters[v]
@@ -255,24 +256,9 @@ def _author_variant(stage, result, v: int, name: str, params: dict, offset, fram
 
     body_pos = frames.positions(traj["body_pos"][v], axis=0)  # (K, n, 3)
     body_rot = frames.rotations(traj["body_rot"][v], axis=0)  # (K, n, 4)
-    poses = body_matrices(body_pos, body_rot)  # (K, n, 4, 4), column-vector convention
-    shapes = character_shapes(character)
-    stick_bodies = {s.body: HAND_NAMES[s.hand] for s in character.sticks}
     force = traj.get("contact_force")
-    for body in sorted({s.body for s in shapes}):
-        body_name = f"{stick_bodies[body]}StickBody" if body in stick_bodies else character.joints[body].name
-        xform = UsdGeom.Xform.Define(stage, f"/World/{name}/Arm/{body_name}")
-        op = xform.AddTransformOp()
-        samples.append((op.GetAttr().GetPath(), Vt.Matrix4dArray.FromNumpy(
-            np.ascontiguousarray(poses[:, body].transpose(0, 2, 1)))))
-        for shape in (s for s in shapes if s.body == body):
-            gprim = _author_shape(stage, f"/World/{name}/Arm/{body_name}/{shape.name}", shape)
-            if shape.role == "tip" and force is not None:
-                attr = gprim.GetPrim().CreateAttribute("warp_percussion:contactForce", Sdf.ValueTypeNames.Vector3f,
-                                                       custom=True)
-                attr.SetMetadata("documentation", "Force of the drum on the tip [N], world frame")
-                resampled = frames.positions(force[v, :, shape.hand], axis=0).astype(np.float32)
-                samples.append((attr.GetPath(), Vt.Vec3fArray.FromNumpy(resampled)))
+    _author_bodies(stage, f"/World/{name}/Arm", character, body_pos, body_rot, samples,
+                   None if force is None else frames.positions(force[v], axis=0))
 
     for h in range(character.hand_count):
         side = HAND_NAMES[character.sticks[h].hand]
@@ -283,6 +269,71 @@ def _author_variant(stage, result, v: int, name: str, params: dict, offset, fram
     _author_strikes(stage, f"/World/{name}/Strikes", result.strikes, v, frames)
     if skeleton:
         _author_skeleton(stage, f"/World/{name}/Skeleton", character, body_pos, body_rot, samples)
+
+
+def _author_bodies(stage, prim_path: str, character, body_pos, body_rot, samples: list, force=None) -> None:
+    """Every body of ``character`` with its shapes under ``prim_path``, its pose at each frame queued in
+    ``samples`` from positions (K, n, 3) and quaternions (K, n, 4); ``force`` (K, hands, 3) [N] the
+    contact force on each stick tip, where known."""
+    from pxr import Sdf, UsdGeom, Vt
+
+    poses = body_matrices(body_pos, body_rot)  # (K, n, 4, 4), column-vector convention
+    shapes = character_shapes(character)
+    stick_bodies = {s.body: HAND_NAMES[s.hand] if s.hand < len(HAND_NAMES) else f"Hand{s.hand}"
+                    for s in character.sticks}
+    for body in sorted({s.body for s in shapes}):
+        body_name = f"{stick_bodies[body]}StickBody" if body in stick_bodies else character.joints[body].name
+        xform = UsdGeom.Xform.Define(stage, f"{prim_path}/{body_name}")
+        op = xform.AddTransformOp()
+        samples.append((op.GetAttr().GetPath(), Vt.Matrix4dArray.FromNumpy(
+            np.ascontiguousarray(poses[:, body].transpose(0, 2, 1)))))
+        for shape in (s for s in shapes if s.body == body):
+            gprim = _author_shape(stage, f"{prim_path}/{body_name}/{shape.name}", shape)
+            if shape.role == "tip" and force is not None:
+                attr = gprim.GetPrim().CreateAttribute("warp_percussion:contactForce", Sdf.ValueTypeNames.Vector3f,
+                                                       custom=True)
+                attr.SetMetadata("documentation", "Force of the drum on the tip [N], world frame")
+                samples.append((attr.GetPath(), Vt.Vec3fArray.FromNumpy(force[:, shape.hand].astype(np.float32))))
+
+
+def export_take_usd(result, kit, path, *, fps: float = DEFAULT_FPS) -> Path:
+    """Write a played take (:class:`~warp_percussion.pipeline.play.TakeResult` with its motion) as a
+    USD stage: ``/World/Kit/<piece>`` (each piece's head or plate, rim and shell), ``/World/Drummer``
+    (every body, time-sampled), ``/World/Strikes`` (a marker per strike, shown during its contact).
+
+    Raises:
+        UserError: Bad suffix, or a take played without its motion recorded.
+    """
+    import pandas as pd
+    from pxr import Sdf, UsdGeom
+
+    path = Path(path)
+    if path.suffix not in USD_SUFFIXES:
+        raise UserError(f"{str(path)!r}: expected a file ending in {', '.join(USD_SUFFIXES)}")
+    m = result.motion
+    if m is None or "body_pos" not in m:
+        raise UserError("a take's USD stage needs its motion: play it with a motion rate")
+    frames = playback(m["time"], fps=fps)
+    stage = _new_stage(frames)
+    UsdGeom.Scope.Define(stage, "/World/Kit")
+    for piece in kit.pieces:
+        _author_drum(stage, f"/World/Kit/{piece.name}", piece.drum)
+    UsdGeom.Scope.Define(stage, "/World/Drummer")
+    samples: list[tuple] = []
+    _author_bodies(stage, "/World/Drummer", kit.character, frames.positions(m["body_pos"], axis=0),
+                   frames.rotations(m["body_rot"], axis=0), samples)
+    s = result.strikes
+    table = pd.DataFrame({"variant": 0, "time": s["time"] - m["time"][0], "duration": s["duration"],
+                          "peak_force": s["peak_force"], "world_x": s["x"], "world_y": s["y"], "world_z": s["z"],
+                          "piece": s["piece"].astype(str), "limb": s["limb"], "impact_speed": s["impact_speed"]})
+    _author_strikes(stage, "/World/Strikes", table, 0, frames)
+    layer = stage.GetRootLayer()
+    with Sdf.ChangeBlock():
+        for attr_path, values in samples:
+            for k in range(frames.frame_count):
+                layer.SetTimeSample(attr_path, float(k), values[k])
+    _save(layer, path)
+    return path
 
 
 def _custom_value(value):

@@ -427,8 +427,11 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                 history[k].append(_pass_figures(t, strikes, note_strike))
                 if rehearsal < options.passes:
                     _learn(t, learned[k], strikes, note_strike)
-                motion = ({f: np.concatenate([m[f] for m in moving[k]]) for f in moving[k][0]}
-                          if moving[k] else None)
+                motion = None
+                if moving[k]:
+                    motion = {f: np.concatenate([m[f] for m in moving[k]]) for f in moving[k][0]}
+                    keep = motion["time"] <= t.score.duration  # the last window runs past the take's end
+                    motion = {f: v[keep] for f, v in motion.items()}
                 results.append(TakeResult(take=t, strikes=strikes, strike_force=force,
                                           force_rate=runner.sim_options.force_rate, note_strike=note_strike,
                                           passes=history[k], motion=motion, stick_crossings=int(crossings[k])))
@@ -475,11 +478,13 @@ def _batch_crossings(out, options: PlayOptions, sim: SimOptions, kit: Kit) -> np
 
 def _batch_motion(out, start: np.ndarray, options: PlayOptions, sim: SimOptions) -> dict:
     """The batch's recorded frames inside each segment's own window, in take time: ``time`` (s, f)
-    [s], ``q`` (s, f, dof) [rad] and ``tip`` (s, f, limbs, 3) [m]."""
+    [s], ``q`` (s, f, dof) [rad], ``tip`` (s, f, limbs, 3) [m], ``body_pos`` (s, f, dof, 3) [m] and
+    ``body_rot`` (s, f, dof, 4)."""
     frame_time = np.arange(out.recording["q"].shape[1]) * sim.record_every * sim.dt - options.warmup
     inside = (frame_time >= -1e-9) & (frame_time < options.window - 1e-9)
-    return {"time": start[:, None] + frame_time[None, inside], "q": out.recording["q"][:, inside],
-            "tip": out.recording["tip"][:, inside]}
+    r = out.recording
+    return {"time": start[:, None] + frame_time[None, inside], "q": r["q"][:, inside], "tip": r["tip"][:, inside],
+            "body_pos": r["body_pos"][:, inside], "body_rot": r["body_rot"][:, inside]}
 
 
 def _join(parts: list) -> tuple[dict, np.ndarray]:

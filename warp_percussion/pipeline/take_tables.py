@@ -105,10 +105,9 @@ def motion_table(result: TakeResult, joint_names: tuple[str, ...]):
     import pandas as pd
 
     m = result.motion
-    keep = m["time"] <= result.take.score.duration  # the last window runs past the take's end
-    columns = {"time": m["time"][keep]}
-    columns.update({name: m["q"][keep, i] for i, name in enumerate(joint_names)})
+    columns = {"time": m["time"]}
+    columns.update({name: m["q"][:, i] for i, name in enumerate(joint_names)})
     for limb, name in enumerate(LIMBS[: m["tip"].shape[1]]):
         for axis, suffix in enumerate("xyz"):
-            columns[f"{name}_{suffix}"] = m["tip"][keep, limb, axis]
+            columns[f"{name}_{suffix}"] = m["tip"][:, limb, axis]
     return pd.DataFrame(columns)
