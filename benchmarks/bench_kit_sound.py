@@ -1,12 +1,14 @@
 """Time the kit's sound: a 60 s dense groove on 8 pieces (~8 strikes/s) rendered in stereo at 48 kHz.
 
 Run: ``python benchmarks/bench_kit_sound.py [--duration 60] [--repeat 3]``. Prints the best of
-``--repeat`` renders (after one warm-up) and the ratio of audio seconds to compute seconds.
+``--repeat`` renders (after one warm-up), the ratio of audio seconds to compute seconds, and the
+CPU seconds and load beside them (the machine is shared: wall time follows the load).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -57,13 +59,14 @@ def main() -> None:
     sounds = [kit.load_piece_sound(name) for name in PIECES]
     pan = np.linspace(-0.8, 0.8, len(PIECES))
     kit.render_kit(strikes, sounds, pan, duration=min(args.duration, 2.0))
-    best = np.inf
+    best, cpu = np.inf, np.inf
     for _ in range(args.repeat):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         audio = kit.render_kit(strikes, sounds, pan, duration=args.duration, limiter=True)
-        best = min(best, time.perf_counter() - start)
+        best, cpu = min(best, time.perf_counter() - start), min(cpu, time.process_time() - start_cpu)
     print(f"{strikes.count} strikes on {len(PIECES)} pieces, {args.duration:g} s of 48 kHz stereo: "
-          f"best {best:.3f} s of {args.repeat}, {args.duration / best:.1f}x real time; "
+          f"best {best:.3f} s of {args.repeat}, {args.duration / best:.1f}x real time "
+          f"({cpu:.3f} s of CPU on {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}); "
           f"peak {np.abs(audio.mix).max():.3f}, limiter touched {audio.clipped} samples")
 
 

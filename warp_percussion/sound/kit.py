@@ -71,6 +71,10 @@ unit area on each face (the near field of a subsonic bending wave; docs/sound.md
 GLIDE_MAX = 0.06
 """Largest pitch glide (a semitone): beyond it the small-amplitude tension formula does not hold."""
 
+GLIDE_BLOCKS = 4
+"""Blocks between glide updates (21 ms at 48 kHz) but at a strike: each update ends a run of the
+block synthesis, and a decaying glide steps down one quantum in a few blocks."""
+
 GLIDE_STEP = 0.003
 """Glide quantum of the per-block poles (5 cents, below the ear's pitch resolution; the phase stays continuous)."""
 
@@ -484,8 +488,11 @@ def _glide(sound, modes, gain, onset_block, force, force_rate, block_count, samp
         kicks = np.bincount(onset_block, weights=0.5 * amplitude[:, k] ** 2, minlength=block_count)
         fade = math.exp(-2.0 * BLOCK / (sample_rate * bank.decay_time[mode]))
         energy += modes.glide_weight[mode] * lfilter([1.0], [1.0, -fade], kicks)
-    delta = np.minimum(coefficient * energy, GLIDE_MAX)
-    return np.rint(delta / GLIDE_STEP).astype(np.int64)
+    level = np.rint(np.minimum(coefficient * energy, GLIDE_MAX) / GLIDE_STEP).astype(np.int64)
+    changes = np.zeros(block_count, dtype=bool)  # a strike's block, and every GLIDE_BLOCKS-th
+    changes[::GLIDE_BLOCKS] = True
+    changes[onset_block] = True
+    return level[np.maximum.accumulate(np.where(changes, np.arange(block_count), 0))]
 
 
 def _force_rate_of_change(onset, force, force_rate, sample_rate, sample_count) -> np.ndarray:
