@@ -244,3 +244,29 @@ def test_take_stage_puts_each_strikes_stick_tip_at_its_contact(tmp_path):
         apart.append(np.linalg.norm(centre - row[["x", "y", "z"]].to_numpy(float)))
     # the stick tip at the contact's time, between the 60 fps samples pxr interpolates
     assert np.median(apart) < 0.03 and np.max(apart) < 0.08, apart
+
+
+def test_a_corpus_on_ray_writes_the_tables_a_local_run_writes(tmp_path):
+    """`play FOLDER --executor ray` (a local Ray instance, one task per group of takes) writes every
+    take's folder with the tables of a local run, and --resume then plays nothing again."""
+    import pandas as pd
+
+    corpus = tmp_path / "takes"
+    (corpus / "a").mkdir(parents=True)
+    for name in ("one.mid", "a/two.mid"):
+        (corpus / name).write_bytes(GROOVE.read_bytes())
+    runs = {}
+    for executor in ("local", "ray"):
+        out = tmp_path / executor
+        run = subprocess.run([sys.executable, "-m", "warp_percussion.cli", "--quiet", "play", str(corpus), "--out",
+                              str(out), "--passes", "0", "--batch-size", "3", "--executor", executor],
+                             capture_output=True, text=True, cwd=ROOT)
+        assert run.returncode == 0, run.stderr
+        runs[executor] = out
+    for take in ("one", "a/two"):
+        for table in ("notes.parquet", "strikes.parquet"):
+            pd.testing.assert_frame_equal(pd.read_parquet(runs["local"] / take / table),
+                                          pd.read_parquet(runs["ray"] / take / table))
+    again = subprocess.run([sys.executable, "-m", "warp_percussion.cli", "--quiet", "play", str(corpus), "--out",
+                            str(runs["local"]), "--resume"], capture_output=True, text=True, cwd=ROOT)
+    assert again.returncode == 0 and "2 take(s)" in again.stdout and "one:" not in again.stdout

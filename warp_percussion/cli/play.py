@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import logging
-import time
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +12,9 @@ from .. import __version__
 from ..bodies.kit import kit_names, load_kit
 from ..core.errors import UserError
 from ..core.memory import check_memory, memory_limit
-from ..outputs.takes import TAKE_MARKER, write_overall_summary, write_take
-from ..pipeline.play import PlayOptions, TakeResult, memory_estimate, play, prepare_take, segments
+from ..core.progress import progress_reporter
+from ..outputs.takes import TAKE_MARKER, TakeJob, run_takes, write_overall_summary
+from ..pipeline.play import PlayOptions, memory_estimate, prepare_take, segments
 from ..score.notelist import find_scores, read_score
 
 __all__ = ["EXAMPLE", "add_play_command", "cmd_play"]
@@ -45,7 +45,11 @@ def add_play_command(add_command, number, device_name) -> None:
     p.add_argument("--left-handed", action="store_true", help="mirror the kit and the player")
     p.add_argument("--passes", type=number(int, ge=0, le=50), default=PlayOptions.passes,
                    help=f"rehearsal passes after the first play (default {PlayOptions.passes})")
-    p.add_argument("--batch-size", type=number(int, ge=1), help="segments simulated side by side (default: up to 512)")
+    p.add_argument("--batch-size", type=number(int, ge=1),
+                   help="segments simulated side by side; takes are played in groups that fill a batch (default 512)")
+    p.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local: this process; ray: one task per group of takes on a Ray cluster (default: local)")
+    p.add_argument("--address", help="Ray cluster address (default: RAY_ADDRESS, else a new local instance)")
     p.add_argument("--resume", action="store_true", help="skip takes whose folder is already complete")
     p.add_argument("--skip-bad", action="store_true",
                    help="play the other inputs when one cannot be read, and list what was skipped and why")
@@ -90,13 +94,14 @@ def cmd_play(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {args.out!r}: expected a folder, found a file")
-    scores, names, skipped = [], [], []
+    scores, names, paths, skipped = [], [], [], []
     for path, name in _take_names(args.inputs):  # every input is read (and refused) before any work
         if args.resume and (out / name / TAKE_MARKER).is_file():
             continue
         try:
             scores.append(read_score(path, channel=channel))
             names.append(name)
+            paths.append(path)
         except UserError as exc:
             if not args.skip_bad:
                 raise
@@ -107,20 +112,23 @@ def cmd_play(args) -> int:
             log.info(f"{t.name}: note map {t.map_name}")
     motion_rate = max(args.motion or 0.0, 60.0 if args.usd else 0.0) or None  # the stage's 60 fps, at least
     options = PlayOptions(passes=args.passes, batch_size=args.batch_size, device=args.device, motion_rate=motion_rate)
+    durations = np.array([t.score.duration for t in takes])
     if takes:  # before any work: what the batch and the longest take's sound allocate
-        durations = np.array([t.score.duration for t in takes])
         count = segments(durations, options)[0].shape[0]
         check_memory(memory_estimate(count, float(durations.max()), kit, options, sample_rate=args.rate,
                                      stems=args.stems), memory_limit(args.max_memory), "play")
-    start = time.perf_counter()
-    results: list[TakeResult] = play(takes, kit, options, progress=not args.quiet) if takes else []
-    share = (time.perf_counter() - start) / max(len(results), 1)  # the batch's wall time, shared by its takes
+    job = TakeJob(kit=kit, note_map=args.note_map, channel=channel, options=options, sample_rate=args.rate,
+                  stems=args.stems, motion=args.motion is not None, usd=args.usd,
+                  versions={"warp_percussion": __version__})
+    files = [(str(path), name) for path, name in zip(paths, names)]
     summaries = []
-    versions = {"warp_percussion": __version__}
-    for r in results:  # outputs first; nothing printed before them
-        summaries.append(write_take(r, out / r.take.name, kit, versions=versions, wall_time=share,
-                                    sample_rate=args.rate, stems=args.stems, motion=args.motion is not None,
-                                    usd=args.usd))
+    with progress_reporter(not args.quiet and bool(takes), round(float(durations.sum()), 1), "s of music",
+                           description="play") as report:
+        if report:
+            report(0.0)
+        for group in run_takes(files, durations, out, job, executor=args.executor, address=args.address,
+                               progress=report):
+            summaries.extend(group)
     done = [_read_summary(out / name) for _, name in _take_names(args.inputs) if (out / name / TAKE_MARKER).is_file()]
     overall = write_overall_summary(out, done)
     overall_skipped = skipped

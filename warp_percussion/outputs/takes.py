@@ -9,21 +9,30 @@ atomically and replaced whole. ``OUT/summary.json`` and ``OUT/summary.csv`` sum 
 from __future__ import annotations
 
 import json
+import logging
 import platform
+import time
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from ..bodies.kit import Kit
+from ..core.errors import UserError
 from ..core.files import atomic_folder, json_default, write_text
-from ..pipeline.play import PlayResult, TakeResult
+from ..pipeline.play import DEFAULT_BATCH, PlayOptions, TakeResult, play, prepare_take, segments
 from ..pipeline.take_tables import motion_table, notes_table, strikes_table, take_summary
 from ..score.midi import write_midi
+from ..score.notelist import read_score
 from ..sound.kit import KitStrikes, load_piece_sound, render_kit
 from ..sound.mix import pan_from_positions
 from .audiofiles import write_kit_audio
 from .usd import export_take_usd
 
-__all__ = ["TAKE_MARKER", "strike_sounds", "take_audio", "write_overall_summary", "write_take", "write_takes"]
+__all__ = ["TAKE_MARKER", "TakeJob", "play_into_folders", "run_takes", "strike_sounds", "take_audio", "take_groups",
+           "write_overall_summary", "write_take"]
+
+log = logging.getLogger("warp_percussion")
 
 TAKE_MARKER = "summary.json"
 """The file that marks a folder as a take folder (and a take as complete, for ``--resume``)."""
@@ -125,14 +134,6 @@ _GM_NOTE = {"kick": 36, "snare": 38, "hihat": 42, "tom_high": 50, "tom_mid": 47,
 """General MIDI notes of the rock kit's pieces, for an extra strike on a piece the score never played."""
 
 
-def write_takes(result: PlayResult, out, *, folders: list[Path], versions: dict, sample_rate: int = 48000,
-                stems: bool = False) -> list[dict]:
-    """Write every take of ``result`` into its folder under ``out`` and the summaries above them."""
-    summaries = [write_take(r, folder, result.kit, versions=versions, wall_time=result.wall_time / len(result.results),
-                            sample_rate=sample_rate, stems=stems) for r, folder in zip(result.results, folders)]
-    return summaries
-
-
 def write_overall_summary(out, summaries: list[dict]) -> dict:
     """``OUT/summary.json`` and ``OUT/summary.csv`` over all the takes' summaries."""
     import pandas as pd
@@ -156,3 +157,86 @@ def write_overall_summary(out, summaries: list[dict]) -> dict:
     rows.to_csv(out / "summary.csv.tmp", index=False)
     (out / "summary.csv.tmp").replace(out / "summary.csv")
     return overall
+
+
+@dataclass(frozen=True)
+class TakeJob:
+    """How a group of takes is played into its folders (what a worker needs besides the files)."""
+
+    kit: Kit
+    note_map: str = "auto"
+    channel: int | None = 9
+    options: PlayOptions = PlayOptions()
+    sample_rate: int = 48000
+    stems: bool = False
+    motion: bool = False
+    usd: bool = False
+    versions: dict | None = None
+
+
+def play_into_folders(files: list[tuple[str, str]], out, job: TakeJob) -> list[dict]:
+    """Play the takes ``files`` ((path, take name) pairs) together and write each one's folder under
+    ``out``; returns their summaries."""
+    scores = [read_score(path, channel=job.channel) for path, _ in files]
+    takes = [prepare_take(s, job.kit, name=name, note_map=job.note_map) for s, (_, name) in zip(scores, files)]
+    start = time.perf_counter()
+    results = play(takes, job.kit, job.options)
+    share = (time.perf_counter() - start) / max(len(results), 1)  # the group's wall time, shared by its takes
+    return [write_take(r, Path(out) / r.take.name, job.kit, versions=job.versions or {}, wall_time=share,
+                       sample_rate=job.sample_rate, stems=job.stems, motion=job.motion, usd=job.usd)
+            for r in results]
+
+
+def take_groups(durations: np.ndarray, options: PlayOptions) -> list[np.ndarray]:
+    """Consecutive takes whose segments fill one batch (``options.batch_size`` or :data:`DEFAULT_BATCH`
+    segments; a longer take is a group of its own): the takes' indices of each group."""
+    counts = np.bincount(segments(np.asarray(durations), options)[0], minlength=len(durations))
+    batch = options.batch_size or DEFAULT_BATCH
+    groups, current, filled = [], [], 0
+    for k, count in enumerate(counts):  # a loop over the takes (not their notes or segments)
+        if current and filled + count > batch:
+            groups.append(np.array(current))
+            current, filled = [], 0
+        current.append(k)
+        filled += int(count)
+    if current:
+        groups.append(np.array(current))
+    return groups
+
+
+def run_takes(files: list[tuple[str, str]], durations: np.ndarray, out, job: TakeJob, *, executor: str = "local",
+              address: str | None = None, progress=None):
+    """Play ``files`` group by group (:func:`take_groups`), in this process or as Ray tasks, writing
+    each take's folder when its group ends; yields each group's summaries as it finishes.
+    ``progress(seconds)`` is called with the seconds of music each group played."""
+    groups = take_groups(durations, job.options)
+    if executor == "local":
+        for g in groups:
+            yield play_into_folders([files[k] for k in g], out, job)
+            if progress:
+                progress(float(np.sum(durations[g])))
+        return
+    if executor != "ray":
+        raise UserError(f"--executor: expected 'local' or 'ray', found {executor!r}")
+    try:
+        import ray
+    except ModuleNotFoundError:
+        raise UserError("--executor ray needs Ray: pip install 'warp-percussion[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                 logging_level=logging.INFO if log.isEnabledFor(logging.INFO) else logging.ERROR)
+    try:
+        one_core = replace(job, options=replace(job.options, thread_count=1))  # Ray gives each task a core
+        task = ray.remote(play_into_folders).options(num_cpus=1)
+        job_ref = ray.put(one_core)
+        pending = {task.remote([files[k] for k in g], str(out), job_ref): g for g in groups}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            g = pending.pop(ready[0])
+            yield ray.get(ready[0])
+            if progress:
+                progress(float(np.sum(durations[g])))
+    finally:
+        if started:
+            ray.shutdown()
