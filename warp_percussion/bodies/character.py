@@ -602,7 +602,8 @@ DRUMMER_DEFAULTS: dict = {
     "lever_length": 0.24,
     "lever_mass": 0.4,
     "foot_ks": 60.0,
-    "foot_kd": 1.2,
+    "foot_kd": 0.8,
+    "foot_inertia": 0.04,
     "right_foot_rest": -0.55,
     "left_foot_rest": -0.20,
 }
@@ -615,7 +616,10 @@ floor) with a kick pedal under the right foot and a hi-hat pedal under the left 
 * ``left_pedal``: the hi-hat pedal's heel hinge [m]; its footboard, ``lever_length`` [m] long toward
   +x, turns about the world y axis (positive: toe down, closing the hi-hat), level at 0 rad, at rest
   ``left_foot_rest`` (toe up: the hi-hat open).
-* ``foot_ks``, ``foot_kd``: the ankles' PD springs [N·m/rad], [N·m·s/rad] (eq. 2, as the arms')."""
+* ``foot_ks``, ``foot_kd``: the ankles' PD springs [N·m/rad], [N·m·s/rad] (eq. 2, as the arms').
+* ``foot_inertia``: the foot's and footboard's inertia about the pedal's axle [kg·m²], on top of the
+  beater's or lever's own (an armature of the joint): a beater driven by a foot hits with the foot's
+  momentum, not only its own 0.25 kg."""
 
 
 def _pedal(name: str, hinge: np.ndarray, root: np.ndarray, tip: np.ndarray, mass: float, p: dict, rest: float,
@@ -626,7 +630,8 @@ def _pedal(name: str, hinge: np.ndarray, root: np.ndarray, tip: np.ndarray, mass
     if tip[0] != 0.0:  # a rod along x: its small moment about x
         inertia = np.diag([1.0e-5, mass * length**2 / 3.0, mass * length**2 / 3.0])
     return Joint(name=name, parent=-1, offset=hinge - root, frame=np.eye(3), axis=(1, 1), actuated=True,
-                 ks=float(p["foot_ks"]), kd=float(p["foot_kd"]), armature=0.002, damping=0.05, lower=lower,
+                 ks=float(p["foot_ks"]), kd=float(p["foot_kd"]), armature=float(p["foot_inertia"]), damping=0.05,
+                 lower=lower,
                  upper=upper, limit_stiffness=float(p["limit_stiffness"]), rest=rest, mass=mass,
                  com=0.5 * tip, inertia=inertia, length=length, radius=0.01)
 
@@ -643,7 +648,7 @@ def _drummer(params: dict) -> Character:
     arms = load_character("adult_two_hands", **{k: v for k, v in params.items() if k not in own},
                           sternum_position=p["sternum_position"])
     _check_positive(p, ("beater_length", "beater_mass", "beater_radius", "beater_stiffness", "lever_length",
-                        "lever_mass", "foot_ks"))
+                        "lever_mass", "foot_ks", "foot_inertia"))
     root = arms.root_position
     pedals = {}
     for key in ("right_pedal", "left_pedal"):
