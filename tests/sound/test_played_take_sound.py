@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from warp_percussion.bodies.kit import load_kit
-from warp_percussion.outputs.takes import strike_sounds, take_audio
+from warp_percussion.outputs.takes import pedal_closure, strike_sounds, take_audio
 from warp_percussion.pipeline.play import PlayOptions, play, prepare_take
 from warp_percussion.score import read_score
 from warp_percussion.sound import synthesis
@@ -96,3 +96,28 @@ def test_onsets_in_the_mix_match_the_strike_table(take):
     assert found.size <= 1.5 * times.size  # not a detector that fires everywhere
     error = np.min(np.abs(found[None, :] - isolated[:, None]), axis=1)
     assert np.mean(error <= 0.005) >= 0.95, np.round(error * 1e3, 1)
+
+
+def test_the_recorded_pedal_position_sets_the_hihats_closure(take):
+    """Where the file records the hi-hat pedal (the TD-11's controller 4, as the groove does), each
+    hi-hat strike sounds with the pedal's last position before it (value / 127), read with mido here."""
+    import mido
+
+    result, kit, _ = take
+    s = result.strikes
+    pedal_time, pedal_value, now = [], [], 0.0
+    for message in mido.MidiFile(GROOVE):  # seconds from the tempo map, as mido plays it
+        now += message.time
+        if message.type == "control_change" and message.control == 4:
+            pedal_time.append(now)
+            pedal_value.append(message.value)
+    assert len(pedal_time) > 10
+    hihat = np.array([str(x) == "hihat" for x in s["piece"]])
+    expected = np.zeros(hihat.size)
+    for k in np.flatnonzero(hihat):
+        before = [v for t, v in zip(pedal_time, pedal_value) if t <= s["time"][k] + 1e-9]
+        expected[k] = before[-1] / 127.0 if before else 1.0
+    closure = pedal_closure(result)
+    np.testing.assert_allclose(closure[hihat], expected[hihat], atol=1e-6)
+    strikes, _, _ = strike_sounds(s, result.strike_force, result.force_rate, kit, pedal=closure)
+    np.testing.assert_allclose(strikes.closure, expected, atol=1e-6)

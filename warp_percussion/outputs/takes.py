@@ -29,8 +29,8 @@ from ..sound.mix import pan_from_positions
 from .audiofiles import write_kit_audio
 from .usd import export_take_usd
 
-__all__ = ["TAKE_MARKER", "TakeJob", "play_into_folders", "run_takes", "strike_sounds", "take_audio", "take_groups",
-           "write_overall_summary", "write_take"]
+__all__ = ["TAKE_MARKER", "TakeJob", "pedal_closure", "play_into_folders", "run_takes", "strike_sounds", "take_audio",
+           "take_groups", "write_overall_summary", "write_take"]
 
 log = logging.getLogger("warp_percussion")
 
@@ -43,16 +43,30 @@ def take_audio(result: TakeResult, kit, *, sample_rate: int = 48000, stems: bool
     has = result.note_strike >= 0
     articulation[result.note_strike[has]] = result.take.articulation[has]
     strikes, sounds, pan = strike_sounds(result.strikes, result.strike_force, result.force_rate, kit,
-                                         articulation=articulation)
+                                         articulation=articulation, pedal=pedal_closure(result))
     duration = float(result.take.score.duration) + 2.0
     return render_kit(strikes, sounds, pan, duration=duration, sample_rate=sample_rate, stems=stems, limiter=limiter)
 
 
-def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit, *, articulation: np.ndarray | None = None):
+def pedal_closure(result: TakeResult) -> np.ndarray | None:
+    """The hi-hat pedal's closure at each strike of a take, 0 (up) .. 1 (down): its last recorded
+    position before the strike (MIDI controller 4, TD-11: 127 closed), (k,); None where the score
+    records none (the articulations tell open from closed)."""
+    score = result.take.score
+    if not score.pedal_time.size:
+        return None
+    before = np.searchsorted(score.pedal_time, result.strikes["time"], side="right") - 1
+    return np.where(before >= 0, score.pedal_value[np.maximum(before, 0)] / 127.0, 1.0)
+
+
+def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit, *, articulation: np.ndarray | None = None,
+                  pedal: np.ndarray | None = None):
     """What the kit's sound models need of a strike table ``s`` (a take's ``strikes``, (k,) arrays)
     and its force windows ``force`` (k, w) at ``force_rate`` [Hz]: the :class:`KitStrikes` (one piece
     per reported name), the pieces' sound models and their pans. ``articulation`` (k,), each strike's
-    note's (None: all closed): ``open`` and ``open_edge`` strike the hi-hat with its pedal up."""
+    note's (None: all closed): ``open`` and ``open_edge`` strike the hi-hat with its pedal up.
+    ``pedal`` (k,): the hi-hat pedal's closure at each strike, 0 (up) .. 1 (down), where the score
+    records it (MIDI controller 4); it wins over the articulation."""
     names = list(kit.reported_names)
     pieces = [next(p for p in kit.pieces if p.reported == name and p.kind != "stop") if any(
         p.reported == name and p.kind != "stop" for p in kit.pieces) else next(
@@ -74,7 +88,8 @@ def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit, *, articul
         [pieces[k].kind for k in piece] if piece.size else [], ["plate"]), 2, 0))).astype(np.int8)
     strikes = KitStrikes(piece=piece, time=s["time"], force=force, force_rate=force_rate,
                          radius=radius, angle=np.arctan2(local[:, 1], local[:, 0]), speed=s["impact_speed"],
-                         zone=zone, closure=np.where(hihat & ~opened, 1.0, 0.0), choke=np.full(piece.shape[0], np.inf))
+                         zone=zone, closure=np.where(hihat, np.where(opened, 0.0, 1.0) if pedal is None else pedal, 0.0),
+                         choke=np.full(piece.shape[0], np.inf))
     sounds = [load_piece_sound(p.sound) for p in pieces]
     pan = pan_from_positions(np.array([p.drum.center[1] for p in pieces]))
     return strikes, sounds, pan
