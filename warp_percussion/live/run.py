@@ -30,7 +30,7 @@ from ..score.notelist import read_score
 from ..score.notemap import load_note_map
 from ..score.notes import LIMBS, Score, TempoMap
 from ..sound.kit import KitAudio
-from .session import AUDIO_DELAY, Session
+from .session import AUDIO_DELAY, FORCE_WINDOW, Session
 
 __all__ = ["LEAD", "LiveOptions", "list_ports", "run_live", "session_take"]
 
@@ -297,7 +297,8 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
 
 
 def session_take(session: Session) -> tuple[TakeResult, np.ndarray]:
-    """The session's notes and strikes as a played take (notes sorted by due time), and each note's arrival [s]."""
+    """The session's notes and strikes as a played take (notes sorted by due time; a note due within the force
+    window of the clock or after it is not matched: its strike cannot be reported yet), and each note's arrival [s]."""
     notes = session.notes
     order = np.argsort(np.asarray(notes["due"], np.float64), kind="stable")
     rank = np.empty_like(order)
@@ -319,8 +320,10 @@ def session_take(session: Session) -> tuple[TakeResult, np.ndarray]:
                      stroke=rank[np.asarray(notes["stroke"], np.int64)[order]] if n else np.zeros(0, np.int64),
                      target_speed=np.asarray(notes["speed"], np.float64)[order] if n else np.zeros(0),
                      point=notes["point"][order], normal=notes["normal"][order])
+    note_strike = _match(take, strikes)
+    note_strike[due > session.time - FORCE_WINDOW] = -1  # not struck yet, or struck and not reported yet
     result = TakeResult(take=take, strikes=strikes, strike_force=force, force_rate=session.options.force_rate,
-                        note_strike=_match(take, strikes))
+                        note_strike=note_strike)
     arrival = np.asarray(notes["arrival"], np.float64)[order] if n else np.zeros(0)
     return result, arrival
 

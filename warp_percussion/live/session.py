@@ -11,17 +11,17 @@ when the new stroke's down-stroke starts, so the reference stays smooth at the c
 :data:`EPOCH` seconds plus a look-ahead window of frames; every :data:`EPOCH` the kernel's clock is moved
 back (:meth:`~warp_percussion.sim.simulator.Simulator.rebase`) and the window rolls on.
 
-A strike is reported once its force window is complete (``force_window`` after its onset); its sound
-(the kit's modal models, :func:`~warp_percussion.sound.kit.piece_signal`) is added to an audio ring at
-its onset, so the audio that :meth:`Session.step` returns lags the clock by :data:`AUDIO_DELAY`.
+A strike is reported once its force window is complete (``force_window`` after its onset) and added to
+the kit's streaming sound (:class:`~warp_percussion.sound.stream.KitStream`: the kit's modal models
+advanced by each step's samples, a constant work per block), so the audio that :meth:`Session.step`
+returns lags the clock by :data:`AUDIO_DELAY`, the force window.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import warp as wp
@@ -39,10 +39,9 @@ from ..score.notemap import PIECE_ARTICULATIONS
 from ..score.notes import LIMBS, Score, TempoMap
 from ..sim.io import build_model, build_reference_bank
 from ..sim.simulator import SimOptions, Simulator
-from ..sound.kit import AUDIBLE, KIT_GAIN, piece_signal
-from ..sound.mix import pan_gains
+from ..sound.stream import KitStream
 
-__all__ = ["AUDIO_DELAY", "EPOCH", "MODES", "Session", "StepResult"]
+__all__ = ["AUDIO_DELAY", "EPOCH", "FORCE_WINDOW", "MODES", "Session", "StepResult"]
 
 MODES = ("lookahead", "immediate")
 EPOCH = 1.0
@@ -50,11 +49,9 @@ EPOCH = 1.0
 CHUNK = 0.05
 """Most steps [s] of one launch (the planner runs between launches)."""
 FORCE_WINDOW = 0.02
-"""Each strike's force window [s]: its sound is made when the window is complete."""
-RENDER_TIME = 0.03
-"""Time [s] of the session clock a strike's sound has to be made in (beside the simulation, on a thread of its own)."""
-AUDIO_DELAY = FORCE_WINDOW + RENDER_TIME
-"""The audio a step returns lags the simulation clock by this [s]."""
+"""Each strike's force window [s]: it sounds when the window is complete."""
+AUDIO_DELAY = FORCE_WINDOW
+"""The audio a step returns lags the simulation clock by this [s] (a strike not yet reported starts later)."""
 MIN_BLEND = 0.02
 """Shortest blend [s] from the written reference to a new plan."""
 MIN_HEIGHT = 0.01
@@ -62,10 +59,6 @@ MIN_HEIGHT = 0.01
 IMMEDIATE_FALL = 0.04
 """Down-stroke time [s] of an immediate-mode stroke (its height is what the speed reaches in it, at most
 play's preparation height)."""
-TAIL_TIMES = 7.0
-"""A strike's sound is made for this many of its piece's longest decay times (−60 dB), at most MAX_TAIL."""
-MAX_TAIL = 4.0
-_PER_STRIKE = ("piece", "time", "force", "radius", "angle", "speed", "zone", "closure", "choke")
 SETTINGS = {"tempo": 1.0, "dynamics": 1.0, "gain": 1.0, "sticking.min_interval": 0.1,
             "sticking.double_interval": 0.06, "sticking.far": 0.2}
 """Live edits (:meth:`Session.set`) and their defaults; ``gain.PIECE`` [×] and ``placement.PIECE``
@@ -148,7 +141,9 @@ class Session:
         self.kit = kit if isinstance(kit, Kit) else load_kit(kit)
         self.latency, self.mode, self.sample_rate, self.dt = float(latency), mode, sample_rate, dt
         self.note_map = note_map
-        self._renderer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-sound")
+        from threadpoolctl import ThreadpoolController
+
+        self._blas = ThreadpoolController()  # one BLAS thread while stepping: its products are small
         self.device = wp.get_device(device)
         self.character = player_arm(self.kit.character, "trained")
         self.epoch_steps = int(round(EPOCH / dt))
@@ -189,9 +184,7 @@ class Session:
         self._upload()
         self.simulator.reset(self._q0())
         self._reported_events = np.zeros(self.options.strike_capacity, bool)
-        self._pending = []  # (first sample, the render of a strike's sound)
-        self._ring = np.zeros((self._ring_length, 2), np.float64)
-        self._sample = 0  # the next audio sample step() returns
+        self._stream.reset()
         self._strikes: list[dict] = []
         self._forces: list[np.ndarray] = []
 
@@ -254,19 +247,19 @@ class Session:
             raise UserError(f"step: expected a number of steps >= 0, got {n!r}")
         done = []
         left = int(n)
-        while left:
-            m = min(left, self.chunk_steps, self.epoch_steps + self.chunk_steps - self._step)
-            self._plan()
-            self.simulator.advance(self._step, self._step + m)
-            self._step += m
-            left -= m
-            done += self._collect()
-            if self._step >= self.epoch_steps:
-                self._roll()
-        strikes = _concat(done)
-        end = max(int(round((self.time - AUDIO_DELAY) * self.sample_rate)), self._sample)
-        audio = self._take_audio(end)
-        return StepResult(strikes=strikes, audio=audio, time=self.time)
+        with self._blas.limit(limits=1, user_api="blas"):
+            while left:
+                m = min(left, self.chunk_steps, self.epoch_steps + self.chunk_steps - self._step)
+                self._plan()
+                self.simulator.advance(self._step, self._step + m)
+                self._step += m
+                left -= m
+                done += self._collect()
+                if self._step >= self.epoch_steps:
+                    self._roll()
+            end = int(round((self.time - AUDIO_DELAY) * self.sample_rate))
+            audio = np.clip(self._stream.render(max(end - self._stream.sample, 0)), -1.0, 1.0).astype(np.float32)
+        return StepResult(strikes=_concat(done), audio=audio, time=self.time)
 
     @property
     def state(self) -> dict:
@@ -274,13 +267,12 @@ class Session:
         buffers, the written reference, the planner and the audio still ringing. :meth:`set_state` of it
         replays the same steps bit for bit."""
         s, e = self.simulator.state, self.simulator.strikes
-        self._mix_pending()
-        return {"origin": self._origin, "step": self._step, "sample": self._sample,
+        return {"origin": self._origin, "step": self._step, "sound": self._stream.snapshot(),
                 "q": s.q.numpy().copy(), "qd": s.qd.numpy().copy(), "diverged": s.diverged.numpy().copy(),
                 "events": e.events.numpy().copy(), "count": e.count.numpy().copy(),
                 "overflow": e.overflow.numpy().copy(), "trackers": e.trackers.numpy().copy(),
                 "force_window": e.force_window.numpy().copy(), "frames": self._frames.copy(),
-                "centers": self._centers.copy(), "reported": self._reported_events.copy(), "ring": self._ring.copy(),
+                "centers": self._centers.copy(), "reported": self._reported_events.copy(),
                 "planner": copy.deepcopy(self._planner), "strikes": copy.deepcopy((self._strikes, self._forces))}
 
     def set_state(self, state: dict) -> None:
@@ -290,13 +282,12 @@ class Session:
                            (e.count, "count"), (e.overflow, "overflow"), (e.trackers, "trackers"),
                            (e.force_window, "force_window")):
             array.assign(state[key])
-        self._origin, self._step, self._sample = state["origin"], state["step"], state["sample"]
+        self._origin, self._step = state["origin"], state["step"]
+        self._stream.restore(state["sound"])
         self._frames[:] = state["frames"]
         self._centers = state["centers"].copy()
         self.model.drum_center.assign(self._centers)
         self._reported_events = state["reported"].copy()
-        self._mix_pending()
-        self._ring = state["ring"].copy()
         self._planner = copy.deepcopy(state["planner"])
         self._strikes, self._forces = copy.deepcopy(state["strikes"])
         self._upload()
@@ -509,72 +500,25 @@ class Session:
                  "duration": ev["duration"].astype(np.float64), "bounces": ev["bounces"].astype(np.int64),
                  "rim": ev["surface"].astype(np.int64) == 1}
         force = e.force_window.numpy()[0, ready].astype(np.float64)
-        self._sound(table, force, ev["piece"].astype(np.int64))
+        self._sound(table, force)
         self._strikes.append(table)
         self._forces.append(force)
         return [table]
 
     def _sound_setup(self) -> None:
-        """The sound models and their tails (a strike's sound is made this long), and the audio ring."""
-        one = {k: np.zeros(1) for k in ("time", "x", "y", "z", "impact_speed")}  # any strike: the models come along
-        one.update(piece=np.array([self.kit.reported_names[0]], dtype=object), limb=np.zeros(1, np.int64),
-                   rim=np.zeros(1, bool))
-        _, self._sounds, pan = strike_sounds(one, np.zeros((1, 1)), 1.0, self.kit)
-        self._sides = pan_gains(pan)
+        """The kit's streaming sound (its models and pans from an empty strike table, as a take's)."""
+        none = {k: np.zeros(0) for k in ("time", "x", "y", "z", "impact_speed")}
+        none.update(piece=np.zeros(0, dtype=object), limb=np.zeros(0, np.int64), rim=np.zeros(0, bool))
+        _, sounds, pan = strike_sounds(none, np.zeros((0, 1)), 1.0, self.kit)
         self._sound_names = list(self.kit.reported_names)
-        import scipy.signal  # noqa: F401 (the glide's filter: imported here, not at the first strike)
+        self._stream = KitStream(sounds, pan, sample_rate=self.sample_rate)
 
-        self._tails = [int(min(TAIL_TIMES * s.modes(self.sample_rate).bank.decay_time.max(), MAX_TAIL)
-                           * self.sample_rate) for s in self._sounds]
-        self._ring_length = 1 << int(math.ceil(math.log2(max(self._tails) + 4 * self.sample_rate)))
-
-    def _sound(self, table: dict, force: np.ndarray, kernel_piece: np.ndarray) -> None:
-        """Add each strike's sound, from its onset, to the audio ring."""
+    def _sound(self, table: dict, force: np.ndarray) -> None:
+        """Add the strikes to the streaming sound, each at the gains in force."""
         strikes, _, _ = strike_sounds(table, force, self.options.force_rate, self.kit)
         settings = self._planner.settings
-        for i in range(strikes.count):  # the strikes of one launch (a handful)
-            p = int(strikes.piece[i])
-            start = int(math.floor(strikes.time[i] * self.sample_rate))
-            one = replace(strikes, **{k: getattr(strikes, k)[i : i + 1] for k in _PER_STRIKE})
-            one = replace(one, time=one.time - start / self.sample_rate)  # from the sample it starts in
-            gain = KIT_GAIN * settings["gain"] * settings.get(f"gain.{self._sound_names[p]}", 1.0)
-            self._pending.append((start, self._renderer.submit(self._render, p, one, gain)))
-
-    def _render(self, p: int, one, gain: float) -> np.ndarray:
-        mono = piece_signal(self._sounds[p], one, np.zeros(1, np.int64), sample_rate=self.sample_rate,
-                            sample_count=self._tails[p], floor=AUDIBLE / KIT_GAIN)
-        return gain * mono[:, None] * self._sides[p][None, :]
-
-    def _mix_pending(self, end: int | None = None) -> None:
-        """Add the sounds of the strikes that start before sample ``end`` (None: all) to the ring, waiting for them."""
-        keep = []
-        for start, job in self._pending:
-            if end is None or start < end:
-                stereo = job.result()
-                for ring, part in _ring_spans(start, stereo.shape[0], self._ring_length):
-                    self._ring[ring] += stereo[part]
-            else:
-                keep.append((start, job))
-        self._pending = keep
-
-    def _take_audio(self, end: int) -> np.ndarray:
-        self._mix_pending(end)
-        out = np.empty((end - self._sample, 2), np.float32)
-        for ring, part in _ring_spans(self._sample, end - self._sample, self._ring_length):
-            np.clip(self._ring[ring], -1.0, 1.0, out=out[part])
-            self._ring[ring] = 0.0
-        self._sample = end
-        return out
-
-
-def _ring_spans(start: int, count: int, length: int) -> list[tuple[slice, slice]]:
-    """Samples ``[start, start + count)`` of a ring of ``length`` (≥ count): (ring slice, slice of the span) pairs."""
-    a = start % length
-    first = min(count, length - a)
-    spans = [(slice(a, a + first), slice(0, first))]
-    if first < count:
-        spans.append((slice(0, count - first), slice(first, count)))
-    return spans
+        scale = [settings["gain"] * settings.get(f"gain.{self._sound_names[p]}", 1.0) for p in strikes.piece]
+        self._stream.add(strikes, np.array(scale))
 
 
 def _concat(tables: list[dict]) -> dict:
