@@ -44,7 +44,8 @@ def _preferred(piece: str, side: float) -> tuple[int, int]:
 
 
 def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed=None, min_interval: float = 0.1,
-                 double_interval: float = 0.06, far: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+                 double_interval: float = 0.06, foot_interval: float = 0.045,
+                 far: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
     """Assign a limb to every note.
 
     Args:
@@ -56,6 +57,7 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed
         allowed: Which hands can reach each note's place, (n, 4) bool by limb (default: both hands).
         min_interval: Least time [s] between two single strokes of one limb.
         double_interval: Least time [s] between the two strokes of a double (the second from the rebound).
+        foot_interval: Least time [s] between two strokes of a foot (heel-toe: the second with the toe).
         far: |side| [m] beyond which a piece is far left or far right, for the crossing rule.
 
     Returns:
@@ -93,7 +95,7 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed
         if given[i]:
             chosen = limb[i]
         elif foot[i] >= 0:
-            chosen = foot[i] if t - last[foot[i]] >= double_interval else -1
+            chosen = foot[i] if t - last[foot[i]] >= foot_interval else -1
             reason[i] = None if chosen >= 0 else "no free foot"
         else:
             chosen, crossed = -1, False
