@@ -10,7 +10,10 @@ on real takes (a timpanist's mallet-head tracks at 250 Hz; issue 13):
   head and mallet): peak deceleration 100-250 m/s², turning the normal approach speed into the
   rebound speed; the tangential velocity carries through;
 * between contacts the tip follows the minimum-jerk (quintic) path that joins one contact's exit
-  to the next one's entry, positions, velocities and (zero) accelerations matching;
+  to the next one's entry, positions, velocities and (zero) accelerations matching; a *prepared*
+  take (``Style.lift``: a timpanist's 4-8 strokes per 10 s) instead rises from each rebound to rest
+  at the stroke's top and starts its down-stroke from there, the hand sweeping sideways from rest
+  into each impact and out of it back to rest;
 * each stroke's lowest point sits at its own height, spread over ``level_spread`` (head deflection,
   strokes at different spots of a curved head);
 * the marker shakes after each impact (shaft vibration, a decaying 60 Hz wobble of 1 mm: chatter),
@@ -46,6 +49,9 @@ class Style:
         deceleration: Peak deceleration in contact [m/s²].
         travel: Sideways travel of the hand per stroke [m] (alternating in direction).
         level_spread: Spread of the strokes' lowest points [m] (full width).
+        lift: Height of each stroke's top above the head [m], for a prepared take (None: the exit of one
+            contact joins the next one's entry directly).
+        down_time: Length of a prepared stroke's down-stroke from rest at its top [s].
     """
 
     interval: tuple[float, float]
@@ -55,6 +61,8 @@ class Style:
     deceleration: tuple[float, float] = (100.0, 250.0)
     travel: tuple[float, float] = (0.10, 0.20)
     level_spread: float = 0.04
+    lift: tuple[float, float] | None = None
+    down_time: tuple[float, float] = (0.25, 0.4)
 
 
 #: The staccato take: strokes arrive mostly sideways (vertical 0.15-0.7 m/s, total 1.2-1.9 m/s) and
@@ -63,6 +71,13 @@ STACCATO = Style(interval=(0.30, 0.42), normal_speed=(0.15, 0.7), total_speed=(1
 #: A legato take: captured approach speeds 1.4-1.9 m/s, mostly along the normal, softer rebounds.
 LEGATO = Style(interval=(0.36, 0.5), normal_speed=(1.4, 1.9), total_speed=(1.5, 2.1), rebound=(1.2, 2.0),
                travel=(0.04, 0.08), level_spread=0.03)
+#: The real takes' own pace (DESIGN §5): 4-8 strokes per 10 s, each prepared from rest 12-25 cm above the
+#: head, staccato approach and rebound, lowest points spread over 5 cm.
+PREPARED_STACCATO = Style(interval=(1.25, 2.5), normal_speed=(0.15, 0.7), total_speed=(1.2, 1.9), rebound=(2.4, 3.8),
+                          level_spread=0.05, lift=(0.12, 0.25))
+#: A prepared legato take: 1.2-1.9 m/s mostly along the normal (total up to 1.9 m/s), lowest points over 5 cm.
+PREPARED_LEGATO = Style(interval=(1.25, 2.5), normal_speed=(1.2, 1.7), total_speed=(1.3, 1.9), rebound=(2.4, 3.8),
+                        travel=(0.10, 0.20), level_spread=0.05, lift=(0.12, 0.25))
 
 
 @dataclass(frozen=True)
@@ -125,6 +140,8 @@ def generate_take(style: Style, *, head: np.ndarray, strokes: int = 8, rate: flo
     total = np.maximum(draw(style.total_speed), v_n)
     level = head[2] + rng.uniform(-0.5, 0.5, strokes) * style.level_spread
     side = head[1] + 0.5 * np.where(np.arange(strokes) % 2, 1.0, -1.0) * draw(style.travel)  # left, right, ...
+    if style.lift is not None:
+        top, down = head[2] + draw(style.lift), draw(style.down_time)
     radius = float(np.linalg.norm(GRIP[[0, 2]]))
     grip_z = head[2] + GRIP[2]
     # the arc makes x move with z: dx/dz at the head; the sideways speed takes the rest of the total speed
@@ -146,15 +163,29 @@ def generate_take(style: Style, *, head: np.ndarray, strokes: int = 8, rate: flo
     t = np.arange(frames) / rate
     z, y = np.empty(frames), np.empty(frames)
     rest_z, rest_y = np.array([head[2] + 0.15, 0.0]), np.array([head[1], 0.0])
-    knots = [(0.0, rest_z, rest_y)]
+    z_knots, y_knots = [(0.0, rest_z)], [(0.0, rest_y)]
     for k in range(strokes):
-        knots.append((start[k], np.array([z_start[k], -v_n[k]]), np.array([side[k] - u[k] * tau_low[k], u[k]])))
-        knots.append((end[k], np.array([z_end[k], v_up[k]]), np.array([side[k] + u[k] * (duration[k] - tau_low[k]), u[k]])))
-    knots.append((t[-1] + 1.0 / rate, rest_z, rest_y))
-    for (t0, z0, y0), (t1, z1, y1) in itertools.pairwise(knots):
-        span = (t >= t0) & (t < t1)
-        z[span] = _quintic(t[span], t0, t1, z0[:, None], z1[:, None])[:, 0]
-        y[span] = _quintic(t[span], t0, t1, y0[:, None], y1[:, None])[:, 0]
+        y_in, y_out = side[k] - u[k] * tau_low[k], side[k] + u[k] * (duration[k] - tau_low[k])
+        if style.lift is not None:  # down from rest at the top (risen to after the last rebound); swept in from rest
+            if k:
+                z_knots.append((end[k - 1] + 2.0 * (top[k] - z_end[k - 1]) / v_up[k - 1], np.array([top[k], 0.0])))
+            z_knots.append((start[k] - down[k], np.array([top[k], 0.0])))
+            sweep = min(0.5 * abs(side[k] - side[k - 1] if k else side[1] - side[0]) / max(abs(u[k]), 1e-9), down[k])
+            y_knots.append((start[k] - sweep, np.array([y_in - u[k] * sweep / 2.0, 0.0])))
+        z_knots.append((start[k], np.array([z_start[k], -v_n[k]])))
+        z_knots.append((end[k], np.array([z_end[k], v_up[k]])))
+        y_knots.append((start[k], np.array([y_in, u[k]])))
+        y_knots.append((end[k], np.array([y_out, u[k]])))
+        if style.lift is not None:  # swept out to rest
+            y_knots.append((end[k] + sweep, np.array([y_out + u[k] * sweep / 2.0, 0.0])))
+    if style.lift is not None:
+        z_knots.append((end[-1] + 2.0 * (top[-1] - z_end[-1]) / v_up[-1], np.array([top[-1], 0.0])))
+    z_knots.append((t[-1] + 1.0 / rate, rest_z))
+    y_knots.append((t[-1] + 1.0 / rate, rest_y))
+    for path, knots in ((z, z_knots), (y, y_knots)):
+        for (t0, p0), (t1, p1) in itertools.pairwise(knots):
+            span = (t >= t0) & (t < t1)
+            path[span] = _quintic(t[span], t0, t1, p0[:, None], p1[:, None])[:, 0]
     for k in range(strokes):  # the contacts themselves (y moves on at the sideways speed)
         span = (t >= start[k]) & (t < end[k])
         z[span] = z_start[k] + contact_z(t[span] - start[k], k)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 import warp_percussion as wpc
-from tests.mocap.capture_fixtures import LEGATO, STACCATO, generate_take
+from tests.mocap.capture_fixtures import LEGATO, PREPARED_LEGATO, PREPARED_STACCATO, STACCATO, generate_take
 from warp_percussion.bodies.drum import load_drum
 from warp_percussion.mocap.c3d import write_c3d
 from warp_percussion.mocap.captures import MarkerCapture
@@ -31,15 +31,18 @@ def filled(take) -> np.ndarray:
 
 
 
-def imported(tmp_path, take, character, drum, target):
+def imported(tmp_path, take, character, drum, target, shoulder_error=None):
     """The take written as a C3D (mm) and imported onto ``drum`` at head coordinates ``target``; the reference
-    and the captured tip path in the world (filtered and aligned like the reference, before the follow-through)."""
+    and the captured tip path in the world (filtered and aligned like the reference, before the follow-through).
+    With ``shoulder_error`` [m] the shoulder is given that far off and the scale is estimated from it."""
     path = tmp_path / "take.c3d"
     write_c3d(path, MarkerCapture(take.rate, ("TIP",), take.tip[:, None]), units="mm")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MocapWarning)
-        reference, report = import_mocap_report(path, tip="TIP", shoulder=character.root_position, head_normal=[0, 0, 1],
-                                                scale=1.0, target=target, character=character, drum=drum)
+        guessed = shoulder_error is not None
+        reference, report = import_mocap_report(path, tip="TIP", shoulder=character.root_position + (
+            shoulder_error if guessed else 0.0), head_normal=[0, 0, 1], scale=None if guessed else 1.0, target=target,
+            character=character, drum=drum)
         captured = report.apply(smooth_preserving_impacts(filled(take)[:, None], take.rate))
     wpc.save_reference(reference, tmp_path / "take.npz")
     return reference, captured
@@ -74,9 +77,21 @@ def struck_in_time(result) -> np.ndarray:
     return np.unique(s.intended[(s.intended >= 0) & (s.time_error.abs() < STRIKE_TIME_TOLERANCE)])
 
 
+def extra_strikes(result) -> int:
+    """Strike events the capture does not have: matched to no intended strike, or a second for one."""
+    s = result.strikes
+    return int((s.intended < 0).sum() + s[s.intended >= 0].duplicated(["variant", "intended"]).sum())
+
+
 FIXTURES = {"staccato-250": (STACCATO, 250.0, 1), "staccato-100": (STACCATO, 100.0, 2),
             "legato-250": (LEGATO, 250.0, 3), "legato-120": (LEGATO, 120.0, 4)}
 """The four capture-like takes played on the timpano (style, capture rate [Hz], seed)."""
+PREPARED = {"prepared-staccato-250": (PREPARED_STACCATO, 250.0, 5), "prepared-legato-250": (PREPARED_LEGATO, 250.0, 6)}
+"""Takes at the real ones' pace (4-8 strokes per 10 s, each prepared from rest), played as the real takes
+were imported: the shoulder guessed (:data:`SHOULDER_GUESS` off), so the scale is estimated."""
+#: How far the guessed shoulder of a :data:`PREPARED` take lies from the true one [m] (the reach ratio then
+#: scales the take by about 1.09).
+SHOULDER_GUESS = np.array([0.10, 0.0, 0.0])
 
 
 @dataclass
@@ -91,11 +106,11 @@ class Played:
     folder: Path
 
 
-def play_take(folder, style, rate, seed) -> Played:
-    """Generate, import and play one take on the timpano with the felt mallet, defaults only."""
+def play_take(folder, style, rate, seed, shoulder_error=None) -> Played:
+    """Generate, import (:func:`imported`) and play one take on the timpano with the felt mallet, defaults only."""
     character, drum = wpc.load_character(stick="mallet"), load_drum("timpano")
     target = (-0.12, 0.08)  # a spot the adult reaches comfortably
     take = generate_take(style, head=drum.head_point(*target) + character.sticks[0].tip_radius * drum.normal,
-                         strokes=8, rate=rate, seed=seed)
-    reference, captured = imported(folder, take, character, drum, target)
+                         strokes=8, rate=rate, seed=seed, lead_in=1.0 if style.lift else 0.4)
+    reference, captured = imported(folder, take, character, drum, target, shoulder_error)
     return Played(take, reference, captured, played(folder, "hybrid"), played(folder, "joint"), folder)

@@ -10,10 +10,13 @@ import numpy as np
 import pytest
 
 import warp_percussion as wpc
-from tests.mocap.capture_fixtures import LEGATO, STACCATO, generate_take
+from tests.mocap.capture_fixtures import LEGATO, PREPARED_STACCATO, STACCATO, generate_take
 from tests.mocap.played_takes import (
     FIXTURES,
+    PREPARED,
+    SHOULDER_GUESS,
     Played,
+    extra_strikes,
     filled,
     free_rms,
     play_take,
@@ -199,3 +202,43 @@ def test_rehearsals_bring_slow_sideways_strokes_to_the_captured_speed(claim_take
         assert mixed.metrics[name][0] == rehearsed_alone.metrics[name][0], name
         assert mixed.metrics[name][1] == alone.metrics[name][0], name
     np.testing.assert_array_equal(first.to_numpy(), rehearsed_alone.strikes.velocity_ratio.dropna().to_numpy())
+
+
+def test_prepared_takes_have_the_real_takes_statistics():
+    """A prepared staccato take has DESIGN §5's figures of real strokes: 4-8 strokes per 10 s, 100-200 mm sideways
+    per stroke, in the last 12 ms before the lowest point at most 0.7 m/s down and 1.1-1.9 m/s in all, then up at
+    2.4-3.8 m/s, the lowest points spread over 2.5-5 cm."""
+    take = generate_take(PREPARED_STACCATO, head=HEAD, strokes=8, rate=250.0, seed=PREPARED["prepared-staccato-250"][2],
+                         lead_in=1.0)
+    clean, n = take.clean, round(0.012 * take.rate)
+    low = np.round(take.impact_time * take.rate).astype(int)
+    last = (clean[low - n] - clean[low]) * take.rate / n  # mean velocity over the last 12 ms, reversed
+    rebound = np.array([np.gradient(clean[k : k + 15, 2]).max() * take.rate for k in low])
+    assert 4.0 <= 10.0 * (low.size - 1) / np.ptp(take.impact_time) <= 8.0
+    assert np.all((np.abs(np.diff(clean[low, 1])) >= 0.1) & (np.abs(np.diff(clean[low, 1])) <= 0.2))
+    assert last[:, 2].max() <= 0.7 and np.linalg.norm(last, axis=1).min() >= 1.1
+    assert np.linalg.norm(last, axis=1).max() <= 1.9
+    assert rebound.min() >= 2.4 and rebound.max() <= 3.8
+    assert 0.025 <= np.ptp(clean[low, 2]) <= 0.05
+
+
+@pytest.fixture(scope="module", params=list(PREPARED))
+def prepared_take(request, tmp_path_factory) -> Played:
+    """Each prepared take, imported with the shoulder guessed 10 cm off and played once."""
+    return play_take(tmp_path_factory.mktemp(request.param), *PREPARED[request.param], SHOULDER_GUESS)
+
+
+def test_prepared_takes_strike_each_stroke_once(prepared_take):
+    """At the real takes' pace, each stroke prepared from rest and swept in sideways, imported as they were (the
+    shoulder guessed, the scale estimated from it: about 1.09): hybrid mode strikes every captured stroke once
+    within 20 ms with no strike the capture lacks, its tip within 10 mm RMS of the reference, and the rehearsals
+    leave the worst speed error below the unrehearsed play's. (Before the rehearsal kept its speed steps to
+    strikes begun on the line, the staccato take lost 2 of 8 strokes, touched 23 and 28 ms early, the worst error
+    growing 0.80 -> 1.79 over the rehearsals.)"""
+    run = prepared_take
+    assert run.reference.strikes.count == run.take.impact_time.size
+    assert struck_in_time(run.hybrid).size == run.take.impact_time.size
+    assert extra_strikes(run.hybrid) == 0
+    assert run.hybrid.metrics["tip_rms_error"][0] <= 0.010
+    errors = run.hybrid.summary()["info"]["rehearsal"]["worst_speed_error"][0]
+    assert errors[-1] < errors[0]

@@ -16,10 +16,15 @@ corrections of the commanded tip path along the head normal, learned from the pr
   period, the gain a half: the update then shrinks the error at every frequency up to the ring's even
   where the loop lags it by up to 60°, at the cost of a few rehearsals.
 * **Approach speed** (from the second rehearsal, once the feed-forward has taken out the ring): each
-  strike matched within :data:`MATCH_TIME` moves its line's normal speed by (captured − simulated):
-  the tip tracks a ramp with unit velocity gain, so the error at the head is the step (a secant
-  through the origin would divide by a ring-dominated speed). Before the ring is gone a slower line
-  brings the overshooting tip onto the head early.
+  strike whose onset lies within :data:`MATCH_TIME` of the captured impact moves its line's normal
+  speed by (captured − simulated), the line's total change held within :data:`SPEED_CHANGE_LIMIT` of
+  the captured speed: the tip tracks a ramp with unit velocity gain, so the error at the head is the
+  step (a secant through the origin would divide by a ring-dominated speed). Before the ring is gone a
+  slower line brings the overshooting tip onto the head early. A strike that began earlier touched
+  the head off the line (the ring brought it down before its time), and its onset speed is the
+  ring's: a step from it slowed the line, which then lay nearer the head and was touched earlier still
+  (on prepared staccato takes the worst speed error grew 0.8 → 1.8 and 2.1 → 4.3 over the three
+  rehearsals, and strokes were lost, their onsets 23-40 ms early).
 
 Both corrections are zero outside the approach windows, so the rest of the take plays the captured
 path. The errors are measured at the recording's frames (``sim.record_rate``); the corrections are
@@ -42,6 +47,7 @@ __all__ = [
     "LEARNING_GAIN",
     "MATCH_TIME",
     "PHASE_LEAD",
+    "SPEED_CHANGE_LIMIT",
     "WINDOW_LEAD",
     "WINDOW_RAMP",
     "Rehearsal",
@@ -58,8 +64,12 @@ WINDOW_RAMP = 0.02
 #: Time before the impact from which the approach window has its full weight [s]: the approach line,
 #: its blend in and a ramp's length before it, where the captured deceleration sets off the ring.
 WINDOW_LEAD = APPROACH_TIME + BLEND_TIME + WINDOW_RAMP
-#: Largest |onset − intended time| [s] of a strike whose speed corrects its line (the issue's 20 ms).
-MATCH_TIME = 0.020
+#: Largest |onset − intended time| [s] of a strike whose speed corrects its line: one that began earlier
+#: touched the head off the line (5 ms early on a 0.3 m/s line is 1.5 mm below it), at the ring's speed.
+MATCH_TIME = 0.005
+#: Largest change of a line's normal speed, as a fraction of the captured speed: the line keeps
+#: approaching the head (a step from a ring-dominated strike reversed a 0.15 m/s line).
+SPEED_CHANGE_LIMIT = 0.5
 
 
 def rehearses(scenario: Scenario) -> bool:
@@ -171,12 +181,15 @@ class Rehearsal:
         return self.references + played, index
 
     def _correct_speeds(self, table, learning: np.ndarray) -> None:
-        """Move each in-time strike's line normal speed by captured − simulated, in the ``learning`` variants."""
+        """Move each in-time strike's line normal speed by captured − simulated, in the ``learning`` variants,
+        each line's change within ``SPEED_CHANGE_LIMIT`` × its captured speed."""
         hit = table[(table["intended"] >= 0) & (table["time_error"].abs() < MATCH_TIME)]
-        step = (hit["intended_velocity"] - hit["velocity"]).to_numpy()
-        for v, k, dv in zip(hit["variant"].to_numpy(), hit["intended"].to_numpy(), step):
+        captured = hit["intended_velocity"].to_numpy()
+        step = captured - hit["velocity"].to_numpy()
+        for v, k, dv, limit in zip(hit["variant"].to_numpy(), hit["intended"].to_numpy(), step,
+                                   SPEED_CHANGE_LIMIT * captured):
             if np.isfinite(dv) and learning[v]:
-                self.speed_change[v][k] += dv
+                self.speed_change[v][k] = np.clip(self.speed_change[v][k] + dv, -limit, limit)
 
     def final(self, table) -> dict:
         """What ``summary.json`` records (``info["rehearsal"]``): each variant's rehearsals, its worst speed
