@@ -183,6 +183,8 @@ class Session:
         self.model.drum_center.assign(self._centers)
         self._upload()
         self.simulator.reset(self._q0())
+        counts = self.simulator.strikes.count
+        self._count = counts.numpy() if self.device.is_cpu else None  # a view of the kernel's counts on the CPU
         self._reported_events = np.zeros(self.options.strike_capacity, bool)
         self._stream.reset()
         self._strikes: list[dict] = []
@@ -484,7 +486,9 @@ class Session:
     def _collect(self) -> list[dict]:
         """The events whose force windows are complete, as strike tables; each one's sound into the ring."""
         e = self.simulator.strikes
-        count = int(e.count.numpy()[0])
+        count = int((self._count if self._count is not None else e.count.numpy())[0])
+        if self._reported_events[:count].all():
+            return []
         events = e.events.numpy()[0, :count]
         kernel_now = self._step * self.dt
         ready = np.flatnonzero(~self._reported_events[:count] & (events["onset"] + FORCE_WINDOW <= kernel_now))

@@ -135,6 +135,7 @@ class _PieceStream:
 
     def reset(self) -> None:
         self.z = np.zeros(self.order.size, np.complex128)
+        self.live = 0  # modes z[live:] are silent
         self.level = 0 if self.sound.closed_decay_time is None else 1  # decay level (kit._damping's)
         self.energy = np.zeros(self.batter.size)  # each batter mode's glide energy
         self.glide = 0  # the glide level in force (kit._glide's: set at a strike and every GLIDE_BLOCKS blocks)
@@ -237,7 +238,7 @@ class _PieceStream:
 
     def render(self, start: int, count: int) -> np.ndarray | None:
         """The piece's radiated velocity [m/s] over samples ``[start, start + count)``, (count,); None if silent."""
-        if not (np.any(self.z) or self.events or self.direct_end > start):
+        if not (self.live or self.events or self.direct_end > start):
             if self.batter.size:
                 self.energy *= self.fade ** ((start + count) // BLOCK - start // BLOCK)
                 self.glide = self._glide_level(self.energy)
@@ -249,19 +250,22 @@ class _PieceStream:
                 self._apply(self.events.pop(0), at)
             stop = min(end, (at // BLOCK + 1) * BLOCK, self.events[0][0] if self.events else end)
             length = stop - at
-            if np.any(self.z):
-                alive = np.abs(self.z) * self.loudness >= self.floor
-                live = int(np.flatnonzero(alive)[-1]) + 1 if alive.any() else 0
-                self.z[~alive] = 0.0
+            live = self.live
+            if live:
                 table = self.tables[self.level, self.glide]
                 weighted = self.readout[:, :live] * self.z[None, :live]
                 out[:, at - start : stop - start] = (weighted @ table[:live, :length]).real
                 self.z[:live] *= table[:live, length]
             at = stop
-            if at % BLOCK == 0 and self.batter.size:  # the glide's energy fades block by block
-                self.energy *= self.fade
-                if at // BLOCK % GLIDE_BLOCKS == 0:
-                    self.glide = self._glide_level(self.energy)
+            if at % BLOCK == 0:
+                if live:  # the modes fallen below the floor leave (the longest-lived last)
+                    alive = np.flatnonzero(np.abs(self.z[:live]) * self.loudness[:live] >= self.floor)
+                    self.live = int(alive[-1]) + 1 if alive.size else 0
+                    self.z[self.live :] = 0.0
+                if self.batter.size:  # the glide's energy fades block by block
+                    self.energy *= self.fade
+                    if at // BLOCK % GLIDE_BLOCKS == 0:
+                        self.glide = self._glide_level(self.energy)
         if self.direct_end > start:
             idx = np.arange(start, end) % _DIRECT
             out += self.direct[:, idx]
@@ -275,6 +279,8 @@ class _PieceStream:
         _, _, kind, payload = event
         if kind == "amplitude":
             self.z = self.z + payload
+            started = np.flatnonzero(self.z)
+            self.live = int(started[-1]) + 1 if started.size else 0
         elif kind == "kick":
             self.energy = self.energy + payload
             self.glide = self._glide_level(self.energy)
@@ -299,4 +305,4 @@ class _PieceStream:
         return self.sound.wires * drive * noise
 
 
-_STATE = ("z", "level", "energy", "glide", "events", "direct", "direct_end", "wire_state", "last_velocity", "count")
+_STATE = ("z", "live", "level", "energy", "glide", "events", "direct", "direct_end", "wire_state", "last_velocity", "count")
