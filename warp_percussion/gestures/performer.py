@@ -40,7 +40,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..bodies.character import GRIP_FOREARM_ROTATION, Character
-from ..bodies.drum import Drum
+from ..bodies.drum import Drum, out_of_reach
 from ..bodies.reference import IntendedStrikes, Reference
 from ..core.enums import Location
 from ..core.errors import UserError
@@ -404,8 +404,29 @@ def _hand_of_letter(character: Character) -> dict:
             for letter, index in side.items()}
 
 
-def make_score(params: PerformerParams, character: Character) -> Score:
-    """Note times, hands and levels of a performance (jitter included, snapped to the frame grid)."""
+class _Rows(NamedTuple):
+    """Performances whose scores share one structure (designed as one set of array operations, see
+    :func:`design_many`): the same note count, sticking, accents, flams, articulation, grip, location,
+    hand layout and drum geometry. ``members`` index the caller's list; ``drum`` is one of theirs."""
+
+    members: list[int]
+    params: list[PerformerParams]
+    characters: list[Character]
+    drum: Drum
+    grip: str
+    count: int
+
+
+def _structure(character: Character, drum: Drum, params: PerformerParams) -> tuple:
+    """The checks of one performance that need no arrays, and the key of its :class:`_Rows`: its grip
+    and note count, the hands its sticking uses, the structure of its score and its drum's geometry.
+
+    Raises:
+        UserError: An unknown grip, a duration holding no stroke, or a hand the character lacks.
+    """
+    grip = params.grip or character.params.get("grip", "german")
+    if grip not in GRIPS:
+        raise UserError(f"performer: character grip {grip!r} is not one of {sorted(GRIPS)}")
     interval = 60.0 / (params.tempo * params.subdivision)
     if params.strokes is not None:
         count = params.strokes
@@ -414,46 +435,82 @@ def make_score(params: PerformerParams, character: Character) -> Score:
         if count < 1:
             raise UserError(f"performer: duration {params.duration} s holds no stroke after a lead-in of "
                             f"{params.lead_in} s; lengthen it")
-    sticking, accents = params.sticking(), params.accent_flags()
-    hands = _hand_of_letter(character)
+    sticking, hands = params.sticking(), _hand_of_letter(character)
     flam = params.pattern.lower() == "flam"
     for letter in set(sticking) | ({"R", "L"} if flam else set()):
         if hands[letter] is None:
             raise UserError(f"performer: pattern {params.pattern!r} uses the {'right' if letter == 'R' else 'left'} "
                             f"hand, but character {character.name!r} has no such hand; use pattern \"R\"")
-    rng = np.random.default_rng(params.seed)
-    jitter = np.clip(rng.normal(0.0, 1.0, count) * params.jitter, -0.3 * interval, 0.3 * interval)
-    main = params.lead_in + np.arange(count) * interval + jitter
-    letters = np.array([sticking[k % len(sticking)] for k in range(count)])
+    geometry = (drum.name, drum.center.tobytes(), np.asarray(drum.normal).tobytes(), drum.radius, drum.rim_radius,
+                drum.rim_height)
+    return (grip, count, sticking, params.accent_flags(), flam, params.articulation, params.location,
+            params.x is None, tuple(s.hand for s in character.sticks), geometry)
+
+
+def _score_rows(rows: _Rows, errors: dict) -> Score:
+    """The scores of ``rows`` (:func:`make_score`), every field with a leading row axis (duration:
+    shape (rows,)); a row's first failed check goes to ``errors[member]``."""
+    ps, count = rows.params, rows.count
+    first = ps[0]
+    art = ARTICULATIONS[first.articulation]
+    sticking, accents = first.sticking(), first.accent_flags()
+    hands = _hand_of_letter(rows.characters[0])
+    flam = first.pattern.lower() == "flam"
+    tempo, subdivision, lead_in, rate, spread = (np.array([getattr(p, name) for p in ps], np.float64) for name in
+                                                 ("tempo", "subdivision", "lead_in", "rate", "jitter"))
+    interval = 60.0 / (tempo * subdivision)
+    z = np.zeros((len(ps), count))
+    for r, p in enumerate(ps):  # each performance's own seeded draws
+        if p.jitter > 0:
+            z[r] = np.random.default_rng(p.seed).normal(0.0, 1.0, count)
+    jitter = np.clip(z * spread[:, None], -0.3 * interval[:, None], 0.3 * interval[:, None])
+    main = lead_in[:, None] + np.arange(count) * interval[:, None] + jitter
+    letters = [sticking[k % len(sticking)] for k in range(count)]
     accented = np.array([bool(accents) and accents[k % len(accents)] for k in range(count)], dtype=bool)
-    art = ARTICULATIONS[params.articulation]
-    level = DYNAMICS[params.dynamics] + np.where(accented, art.accent_level, art.tap_level)
-    time, hand, grace = list(main), [hands[s] for s in letters], [False] * count
-    lv, acc = list(level), list(accented)
+    level = (np.array([DYNAMICS[p.dynamics] for p in ps])[:, None]
+             + np.where(accented, art.accent_level, art.tap_level))
+    time, hand, grace, acc = main, [hands[s] for s in letters], np.zeros(count, bool), accented
     if flam:
         other = {"R": "L", "L": "R"}
-        time += list(main - FLAM_SPACING)
-        hand += [hands[other[s]] for s in letters]
-        grace += [True] * count
-        lv += list(level + GRACE_LEVEL)
-        acc += [False] * count
-    order = np.argsort(time, kind="stable")
-    time = np.round(np.asarray(time)[order] * params.rate) / params.rate
+        time = np.concatenate([main, main - FLAM_SPACING], axis=1)
+        hand = hand + [hands[other[s]] for s in letters]
+        grace = np.r_[grace, np.ones(count, bool)]
+        level = np.concatenate([level, level + GRACE_LEVEL], axis=1)
+        acc = np.r_[accented, np.zeros(count, bool)]
+    order = np.argsort(time, axis=1, kind="stable")
+    time = np.round(np.take_along_axis(time, order, 1) * rate[:, None]) / rate[:, None]
     hand = np.asarray(hand, dtype=np.int32)[order]
-    if time[0] < 0.0:
-        raise UserError(f"performer: the first note comes before t = 0; lengthen 'lead_in' (now {params.lead_in} s)")
-    for h in np.unique(hand):
-        gaps = np.diff(time[hand == h])
-        if gaps.size and gaps.min() < MIN_STROKE_INTERVAL - 1e-9:
-            raise UserError(f"performer: strokes of one hand come {gaps.min() * 1e3:.0f} ms apart (tempo "
-                            f"{params.tempo} bpm × {params.subdivision}, pattern {params.pattern!r}); at least "
-                            f"{MIN_STROKE_INTERVAL * 1e3:.0f} ms are needed: lower the tempo or the subdivision")
-    duration = time[-1] + TAIL if params.duration is None else params.duration
-    if time[-1] > duration - 0.05:
-        raise UserError(f"performer: {count} strokes end at {time[-1]:.3f} s, too close to the duration "
-                        f"{duration} s; give fewer strokes or a longer duration")
-    return Score(time=time, hand=hand, level=np.asarray(lv)[order], accented=np.asarray(acc)[order],
-                 grace=np.asarray(grace)[order], duration=float(duration))
+
+    def fail(bad, message):
+        for r in np.flatnonzero(bad):
+            errors.setdefault(rows.members[r], message(r))
+
+    fail(time[:, 0] < 0.0, lambda r: f"performer: the first note comes before t = 0; lengthen 'lead_in' (now "
+                                     f"{ps[r].lead_in} s)")
+    for h in np.unique(hand[0]):
+        mine = time[hand == h].reshape(len(ps), -1)
+        if mine.shape[1] > 1:
+            gaps = np.diff(mine, axis=1).min(axis=1)
+            fail(gaps < MIN_STROKE_INTERVAL - 1e-9,
+                 lambda r, gaps=gaps: f"performer: strokes of one hand come {gaps[r] * 1e3:.0f} ms apart (tempo "
+                 f"{ps[r].tempo} bpm × {ps[r].subdivision}, pattern {ps[r].pattern!r}); at least "
+                 f"{MIN_STROKE_INTERVAL * 1e3:.0f} ms are needed: lower the tempo or the subdivision")
+    duration = [time[r, -1] + TAIL if p.duration is None else p.duration for r, p in enumerate(ps)]
+    fail(time[:, -1] > np.asarray(duration, np.float64) - 0.05,
+         lambda r: f"performer: {count} strokes end at {time[r, -1]:.3f} s, too close to the duration "
+                   f"{duration[r]} s; give fewer strokes or a longer duration")
+    return Score(time=time, hand=hand, level=np.take_along_axis(level, order, 1), accented=acc[order],
+                 grace=grace[order], duration=np.asarray(duration, np.float64))
+
+
+def make_score(params: PerformerParams, character: Character) -> Score:
+    """Note times, hands and levels of a performance (jitter included, snapped to the frame grid)."""
+    _, count, *_ = _structure(character, out_of_reach(), params)
+    errors: dict[int, str] = {}
+    score = _score_rows(_Rows([0], [params], [character], out_of_reach(), "", count), errors)
+    if errors:
+        raise UserError(errors[0])
+    return Score(**{**{f.name: getattr(score, f.name)[0] for f in fields(Score)}, "duration": float(score.duration[0])})
 
 
 # --- where the tip meets the drum -------------------------------------------------------------
@@ -466,34 +523,47 @@ def contact_points(params: PerformerParams, drum: Drum, character: Character, ha
     A head strike touches ``head_point(x, y)``; the tip centre is one tip radius above it along the
     normal. A rim strike touches the top of the hoop (centre circle of radius ``radius +
     rim_radius``, ``rim_height`` above the head); the tip centre is ``rim_radius + tip_radius``
-    above the hoop's centre circle.
+    above the hoop's centre circle. Many performances at once: :func:`design_many`.
     """
-    n = drum.normal
-    side = np.array([1.0 if character.sticks[h].hand == 0 else -1.0 for h in hands])
-    tip_radius = np.array([character.sticks[h].tip_radius for h in hands])
-    count = hands.size
-    if params.location == "rim":
-        if params.x is not None:
-            azimuth = np.full(count, math.atan2(params.y, params.x))
+    hands = np.asarray(hands)
+    scatter = np.zeros((1, hands.size, 2)) if params.location == "rim" else rng.normal(0.0, 1.0, (1, hands.size, 2))
+    errors: dict[int, str] = {}
+    tip_radius = np.array([[s.tip_radius for s in character.sticks]])[:, hands]
+    surface, centre = _contact_rows([params], drum, character, hands[None], tip_radius, scatter, [0], errors)
+    if errors:
+        raise UserError(errors[0])
+    return surface[0], centre[0]
+
+
+def _contact_rows(ps: list[PerformerParams], drum: Drum, character: Character, hands: np.ndarray,
+                  tip_radius: np.ndarray, scatter: np.ndarray, members: list[int], errors: dict):
+    """:func:`contact_points` of rows of one location on one drum geometry: ``hands`` and
+    ``tip_radius`` [m] per note, shape (rows, notes); ``scatter``: unit normal draws (rows, notes, 2)
+    (scaled by each row's ``scatter``). A row off the head goes to ``errors[members[row]]``."""
+    n, location = drum.normal, ps[0].location
+    side = np.where(np.array([s.hand for s in character.sticks])[hands] == 0, 1.0, -1.0)
+    if location == "rim":
+        if ps[0].x is not None:
+            azimuth = np.broadcast_to(np.array([math.atan2(p.y, p.x) for p in ps])[:, None], side.shape)
         else:
             azimuth = -RIM_AZIMUTH * side
         ring = drum.radius + drum.rim_radius
         hoop = drum.head_point(ring * np.cos(azimuth), ring * np.sin(azimuth)) + drum.rim_height * n
-        return hoop + drum.rim_radius * n, hoop + (drum.rim_radius + tip_radius)[:, None] * n
-    if params.location == "center":
-        xy = np.zeros((count, 2))
-    elif params.location == "normal":
-        xy = drum.radius * np.stack([np.full(count, NORMAL_SPOT[0]), -NORMAL_SPOT[1] * side], axis=1)
+        return hoop + drum.rim_radius * n, hoop + (drum.rim_radius + tip_radius)[..., None] * n
+    if location == "center":
+        xy = np.zeros(side.shape + (2,))
+    elif location == "normal":
+        xy = drum.radius * np.stack([np.full(side.shape, NORMAL_SPOT[0]), -NORMAL_SPOT[1] * side], axis=-1)
     else:
-        xy = np.tile([params.x, params.y], (count, 1))
-    xy = xy + rng.normal(0.0, 1.0, xy.shape) * params.scatter
-    reach = np.linalg.norm(xy, axis=1) + tip_radius
-    if reach.max() > drum.radius - drum.rim_radius:
-        raise UserError(f"performer: impact point at r = {np.linalg.norm(xy, axis=1).max():.3f} m does not fit on "
-                        f"the head (radius {drum.radius:.3f} m) with the tip clear of the rim; move 'x', 'y' "
-                        f"inward or lower 'scatter'")
-    surface = drum.head_point(xy[:, 0], xy[:, 1])
-    return surface, surface + tip_radius[:, None] * n
+        xy = np.broadcast_to(np.array([[p.x, p.y] for p in ps])[:, None], side.shape + (2,))
+    xy = xy + scatter * np.array([p.scatter for p in ps])[:, None, None]
+    r = np.linalg.norm(xy, axis=-1)
+    for k in np.flatnonzero((r + tip_radius).max(axis=1) > drum.radius - drum.rim_radius):
+        errors.setdefault(members[k], f"performer: impact point at r = {r[k].max():.3f} m does not fit on the head "
+                                      f"(radius {drum.radius:.3f} m) with the tip clear of the rim; move 'x', 'y' "
+                                      f"inward or lower 'scatter'")
+    surface = drum.head_point(xy[..., 0], xy[..., 1])
+    return surface, surface + tip_radius[..., None] * n
 
 
 # --- the tip path -------------------------------------------------------------------------------
@@ -515,20 +585,31 @@ def smootherstep(s):
     return s * s * s * (10 - 15 * s + 6 * s * s)
 
 
-def _take_rows(arrays: list[np.ndarray], index: np.ndarray) -> np.ndarray:
-    """``arrays[r][index[r]]`` for every row ``r`` of ``index`` (rows, ...): one gather from the
-    concatenated arrays, shape ``index.shape + arrays[0].shape[1:]``."""
-    offsets = np.cumsum([0] + [len(a) for a in arrays[:-1]])
-    return np.concatenate(arrays)[index + offsets.reshape((-1,) + (1,) * (index.ndim - 1))]
+_COUNT_BLOCK = 1 << 22
+"""Most (row, time, knot) comparisons :func:`_counts_at` holds at once."""
 
 
-def evaluate_segments(segments: list[np.ndarray], t: np.ndarray) -> np.ndarray:
+def _counts_at(knots: np.ndarray, t: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+    """How many of each row's ascending ``knots`` (rows, k) (those ``valid``, same shape) lie at or
+    before each time ``t`` (each row's ``searchsorted(knots, t, side="right")``), shape (rows, len(t))."""
+    out = np.empty((knots.shape[0], t.size), dtype=np.int64)
+    step = max(1, _COUNT_BLOCK // max(1, t.size * knots.shape[1]))
+    for a in range(0, knots.shape[0], step):
+        at = knots[a:a + step, None, :] <= t[None, :, None]
+        out[a:a + step] = (at if valid is None else at & valid[a:a + step, None, :]).sum(axis=-1)
+    return out
+
+
+def evaluate_segments(segments: np.ndarray, t: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
     """Heights [m] at times ``t`` [s] along chains of quintic Hermite segments, one chain per row,
-    shape (len(segments), len(t)). A chain's rows are ``(t₀, t₁, h₀, ḣ₀, ḧ₀, h₁, ḣ₁, ḧ₁)``, shape
-    (k, 8), contiguous and ascending; it is held constant outside them. At a time where one
-    segment ends and the next begins (an impact), the later segment applies."""
-    i = np.stack([np.clip(np.searchsorted(seg[:, 0], t, side="right") - 1, 0, len(seg) - 1) for seg in segments])
-    t0, t1, p0, v0, a0, p1, v1, a1 = np.moveaxis(_take_rows(segments, i), -1, 0)
+    shape (rows, len(t)). ``segments`` (rows, k, 8) holds rows ``(t₀, t₁, h₀, ḣ₀, ḧ₀, h₁, ḣ₁, ḧ₁)``,
+    those ``valid`` (rows, k) contiguous and ascending (default: all); a chain is held constant
+    outside them. At a time where one segment ends and the next begins (an impact), the later
+    segment applies."""
+    valid = np.ones(segments.shape[:2], bool) if valid is None else valid
+    rank = np.clip(_counts_at(segments[..., 0], t, valid) - 1, 0, valid.sum(axis=1, keepdims=True) - 1)
+    i = np.take_along_axis(np.argsort(~valid, axis=1, kind="stable"), rank, 1)  # the rank-th valid segment
+    t0, t1, p0, v0, a0, p1, v1, a1 = np.moveaxis(np.take_along_axis(segments, i[..., None], 1), -1, 0)
     d = t1 - t0
     s = np.clip((t - t0) / d, 0.0, 1.0)
     return quintic_hermite(s, p0, v0 * d, a0 * d * d, p1, v1 * d, a1 * d * d)
@@ -549,65 +630,76 @@ def height_segments(time, height, speed, articulation: Articulation, duration: f
     ``late_lift``, else over the whole gap), and the down-stroke (from rest at ``H_next``, a throw
     of ``2 H_next / v_next`` s onto the head at ``v_next``). Where a gap is too short for that at
     these speeds, its heights shrink together (the player plays lower, not slower).
-    Returns shape (segment_count, 8).
+    Returns shape (segment_count, 8); many hands at once: :func:`height_segment_rows`.
     """
-    segments = []
-    state = (0.0, 0.0, 0.0)  # height, velocity, acceleration at `clock`
-    clock = 0.0
+    segments, valid = height_segment_rows(*(np.asarray(x, np.float64)[None] for x in (time, height, speed)),
+                                          articulation, np.array([duration], np.float64))
+    return segments[0][valid[0]]
+
+
+def height_segment_rows(time, height, speed, articulation: Articulation, duration) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`height_segments` of many hands with ``k`` notes each (``time``, ``height``, ``speed``
+    shape (rows, k); ``duration`` (rows,)): the candidate segments (rows, c, 8) and which of them are
+    segments (rows, c), for :func:`evaluate_segments`."""
+    rows = time.shape[0]
+    candidates, valid = [], []
+    clock = np.zeros(rows)
+    state = (np.zeros(rows),) * 3  # height, velocity, acceleration at `clock`
 
     def to(t1, h1, v1=0.0, a1=0.0):
         nonlocal state, clock
-        if t1 > clock + 1e-9:
-            segments.append((clock, t1, *state, h1, v1, a1))
-        clock, state = max(clock, t1), (h1, v1, a1)
+        valid.append(t1 > clock + 1e-9)
+        candidates.append(np.broadcast_arrays(clock, t1, *state, h1, v1, a1))
+        clock, state = np.maximum(clock, t1), np.broadcast_arrays(h1, v1, a1, clock)[:3]
 
     def strike(j, h_from):  # down-stroke of note j: from rest at h_from onto the head at speed[j]
-        to(time[j] - 2.0 * h_from / speed[j], h_from)
-        to(time[j], 0.0, -speed[j], -speed[j] ** 2 / (2.0 * h_from))
+        to(time[:, j] - 2.0 * h_from / speed[:, j], h_from)
+        to(time[:, j], 0.0, -speed[:, j], -speed[:, j] ** 2 / (2.0 * h_from))
 
-    h0 = height[0] * min(1.0, time[0] * speed[0] / (2.0 * height[0]))
-    state = (h0, 0.0, 0.0)
+    h0 = height[:, 0] * np.minimum(1.0, time[:, 0] * speed[:, 0] / (2.0 * height[:, 0]))
+    state = np.broadcast_arrays(h0, 0.0, 0.0)
     strike(0, h0)
-    for j in range(len(time)):
-        up = articulation.rebound * speed[j]
-        last = j == len(time) - 1
-        stop = articulation.stop * height[j] if last else min(articulation.stop * height[j], height[j + 1])
-        target = stop if last else height[j + 1]
-        lift = 0.0 if last else 3.0 * (target - stop) / speed[j + 1]
-        need = 2.0 * stop / up + lift + (0.0 if last else 2.0 * target / speed[j + 1])
-        shrink = min(1.0, ((duration if last else time[j + 1]) - time[j]) / need)
+    k = time.shape[1]
+    for j in range(k):
+        up = articulation.rebound * speed[:, j]
+        last = j == k - 1
+        stop = (articulation.stop * height[:, j] if last
+                else np.minimum(articulation.stop * height[:, j], height[:, j + 1]))
+        target = stop if last else height[:, j + 1]
+        lift = 0.0 if last else 3.0 * (target - stop) / speed[:, j + 1]
+        need = 2.0 * stop / up + lift + (0.0 if last else 2.0 * target / speed[:, j + 1])
+        shrink = np.minimum(1.0, ((duration if last else time[:, j + 1]) - time[:, j]) / need)
         stop, target, lift = stop * shrink, target * shrink, lift * shrink
-        state = (0.0, up, -up * up / (2.0 * stop))
-        to(time[j] + 2.0 * stop / up, stop)
+        state = np.broadcast_arrays(0.0, up, -up * up / (2.0 * stop))
+        to(time[:, j] + 2.0 * stop / up, stop)
         if last:
             break
-        fall_start = time[j + 1] - 2.0 * target / speed[j + 1]
+        fall_start = time[:, j + 1] - 2.0 * target / speed[:, j + 1]
         if articulation.late_lift:
             to(fall_start - lift, stop)
         to(fall_start, target)
         strike(j + 1, target)
-    to(max(duration, clock) + 1.0, state[0])
-    return np.array(segments, dtype=np.float64)
+    to(np.maximum(duration, clock) + 1.0, state[0])
+    return np.stack([np.stack(c, axis=-1) for c in candidates], axis=1), np.stack(valid, axis=1)
 
 
-def stroke_sway(lift: np.ndarray, times: list[np.ndarray], t: np.ndarray, slant: np.ndarray) -> np.ndarray:
+def stroke_sway(lift: np.ndarray, times: np.ndarray, t: np.ndarray, slant) -> np.ndarray:
     """Sideways tip offsets [m] along each hand's sway direction, one row per hand path, shape
-    (rows, len(t)): ``slant · lift`` (``lift`` (rows, len(t)), ``slant`` (rows, 1)) times a side that
-    swings from -1 just after each of the row's strike ``times`` to +1 at the next. A stroke arrives
-    at ``slant`` times its normal speed sideways and, the head pushing only along its normal, goes
-    on sideways as it rebounds, to the other side; over the gap it swings back (an arc of
-    ``2 · slant`` times the stroke height per stroke). Before the first strike and after the last
-    the side glides from and back to 0 over one mean gap: the hand rests on its line (two hands'
-    sticks held at rest stay apart)."""
-    i = np.stack([np.searchsorted(time, t, side="right") - 1 for time in times])
-    count = np.array([len(time) for time in times])[:, None]
+    (rows, len(t)): ``slant · lift`` (``lift`` (rows, len(t)), ``slant`` shared or (rows, 1)) times a
+    side that swings from -1 just after each of the row's strike ``times`` (rows, k) to +1 at the
+    next. A stroke arrives at ``slant`` times its normal speed sideways and, the head pushing only
+    along its normal, goes on sideways as it rebounds, to the other side; over the gap it swings
+    back (an arc of ``2 · slant`` times the stroke height per stroke). Before the first strike and
+    after the last the side glides from and back to 0 over one mean gap: the hand rests on its line
+    (two hands' sticks held at rest stay apart)."""
+    i = _counts_at(times, t) - 1
+    count = times.shape[1]
     inside = (i >= 0) & (i < count - 1)
-    j = np.clip(i, 0, np.maximum(count - 2, 0))
-    start = _take_rows(times, j)
-    gap = np.where(count > 1, _take_rows(times, np.minimum(j + 1, count - 1)) - start, 1.0)
-    mean_gap = np.array([float(np.mean(np.diff(time))) if len(time) > 1 else TAIL for time in times])[:, None]
-    first = np.array([time[0] for time in times])[:, None]
-    last = np.array([time[-1] for time in times])[:, None]
+    j = np.clip(i, 0, max(count - 2, 0))
+    start = np.take_along_axis(times, j, 1)
+    gap = np.take_along_axis(times, np.minimum(j + 1, count - 1), 1) - start if count > 1 else 1.0
+    mean_gap = np.mean(np.diff(times, axis=1), axis=1, keepdims=True) if count > 1 else TAIL
+    first, last = times[:, :1], times[:, -1:]
     s = smootherstep(np.where(inside, (t - start) / gap, np.where(i < 0, first - t, t - last) / mean_gap))
     side = np.where(inside, 2.0 * s - 1.0, np.where(i < 0, 1.0 - s, s - 1.0))
     return slant * lift * side
@@ -619,8 +711,9 @@ def grip_arc(lift: np.ndarray, length, pitch, pivot) -> np.ndarray:
     grip, which rises by ``pivot`` of the lift; the tip path is an arc about the grip. ``lift``
     (rows, frames); ``length``, ``pitch`` and ``pivot`` one per row (rows,) or shared."""
     length, pitch, pivot = (np.broadcast_to(np.asarray(x, np.float64), (len(lift),)) for x in (length, pitch, pivot))
-    rows = [(float(L) * math.sin(a), float(L) ** 2, float(L) * math.cos(a)) for L, a in zip(length, pitch)]
-    rise, reach, level = (np.array(column)[:, None] for column in zip(*rows))
+    angles, which = np.unique(pitch, return_inverse=True)
+    sin, cos = (np.array([f(float(a)) for a in angles])[which] for f in (math.sin, math.cos))
+    rise, reach, level = ((x[:, None]) for x in (length * sin, length**2, length * cos))
     drop = rise - (1.0 - pivot[:, None]) * lift  # butt above tip
     return np.sqrt(np.maximum(reach - drop**2, 0.0)) - level
 
@@ -628,24 +721,21 @@ def grip_arc(lift: np.ndarray, length, pitch, pivot) -> np.ndarray:
 def rest_between(points: np.ndarray, time: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Positions gliding from ``points[k]`` (at ``time[k]``) to the next, at rest at each, shape
     (len(t), ...); held before the first and after the last."""
-    return rest_between_rows([points], [time], t)[0]
+    return rest_between_rows(np.asarray(points)[None], np.asarray(time)[None], t)[0]
 
 
-def rest_between_rows(points: list[np.ndarray], times: list[np.ndarray], t: np.ndarray) -> np.ndarray:
-    """:func:`rest_between` for many rows at once (each its own ``points`` (k, ...) and ``times``
-    (k,)), shape (rows, len(t), ...)."""
-    count = np.array([len(time) for time in times])[:, None]
-    i = np.stack([np.searchsorted(time, t, side="right") - 1 for time in times])
-    i = np.clip(i, 0, np.maximum(count - 2, 0))
-    after = np.minimum(i + 1, count - 1)
-    start = _take_rows(times, i)
-    with np.errstate(invalid="ignore", divide="ignore"):  # a single point: no glide (held below)
-        s = smootherstep((t - start) / (_take_rows(times, after) - start))
-    s = s.reshape(s.shape + (1,) * (points[0].ndim - 1))
-    out = (1.0 - s) * _take_rows(points, i) + s * _take_rows(points, after)
-    for r in np.flatnonzero(count[:, 0] == 1):
-        out[r] = points[r][0]
-    return out
+def rest_between_rows(points: np.ndarray, times: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """:func:`rest_between` for many rows at once (``points`` (rows, k, ...) at ``times`` (rows, k)),
+    shape (rows, len(t), ...)."""
+    count = times.shape[1]
+    if count == 1:
+        return np.repeat(points[:, :1], t.size, axis=1)
+    i = np.clip(_counts_at(times, t) - 1, 0, count - 2)
+    start = np.take_along_axis(times, i, 1)
+    s = smootherstep((t - start) / (np.take_along_axis(times, i + 1, 1) - start))
+    s = s.reshape(s.shape + (1,) * (points.ndim - 2))
+    gather = i.reshape(i.shape + (1,) * (points.ndim - 2))
+    return (1.0 - s) * np.take_along_axis(points, gather, 1) + s * np.take_along_axis(points, gather + 1, 1)
 
 
 # --- joint angles ---------------------------------------------------------------------------------
@@ -702,25 +792,24 @@ class Design:
     drum_name: str
 
 
-@dataclass(frozen=True)
-class _HandPlan:
-    """What one hand's tip and butt paths in one performance are made of (see :func:`design_many`).
+class _HandRows(NamedTuple):
+    """One hand of each performance of a :class:`_Rows`: what its tip and butt paths are made of.
 
     Attributes:
-        times: Its strike times [s], shape (k,) (one 0 for an idle hand).
-        points: Its tip centres at them [m], shape (k, 3).
-        segments: Its height segments (:func:`height_segments`), or None for an idle hand, which
-            waits ``idle_lift`` [m] above its usual spot.
-        length: The stick's length [m]; pitch [rad], pivot [-], sway (slant × grip sway) [-] and
-            side (+1 right hand, -1 left) of its strokes; the character's root and the drum
-            head's normal, shape (3,) each.
+        times: Its strike times [s], shape (rows, k) (one 0 for an idle hand).
+        points: Its tip centres at them [m], shape (rows, k, 3).
+        segments: Its height segments and which are valid (:func:`height_segment_rows`), or None
+            for an idle hand, which waits ``idle_lift`` [m], shape (rows,), above its usual spot.
+        length: The stick's length [m], shape (rows,); pitch [rad], pivot [-], sway (slant × grip
+            sway) [-] and side (+1 right hand, -1 left) of its strokes; the characters' roots and
+            the drum head's normal, shape (rows, 3) each.
     """
 
     times: np.ndarray
     points: np.ndarray
-    segments: np.ndarray | None
-    idle_lift: float
-    length: float
+    segments: tuple[np.ndarray, np.ndarray] | None
+    idle_lift: np.ndarray
+    length: np.ndarray
     pitch: float
     pivot: float
     sway: float
@@ -729,33 +818,24 @@ class _HandPlan:
     normal: np.ndarray
 
 
-def _hand_paths(plans: list[_HandPlan], t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tip-centre and butt paths [m] of many hands at times ``t`` [s], all at once, shapes
-    (len(plans), len(t), 3) each."""
-    lift = np.empty((len(plans), t.size))
-    moving = [k for k, p in enumerate(plans) if p.segments is not None]
-    if moving:
-        lift[moving] = evaluate_segments([plans[k].segments for k in moving], t)
-    for k, p in enumerate(plans):
-        if p.segments is None:
-            lift[k] = p.idle_lift
-    times = [p.times for p in plans]
-    contact = rest_between_rows([p.points for p in plans], times, t)
-    n = np.array([p.normal for p in plans])[:, None, :]
+def _hand_paths(hand: _HandRows, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tip-centre and butt paths [m] of one hand of many performances at times ``t`` [s], shapes
+    (rows, len(t), 3) each."""
+    lift = (np.repeat(hand.idle_lift[:, None], t.size, axis=1) if hand.segments is None
+            else evaluate_segments(hand.segments[0], t, hand.segments[1]))
+    contact = rest_between_rows(hand.points, hand.times, t)
+    n = hand.normal[:, None, :]
     # in the head plane: away from the player along the grip arc, and sideways (the right hand to
     # its right) as the stroke slants in
-    away = contact - np.array([p.root for p in plans])[:, None, :]
-    for k, p in enumerate(plans):
-        away[k] -= (away[k] @ p.normal)[:, None] * p.normal
-        away[k] /= np.linalg.norm(away[k], axis=1, keepdims=True)
-    right = np.cross(away, n) * np.array([p.side for p in plans])[:, None, None]
-    pitch, pivot = np.array([p.pitch for p in plans]), np.array([p.pivot for p in plans])
-    length = np.array([p.length for p in plans])
-    tip = (contact + lift[..., None] * n + grip_arc(lift, length, pitch, pivot)[..., None] * away
-           + stroke_sway(lift, times, t, np.array([p.sway for p in plans])[:, None])[..., None] * right)
+    away = contact - hand.root[:, None, :]
+    away -= np.matmul(away, hand.normal[:, :, None]) * n
+    away /= np.linalg.norm(away, axis=-1, keepdims=True)
+    right = np.cross(away, n) * hand.side
+    tip = (contact + lift[..., None] * n + grip_arc(lift, hand.length, hand.pitch, hand.pivot)[..., None] * away
+           + stroke_sway(lift, hand.times, t, hand.sway)[..., None] * right)
     # the butt's height: L·sin(pitch) above the tip at impact, rising by `pivot` of the tip's rise
-    rise = np.array([p.length * math.sin(p.pitch) for p in plans])[:, None]
-    butt = tip + (rise - (1.0 - pivot[:, None]) * lift)[..., None] * n
+    rise = (hand.length * math.sin(hand.pitch))[:, None]
+    butt = tip + (rise - (1.0 - hand.pivot) * lift)[..., None] * n
     return tip, butt
 
 
@@ -772,77 +852,111 @@ def design(character: Character, drum: Drum, params: PerformerParams) -> Design:
 
 def design_many(performances: list[tuple[Character, Drum, PerformerParams]], *,
                 labels: list[str] | None = None) -> list[Design]:
-    """:func:`design` of many ``(character, drum, params)`` performances: each one's score, contact
-    points and height segments (a few numbers per note), then the paths of all their hands at all
-    frames together (performances sharing a frame count and rate are one set of array operations).
-    Each performance's numbers are the same whatever else is designed with it.
+    """:func:`design` of many ``(character, drum, params)`` performances as whole-array code: the
+    performances whose scores share one structure (note count, sticking, accents, articulation, grip,
+    location, hands, drum geometry) get their scores, contact points, height segments and the paths
+    of all their hands at all frames together, with no loop over performances but to read their
+    parameters and draw their seeded jitter and scatter. Each performance's numbers are the same
+    whatever else is designed with it.
 
     Raises:
-        UserError: As :func:`design`, the message starting with the performance's label.
+        UserError: As :func:`design`, for the first performance at fault, the message starting with
+            its label.
     """
     labels = labels or [None] * len(performances)
-    plans = []
-    for (character, drum, params), label in zip(performances, labels):
+    errors: dict[int, str] = {}
+    groups: dict[tuple, list[int]] = {}
+    for k, (character, drum, params) in enumerate(performances):
         try:
-            plans.append(_plan(character, drum, params))
+            key = _structure(character, drum, params)
         except UserError as exc:
-            raise UserError(f"{label}: {exc}" if label else str(exc)) from None
-    groups: dict[tuple[int, float], list[tuple[int, int]]] = {}  # (frames, rate) -> (performance, hand)
-    for k, plan in enumerate(plans):
-        groups.setdefault((plan.frames, plan.rate), []).extend((k, h) for h in range(len(plan.hands)))
-    tips = [np.zeros((plan.frames, len(plan.hands), 3)) for plan in plans]
-    butts = [np.zeros_like(tip) for tip in tips]
-    for (frames, rate), members in groups.items():
-        tip, butt = _hand_paths([plans[k].hands[h] for k, h in members], np.arange(frames) / rate)
-        for row, (k, h) in enumerate(members):
-            tips[k][:, h], butts[k][:, h] = tip[row], butt[row]
-    return [Design(tip=tip, butt=butt, **plan.design) for tip, butt, plan in zip(tips, butts, plans)]
+            errors[k] = str(exc)
+            continue
+        groups.setdefault(key, []).append(k)
+    designs: list[Design | None] = [None] * len(performances)
+    planned = [_plan_rows(_Rows(members, [performances[k][2] for k in members], [performances[k][0] for k in members],
+                                performances[members[0]][1], key[0], key[1]), errors)
+               for key, members in groups.items()]
+    if errors:
+        k = min(errors)
+        raise UserError(f"{labels[k]}: {errors[k]}" if labels[k] else errors[k])
+    for rows, (hands, frames, make) in zip(groups.values(), planned):
+        tip = np.zeros((len(rows), int(frames.max()), len(hands), 3))
+        butt = np.zeros_like(tip)
+        rate = np.array([performances[k][2].rate for k in rows])
+        for (f, r), which in _same(frames, rate).items():
+            for h, hand in enumerate(hands):
+                part = _HandRows(*(x[which] if isinstance(x, np.ndarray) else x for x in hand[:2]),
+                                 None if hand.segments is None else tuple(x[which] for x in hand.segments),
+                                 *(x[which] if isinstance(x, np.ndarray) else x for x in hand[3:]))
+                tip[which, :f, h], butt[which, :f, h] = _hand_paths(part, np.arange(f) / r)
+        for row, k in enumerate(rows):
+            designs[k] = make(row, tip[row, :frames[row]], butt[row, :frames[row]])
+    return designs
 
 
-class _Plan(NamedTuple):
-    """One performance before its paths: each hand's plan, the frames (count, rate [Hz]) its paths are
-    sampled at, and the rest of its :class:`Design`'s fields."""
-
-    hands: list[_HandPlan]
-    frames: int
-    rate: float
-    design: dict
+def _same(frames: np.ndarray, rate: np.ndarray) -> dict[tuple[int, float], np.ndarray]:
+    """Rows by (frame count, rate): the indices of each."""
+    keys = {}
+    for row, key in enumerate(zip(frames.tolist(), rate.tolist())):
+        keys.setdefault(key, []).append(row)
+    return {key: np.array(rows) for key, rows in keys.items()}
 
 
-def _plan(character: Character, drum: Drum, params: PerformerParams) -> _Plan:
-    """One performance's score, contact points and height segments, as a :class:`_Plan`."""
-    grip = params.grip or character.params.get("grip", "german")
-    if grip not in GRIPS:
-        raise UserError(f"performer: character grip {grip!r} is not one of {sorted(GRIPS)}")
-    art = ARTICULATIONS[params.articulation]
-    score = make_score(params, character)
-    rng = np.random.default_rng([params.seed, 1])
-    surface, centre = contact_points(params, drum, character, score.hand, rng)
+def _plan_rows(rows: _Rows, errors: dict):
+    """The scores, contact points and height segments of ``rows``: ``(hands, frames, make)`` with
+    each hand's :class:`_HandRows`, each row's frame count and ``make(row, tip, butt)``, its
+    :class:`Design`; a row's first failed check goes to ``errors``."""
+    ps, characters, drum = rows.params, rows.characters, rows.drum
+    art, style = ARTICULATIONS[ps[0].articulation], GRIPS[rows.grip]
+    score = _score_rows(rows, errors)
+    scatter = np.zeros(score.time.shape + (2,))
+    for r, p in enumerate(ps):  # each performance's own seeded draws
+        if p.scatter > 0:
+            scatter[r] = np.random.default_rng([p.seed, 1]).normal(0.0, 1.0, scatter.shape[1:])
+    tip_radius = np.array([[s.tip_radius for s in c.sticks] for c in characters])
+    surface, centre = _contact_rows(ps, drum, characters[0], score.hand, np.take_along_axis(tip_radius, score.hand, 1),
+                                    scatter, rows.members, errors)
     height, speed = level_height_speed(score.level)
-    style = GRIPS[grip]
     pivot = style.pivot + art.arm_drive * (PISTON_PIVOT - style.pivot)
-    plans = []
-    for h in range(character.hand_count):
+    root = np.array([c.root_position for c in characters], np.float64)
+    normal = np.broadcast_to(np.asarray(drum.normal, np.float64), root.shape)
+    hands = []
+    for h, stick in enumerate(characters[0].sticks):
         mine = score.hand == h
-        if mine.any():
-            times, points = score.time[mine], centre[mine]
-            segments = height_segments(times, height[mine], speed[mine], art, score.duration)
-            idle_lift = 0.0
+        k = int(mine[0].sum())
+        if k:
+            times, points = score.time[mine].reshape(-1, k), centre[mine].reshape(-1, k, 3)
+            segments = height_segment_rows(times, height[mine].reshape(-1, k), speed[mine].reshape(-1, k), art,
+                                           score.duration)
+            idle_lift = np.zeros(len(ps))
         else:  # an idle hand waits above its usual spot
-            idle = PerformerParams(**{**asdict(params), "location": "normal", "x": None, "y": None, "scatter": 0.0})
-            _, points = contact_points(idle, drum, character, np.array([h]), rng)
-            times, segments = np.zeros(1), None
-            idle_lift = float(level_height_speed(DYNAMICS[params.dynamics])[0])
-        stick = character.sticks[h]
-        plans.append(_HandPlan(times=times, points=points, segments=segments, idle_lift=idle_lift,
-                               length=float(np.linalg.norm(stick.tip - stick.butt)), pitch=style.pitch, pivot=pivot,
-                               sway=art.slant * style.sway, side=1.0 if stick.hand == 0 else -1.0,
-                               root=np.asarray(character.root_position, np.float64), normal=np.asarray(drum.normal)))
-    weights, posture = grip_weights_and_posture(character, grip, arm_drive=art.arm_drive)
-    strikes = IntendedStrikes(time=score.time, position=surface, hand=score.hand.astype(np.int32), velocity=speed)
-    return _Plan(hands=plans, frames=round(score.duration * params.rate) + 1, rate=params.rate,
-                 design={"character": character, "params": params, "grip": grip, "normal": np.asarray(drum.normal),
-                         "weights": weights, "posture": posture, "strikes": strikes, "drum_name": drum.name})
+            idle = [PerformerParams(**{**asdict(ps[0]), "location": "normal", "x": None, "y": None, "scatter": 0.0})]
+            _, points = _contact_rows(idle * len(ps), drum, characters[0], np.full((len(ps), 1), h),
+                                      tip_radius[:, h:h + 1], np.zeros((len(ps), 1, 2)), rows.members, errors)
+            times, segments = np.zeros((len(ps), 1)), None
+            idle_lift = level_height_speed([DYNAMICS[p.dynamics] for p in ps])[0]
+        hands.append(_HandRows(times=times, points=points, segments=segments, idle_lift=idle_lift,
+                               length=np.array([float(np.linalg.norm(c.sticks[h].tip - c.sticks[h].butt))
+                                                for c in characters]),
+                               pitch=style.pitch, pivot=pivot, sway=art.slant * style.sway,
+                               side=1.0 if stick.hand == 0 else -1.0, root=root, normal=normal))
+    frames = np.array([round(d * p.rate) + 1 for d, p in zip(score.duration.tolist(), ps)])
+    postures: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+    def make(row: int, tip: np.ndarray, butt: np.ndarray) -> Design:
+        character = characters[row]
+        key = (tuple(character.joint_names), character.q_rest.tobytes())
+        if key not in postures:
+            postures[key] = grip_weights_and_posture(character, rows.grip, arm_drive=art.arm_drive)
+        weights, posture = postures[key]
+        strikes = IntendedStrikes(time=score.time[row], position=surface[row], hand=score.hand[row].astype(np.int32),
+                                  velocity=speed[row])
+        return Design(character=character, params=ps[row], grip=rows.grip, tip=tip, butt=butt,
+                      normal=np.asarray(drum.normal), weights=weights.copy(), posture=posture.copy(), strikes=strikes,
+                      drum_name=drum.name)
+
+    return hands, frames, make
 
 
 def perform_designs(designs: list[Design], *, labels: list[str] | None = None, strict: bool = True,
