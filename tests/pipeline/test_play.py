@@ -270,3 +270,24 @@ def test_a_corpus_on_ray_writes_the_tables_a_local_run_writes(tmp_path):
     again = subprocess.run([sys.executable, "-m", "warp_percussion.cli", "--quiet", "play", str(corpus), "--out",
                             str(runs["local"]), "--resume"], capture_output=True, text=True, cwd=ROOT)
     assert again.returncode == 0 and "2 take(s)" in again.stdout and "one:" not in again.stdout
+
+
+def test_take_video_has_every_frame_and_the_takes_sound(tmp_path, kit, groove_notes):
+    """render_take writes an .mp4 that ffmpeg reads with one frame per 1/fps of the take and an AAC
+    audio track of the take's sound (muxed from its WAV)."""
+    import imageio_ffmpeg
+    import soundfile
+
+    from warp_percussion.outputs.render import render_take
+    from warp_percussion.outputs.takes import take_audio
+
+    short = prepare_take(read_score(GROOVE).clip(0.0, 2.0), kit, name="short")
+    (result,) = play([short], kit, PlayOptions(passes=0, motion_rate=50.0))
+    wav = tmp_path / "audio.wav"
+    audio = take_audio(result, kit)
+    soundfile.write(wav, audio.mix, audio.sample_rate)
+    video = render_take(result, kit, tmp_path / "take.mp4", fps=10.0, size=(320, 240), audio=wav)
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(video))
+    assert abs(frames - 10.0 * np.ptp(result.motion["time"])) <= 2
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(video)], capture_output=True, text=True)
+    assert "Video: h264" in probe.stderr and "Audio: aac" in probe.stderr, probe.stderr

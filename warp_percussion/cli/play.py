@@ -56,6 +56,8 @@ def add_play_command(add_command, number, device_name) -> None:
     p.add_argument("--stems", action="store_true", help="also write stems/<piece>.wav per take")
     p.add_argument("--motion", nargs="?", const=100.0, type=number(gt=0, le=1000), metavar="RATE",
                    help="also write motion.parquet: joint angles and tips at RATE Hz (default 100)")
+    p.add_argument("--render", action="store_true",
+                   help="also write take.mp4: the kit and the drummer at 30 fps with the take's sound (pyvista, ffmpeg)")
     p.add_argument("--usd", action="store_true",
                    help="also write take.usdc: the kit and the drummer animated at 60 fps, a marker per strike "
                         "(Blender, usdview, Houdini, Omniverse)")
@@ -110,7 +112,8 @@ def cmd_play(args) -> int:
     for t in takes:
         if t.map_name not in ("pitch",) and not args.quiet:
             log.info(f"{t.name}: note map {t.map_name}")
-    motion_rate = max(args.motion or 0.0, 60.0 if args.usd else 0.0) or None  # the stage's 60 fps, at least
+    # the stage's 60 fps, the video's 30 fps, at least
+    motion_rate = max(args.motion or 0.0, 60.0 if args.usd else 0.0, 30.0 if args.render else 0.0) or None
     options = PlayOptions(passes=args.passes, batch_size=args.batch_size, device=args.device, motion_rate=motion_rate)
     durations = np.array([t.score.duration for t in takes])
     if takes:  # before any work: what the batch and the longest take's sound allocate
@@ -118,7 +121,7 @@ def cmd_play(args) -> int:
         check_memory(memory_estimate(count, float(durations.max()), kit, options, sample_rate=args.rate,
                                      stems=args.stems), memory_limit(args.max_memory), "play")
     job = TakeJob(kit=kit, note_map=args.note_map, channel=channel, options=options, sample_rate=args.rate,
-                  stems=args.stems, motion=args.motion is not None, usd=args.usd,
+                  stems=args.stems, motion=args.motion is not None, usd=args.usd, video=args.render,
                   versions={"warp_percussion": __version__})
     files = [(str(path), name) for path, name in zip(paths, names)]
     summaries = []

@@ -48,6 +48,7 @@ __all__ = [
     "VIEW_DIRECTION",
     "camera_for",
     "render",
+    "render_take",
 ]
 
 STILL_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP", ".tif": "TIFF", ".tiff": "TIFF"}
@@ -78,13 +79,17 @@ class Camera:
     view_angle: float = VIEW_ANGLE
 
 
+def _pieces(drums) -> tuple:
+    """A variant's drum, or its kit's pieces, as a tuple."""
+    return drums if isinstance(drums, tuple) else (drums,)
+
+
 def camera_for(result, variant: int, *, aspect: float = 4 / 3) -> Camera:
-    """A camera that sees the shoulder, the drum and the whole tip path of ``variant``."""
-    drum = result.drums[variant]
+    """A camera that sees the shoulder, the drum (or every piece of a kit) and the whole tip path of ``variant``."""
     tip = result.trajectories["tip"][variant].reshape(-1, 3)
-    points = np.vstack([result.characters[variant].root_position[None], tip,
-                        drum.center + drum.radius * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]]),
-                        drum.center - drum.shell_depth * drum.normal])
+    points = np.vstack([result.characters[variant].root_position[None], tip] + [
+        np.vstack([drum.center + drum.radius * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]]),
+                   drum.center - drum.shell_depth * drum.normal]) for drum in _pieces(result.drums[variant])])
     center = 0.5 * (points.min(0) + points.max(0))
     radius = max(np.linalg.norm(points - center, axis=1).max(), 0.2)
     half = math.radians(VIEW_ANGLE) / 2
@@ -151,13 +156,60 @@ def render(result, path=None, *, variants=None, time: float | None = None, fps: 
     return path
 
 
+@dataclass(frozen=True)
+class _TakeView:
+    """A played take seen as a one-variant run: what :class:`_Scene` draws."""
+
+    drums: list
+    characters: list
+    trajectories: dict
+    strikes: object
+    variant_count: int = 1
+
+
+def render_take(result, kit, path, *, fps: float = DEFAULT_ANIMATION_FPS, size: tuple[int, int] = (960, 720),
+                audio=None) -> Path:
+    """Render a played take (:class:`~warp_percussion.pipeline.play.TakeResult` with its motion) as an
+    ``.mp4`` of the kit and the drummer with the tips' paths and a marker per strike; ``audio`` (a WAV
+    file, the take's sound) is muxed in by imageio's ffmpeg.
+
+    Raises:
+        UserError: Bad suffix, or a take played without its motion recorded.
+    """
+    import pandas as pd
+
+    path = Path(path)
+    if path.suffix.lower() != ".mp4":
+        raise UserError(f"{str(path)!r}: a take's video is an .mp4")
+    m = result.motion
+    if m is None or "body_pos" not in m:
+        raise UserError("a take's video needs its motion: play it with a motion rate")
+    s = result.strikes
+    strikes = pd.DataFrame({"variant": 0, "time": s["time"] - m["time"][0], "peak_force": s["peak_force"],
+                            "world_x": s["x"], "world_y": s["y"], "world_z": s["z"]})
+    time = m["time"] - m["time"][0]
+    view = _TakeView(drums=[kit.drums()], characters=[kit.character], strikes=strikes,
+                     trajectories={"time": time, "body_pos": m["body_pos"][None], "body_rot": m["body_rot"][None],
+                                   "tip": m["tip"][None], "tip_ref": m["tip_ref"][None]})
+    scene = _Scene(view, [0], playback(time, fps=fps), size, offscreen=True)
+    try:
+        if audio is None:
+            atomic_write_path(path, lambda tmp: _write_animation(scene, tmp, ".mp4"))
+        else:
+            atomic_write_path(path, lambda tmp: _write_animation(scene, tmp, ".mp4", audio=audio))
+    finally:
+        scene.plotter.close()
+    return path
+
+
 def _write_still(scene, tmp: str, suffix: str) -> None:
     from PIL import Image
 
     Image.fromarray(scene.plotter.screenshot(return_img=True)).save(tmp, format=STILL_FORMATS[suffix])
 
 
-def _write_animation(scene, tmp: str, suffix: str) -> None:
+def _write_animation(scene, tmp: str, suffix: str, audio=None) -> None:
+    """Every frame of ``scene`` into ``tmp``; an ``.mp4`` gets ``audio`` (a sound file) as its track."""
     import imageio.v2 as imageio
 
     frames = scene.frames
@@ -172,7 +224,8 @@ def _write_animation(scene, tmp: str, suffix: str) -> None:
                        duration=int(round(1000 / frames.fps)), optimize=False, disposal=1)
         return
     with imageio.get_writer(tmp, format="FFMPEG", fps=frames.fps, codec="libx264", quality=7,
-                            macro_block_size=16, ffmpeg_log_level="error") as writer:
+                            macro_block_size=16, ffmpeg_log_level="error",
+                            **({} if audio is None else {"audio_path": str(audio), "audio_codec": "aac"})) as writer:
         for k in range(frames.frame_count):
             scene.pose(k, accumulate_markers=True)
             writer.append_data(scene.plotter.screenshot(return_img=True))
@@ -217,18 +270,18 @@ class _Scene:
 
     def _build(self, pv, v: int, aspect: float):
         result, plotter = self.result, self.plotter
-        drum = result.drums[v]
         style = {"smooth_shading": True, "ambient": 0.35, "diffuse": 0.65, "specular": 0.1}
-        plotter.add_mesh(pv.Cylinder(center=drum.center - 0.5 * HEAD_THICKNESS * drum.normal, direction=drum.normal,
-                                     radius=drum.radius, height=HEAD_THICKNESS, resolution=96),
-                         color=COLORS["head"], **style)
-        plotter.add_mesh(pv.Cylinder(center=drum.center - (HEAD_THICKNESS + 0.5 * drum.shell_depth) * drum.normal,
-                                     direction=drum.normal, radius=SHELL_RADIUS_SCALE * drum.radius,
-                                     height=drum.shell_depth, resolution=96, capping=False),
-                         color=COLORS["shell"], **style)
-        points, quads = rim_mesh(drum)
-        faces = np.hstack([np.full((len(quads), 1), 4), quads]).ravel()
-        plotter.add_mesh(pv.PolyData(points @ drum.frame() + drum.center, faces), color=COLORS["rim"], **style)
+        for drum in _pieces(result.drums[v]):
+            plotter.add_mesh(pv.Cylinder(center=drum.center - 0.5 * HEAD_THICKNESS * drum.normal,
+                                         direction=drum.normal, radius=drum.radius, height=HEAD_THICKNESS,
+                                         resolution=96), color=COLORS["head"], **style)
+            plotter.add_mesh(pv.Cylinder(center=drum.center - (HEAD_THICKNESS + 0.5 * drum.shell_depth) * drum.normal,
+                                         direction=drum.normal, radius=SHELL_RADIUS_SCALE * drum.radius,
+                                         height=drum.shell_depth, resolution=96, capping=False),
+                             color=COLORS["shell"], **style)
+            points, quads = rim_mesh(drum)
+            faces = np.hstack([np.full((len(quads), 1), 4), quads]).ravel()
+            plotter.add_mesh(pv.PolyData(points @ drum.frame() + drum.center, faces), color=COLORS["rim"], **style)
         traj = result.trajectories
         self.poses.append(body_matrices(self.frames.positions(traj["body_pos"][v], axis=0),
                                         self.frames.rotations(traj["body_rot"][v], axis=0)))
@@ -266,7 +319,8 @@ class _Scene:
                 actor.user_matrix = self.poses[view][k, body]
             for actor, onset in self.markers[view]:
                 actor.SetVisibility(bool(not accumulate_markers or onset <= t + 0.5 / self.frames.fps))
-            self.labels[view].SetText(2, f"variant {v}   t = {t:.3f} s")
+            take = isinstance(self.result, _TakeView)
+            self.labels[view].SetText(2, f"t = {t:.3f} s" if take else f"variant {v}   t = {t:.3f} s")
         self.plotter.render()
 
 

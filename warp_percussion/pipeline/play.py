@@ -478,13 +478,13 @@ def _batch_crossings(out, options: PlayOptions, sim: SimOptions, kit: Kit) -> np
 
 def _batch_motion(out, start: np.ndarray, options: PlayOptions, sim: SimOptions) -> dict:
     """The batch's recorded frames inside each segment's own window, in take time: ``time`` (s, f)
-    [s], ``q`` (s, f, dof) [rad], ``tip`` (s, f, limbs, 3) [m], ``body_pos`` (s, f, dof, 3) [m] and
-    ``body_rot`` (s, f, dof, 4)."""
+    [s], ``q`` (s, f, dof) [rad], ``tip`` and ``tip_ref`` (s, f, limbs, 3) [m], ``body_pos`` (s, f, dof, 3)
+    [m] and ``body_rot`` (s, f, dof, 4)."""
     frame_time = np.arange(out.recording["q"].shape[1]) * sim.record_every * sim.dt - options.warmup
     inside = (frame_time >= -1e-9) & (frame_time < options.window - 1e-9)
     r = out.recording
     return {"time": start[:, None] + frame_time[None, inside], "q": r["q"][:, inside], "tip": r["tip"][:, inside],
-            "body_pos": r["body_pos"][:, inside], "body_rot": r["body_rot"][:, inside]}
+            "tip_ref": r["tip_ref"][:, inside], "body_pos": r["body_pos"][:, inside], "body_rot": r["body_rot"][:, inside]}
 
 
 def _join(parts: list) -> tuple[dict, np.ndarray]:
