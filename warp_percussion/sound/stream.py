@@ -196,10 +196,12 @@ class _PieceStream:
         end = int(math.ceil((onset + window / fr) * rate))  # the first after it
         n = np.arange(max(first, now), end)
         if n.size:  # v(n) = Re Σ readout c (D_k e^{s τ} − F_k / s), τ = n / fs − onset in force sample k
-            tau = n / rate - onset
-            k = np.minimum((tau * fr).astype(np.int64), window - 1)
-            z = coefficient * (partial[k] * np.exp(tau[:, None] * pole[None, :]) - force[k, None] / pole[None, :])
-            self._direct(n[0], (z @ self.readout.T).real.T)
+            k = np.minimum(((n / rate - onset) * fr).astype(np.int64), window - 1)
+            table = self.tables[level, self._glide_level(energy)]  # e^{s j / fs}: e^{s τ} from the first sample's
+            grow = np.exp(pole * (n[0] / rate - onset))[None, :] * _powers(table, n.size)
+            z = coefficient * partial[k] * grow
+            hold = (self.readout @ (coefficient / pole)).real  # (channels,)
+            self._direct(n[0], (z @ self.readout.T).real.T - hold[:, None] * force[k][None, :])
         inject = max(end, now)
         self._event(inject, "amplitude", coefficient * total * np.exp(pole * (inject / rate - onset)))
         if self.sound.click > 0:
@@ -303,6 +305,17 @@ class _PieceStream:
         drive = envelope[0] * np.maximum(1.0 - self.sound.wire_gate / np.maximum(envelope[1], 1e-30), 0.0)
         noise = self.noise[np.arange(start, start + snare_side.shape[0]) % self.noise.shape[0]]
         return self.sound.wires * drive * noise
+
+
+def _powers(table: np.ndarray, count: int) -> np.ndarray:
+    """``e^{s j / fs}`` for ``j < count`` from a state's table (modes, BLOCK + 1), shape (count, modes)."""
+    out = np.empty((count, table.shape[0]), np.complex128)
+    step = np.ones(table.shape[0], np.complex128)
+    for first in range(0, count, BLOCK):
+        m = min(BLOCK, count - first)
+        out[first : first + m] = step[None, :] * table[:, :m].T
+        step = step * table[:, BLOCK]
+    return out
 
 
 _STATE = ("z", "live", "level", "energy", "glide", "events", "direct", "direct_end", "wire_state", "last_velocity", "count")
