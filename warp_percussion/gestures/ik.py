@@ -234,15 +234,18 @@ def solve_ik_paths(
             launch(shards[0])
         q, tip, butt = (a.numpy().astype(np.float64) for a in (q_out, tip_out, butt_out))
         iterations = iterations.numpy()
-    solutions = []
-    for p in range(count):
-        rows = slice(start[p], start[p] + frames[p])
-        butt_error = (np.zeros((frames[p], hands)) if butts is None
-                      else np.linalg.norm(np.einsum("kc,fhc->fhk", axes[p], butts[p] - butt[rows]), axis=-1))
-        solutions.append(IKSolution(q=q[rows], tip=tip[rows], butt=butt[rows],
-                                    tip_error=np.linalg.norm(tips[p] - tip[rows], axis=-1), butt_error=butt_error,
-                                    iterations=int(iterations[p])))
-    return solutions
+    # every frame's errors at once, each along its path's butt axes; then each path's rows (views)
+    tip_error = np.linalg.norm(tip_all - tip, axis=-1)
+    if butts is None:
+        butt_error = np.zeros((total, hands))
+    else:
+        along = np.matmul((butt_all - butt)[:, :, None, :], np.repeat(np.stack(axes), frames, axis=0)[:, None, :, :]
+                          .swapaxes(-1, -2))[:, :, 0, :]
+        butt_error = np.linalg.norm(along, axis=-1)
+    cuts = np.cumsum(frames)[:-1]
+    return [IKSolution(q=q_p, tip=tip_p, butt=butt_p, tip_error=tip_error_p, butt_error=butt_error_p, iterations=int(it))
+            for q_p, tip_p, butt_p, tip_error_p, butt_error_p, it in zip(
+                *(np.split(x, cuts) for x in (q, tip, butt, tip_error, butt_error)), iterations.tolist())]
 
 
 def solve_ik(
