@@ -157,6 +157,10 @@ def scenario_performance(scenario: Scenario, character: Character,
     return scenario_performer(scenario, character), drum, params
 
 
+_EDIT_FIELDS = fields(Edit)
+"""The :class:`~warp_percussion.gestures.editing.Edit` fields (``[edit]`` keys but ``retarget``)."""
+
+
 def scenario_edited_gesture(scenario: Scenario, reference: Reference, character: Character,
                             drum: Drum) -> EditedGesture | None:
     """``reference`` with the scenario's ``[edit]`` applied, joint angles not yet solved
@@ -166,10 +170,10 @@ def scenario_edited_gesture(scenario: Scenario, reference: Reference, character:
     without ``edit.retarget``) or else for the simulated ``character``.
     """
     e = scenario["edit"]
+    if not e["retarget"] and all(e[f.name] == f.default and not isinstance(e[f.name], bool) for f in _EDIT_FIELDS):
+        return None  # the identity (Edit() == Edit(**e)), without building and checking an Edit per variant
     try:
-        edit = Edit(**{f.name: e[f.name] for f in fields(Edit)})
-        if edit == Edit() and not e["retarget"]:
-            return None
+        edit = Edit(**{f.name: e[f.name] for f in _EDIT_FIELDS})
         player = character
         if scenario.reference.kind == "performer" and not e["retarget"]:
             player = scenario_performer(scenario, character)
