@@ -28,6 +28,7 @@ from ..score.notelist import read_score
 from ..sound.kit import KitStrikes, load_piece_sound, render_kit
 from ..sound.mix import pan_from_positions
 from .audiofiles import write_kit_audio
+from .render import render_take
 from .usd import export_take_usd
 
 __all__ = ["TAKE_MARKER", "TakeJob", "pedal_closure", "play_into_folders", "run_takes", "strike_sounds", "take_audio",
@@ -97,9 +98,10 @@ def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit, *, articul
 
 
 def write_take(result: TakeResult, folder, kit, *, versions: dict, wall_time: float, sample_rate: int = 48000,
-               stems: bool = False, motion: bool = False, usd: bool = False) -> dict:
+               stems: bool = False, motion: bool = False, usd: bool = False, video: bool = False) -> dict:
     """Write one take's folder atomically; returns its summary. ``motion``: also ``motion.parquet``,
-    ``usd``: also ``take.usdc`` (both need the take played with a motion rate)."""
+    ``usd``: also ``take.usdc``, ``video``: also ``take.mp4`` with its sound (all need the take played
+    with a motion rate)."""
     summary = take_summary(result)
     summary.update({"kit": kit.name, "wall_time": wall_time, "versions": versions})
     with atomic_folder(folder, marker=TAKE_MARKER, what="take") as tmp:
@@ -118,6 +120,8 @@ def write_take(result: TakeResult, folder, kit, *, versions: dict, wall_time: fl
             motion_table(result, kit.character.joint_names).to_parquet(tmp / "motion.parquet", index=False)
         if usd:
             export_take_usd(result, kit, tmp / "take.usdc")
+        if video:
+            render_take(result, kit, tmp / "take.mp4", audio=tmp / "audio.wav")
         _write_performance_midi(result, kit, tmp / "performance.mid")
         write_text(tmp / TAKE_MARKER, json.dumps(summary, indent=2, default=json_default) + "\n")
     return summary
@@ -187,6 +191,7 @@ class TakeJob:
     stems: bool = False
     motion: bool = False
     usd: bool = False
+    video: bool = False
     versions: dict | None = None
 
 
@@ -199,7 +204,7 @@ def play_into_folders(files: list[tuple[str, str]], out, job: TakeJob) -> list[d
     results = play(takes, job.kit, job.options)
     share = (time.perf_counter() - start) / max(len(results), 1)  # the group's wall time, shared by its takes
     return [write_take(r, Path(out) / r.take.name, job.kit, versions=job.versions or {}, wall_time=share,
-                       sample_rate=job.sample_rate, stems=job.stems, motion=job.motion, usd=job.usd)
+                       sample_rate=job.sample_rate, stems=job.stems, motion=job.motion, usd=job.usd, video=job.video)
             for r in results]
 
 
