@@ -33,7 +33,7 @@ from ..core.errors import UserError
 from ..gestures.ik import solve_ik
 from ..outputs.takes import strike_sounds
 from ..performance.sticking import assign_limbs
-from ..performance.strokes import Strokes, _smooth, preparation_height, tip_paths
+from ..performance.strokes import REBOUND, Strokes, _smooth, preparation_height, tip_paths
 from ..pipeline.play import _STRIKE_FIELDS, INITIAL_DEPTH, MERGE_NOTES, _kit_pieces, _ready_points
 from ..score.notemap import PIECE_ARTICULATIONS
 from ..score.notes import LIMBS, Score, TempoMap
@@ -429,16 +429,25 @@ class Session:
         return limb, reason
 
     def _rewrite(self, changed: np.ndarray) -> None:
-        """Rewrite the frames after the next step's toward the plan of the ``changed`` limbs."""
+        """Rewrite the frames after the next step's toward the plan of the ``changed`` limbs: each limb's path
+        up to the end of its last stroke's rebound, and its hold from there on (tip_paths holds a limb after
+        its last stroke)."""
         first = self._step + 1
-        times = (self._origin + np.arange(first, self.frame_count)) * self.dt
-        planned = tip_paths(self._stroke_table(), self.ready, times)
         start = self.time
+        table = self._stroke_table()
         for limb in np.flatnonzero(changed):
+            mine = table.limb == limb
+            last = int(np.flatnonzero(mine)[-1])
+            rise = 2.0 * table.height[last] / max(REBOUND * table.speed[last], 1.2)
+            cut = min(int(math.ceil((table.time[last] + rise) / self.dt)) + 2 - self._origin, self.frame_count)
+            times = (self._origin + np.arange(first, cut)) * self.dt
+            one = Strokes(**{k: getattr(table, k)[mine] for k in Strokes.__dataclass_fields__})
+            planned = tip_paths(one, self.ready, times)[:, limb]
             end = max(self._planner.blend_end[limb], start + MIN_BLEND)
             w = _smooth((times - start) / (end - start))[:, None]
-            self._frames[first:, limb] += w * (planned[:, limb] - self._frames[first:, limb])
-        self._upload()
+            self._frames[first:cut, limb] += w * (planned - self._frames[first:cut, limb])
+            self._frames[cut:, limb] = self._frames[cut - 1, limb]
+        self._upload(first)
 
     def _stroke_table(self) -> Strokes:
         s = self._planner.strokes
@@ -450,8 +459,9 @@ class Session:
                        speed=np.array(s["speed"], np.float64)[order], height=np.array(s["height"], np.float64)[order])
 
     def _roll(self) -> None:
-        """Move the kernel's clock back by an epoch: the frames shift, the window's end is planned, the
-        strokes struck before the last of each limb leave."""
+        """Move the kernel's clock back by an epoch: the frames shift, the window's new end holds its last frame
+        (every stroke planned lies within the look-ahead, its rebound over well before), the strokes struck
+        before the last of each limb leave."""
         e = self.epoch_steps
         kept = self.simulator.rebase(e, self._step * self.dt)
         reported = np.zeros_like(self._reported_events)
@@ -460,8 +470,7 @@ class Session:
         self._origin += e
         self._step -= e
         self._frames[:-e] = self._frames[e:]
-        times = (self._origin + np.arange(self.frame_count - e, self.frame_count)) * self.dt
-        self._frames[-e:] = tip_paths(self._stroke_table(), self.ready, times)
+        self._frames[-e:] = self._frames[-e - 1]
         s, now = self._planner.strokes, self.time
         drop = set()
         for limb in range(len(LIMBS)):
@@ -477,8 +486,13 @@ class Session:
         return build_reference_bank([Reference(rate=1.0 / self.dt, q=self._q_rest, tip=self._frames)], np.zeros(1),
                                     device=self.device)
 
-    def _upload(self) -> None:
-        self.simulator.bank.tip.assign(self._frames.astype(np.float32))
+    def _upload(self, first: int = 0) -> None:
+        """The written reference's frames from ``first`` on into the kernel's bank (in place on the CPU)."""
+        tip = self.simulator.bank.tip
+        if self.device.is_cpu:
+            tip.numpy()[0, first:] = self._frames[first:]  # (variants, frames, limbs, 3)
+        else:
+            tip.assign(self._frames.astype(np.float32))
 
     def _q0(self) -> np.ndarray:
         return solve_ik(self.character, self.ready[None]).q
