@@ -229,3 +229,24 @@ def test_performances_designed_together_are_those_designed_alone(german, french,
     with pytest.raises(UserError, match=r"^variant 1: performer: impact point"):
         design_many([performances[0], (german, snare, PerformerParams(location="point", x=0.5, y=0.0))],
                     labels=["variant 0", "variant 1"])
+
+
+def test_performances_of_one_structure_with_other_lengths_and_the_first_fault_named(german, french, snare):
+    """Performances of one score structure (one set of array operations) whose tempi give them other
+    lengths and frame counts each get their own design's numbers, bit for bit; among faulty
+    performances in different structures the first in the list is named, with its own first fault."""
+    performances = [(german, snare, PerformerParams(strokes=4, tempo=t, jitter=0.002, seed=s, duration=None))
+                    for t, s in ((80.0, 1), (125.0, 2), (97.5, 3))]
+    for (character, drum, params), batched in zip(performances, design_many(performances)):
+        alone = design(character, drum, params)
+        assert batched.tip.shape == alone.tip.shape
+        np.testing.assert_array_equal(batched.tip, alone.tip)
+        np.testing.assert_array_equal(batched.butt, alone.butt)
+    assert len({d.tip.shape[0] for d in design_many(performances)}) == 3
+    faulty = [performances[0],
+              (french, snare, PerformerParams(location="point", x=0.5, y=0.0)),  # off the head
+              (german, snare, PerformerParams(strokes=4, tempo=400.0, subdivision=4))]  # too fast for one hand
+    with pytest.raises(UserError, match=r"^b: performer: impact point"):
+        design_many(faulty, labels=["a", "b", "c"])
+    with pytest.raises(UserError, match=r"^c: performer: strokes of one hand come 3[0-9] ms apart"):
+        design_many([faulty[0], faulty[2], faulty[1]], labels=["a", "c", "b"])
