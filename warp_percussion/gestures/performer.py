@@ -77,6 +77,7 @@ __all__ = [
     "grip_arc",
     "grip_sway",
     "grip_weights_and_posture",
+    "height_segment_rows",
     "height_segments",
     "joint_role",
     "level_height_speed",
