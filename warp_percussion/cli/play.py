@@ -140,7 +140,7 @@ def cmd_play(args) -> int:
               f"{_ms(s['median_abs_time_error'])}, p95 {_ms(s['p95_abs_time_error'])}, "
               f"{s['speed_within_10_percent'] * 100:.1f} % of speeds within 10 %, {s['extra']} extra, "
               f"{s['unplayable_count']} unplayable")
-    print(f"{overall['takes']} take(s): F1 {overall['f1']:.3f}; wrote {args.out}/")
+    print(f"{overall['takes']} take(s): F1 {overall['f1']:.3f}; wrote {out}/")
     for s in overall_skipped:
         print(f"skipped {s['file']}: {s['reason']}")
     return 0
