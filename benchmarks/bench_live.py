@@ -1,9 +1,10 @@
 """The live mode's figures (issue 24): the null sink for minutes of a groove in real time.
 
 Run: ``python benchmarks/bench_live.py [--seconds 600] [--block 64] [--rate 48000] [--latency 0.15]
-[--mode lookahead] [--midi FILE]``. Loops the MIDI file (default examples/groove.mid) end to end for
+[--mode lookahead] [--midi FILE] [--no-realtime]``. Loops the MIDI file (default examples/groove.mid) end to end for
 ``--seconds`` of audio on the null sink (its real-time clock) and prints the issue's table: xruns, p99
-compute per block as a share of the block, look-ahead |strike − (note + latency)| p95 and its jitter
+compute per block as a share of the block (and the producer thread's CPU time, which the machine's
+other load does not stretch), look-ahead |strike − (note + latency)| p95 and its jitter
 (std), with the stats JSON.
 """
 
@@ -48,17 +49,22 @@ def main() -> None:
     parser.add_argument("--latency", type=float, default=0.15)
     parser.add_argument("--mode", default="lookahead")
     parser.add_argument("--midi", type=Path, default=ROOT / "examples" / "groove.mid")
+    parser.add_argument("--no-realtime", dest="realtime", action="store_false",
+                        help="the loop's threads on the normal scheduler")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         midi = looped(args.midi, args.seconds, Path(tmp))
         stats = run_live(LiveOptions(mode=args.mode, latency=args.latency, block=args.block, rate=args.rate,
-                                     seconds=args.seconds, audio_out="null", midi_file=str(midi), channel=None),
+                                     seconds=args.seconds, audio_out="null", midi_file=str(midi), channel=None,
+                                     realtime=args.realtime),
                          stats_path=Path(tmp) / "stats.json")
     error = stats["time_error_s"] or {}
     print(f"| figure | {args.block} samples at {args.rate} Hz, {stats['seconds']:.0f} s |")
     print("|---|---|")
     print(f"| xruns | {stats['xruns']} of {stats['blocks']} blocks |")
     print(f"| compute per block p99 / block | {stats['block_compute_share_p99'] * 100:.1f} % |")
+    print(f"| CPU time per block p99 / block | {stats['block_cpu_s']['p99'] / stats['block_s'] * 100:.1f} % |")
+    print(f"| real-time priority | {stats['realtime_priority']} |")
     print(f"| |strike − (note + latency)| p95 | {error.get('p95_abs', float('nan')) * 1e3:.2f} ms |")
     print(f"| jitter (std of that error) | {error.get('std', float('nan')) * 1e3:.2f} ms |")
     print(json.dumps({k: v for k, v in stats.items() if k != "per_note_latency_s"}, indent=1))

@@ -41,6 +41,8 @@ def add_live_command(add_command, number, device_name) -> None:
     p.add_argument("--list-ports", action="store_true", help="list MIDI inputs and audio outputs, and exit")
     p.add_argument("--out", help="record the session as a take folder (notes.parquet, strikes.parquet, audio.wav)")
     p.add_argument("--device", type=device_name, help="Warp device (default: cpu)")
+    p.add_argument("--no-realtime", dest="realtime", action="store_false",
+                   help="leave the loop's threads on the normal scheduler (default: real-time priority where granted)")
     p.set_defaults(func=cmd_live)
 
 
@@ -51,6 +53,6 @@ def cmd_live(args) -> int:
     options = LiveOptions(kit=args.kit, mode=args.mode, latency=args.latency, block=args.block, rate=args.rate,
                           seconds=args.seconds, audio_out=args.audio_out, midi_in=args.midi_in,
                           midi_file=args.midi_file, channel=_channel(args.channel), osc_port=args.osc_port,
-                          note_map=args.note_map, device=args.device)
+                          note_map=args.note_map, device=args.device, realtime=args.realtime)
     run_live(options, stats_path=args.stats, out=args.out)
     return 0

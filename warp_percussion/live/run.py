@@ -11,6 +11,7 @@ clock when it came (the samples the callback has played); a MIDI file's notes ar
 from __future__ import annotations
 
 import json
+import os
 import queue
 import sys
 import threading
@@ -39,8 +40,11 @@ LEAD = 0.03
 RING = 1.0
 """Length [s] of the output ring."""
 SWITCH_INTERVAL = 2e-4
-"""Python's thread switch interval [s] while live (default 5 ms: a sound render would hold the producer and
-the callback that long)."""
+"""Python's thread switch interval [s] while live (default 5 ms: a long planning step would hold the null sink's
+clock that long)."""
+PRIORITY = {"null-sink": 20, "live-producer": 10}
+"""Real-time (SCHED_FIFO) priorities of the loop's threads where the system grants them (Linux with
+CAP_SYS_NICE or an rtprio limit, as audio servers use): other processes on the machine do not preempt them."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,7 @@ class LiveOptions:
     osc_port: int | None = None
     note_map: str = "auto"
     device: str | None = None
+    realtime: bool = True
 
 
 class _Ring:
@@ -101,6 +106,8 @@ class _Clock:
         self.xruns = 0
         self.blocks = 0
         self.callback_time = np.zeros(1 << 20)  # preallocated: the callback allocates nothing
+        self.last = -1  # the block after which done is set (-1: never)
+        self.done = threading.Event()
 
     def callback(self, out: np.ndarray) -> None:
         start = _time.perf_counter()
@@ -108,10 +115,23 @@ class _Clock:
             self.xruns += 1
         self.callback_time[self.blocks % self.callback_time.shape[0]] = _time.perf_counter() - start
         self.blocks += 1
+        if self.blocks == self.last:
+            self.done.set()
 
 
-def _null_sink(clock: _Clock, rate: int, stop: threading.Event) -> None:
+def _realtime(name: str, granted: dict) -> None:
+    """Ask for the calling thread's real-time priority (:data:`PRIORITY`); ``granted[name]`` says whether it came."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(PRIORITY[name]))  # 0: this thread (Linux)
+        granted[name] = True
+    except (AttributeError, OSError):  # not Linux, or not permitted: the normal scheduler
+        granted[name] = False
+
+
+def _null_sink(clock: _Clock, rate: int, stop: threading.Event, granted: dict | None) -> None:
     """The null sink: the callback every block at the real-time clock, its output dropped."""
+    if granted is not None:
+        _realtime("null-sink", granted)
     out = np.zeros((clock.block, 2), np.float32)
     period = clock.block / rate
     start = _time.perf_counter()
@@ -223,6 +243,8 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
     sys.setswitchinterval(SWITCH_INTERVAL)
     ring = _Ring(int(RING * options.rate))
     clock = _Clock(ring, options.block)
+    if options.seconds is not None:
+        clock.last = int(np.ceil(options.seconds * options.rate / options.block))
     inbox: queue.Queue = queue.Queue()
 
     def audio_time() -> float:
@@ -235,18 +257,26 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
         inputs.append(_osc_server(options.osc_port, inbox, audio_time))
     stop = threading.Event()
     compute: list[float] = []
+    cpu: list[float] = []
+    ahead: list[float] = []
+    granted: dict | None = {} if options.realtime else None
     recorded: list[np.ndarray] = []
     errors: list[str] = []
     steps_per_block = options.block / options.rate / session.dt
     lead = int(LEAD * options.rate)
 
     def produce():
+        if granted is not None:
+            _realtime("live-producer", granted)
         debt = 0.0
         while not stop.is_set():
-            if ring.written - ring.read >= lead + options.block:
+            if ring.written - ring.read >= lead + options.block:  # ready ahead: the next step's planning now
+                begin = _time.perf_counter()
+                session.prepare()
+                ahead.append(_time.perf_counter() - begin)
                 _time.sleep(options.block / options.rate / 4)
                 continue
-            start = _time.perf_counter()
+            start, start_cpu = _time.perf_counter(), _time.thread_time()
             while True:
                 try:
                     _handle(session, inbox.get_nowait(), errors)
@@ -257,6 +287,7 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
             debt -= n
             emit(session.step(n).audio)
             compute.append(_time.perf_counter() - start)
+            cpu.append(_time.thread_time() - start_cpu)
 
     def emit(audio):
         ring.write(audio)
@@ -269,15 +300,16 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
     producer.start()
     stream = None
     if options.audio_out == "null":
-        sink = threading.Thread(target=_null_sink, args=(clock, options.rate, stop), daemon=True, name="null-sink")
+        sink = threading.Thread(target=_null_sink, args=(clock, options.rate, stop, granted), daemon=True,
+                                name="null-sink")
         sink.start()
     else:
         stream = _device_stream(clock, options.rate, options.audio_out)
         stream.start()
     interrupted = False
     try:
-        while options.seconds is None or ring.read < options.seconds * options.rate:
-            _time.sleep(0.01)
+        while not clock.done.wait(0.25):  # seldom awake: this thread has no real-time priority to hold the GIL with
+            pass
     except KeyboardInterrupt:
         interrupted = True
     stop.set()
@@ -287,7 +319,9 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
         stream.close()
     for source in inputs:
         (source.shutdown if hasattr(source, "shutdown") else source.close)()
-    stats = _stats(session, clock, compute, options, errors, interrupted)
+    stats = _stats(session, clock, compute, cpu, options, errors, interrupted)
+    stats["prepare_s"] = _spread(np.asarray(ahead))
+    stats["realtime_priority"] = granted
     if stats_path is not None:
         write_text(Path(stats_path), json.dumps(stats, indent=2, default=json_default) + "\n")
     if out is not None:
@@ -328,10 +362,11 @@ def session_take(session: Session) -> tuple[TakeResult, np.ndarray]:
     return result, arrival
 
 
-def _stats(session: Session, clock: _Clock, compute: list[float], options: LiveOptions, errors: list[str],
-           interrupted: bool) -> dict:
+def _stats(session: Session, clock: _Clock, compute: list[float], cpu: list[float], options: LiveOptions,
+           errors: list[str], interrupted: bool) -> dict:
     block = options.block / options.rate
     per_block = np.asarray(compute, np.float64)  # the producer makes one block's steps at a time
+    per_block_cpu = np.asarray(cpu, np.float64)
     result, arrival = session_take(session)
     has = result.note_strike >= 0
     strike = np.full(has.shape, np.nan)
@@ -353,6 +388,7 @@ def _stats(session: Session, clock: _Clock, compute: list[float], options: LiveO
         "block_s": block, "seconds": clock.blocks * block, "blocks": clock.blocks, "xruns": clock.xruns,
         "block_compute_s": _spread(per_block), "block_compute_share_p99": (
             float(np.percentile(per_block, 99)) / block if per_block.size else None),
+        "block_cpu_s": _spread(per_block_cpu),
         "callback_s": _spread(callbacks),
         "latency_s": options.latency if options.mode == "lookahead" else None, "audio_delay_s": AUDIO_DELAY,
         "notes": int(result.take.count), "played": int(played.sum()), "struck": int(has.sum()),

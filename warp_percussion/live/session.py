@@ -14,7 +14,8 @@ back (:meth:`~warp_percussion.sim.simulator.Simulator.rebase`) and the window ro
 A strike is reported once its force window is complete (``force_window`` after its onset) and added to
 the kit's streaming sound (:class:`~warp_percussion.sound.stream.KitStream`: the kit's modal models
 advanced by each step's samples, a constant work per block), so the audio that :meth:`Session.step`
-returns lags the clock by :data:`AUDIO_DELAY`, the force window.
+returns lags the clock by :data:`AUDIO_DELAY`: the force window and :data:`SLACK`, in which a real-time
+loop may do a step's planning and sounding ahead (:meth:`Session.prepare`) while its audio is ready.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from ..sim.io import build_model, build_reference_bank
 from ..sim.simulator import SimOptions, Simulator
 from ..sound.stream import KitStream
 
-__all__ = ["AUDIO_DELAY", "EPOCH", "FORCE_WINDOW", "MODES", "Session", "StepResult"]
+__all__ = ["AUDIO_DELAY", "EPOCH", "FORCE_WINDOW", "MODES", "SLACK", "Session", "StepResult"]
 
 MODES = ("lookahead", "immediate")
 EPOCH = 1.0
@@ -50,7 +51,9 @@ CHUNK = 0.05
 """Most steps [s] of one launch (the planner runs between launches)."""
 FORCE_WINDOW = 0.02
 """Each strike's force window [s]: it sounds when the window is complete."""
-AUDIO_DELAY = FORCE_WINDOW
+SLACK = 0.01
+"""How long [s] a strike reported may wait to be sounded (:meth:`Session.prepare`, or the step that needs it)."""
+AUDIO_DELAY = FORCE_WINDOW + SLACK
 """The audio a step returns lags the simulation clock by this [s] (a strike not yet reported starts later)."""
 MIN_BLEND = 0.02
 """Shortest blend [s] from the written reference to a new plan."""
@@ -187,6 +190,7 @@ class Session:
         self._count = counts.numpy() if self.device.is_cpu else None  # a view of the kernel's counts on the CPU
         self._reported_events = np.zeros(self.options.strike_capacity, bool)
         self._stream.reset()
+        self._unsounded: list[tuple[dict, np.ndarray]] = []  # strikes reported, not yet added to the sound
         self._strikes: list[dict] = []
         self._forces: list[np.ndarray] = []
 
@@ -260,8 +264,21 @@ class Session:
                 if self._step >= self.epoch_steps:
                     self._roll()
             end = int(round((self.time - AUDIO_DELAY) * self.sample_rate))
+            self._sound(end)
             audio = np.clip(self._stream.render(max(end - self._stream.sample, 0)), -1.0, 1.0).astype(np.float32)
         return StepResult(strikes=_concat(done), audio=audio, time=self.time)
+
+    def prepare(self) -> None:
+        """Do now what the next :meth:`step` would begin with: plan the notes that have arrived by the clock
+        and add the strikes reported to the sound (a real-time loop calls it while its audio is ready ahead,
+        so that the step that follows has only the simulation and its audio to do)."""
+        plan = self._planner
+        due = plan.queued and self._session_time(plan.queued[0][0]) <= self.time + 1e-9
+        if not (due or self._unsounded or (plan.moves and plan.moves[0][0] <= self.time)):
+            return
+        with self._blas.limit(limits=1, user_api="blas"):
+            self._plan()
+            self._sound()
 
     @property
     def state(self) -> dict:
@@ -275,7 +292,8 @@ class Session:
                 "overflow": e.overflow.numpy().copy(), "trackers": e.trackers.numpy().copy(),
                 "force_window": e.force_window.numpy().copy(), "frames": self._frames.copy(),
                 "centers": self._centers.copy(), "reported": self._reported_events.copy(),
-                "planner": copy.deepcopy(self._planner), "strikes": copy.deepcopy((self._strikes, self._forces))}
+                "planner": copy.deepcopy(self._planner), "strikes": copy.deepcopy((self._strikes, self._forces)),
+                "unsounded": copy.deepcopy(self._unsounded)}
 
     def set_state(self, state: dict) -> None:
         """Restore a :attr:`state`."""
@@ -292,6 +310,7 @@ class Session:
         self._reported_events = state["reported"].copy()
         self._planner = copy.deepcopy(state["planner"])
         self._strikes, self._forces = copy.deepcopy(state["strikes"])
+        self._unsounded = copy.deepcopy(state["unsounded"])
         self._upload()
 
     @property
@@ -518,7 +537,7 @@ class Session:
                  "duration": ev["duration"].astype(np.float64), "bounces": ev["bounces"].astype(np.int64),
                  "rim": ev["surface"].astype(np.int64) == 1}
         force = e.force_window.numpy()[0, ready].astype(np.float64)
-        self._sound(table, force)
+        self._unsounded.append((table, force))
         self._strikes.append(table)
         self._forces.append(force)
         return [table]
@@ -531,12 +550,19 @@ class Session:
         self._sound_names = list(self.kit.reported_names)
         self._stream = KitStream(sounds, pan, sample_rate=self.sample_rate)
 
-    def _sound(self, table: dict, force: np.ndarray) -> None:
-        """Add the strikes to the streaming sound, each at the gains in force."""
-        strikes, _, _ = strike_sounds(table, force, self.options.force_rate, self.kit)
+    def _sound(self, end: int | None = None) -> None:
+        """Add the strikes reported that start before sample ``end`` (None: all) to the streaming sound, each at
+        the gains in force."""
+        keep = []
         settings = self._planner.settings
-        scale = [settings["gain"] * settings.get(f"gain.{self._sound_names[p]}", 1.0) for p in strikes.piece]
-        self._stream.add(strikes, np.array(scale))
+        for table, force in self._unsounded:
+            if end is not None and table["time"].min() * self.sample_rate >= end:
+                keep.append((table, force))
+                continue
+            strikes, _, _ = strike_sounds(table, force, self.options.force_rate, self.kit)
+            scale = [settings["gain"] * settings.get(f"gain.{self._sound_names[p]}", 1.0) for p in strikes.piece]
+            self._stream.add(strikes, np.array(scale))
+        self._unsounded = keep
 
 
 def _concat(tables: list[dict]) -> dict:
