@@ -49,6 +49,7 @@ from ..pipeline.sweep import Sweep
 from ..sim.simulator import SimOptions
 from ..sim.strikes import STRIKE_COLUMNS, STRIKE_UNITS
 from .audiofiles import SIGNAL_UNITS, run_strike_clips
+from .cluster import ray_session
 
 __all__ = [
     "CPU_BATCH_BYTES",
@@ -599,16 +600,7 @@ def _npz_bytes(arrays: dict) -> bytes:
 
 def _ray_shards(sweep: Sweep, todo: list[int], batch_size: int, address: str | None, device: str | None):
     """Yield ``(index, files)`` of each shard in ``todo`` as Ray tasks finish (a bounded number in flight)."""
-    try:
-        import ray
-    except ModuleNotFoundError:
-        raise UserError("--executor ray needs Ray: pip install 'warp-percussion[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        # Ray's own INFO/WARNING lines only where ours show (not under the CLI's --quiet)
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 logging_level=logging.INFO if log.isEnabledFor(logging.INFO) else logging.ERROR)
-    try:
+    with ray_session(address) as ray:
         resources = ray.cluster_resources()
         gpus = int(resources.get("GPU", 0))
         options = {"num_gpus": 1} if gpus and device is None else {"num_cpus": 1}
@@ -621,9 +613,6 @@ def _ray_shards(sweep: Sweep, todo: list[int], batch_size: int, address: str | N
                 pending.append(task.remote(sweep_ref, queue.pop(0), batch_size, device))
             ready, pending = ray.wait(pending, num_returns=1)
             yield ray.get(ready[0])
-    finally:
-        if started:
-            ray.shutdown()
 
 
 def _ray_build_shard(sweep: Sweep, index: int, batch_size: int, device: str | None):

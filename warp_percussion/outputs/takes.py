@@ -28,6 +28,7 @@ from ..score.notelist import read_score
 from ..sound.kit import KitStrikes, load_piece_sound, render_kit
 from ..sound.mix import pan_from_positions
 from .audiofiles import write_kit_audio
+from .cluster import ray_session
 from .render import render_take
 from .usd import export_take_usd
 
@@ -239,15 +240,7 @@ def run_takes(files: list[tuple[str, str]], durations: np.ndarray, out, job: Tak
         return
     if executor != "ray":
         raise UserError(f"--executor: expected 'local' or 'ray', found {executor!r}")
-    try:
-        import ray
-    except ModuleNotFoundError:
-        raise UserError("--executor ray needs Ray: pip install 'warp-percussion[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 logging_level=logging.INFO if log.isEnabledFor(logging.INFO) else logging.ERROR)
-    try:
+    with ray_session(address) as ray:
         one_core = replace(job, options=replace(job.options, thread_count=1))  # Ray gives each task a core
         task = ray.remote(play_into_folders).options(num_cpus=1)
         job_ref = ray.put(one_core)
@@ -258,9 +251,6 @@ def run_takes(files: list[tuple[str, str]], durations: np.ndarray, out, job: Tak
             yield ray.get(ready[0])
             if progress:
                 progress(float(np.sum(durations[g])))
-    finally:
-        if started:
-            ray.shutdown()
 
 
 @functools.cache

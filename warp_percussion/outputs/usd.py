@@ -138,7 +138,6 @@ def export_usd(result, path, *, variants=None, fps: float = DEFAULT_FPS, layout:
     Raises:
         UserError: Bad suffix, layout, fps or variant selection.
     """
-    from pxr import Sdf
 
     path = Path(path)
     if path.suffix not in USD_SUFFIXES:
@@ -161,12 +160,7 @@ def export_usd(result, path, *, variants=None, fps: float = DEFAULT_FPS, layout:
         for i in group:
             v = chosen[i]
             _author_variant(stage, result, v, names[v], params[v], offsets[i], frames, skeleton, samples)
-        layer = stage.GetRootLayer()
-        with Sdf.ChangeBlock():
-            for attr_path, values in samples:
-                for k in range(frames.frame_count):
-                    layer.SetTimeSample(attr_path, float(k), values[k])
-        _save(layer, out)
+        _save(_sampled_layer(stage, samples, frames.frame_count), out)
         paths.append(out)
     return UsdExport(paths=paths, variants=chosen, prims=[f"/World/{names[v]}" for v in chosen], offsets=offsets,
                      fps=frames.fps, frame_count=frames.frame_count)
@@ -305,7 +299,7 @@ def export_take_usd(result, kit, path, *, fps: float = DEFAULT_FPS) -> Path:
         UserError: Bad suffix, or a take played without its motion recorded.
     """
     import pandas as pd
-    from pxr import Sdf, UsdGeom
+    from pxr import UsdGeom
 
     path = Path(path)
     if path.suffix not in USD_SUFFIXES:
@@ -327,13 +321,21 @@ def export_take_usd(result, kit, path, *, fps: float = DEFAULT_FPS) -> Path:
                           "peak_force": s["peak_force"], "world_x": s["x"], "world_y": s["y"], "world_z": s["z"],
                           "piece": s["piece"].astype(str), "limb": s["limb"], "impact_speed": s["impact_speed"]})
     _author_strikes(stage, "/World/Strikes", table, 0, frames)
+    _save(_sampled_layer(stage, samples, frames.frame_count), path)
+    return path
+
+
+def _sampled_layer(stage, samples: list, frame_count: int):
+    """The stage's root layer with the queued ``samples`` ((attribute path, values per frame)) written
+    at the Sdf level in one change block."""
+    from pxr import Sdf
+
     layer = stage.GetRootLayer()
     with Sdf.ChangeBlock():
         for attr_path, values in samples:
-            for k in range(frames.frame_count):
+            for k in range(frame_count):
                 layer.SetTimeSample(attr_path, float(k), values[k])
-    _save(layer, path)
-    return path
+    return layer
 
 
 def _custom_value(value):
