@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import functools
 import json
-import logging
 import platform
 import time
 from dataclasses import dataclass, replace
@@ -35,7 +34,6 @@ from .usd import export_take_usd
 __all__ = ["TAKE_MARKER", "TakeJob", "pedal_closure", "play_into_folders", "run_takes", "strike_sounds", "take_audio",
            "take_groups", "write_overall_summary", "write_take"]
 
-log = logging.getLogger("warp_percussion")
 
 TAKE_MARKER = "summary.json"
 """The file that marks a folder as a take folder (and a take as complete, for ``--resume``)."""
