@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from warp_percussion.cli.main import main
-from warp_percussion.live.run import session_take
-from warp_percussion.live.session import AUDIO_DELAY, Session
+from warp_percussion.live.session import AUDIO_DELAY, Session, session_take
 from warp_percussion.outputs.takes import strike_sounds
 from warp_percussion.sound.kit import render_kit
 

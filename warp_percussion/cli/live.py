@@ -43,6 +43,9 @@ def add_live_command(add_command, number, device_name) -> None:
     p.add_argument("--device", type=device_name, help="Warp device (default: cpu)")
     p.add_argument("--no-realtime", dest="realtime", action="store_false",
                    help="leave the loop's threads on the normal scheduler (default: real-time priority where granted)")
+    p.add_argument("--no-calibration", dest="calibrate", action="store_false",
+                   help="plan the strokes unrehearsed (default: each piece's time shift and speed scale from a short "
+                        "offline calibration, docs/live.md)")
     p.set_defaults(func=cmd_live)
 
 
@@ -53,6 +56,7 @@ def cmd_live(args) -> int:
     options = LiveOptions(kit=args.kit, mode=args.mode, latency=args.latency, block=args.block, rate=args.rate,
                           seconds=args.seconds, audio_out=args.audio_out, midi_in=args.midi_in,
                           midi_file=args.midi_file, channel=_channel(args.channel), osc_port=args.osc_port,
-                          note_map=args.note_map, device=args.device, realtime=args.realtime)
+                          note_map=args.note_map, device=args.device, realtime=args.realtime,
+                          calibrate=args.calibrate)
     run_live(options, stats_path=args.stats, out=args.out)
     return 0

@@ -25,15 +25,14 @@ from ..core.errors import UserError
 from ..core.files import atomic_folder, check_output_folder, json_default, write_text
 from ..outputs.audiofiles import write_kit_audio
 from ..outputs.takes import TAKE_MARKER
-from ..pipeline.play import TakeNotes, TakeResult, _match
 from ..pipeline.take_tables import notes_table, strikes_table, take_summary
 from ..score.notelist import read_score
 from ..score.notemap import load_note_map
-from ..score.notes import LIMBS, Score, TempoMap
 from ..sound.kit import KitAudio
-from .session import AUDIO_DELAY, FORCE_WINDOW, Session
+from .calibration import calibrate
+from .session import AUDIO_DELAY, Session, session_take
 
-__all__ = ["LEAD", "LiveOptions", "list_ports", "run_live", "session_take"]
+__all__ = ["LEAD", "LiveOptions", "list_ports", "run_live"]
 
 LEAD = 0.03
 """How far [s] the producer keeps the ring ahead of the audio callback."""
@@ -65,6 +64,7 @@ class LiveOptions:
     note_map: str = "auto"
     device: str | None = None
     realtime: bool = True
+    calibrate: bool = True
 
 
 class _Ring:
@@ -235,8 +235,10 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
     note_map = options.note_map
     if note_map == "auto":  # TD-11 for a file that uses a note only it defines, else GM (as play)
         note_map = load_note_map("auto", score.note).name if score is not None else "gm"
+    calibration = calibrate(options.kit, latency=options.latency, mode=options.mode, device=options.device) \
+        if options.calibrate else None
     session = Session(options.kit, latency=options.latency, mode=options.mode, sample_rate=options.rate,
-                      note_map=note_map, device=options.device)
+                      note_map=note_map, device=options.device, calibration=calibration)
     if score is not None:
         for t, n, v in zip(score.time, score.note, score.velocity):
             session.note(int(n), int(v), time=float(t))
@@ -321,6 +323,7 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
         (source.shutdown if hasattr(source, "shutdown") else source.close)()
     stats = _stats(session, clock, compute, cpu, options, errors, interrupted)
     stats["prepare_s"] = _spread(np.asarray(ahead))
+    stats["calibration_shift_s"] = session.calibration
     stats["realtime_priority"] = granted
     if stats_path is not None:
         write_text(Path(stats_path), json.dumps(stats, indent=2, default=json_default) + "\n")
@@ -328,38 +331,6 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
         _record(session, recorded, out, options)
     report(_summary_line(stats))
     return stats
-
-
-def session_take(session: Session) -> tuple[TakeResult, np.ndarray]:
-    """The session's notes and strikes as a played take (notes sorted by due time; a note due within the force
-    window of the clock or after it is not matched: its strike cannot be reported yet), and each note's arrival [s]."""
-    notes = session.notes
-    order = np.argsort(np.asarray(notes["due"], np.float64), kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(order.size)
-    n = order.size
-    limb = np.asarray(notes["limb"], np.int64)[order] if n else np.zeros(0, np.int64)
-    piece = np.asarray(notes["piece"], np.int64)[order] if n else np.zeros(0, np.int64)
-    reported = np.array([p.reported for p in session.kit.pieces] + [None], dtype=object)
-    due = np.asarray(notes["due"], np.float64)[order] if n else np.zeros(0)
-    strikes, force = session.recorded_strikes()
-    score = Score("live", due, np.asarray(notes["note"], np.int16)[order] if n else np.zeros(0, np.int16),
-                  np.asarray(notes["velocity"], np.int16)[order] if n else np.zeros(0, np.int16),
-                  np.array([LIMBS[k] if k >= 0 else None for k in limb], dtype=object),
-                  float(max(session.time, due.max(initial=0.0))), TempoMap.constant(), np.zeros(0),
-                  np.zeros(0, np.int16))
-    take = TakeNotes(name="live", score=score, map_name=session.note_map, piece=piece, piece_name=reported[piece],
-                     articulation=np.asarray(notes["articulation"], dtype=object)[order] if n else np.zeros(0, object),
-                     limb=limb, reason=np.asarray(notes["reason"], dtype=object)[order] if n else np.zeros(0, object),
-                     stroke=rank[np.asarray(notes["stroke"], np.int64)[order]] if n else np.zeros(0, np.int64),
-                     target_speed=np.asarray(notes["speed"], np.float64)[order] if n else np.zeros(0),
-                     point=notes["point"][order], normal=notes["normal"][order])
-    note_strike = _match(take, strikes)
-    note_strike[due > session.time - FORCE_WINDOW] = -1  # not struck yet, or struck and not reported yet
-    result = TakeResult(take=take, strikes=strikes, strike_force=force, force_rate=session.options.force_rate,
-                        note_strike=note_strike)
-    arrival = np.asarray(notes["arrival"], np.float64)[order] if n else np.zeros(0)
-    return result, arrival
 
 
 def _stats(session: Session, clock: _Clock, compute: list[float], cpu: list[float], options: LiveOptions,

@@ -35,14 +35,23 @@ from ..gestures.ik import solve_ik
 from ..outputs.takes import strike_sounds
 from ..performance.sticking import assign_limbs
 from ..performance.strokes import REBOUND, Strokes, _smooth, preparation_height, tip_paths
-from ..pipeline.play import _STRIKE_FIELDS, INITIAL_DEPTH, MERGE_NOTES, _kit_pieces, _ready_points
+from ..pipeline.play import (
+    _STRIKE_FIELDS,
+    INITIAL_DEPTH,
+    MERGE_NOTES,
+    TakeNotes,
+    TakeResult,
+    _kit_pieces,
+    _match,
+    _ready_points,
+)
 from ..score.notemap import PIECE_ARTICULATIONS
 from ..score.notes import LIMBS, Score, TempoMap
 from ..sim.io import build_model, build_reference_bank
 from ..sim.simulator import SimOptions, Simulator
 from ..sound.stream import KitStream
 
-__all__ = ["AUDIO_DELAY", "EPOCH", "FORCE_WINDOW", "MODES", "SLACK", "Session", "StepResult"]
+__all__ = ["AUDIO_DELAY", "EPOCH", "FORCE_WINDOW", "MODES", "SLACK", "Session", "StepResult", "session_take"]
 
 MODES = ("lookahead", "immediate")
 EPOCH = 1.0
@@ -129,10 +138,14 @@ class Session:
         dt: Simulation step [s].
         note_map: Note map of :meth:`note` (``gm``, ``td11`` or a TOML file).
         device: Warp device (default: cpu).
+        calibration: Kit piece name → the body's time shift [s] on it (its strikes' lag,
+            :func:`~warp_percussion.live.calibration.calibrate`): a stroke is planned ``shift`` before its note
+            is due. None: the strokes as planned, unrehearsed.
     """
 
     def __init__(self, kit: str | Kit = "rock", *, latency: float = 0.15, mode: str = "lookahead",
-                 sample_rate: int = 48000, dt: float = 1.0e-3, note_map: str = "gm", device=None):
+                 sample_rate: int = 48000, dt: float = 1.0e-3, note_map: str = "gm", device=None,
+                 calibration: dict | None = None):
         if mode not in MODES:
             raise UserError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
         if not (isinstance(latency, (int, float)) and 0.0 <= latency <= 2.0):
@@ -144,6 +157,7 @@ class Session:
         self.kit = kit if isinstance(kit, Kit) else load_kit(kit)
         self.latency, self.mode, self.sample_rate, self.dt = float(latency), mode, sample_rate, dt
         self.note_map = note_map
+        self.calibration = dict(calibration or {})
         from threadpoolctl import ThreadpoolController
 
         self._blas = ThreadpoolController()  # one BLAS thread while stepping: its products are small
@@ -420,14 +434,17 @@ class Session:
         if limb < 0 or reason == "merged":
             return -1
         aim = point + (self.tip_radius[limb] - INITIAL_DEPTH) * normal
+        fall = 2.0 * height / max(speed, 1e-3)
+        shift = self.calibration.get(p.name, 0.0)  # the body's lag on this piece
+        when = max(due - shift, earliest + fall)
         s = plan.strokes
-        at = int(np.searchsorted([t for t, k in zip(s["time"], s["limb"]) if k == limb], due))
+        at = int(np.searchsorted([t for t, k in zip(s["time"], s["limb"]) if k == limb], when))
         rows = [i for i, k in enumerate(s["limb"]) if k == limb]
         position = rows[at] if at < len(rows) else len(s["time"])
-        for key, value in (("time", due), ("limb", limb), ("point", aim), ("normal", normal), ("speed", speed),
+        for key, value in (("time", when), ("limb", limb), ("point", aim), ("normal", normal), ("speed", speed),
                            ("height", height), ("note", index), ("piece", piece)):
             s[key].insert(position, value)
-        plan.blend_end[limb] = max(now + MIN_BLEND, due - 2.0 * height / max(speed, 1e-3))
+        plan.blend_end[limb] = max(now + MIN_BLEND, when - fall)
         return limb
 
     def _limb(self, due: float, piece, articulation, side: float) -> tuple[int, str | None]:
@@ -563,6 +580,38 @@ class Session:
             scale = [settings["gain"] * settings.get(f"gain.{self._sound_names[p]}", 1.0) for p in strikes.piece]
             self._stream.add(strikes, np.array(scale))
         self._unsounded = keep
+
+
+def session_take(session: Session) -> tuple[TakeResult, np.ndarray]:
+    """The session's notes and strikes as a played take (notes sorted by due time; a note due within the force
+    window of the clock or after it is not matched: its strike cannot be reported yet), and each note's arrival [s]."""
+    notes = session.notes
+    order = np.argsort(np.asarray(notes["due"], np.float64), kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    n = order.size
+    limb = np.asarray(notes["limb"], np.int64)[order] if n else np.zeros(0, np.int64)
+    piece = np.asarray(notes["piece"], np.int64)[order] if n else np.zeros(0, np.int64)
+    reported = np.array([p.reported for p in session.kit.pieces] + [None], dtype=object)
+    due = np.asarray(notes["due"], np.float64)[order] if n else np.zeros(0)
+    strikes, force = session.recorded_strikes()
+    score = Score("live", due, np.asarray(notes["note"], np.int16)[order] if n else np.zeros(0, np.int16),
+                  np.asarray(notes["velocity"], np.int16)[order] if n else np.zeros(0, np.int16),
+                  np.array([LIMBS[k] if k >= 0 else None for k in limb], dtype=object),
+                  float(max(session.time, due.max(initial=0.0))), TempoMap.constant(), np.zeros(0),
+                  np.zeros(0, np.int16))
+    take = TakeNotes(name="live", score=score, map_name=session.note_map, piece=piece, piece_name=reported[piece],
+                     articulation=np.asarray(notes["articulation"], dtype=object)[order] if n else np.zeros(0, object),
+                     limb=limb, reason=np.asarray(notes["reason"], dtype=object)[order] if n else np.zeros(0, object),
+                     stroke=rank[np.asarray(notes["stroke"], np.int64)[order]] if n else np.zeros(0, np.int64),
+                     target_speed=np.asarray(notes["speed"], np.float64)[order] if n else np.zeros(0),
+                     point=notes["point"][order], normal=notes["normal"][order])
+    note_strike = _match(take, strikes)
+    note_strike[due > session.time - FORCE_WINDOW] = -1  # not struck yet, or struck and not reported yet
+    result = TakeResult(take=take, strikes=strikes, strike_force=force, force_rate=session.options.force_rate,
+                        note_strike=note_strike)
+    arrival = np.asarray(notes["arrival"], np.float64)[order] if n else np.zeros(0)
+    return result, arrival
 
 
 def _concat(tables: list[dict]) -> dict:

@@ -1,0 +1,74 @@
+"""The live planner's calibration (live.calibration): each piece's lag taken out of its clip; an empty session's take
+sounds (silence)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warp_percussion.live.calibration import calibrate, calibration_clip
+from warp_percussion.live.session import Session, session_take
+from warp_percussion.outputs.takes import take_audio
+from warp_percussion.score.notelist import read_score
+
+GROOVE = Path(__file__).resolve().parents[2] / "examples" / "groove.mid"
+
+
+def _errors(calibration, notes, seconds):
+    """Each struck note's strike − due time [s] and its piece, and the share of notes struck, of ``notes``
+    ((time, piece, velocity)) played for ``seconds`` in steps of 5 ms."""
+    session = Session("rock", latency=0.15, calibration=calibration)
+    for t, piece, velocity in notes:
+        session.schedule(t, piece, velocity)
+    for _ in range(int(seconds / 0.005)):
+        session.step(5)
+    result, _ = session_take(session)
+    has = result.note_strike >= 0
+    error = result.strikes["time"][result.note_strike[has]] - result.take.score.time[has]
+    return error, result.take.piece_name[has], has.mean()
+
+
+@pytest.fixture(scope="module")
+def calibration():
+    return calibrate("rock", latency=0.15)
+
+
+def test_calibration_covers_the_kit_and_stays_small(calibration):
+    """Every played piece of the rock kit has a shift of a few milliseconds, learned from a clip that is not the
+    groove (its notes are none of the groove's)."""
+    from warp_percussion.bodies.kit import load_kit
+
+    kit = load_kit("rock")
+    assert set(calibration) == {p.name for p in kit.pieces if p.kind != "stop"}
+    assert all(abs(shift) < 0.01 for shift in calibration.values())
+    clip = {(round(t, 4), p) for t, p, _ in calibration_clip(kit)}
+    score = read_score(GROOVE)
+    assert len(clip) > 40 and not {round(float(t), 4) for t in score.time} & {t for t, _ in clip}
+
+
+def test_calibration_takes_each_pieces_lag_out_of_its_clip(calibration):
+    """Played again with its calibration, the clip strikes every note it struck unrehearsed and each piece's median
+    strike − due time falls under 0.5 ms (unrehearsed: 0.9-2.2 ms late), with the spread about it unchanged: the
+    shifts have the right sign and size. (On other music the lag changes with the context: docs/live.md.)"""
+    from warp_percussion.bodies.kit import load_kit
+
+    clip = calibration_clip(load_kit("rock"))
+    seconds = clip[-1][0] + 0.5
+    raw_error, raw_piece, raw_struck = _errors(None, clip, seconds)
+    error, piece, struck = _errors(calibration, clip, seconds)
+    assert struck >= raw_struck
+    for p in np.unique(piece):
+        raw, fixed = raw_error[raw_piece == p], error[piece == p]
+        assert abs(np.median(fixed)) < 0.0005 < abs(np.median(raw)), (p, np.median(raw), np.median(fixed))
+        assert np.std(fixed) < np.std(raw) + 0.001
+
+
+def test_an_empty_session_sounds_silence():
+    """A session with no strike gives a take whose strike table is empty: take_audio makes its silence (it used to
+    fail on the empty table)."""
+    session = Session("rock")
+    session.step(20)
+    result, _ = session_take(session)
+    assert result.strikes["time"].size == 0
+    audio = take_audio(result, session.kit, sample_rate=session.sample_rate)
+    assert audio.mix.shape[1] == 2 and audio.mix.shape[0] > 0 and not np.any(audio.mix)

@@ -1,0 +1,91 @@
+"""The live planner's calibration: each kit piece's time shift, learned from a short offline session
+(docs/live.md "Calibration").
+
+A live session cannot rehearse a note before it plays it, as ``play`` does; the body's lag and its speed
+error are, though, mostly the piece's (the hi-hat high up lands early, the kick's pedal late). So a
+calibration clip (:func:`calibration_clip`: five bars of a rock groove, the hi-hat in 8ths, 16ths and
+triplets, on the ride, a tom fill, each other piece alone; not the music to be played) is played offline by a :class:`~warp_percussion.live.session.Session` as the live mode plays
+(the same planner, latency and step), and each piece's median strike − due time becomes its shift; a second
+pass with them applied adds its residuals (as a rehearsal's second play). Cached per process by kit, mode,
+latency and step. A speed scale learned the same way (median impact / target speed) made groove.mid's
+speeds worse (median |ratio − 1| 0.041 → 0.078: the speed error follows the velocity and the context, not
+the piece), so none is applied.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..bodies.kit import Kit, load_kit
+from .session import Session, session_take
+
+__all__ = ["calibrate", "calibration_clip"]
+
+BAR = 2.0
+"""Seconds of one bar of the clip (120 bpm)."""
+GROOVE = (
+    # (piece, beats in the bar [1/8], velocities in turn): a rock groove at two dynamics, in 16ths and triplets,
+    # on the ride, a tom fill
+    [("hihat", range(8), (100, 70)), ("kick", (0, 4), (110,)), ("snare", (2, 6), (120,)), ("crash", (0,), (100,))],
+    [("hihat", np.arange(0, 8, 0.5), (60, 45, 80, 45)), ("kick", (0, 3, 4), (80, 60)), ("snare", (2, 6), (70,))],
+    [("hihat", np.arange(0, 8, 2 / 3), (90, 60, 60)), ("kick", (0, 4), (100,)), ("snare", (2, 6), (110,))],
+    [("ride", range(8), (90, 65)), ("kick", (0, 4, 5), (100, 70)), ("snare", (2, 6), (105,))],
+    [("tom_high", (0, 0.5), (90, 80)), ("tom_mid", (1, 1.5, 2), (95, 80, 85)), ("tom_floor", (3, 3.5, 4), (100,)),
+     ("snare", (5, 5.5, 6, 6.5), (110, 60)), ("kick", (0, 4), (100,)), ("crash", (7,), (110,))],
+)
+"""The clip's bars where the kit has these pieces (the rock kit's names)."""
+PASSES = 2
+"""Offline plays: the first unrehearsed, the next with the calibration so far (their residuals added)."""
+CHUNK_S = 0.005
+"""Seconds of one offline step of the calibration: about a live block's (notes are planned between steps, so a
+longer step would leave the strokes less time than live leaves them)."""
+
+
+def calibration_clip(kit: Kit) -> list[tuple[float, str, int]]:
+    """(time [s], piece, velocity) notes: the bars of :data:`GROOVE` on the pieces the kit has, then every
+    other played piece of the kit alone, four notes a bar at two velocities."""
+    names = [p.name for p in kit.pieces if p.kind != "stop"]
+    notes = []
+    bars = [[part for part in bar if part[0] in names] for bar in GROOVE]
+    bars = [bar for bar in bars if bar]
+    for b, bar in enumerate(bars):
+        for piece, beats, velocities in bar:
+            notes += [(0.1 + BAR * (b + k / 8), piece, velocities[i % len(velocities)]) for i, k in enumerate(beats)]
+    others = [n for n in names if not any(part[0] == n for bar in bars for part in bar)]
+    for b, piece in enumerate(others, start=len(bars)):
+        notes += [(0.1 + BAR * (b + k / 4), piece, (100, 60)[k % 2]) for k in range(4)]
+    return sorted(notes)
+
+
+def calibrate(kit: str | Kit = "rock", *, latency: float = 0.15, mode: str = "lookahead", dt: float = 1.0e-3,
+              device=None) -> dict:
+    """Kit piece name → time shift [s] for :class:`~warp_percussion.live.session.Session`'s ``calibration``."""
+    kit = kit if isinstance(kit, Kit) else load_kit(kit)
+    key = (kit.source, kit.name, float(latency), mode, float(dt), str(device))
+    if key not in _CACHE:
+        _CACHE[key] = _calibrate(kit, latency, mode, dt, device)
+    return dict(_CACHE[key])
+
+
+_CACHE: dict[tuple, dict] = {}
+"""Calibrations computed in this process, by (kit file, kit name, latency, mode, step, device)."""
+
+
+def _calibrate(kit: Kit, latency: float, mode: str, dt: float, device) -> dict:
+    clip = calibration_clip(kit)
+    end = max(t for t, _, _ in clip) + latency + 0.3
+    calibration: dict[str, float] = {}
+    for _ in range(PASSES):
+        session = Session(kit, latency=latency, mode=mode, dt=dt, device=device, calibration=calibration)
+        for time, piece, velocity in clip:
+            session.schedule(time, piece, velocity)
+        for _ in range(int(np.ceil(end / CHUNK_S))):
+            session.step(int(round(CHUNK_S / dt)))
+        result, _ = session_take(session)
+        struck = result.note_strike >= 0
+        index = result.note_strike[struck]
+        names = np.array([kit.pieces[k].name for k in result.take.piece[struck]], dtype=object)
+        error = result.strikes["time"][index] - result.take.score.time[struck]
+        for name in np.unique(names):
+            calibration[name] = calibration.get(name, 0.0) + float(np.median(error[names == name]))
+    return calibration
