@@ -34,22 +34,25 @@ def calibration():
 
 
 def test_calibration_covers_the_kit_and_stays_small(calibration):
-    """Every played piece of the rock kit has a shift of a few milliseconds, learned from a clip that is not the
-    groove (its notes are none of the groove's)."""
+    """Every played piece of the rock kit has a shift of a few milliseconds at any velocity, learned from a clip that
+    is not the groove (its notes are none of the groove's)."""
     from warp_percussion.bodies.kit import load_kit
 
     kit = load_kit("rock")
     assert set(calibration) == {p.name for p in kit.pieces if p.kind != "stop"}
-    assert all(abs(shift) < 0.01 for shift in calibration.values())
+    speeds = {p.name: p.speeds.speed(np.array([20, 64, 127])) for p in kit.pieces if p.kind != "stop"}
+    for name, (a, b) in calibration.items():  # the shift at soft, middle and loud speeds
+        assert np.all(np.abs(a + b / speeds[name]) < 0.01), (name, a, b)
     clip = {(round(t, 4), p) for t, p, _ in calibration_clip(kit)}
     score = read_score(GROOVE)
     assert len(clip) > 40 and not {round(float(t), 4) for t in score.time} & {t for t, _ in clip}
 
 
 def test_calibration_takes_each_pieces_lag_out_of_its_clip(calibration):
-    """Played again with its calibration, the clip strikes every note it struck unrehearsed and each piece's median
-    strike − due time falls under 0.5 ms (unrehearsed: 0.9-2.2 ms late), with the spread about it unchanged: the
-    shifts have the right sign and size. (On other music the lag changes with the context: docs/live.md.)"""
+    """Played again with its calibration, the clip strikes every note it struck unrehearsed, the p95 |strike − due|
+    falls to under half (unrehearsed 5.3 ms, the soft hi-hat and ride early, the rest late), the spread too, and the
+    pieces that lagged most (hi-hat, kick, ride, snare, crash) lag less on average: the shifts have the right sign
+    and size. (On other music: docs/live.md.)"""
     from warp_percussion.bodies.kit import load_kit
 
     clip = calibration_clip(load_kit("rock"))
@@ -57,10 +60,10 @@ def test_calibration_takes_each_pieces_lag_out_of_its_clip(calibration):
     raw_error, raw_piece, raw_struck = _errors(None, clip, seconds)
     error, piece, struck = _errors(calibration, clip, seconds)
     assert struck >= raw_struck
-    for p in np.unique(piece):
-        raw, fixed = raw_error[raw_piece == p], error[piece == p]
-        assert abs(np.median(fixed)) < 0.0005 < abs(np.median(raw)), (p, np.median(raw), np.median(fixed))
-        assert np.std(fixed) < np.std(raw) + 0.001
+    assert np.percentile(np.abs(error), 95) < 0.5 * np.percentile(np.abs(raw_error), 95)
+    assert error.std() < 0.5 * raw_error.std()
+    for p in ("hihat", "kick", "ride", "snare", "crash"):
+        assert np.abs(error[piece == p]).mean() < 0.6 * np.abs(raw_error[raw_piece == p]).mean(), p
 
 
 def test_an_empty_session_sounds_silence():

@@ -68,6 +68,10 @@ MIN_BLEND = 0.02
 """Shortest blend [s] from the written reference to a new plan."""
 MIN_HEIGHT = 0.01
 """Lowest preparation height [m] of a stroke short of time."""
+MIN_SPEED = 0.1
+"""Lowest target speed [m/s] in a calibration's ``1 / speed``."""
+MAX_SHIFT = 0.008
+"""Largest calibration shift [s] a stroke is planned with (a fit stretched beyond the speeds it saw stops here)."""
 IMMEDIATE_FALL = 0.04
 """Down-stroke time [s] of an immediate-mode stroke (its height is what the speed reaches in it, at most
 play's preparation height)."""
@@ -138,9 +142,9 @@ class Session:
         dt: Simulation step [s].
         note_map: Note map of :meth:`note` (``gm``, ``td11`` or a TOML file).
         device: Warp device (default: cpu).
-        calibration: Kit piece name → the body's time shift [s] on it (its strikes' lag,
-            :func:`~warp_percussion.live.calibration.calibrate`): a stroke is planned ``shift`` before its note
-            is due. None: the strokes as planned, unrehearsed.
+        calibration: Kit piece name → ``(a, b)``: the body's lag on it, ``a + b / v`` [s] at target speed ``v``
+            [m/s] (:func:`~warp_percussion.live.calibration.calibrate`): a stroke is planned that long before its
+            note is due. None: the strokes as planned, unrehearsed.
     """
 
     def __init__(self, kit: str | Kit = "rock", *, latency: float = 0.15, mode: str = "lookahead",
@@ -435,7 +439,8 @@ class Session:
             return -1
         aim = point + (self.tip_radius[limb] - INITIAL_DEPTH) * normal
         fall = 2.0 * height / max(speed, 1e-3)
-        shift = self.calibration.get(p.name, 0.0)  # the body's lag on this piece
+        a, b = self.calibration.get(p.name, (0.0, 0.0))  # the body's lag on this piece at this speed
+        shift = min(max(a + b / max(speed, MIN_SPEED), -MAX_SHIFT), MAX_SHIFT)
         when = max(due - shift, earliest + fall)
         s = plan.strokes
         at = int(np.searchsorted([t for t, k in zip(s["time"], s["limb"]) if k == limb], when))
