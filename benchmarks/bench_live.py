@@ -1,7 +1,7 @@
 """The live mode's figures (issue 24): the null sink for minutes of a groove in real time.
 
 Run: ``python benchmarks/bench_live.py [--seconds 600] [--block 64] [--rate 48000] [--latency 0.15]
-[--mode lookahead] [--midi FILE] [--no-realtime]``. Loops the MIDI file (default examples/groove.mid) end to end for
+[--mode lookahead] [--midi FILE] [--no-realtime] [--no-calibration]``. Loops the MIDI file (default examples/groove.mid) end to end for
 ``--seconds`` of audio on the null sink (its real-time clock) and prints the issue's table: xruns, p99
 compute per block as a share of the block (and the producer thread's CPU time, which the machine's
 other load does not stretch), look-ahead |strike − (note + latency)| p95 and its jitter
@@ -51,12 +51,13 @@ def main() -> None:
     parser.add_argument("--midi", type=Path, default=ROOT / "examples" / "groove.mid")
     parser.add_argument("--no-realtime", dest="realtime", action="store_false",
                         help="the loop's threads on the normal scheduler")
+    parser.add_argument("--no-calibration", dest="calibrate", action="store_false", help="strokes unrehearsed")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         midi = looped(args.midi, args.seconds, Path(tmp))
         stats = run_live(LiveOptions(mode=args.mode, latency=args.latency, block=args.block, rate=args.rate,
                                      seconds=args.seconds, audio_out="null", midi_file=str(midi), channel=None,
-                                     realtime=args.realtime),
+                                     realtime=args.realtime, calibrate=args.calibrate),
                          stats_path=Path(tmp) / "stats.json")
     error = stats["time_error_s"] or {}
     print(f"| figure | {args.block} samples at {args.rate} Hz, {stats['seconds']:.0f} s |")
