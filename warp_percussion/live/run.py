@@ -3,8 +3,9 @@ in from MIDI, a MIDI file or OSC, statistics and a recording (docs/live.md).
 
 Three kinds of thread: the audio callback (the device's, or the null sink's real-time clock) only copies
 ready samples out of a preallocated ring, counting an xrun when a block is not ready by its deadline;
-the producer plans, steps the session and fills the ring :data:`LEAD` seconds ahead of the callback;
-the inputs (MIDI, OSC) put notes and edits on a queue the producer drains. A note's arrival is the audio
+the producer plans, steps the session and fills the ring :data:`LEAD` seconds ahead of the callback, and
+while the ring is full does the next step's planning and sounding ahead (``Session.prepare``); the producer
+and the null sink ask for real-time priority (:data:`PRIORITY`); the inputs (MIDI, OSC) put notes and edits on a queue the producer drains. A note's arrival is the audio
 clock when it came (the samples the callback has played); a MIDI file's notes arrive at their own times.
 """
 
