@@ -175,7 +175,7 @@ def test_matching_follows_its_rule_on_random_strikes(tmp_path, kit):
         strikes = {key: value[order] for key, value in strikes.items()}
         expected = brute_force_match(take.score.time, take.limb, take.piece_name, take.stroke, strikes)
         np.testing.assert_array_equal(_match(take, strikes), expected)
-        assert (expected >= 0).sum() > n // 2
+        assert (expected >= 0).sum() > n // 3  # random places at 10 notes/s: some exceed a hand's travel
 
 
 def test_strikes_at_a_segment_seam_are_counted_once(tmp_path, kit):

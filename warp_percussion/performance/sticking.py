@@ -44,8 +44,8 @@ def _preferred(piece: str, side: float) -> tuple[int, int]:
 
 
 def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed=None, min_interval: float = 0.1,
-                 double_interval: float = 0.06, foot_interval: float = 0.045,
-                 far: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+                 double_interval: float = 0.06, foot_interval: float = 0.045, far: float = 0.2,
+                 travel_speed: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
     """Assign a limb to every note.
 
     Args:
@@ -59,6 +59,8 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed
         double_interval: Least time [s] between the two strokes of a double (the second from the rebound).
         foot_interval: Least time [s] between two strokes of a foot (heel-toe: the second with the toe).
         far: |side| [m] beyond which a piece is far left or far right, for the crossing rule.
+        travel_speed: Fastest a hand moves across the kit [m/s]: a hand whose last stroke's place is
+            farther sideways than this allows in the time since is not free for the note.
 
     Returns:
         limb: Index into :data:`LIMBS` per note, (n,) int8; -1 where unplayable.
@@ -104,7 +106,7 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed
                     if allowed is not None and not allowed[i, hand]:
                         continue
                     other, across = LEFT_HAND + RIGHT_HAND - hand, 1.0 if hand == RIGHT_HAND else -1.0
-                    if t - last[hand] < least:
+                    if t - last[hand] < least or abs(side[i] - last_side[hand]) > travel_speed * (t - last[hand]):
                         continue
                     # the crossing rule: not across to a far piece while the other hand is across at a far one
                     if across * side[i] > far and -across * last_side[other] > far and t - last[other] < min_interval:
