@@ -35,7 +35,7 @@ from ..core.errors import UserError
 from ..core.memory import Estimate, reference_floats
 from ..core.progress import progress_reporter
 from ..gestures.ik import solve_ik
-from ..performance.sticking import assign_limbs
+from ..performance.sticking import MERGE_WINDOW, assign_limbs
 from ..performance.strokes import Strokes, preparation_height, tip_paths
 from ..score.notelist import find_scores, read_score
 from ..score.notemap import load_note_map
@@ -49,8 +49,8 @@ from .take_tables import MATCH_WINDOW, notes_table, strikes_table, take_summary
 __all__ = ["MATCH_WINDOW", "MERGE_NOTES", "PlayOptions", "PlayResult", "TakeNotes", "TakeResult", "memory_estimate",
            "play", "play_files", "play_scores", "prepare_take", "segments"]
 
-MERGE_NOTES = 0.005
-"""Notes of one piece closer than this [s] are one stroke (an e-kit's head and rim of one rimshot)."""
+MERGE_NOTES = MERGE_WINDOW
+"""Notes of one piece closer than this [s] are one stroke (the sticking's window)."""
 
 REFERENCE_RATE = 1000.0
 """Rate [Hz] the planned tip paths are sampled at for the kernel."""
