@@ -179,7 +179,7 @@ class Kit:
                 stick = self.character.sticks[foot]
                 joint = self.character.joints[stick.body]
                 point = self.character.root_position + joint.offset + stick.tip  # the pedal at 0 rad
-                out[mine] = point - (np.dot(point - p.drum.center, p.drum.normal) - 0.0) * p.drum.normal
+                out[mine] = point - np.dot(point - p.drum.center, p.drum.normal) * p.drum.normal
             else:
                 arts = articulation[mine]
                 for art in np.unique(arts):
@@ -210,7 +210,7 @@ def kit_names() -> list[str]:
     return sorted(p.stem for p in KIT_DIR.glob("*.toml"))
 
 
-_PIECE_KEYS = {"kind", "sound", "center", "diameter", "tilt", "tilt_axis", "normal", "rim_height", "rim_radius",
+_PIECE_KEYS = {"kind", "sound", "center", "diameter", "tilt", "normal", "rim_height", "rim_radius",
                "shell_depth", "head_stiffness", "head_damping", "rim_stiffness", "rim_damping", "friction", "limbs",
                "speed", "reports_as", "pitch", "places"}
 _KIND_DEFAULTS = {
