@@ -465,10 +465,15 @@ CROSSING_RATE = 100.0
 """Rate [Hz] the last play is recorded at to look for sticks passing through each other."""
 
 
+def _window_frames(out, options: PlayOptions, sim: SimOptions) -> tuple[np.ndarray, np.ndarray]:
+    """The recorded frames' times from the window start [s] (f,), and which lie inside the window (f,) bool."""
+    frame_time = np.arange(out.recording["q"].shape[1]) * sim.record_every * sim.dt - options.warmup
+    return frame_time, (frame_time >= -1e-9) & (frame_time < options.window - 1e-9)
+
+
 def _batch_crossings(out, options: PlayOptions, sim: SimOptions, kit: Kit) -> np.ndarray:
     """Stick-stick crossing episodes inside each segment's own window, (s,)."""
-    frame_time = np.arange(out.recording["q"].shape[1]) * sim.record_every * sim.dt - options.warmup
-    inside = (frame_time >= -1e-9) & (frame_time < options.window - 1e-9)
+    frame_time, inside = _window_frames(out, options, sim)
     sticks = [0, 1]  # the hands' sticks; the feet's beater and footboard never meet them
     radius = np.array([kit.character.sticks[h].radius for h in sticks])
     found = find_stick_collisions(frame_time[inside], out.recording["tip"][:, inside][:, :, sticks],
@@ -480,8 +485,7 @@ def _batch_motion(out, start: np.ndarray, options: PlayOptions, sim: SimOptions)
     """The batch's recorded frames inside each segment's own window, in take time: ``time`` (s, f)
     [s], ``q`` (s, f, dof) [rad], ``tip`` and ``tip_ref`` (s, f, limbs, 3) [m], ``body_pos`` (s, f, dof, 3)
     [m] and ``body_rot`` (s, f, dof, 4)."""
-    frame_time = np.arange(out.recording["q"].shape[1]) * sim.record_every * sim.dt - options.warmup
-    inside = (frame_time >= -1e-9) & (frame_time < options.window - 1e-9)
+    frame_time, inside = _window_frames(out, options, sim)
     r = out.recording
     return {"time": start[:, None] + frame_time[None, inside], "q": r["q"][:, inside], "tip": r["tip"][:, inside],
             "tip_ref": r["tip_ref"][:, inside], "body_pos": r["body_pos"][:, inside], "body_rot": r["body_rot"][:, inside]}
