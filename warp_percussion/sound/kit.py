@@ -355,7 +355,6 @@ def render_kit(
     gain: float = KIT_GAIN,
     limiter: bool = False,
     stems: bool = False,
-    device=None,
 ) -> KitAudio:
     """The stereo sound of a take.
 
@@ -371,13 +370,10 @@ def render_kit(
         limiter: True: a gain envelope keeps the mix under −1 dBFS (:func:`~.mix.limit`). False:
             samples beyond ±1 are clipped, and counted.
         stems: Also return each piece's panned signal.
-        device: Unused: the synthesis is whole-array host code (BLAS); kept for the kit's
-            call signature.
 
     Returns:
         The :class:`KitAudio`.
     """
-    del device
     if not (math.isfinite(gain) and gain > 0):
         raise UserError(f"kit gain must be a positive number [s/m], got {gain}")
     if strikes.count and strikes.piece.max() >= len(sounds):
