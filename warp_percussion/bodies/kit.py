@@ -19,7 +19,7 @@ try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 
@@ -315,8 +315,8 @@ def _piece(name: str, spec: dict, where: str) -> Piece:
     speed = spec.get("speed", {})
     if not isinstance(speed, dict) or set(speed) - {"slowest", "fastest", "exponent"}:
         raise UserError(f"{where}.speed: expected a table with slowest, fastest [m/s] and exponent, got {speed!r}")
-    speeds = SpeedMap(*(_number(speed, k, d, f"{where}.speed", positive=True)
-                        for k, d in (("slowest", 0.7), ("fastest", 8.0), ("exponent", 1.3))))
+    speeds = SpeedMap(**{f.name: _number(speed, f.name, f.default, f"{where}.speed", positive=True)
+                         for f in fields(SpeedMap)})
     if speeds.fastest <= speeds.slowest:
         raise UserError(f"{where}.speed: fastest ({speeds.fastest}) must exceed slowest ({speeds.slowest})")
     pitch = spec.get("pitch")
