@@ -27,12 +27,15 @@ def raw_note_counts(path) -> Counter:
                    if m.type == "note_on" and m.velocity > 0 and m.channel == 9)
 
 
-def player_seconds(path) -> np.ndarray:
-    """Note-on times [s] on channel 10 as mido's playback iterator computes them (its own tempo handling)."""
+def player_seconds(path, kind="note_on") -> np.ndarray:
+    """Times [s] of channel 10's note-ons (velocity > 0) or hi-hat pedal moves (``kind="pedal"``: controller 4)
+    as mido's playback iterator computes them (its own tempo handling)."""
     now, times = 0.0, []
     for message in mido.MidiFile(path):
         now += message.time
-        if message.type == "note_on" and message.velocity > 0 and message.channel == 9:
+        if message.type == "note_on" and message.velocity > 0 and message.channel == 9 and kind == "note_on":
+            times.append(now)
+        elif message.type == "control_change" and message.control == 4 and message.channel == 9 and kind == "pedal":
             times.append(now)
     return np.array(times)
 
@@ -87,8 +90,13 @@ def test_the_bundled_clip_is_its_take_cut_and_shifted():
 
 def test_the_bundled_clip_is_a_rock_groove():
     """The clip (no shared data needed): about 9 s on the TD-11 map with kick, snare, hi-hat, the
-    three toms and a crash, the hi-hat pedal's controller recorded."""
+    three toms and a crash, the hi-hat pedal's controller recorded; its notes, pedal moves and end as
+    mido reads and times them."""
     clip = read_score(CLIP)
+    assert Counter(clip.note.tolist()) == raw_note_counts(CLIP)
+    np.testing.assert_allclose(clip.time, player_seconds(CLIP), atol=1e-9)
+    np.testing.assert_allclose(clip.pedal_time, player_seconds(CLIP, "pedal"), atol=1e-9)
+    assert clip.duration == pytest.approx(mido.MidiFile(CLIP).length, abs=1e-9)
     note_map = load_note_map("auto", clip.note)
     piece, _, unmapped = note_map.apply(clip.note)
     assert note_map.name == "td11" and unmapped == {} and 8 < clip.duration < 10
