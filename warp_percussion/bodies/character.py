@@ -626,13 +626,11 @@ def _pedal(name: str, hinge: np.ndarray, root: np.ndarray, tip: np.ndarray, mass
            lower: float, upper: float) -> Joint:
     """A one-DOF pedal about the world y axis at ``hinge`` [m], its body a thin rod to ``tip`` (body frame)."""
     length = float(np.linalg.norm(tip))
-    inertia = np.diag([mass * length**2 / 3.0] * 2 + [1.0e-5])
-    if tip[0] != 0.0:  # a rod along x: its small moment about x
-        inertia = np.diag([1.0e-5, mass * length**2 / 3.0, mass * length**2 / 3.0])
+    end = mass * length**2 / 3.0  # about an axis across the rod, through its end
+    inertia = np.diag([1.0e-5, end, end] if tip[0] != 0.0 else [end, end, 1.0e-5])  # small about the rod's own axis
     return Joint(name=name, parent=-1, offset=hinge - root, frame=np.eye(3), axis=(1, 1), actuated=True,
                  ks=float(p["foot_ks"]), kd=float(p["foot_kd"]), armature=float(p["foot_inertia"]), damping=0.05,
-                 lower=lower,
-                 upper=upper, limit_stiffness=float(p["limit_stiffness"]), rest=rest, mass=mass,
+                 lower=lower, upper=upper, limit_stiffness=float(p["limit_stiffness"]), rest=rest, mass=mass,
                  com=0.5 * tip, inertia=inertia, length=length, radius=0.01)
 
 
