@@ -193,10 +193,7 @@ def render_take(result, kit, path, *, fps: float = DEFAULT_ANIMATION_FPS, size: 
                                    "tip": m["tip"][None], "tip_ref": m["tip_ref"][None]})
     scene = _Scene(view, [0], playback(time, fps=fps), size, offscreen=True)
     try:
-        if audio is None:
-            atomic_write_path(path, lambda tmp: _write_animation(scene, tmp, ".mp4"))
-        else:
-            atomic_write_path(path, lambda tmp: _write_animation(scene, tmp, ".mp4", audio=audio))
+        atomic_write_path(path, lambda tmp: _write_animation(scene, tmp, ".mp4", audio=audio))
     finally:
         scene.plotter.close()
     return path
