@@ -476,9 +476,7 @@ def _glide(sound, modes, gain, onset_block, force, force_rate, block_count, samp
     pole = np.broadcast_to(bank.poles()[batter], (force.shape[0], batter.size))
     drive = np.abs(contact_integrals(pole, force, force_rate)[0])  # |F̂(ω)|: a long contact drives high modes less
     amplitude = np.abs(gain[:, batter]) * drive / (bank.modal_mass[batter] * np.abs(pole))
-    head = sound.head
-    tension = float(head.tension[0] * _air_loading(sound, head, np.array([bessel_zero(0, 1)]))[0])  # tuned with its air
-    coefficient = sound.glide * MYLAR_STIFFNESS / (4.0 * tension * math.pi * head.radius**2)
+    coefficient = _glide_coefficient(sound)
     energy = np.zeros(block_count)
     for k, mode in enumerate(batter):
         kicks = np.bincount(onset_block, weights=0.5 * amplitude[:, k] ** 2, minlength=block_count)
@@ -489,6 +487,14 @@ def _glide(sound, modes, gain, onset_block, force, force_rate, block_count, samp
     changes[::GLIDE_BLOCKS] = True
     changes[onset_block] = True
     return level[np.maximum.accumulate(np.where(changes, np.arange(block_count), 0))]
+
+
+def _glide_coefficient(sound: PieceSound) -> float:
+    """``glide · E h / (4 T π R²)`` [1]: the glide ``δ`` per unit ``∫|∇w|² dA`` of the batter head (its
+    tension ``T`` as tuned with its air)."""
+    head = sound.head
+    tension = float(head.tension[0] * _air_loading(sound, head, np.array([bessel_zero(0, 1)]))[0])
+    return sound.glide * MYLAR_STIFFNESS / (4.0 * tension * math.pi * head.radius**2)
 
 
 def _force_rate_of_change(onset, force, force_rate, sample_rate, sample_count) -> np.ndarray:

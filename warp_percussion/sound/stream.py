@@ -21,7 +21,6 @@ import math
 
 import numpy as np
 
-from ..bodies.membrane import bessel_zero
 from .kit import (
     AUDIBLE,
     CLOSURE_STEPS,
@@ -29,11 +28,10 @@ from .kit import (
     GLIDE_MAX,
     GLIDE_STEP,
     KIT_GAIN,
-    MYLAR_STIFFNESS,
     KitStrikes,
     PieceSound,
-    _air_loading,
     _force_rate_of_change,
+    _glide_coefficient,
     _wire_noise,
 )
 from .mix import pan_gains
@@ -117,9 +115,7 @@ class _PieceStream:
                                  for c in range(CLOSURE_STEPS + 1)})
         self.batter = np.flatnonzero(modes.glide_weight[order] > 0) if sound.glide > 0 and sound.head else np.zeros(0, int)
         if self.batter.size:
-            head = sound.head
-            tension = float(head.tension[0] * _air_loading(sound, head, np.array([bessel_zero(0, 1)]))[0])
-            self.glide_coefficient = sound.glide * MYLAR_STIFFNESS / (4.0 * tension * math.pi * head.radius**2)
+            self.glide_coefficient = _glide_coefficient(sound)
             self.glide_weight = modes.glide_weight[order][self.batter]
             self.fade = np.exp(-2.0 * BLOCK / (sample_rate * self.decay_time[self.batter]))
         self.wired = sound.wires > 0 and self.channels > 1
