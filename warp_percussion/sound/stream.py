@@ -183,7 +183,8 @@ class _PieceStream:
             kick = 0.5 * (np.abs(gain[self.batter]) * drive / (self.mass[self.batter] * np.abs(pole))) ** 2
             energy = energy + kick
             self._event(block_start, "kick", kick)
-        pole = self._poles(level, self._glide_level(energy))
+        glide = self._glide_level(energy)
+        pole = self._poles(level, glide)
         coefficient = (1.0 + 1j * -pole.real / pole.imag) / self.mass * gain
         total, partial = contact_integrals(pole[None], force[None], fr)
         total, partial = total[0], partial[0]
@@ -193,7 +194,7 @@ class _PieceStream:
         n = np.arange(max(first, now), end)
         if n.size:  # v(n) = Re Σ readout c (D_k e^{s τ} − F_k / s), τ = n / fs − onset in force sample k
             k = np.minimum(((n / rate - onset) * fr).astype(np.int64), window - 1)
-            table = self.tables[level, self._glide_level(energy)]  # e^{s j / fs}: e^{s τ} from the first sample's
+            table = self.tables[level, glide]  # e^{s j / fs}: e^{s τ} from the first sample's
             grow = np.exp(pole * (n[0] / rate - onset))[None, :] * _powers(table, n.size)
             z = coefficient * partial[k] * grow
             hold = (self.readout @ (coefficient / pole)).real  # (channels,)
