@@ -143,12 +143,11 @@ class _PieceStream:
         self.count = 0
 
     def snapshot(self) -> dict:
-        return {k: (v.copy() if isinstance(v, np.ndarray) else list(v) if isinstance(v, list) else v)
-                for k, v in vars(self).items() if k in _STATE}
+        return {k: _copy(getattr(self, k)) for k in _STATE}
 
     def restore(self, state: dict) -> None:
         for k, v in state.items():
-            setattr(self, k, v.copy() if isinstance(v, np.ndarray) else list(v) if isinstance(v, list) else v)
+            setattr(self, k, _copy(v))
 
     # -- states --------------------------------------------------------------------------------------
 
@@ -313,6 +312,12 @@ def _powers(table: np.ndarray, count: int) -> np.ndarray:
         out[first : first + m] = step[None, :] * table[:, :m].T
         step = step * table[:, BLOCK]
     return out
+
+
+def _copy(value):
+    """A copy of one of a piece's state values (:data:`_STATE`): arrays copied, the events list shallow (its
+    entries are never changed in place)."""
+    return value.copy() if isinstance(value, np.ndarray) else list(value) if isinstance(value, list) else value
 
 
 _STATE = ("z", "live", "level", "energy", "glide", "events", "direct", "direct_end", "wire_state", "last_velocity", "count")
