@@ -209,9 +209,9 @@ def _piece_modes(sound: PieceSound, sample_rate: float) -> PieceModes:
         frequency = head.mode_frequencies()[0]
         decay = head.mode_decay_times()[0]
         argument = np.array([bessel_zero(m, n) for m, n in head.modes])
-        density = np.ravel(head.areal_density)[0]
-        weight = (argument / head.radius) ** 2 * head.modal_masses()[0] / density
-        mass = head.modal_masses()[0] * _air_loading(sound, head, argument)
+        vacuum_mass = head.modal_masses()[0]
+        weight = (argument / head.radius) ** 2 * vacuum_mass / np.ravel(head.areal_density)[0]
+        mass = vacuum_mass * _air_loading(sound, head, argument)
         for k, (m, _) in enumerate(head.modes):
             if frequency[k] >= top:
                 continue
