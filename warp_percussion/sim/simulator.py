@@ -160,6 +160,7 @@ class Simulator:
         self.recording = Recording.allocate(
             model.variant_count, options.frame_count, model.dof_count, model.hand_count, self.device
         )
+        self._open_arrays = None  # the bank, state and strike buffers :meth:`advance`'s recorded launch uses
         self.reset(q0)
 
     def reset(self, q0: np.ndarray) -> None:
@@ -209,10 +210,11 @@ class Simulator:
             raise ValueError(f"advance: {step_end - step_begin} steps, at most {self.options.step_count} a call")
         o = self.options
         arrays = (self.bank, self.state, self.strikes)
-        if getattr(self, "_open_arrays", None) != tuple(map(id, arrays)):  # recorded once per set of buffers:
-            # packing the kernel's 70 arguments costs 30 times its step
+        if self._open_arrays is None or any(a is not b for a, b in zip(arrays, self._open_arrays)):
+            # recorded once per set of buffers (packing the kernel's 70 arguments costs 30 times its step);
+            # the buffers are held, not their ids: a freed buffer's id may come back on a new one
             self._open_launch = self._launch(0, self.model.variant_count, 0, 0, step_total=_OPEN_ENDED, record=True)
-            self._open_arrays = tuple(map(id, arrays))
+            self._open_arrays = arrays
         launch = self._open_launch
         launch.set_param_by_name("step_begin", step_begin)
         launch.set_param_by_name("step_end", step_end)
