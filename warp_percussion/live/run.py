@@ -322,24 +322,26 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
         stream.close()
     for source in inputs:
         (source.shutdown if hasattr(source, "shutdown") else source.close)()
-    stats = _stats(session, clock, compute, cpu, options, errors, interrupted)
+    take = session_take(session)
+    stats = _stats(session, take, clock, compute, cpu, options, errors, interrupted)
     stats["prepare_s"] = _spread(np.asarray(ahead))
     stats["calibration_shift_s"] = session.calibration
     stats["realtime_priority"] = granted
     if stats_path is not None:
         write_text(Path(stats_path), json.dumps(stats, indent=2, default=json_default) + "\n")
     if out is not None:
-        _record(session, recorded, out, options)
+        _record(session, take, recorded, out, options)
     report(_summary_line(stats))
     return stats
 
 
-def _stats(session: Session, clock: _Clock, compute: list[float], cpu: list[float], options: LiveOptions,
-           errors: list[str], interrupted: bool) -> dict:
+def _stats(session: Session, take: tuple, clock: _Clock, compute: list[float], cpu: list[float],
+           options: LiveOptions, errors: list[str], interrupted: bool) -> dict:
+    """The run's statistics from the session's ``take`` (:func:`~.session.session_take`'s pair)."""
     block = options.block / options.rate
     per_block = np.asarray(compute, np.float64)  # the producer makes one block's steps at a time
     per_block_cpu = np.asarray(cpu, np.float64)
-    result, arrival = session_take(session)
+    result, arrival = take
     has = result.note_strike >= 0
     strike = np.full(has.shape, np.nan)
     strike[has] = result.strikes["time"][result.note_strike[has]]
@@ -392,10 +394,10 @@ def _summary_line(stats: dict) -> str:
             + (f", |time error| p95 {error['p95_abs'] * 1e3:.2f} ms, jitter {error['std'] * 1e3:.2f} ms" if error else ""))
 
 
-def _record(session: Session, recorded: list[np.ndarray], out, options: LiveOptions) -> None:
+def _record(session: Session, take: tuple, recorded: list[np.ndarray], out, options: LiveOptions) -> None:
     """The session as a take folder: notes.parquet (``time``: when each note was due; ``arrival``),
     strikes.parquet, audio.wav (the audio as streamed), summary.json."""
-    result, arrival = session_take(session)
+    result, arrival = take
     audio = np.concatenate(recorded) if recorded else np.zeros((0, 2), np.float32)  # sample 0 is time 0
     summary = take_summary(result)
     summary.update({"kit": session.kit.name, "mode": options.mode, "latency_s": options.latency})

@@ -69,9 +69,8 @@ def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit, *, articul
     ``pedal`` (k,): the hi-hat pedal's closure at each strike, 0 (up) .. 1 (down), where the score
     records it (MIDI controller 4); it wins over the articulation."""
     names = list(kit.reported_names)
-    pieces = [next(p for p in kit.pieces if p.reported == name and p.kind != "stop") if any(
-        p.reported == name and p.kind != "stop" for p in kit.pieces) else next(
-        p for p in kit.pieces if p.reported == name) for name in names]
+    # each name's first piece that sounds, a stop (the hi-hat's pedal chick) only where no other reports it
+    pieces = [min((p for p in kit.pieces if p.reported == name), key=lambda p: p.kind == "stop") for name in names]
     index = {name: k for k, name in enumerate(names)}
     piece = np.array([index[str(x)] for x in s["piece"]], dtype=np.int64)
     local = np.zeros((piece.shape[0], 3))
@@ -173,8 +172,7 @@ def write_overall_summary(out, summaries: list[dict]) -> dict:
         "per_take": [{k: v for k, v in s.items() if k != "rehearsal"} for s in summaries],
     }
     write_text(out / "summary.json", json.dumps(overall, indent=2, default=json_default) + "\n")
-    rows.to_csv(out / "summary.csv.tmp", index=False)
-    (out / "summary.csv.tmp").replace(out / "summary.csv")
+    write_text(out / "summary.csv", rows.to_csv(index=False))
     return overall
 
 
