@@ -96,8 +96,9 @@ def cmd_play(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {args.out!r}: expected a folder, found a file")
+    inputs = _take_names(args.inputs)
     scores, names, paths, skipped = [], [], [], []
-    for path, name in _take_names(args.inputs):  # every input is read (and refused) before any work
+    for path, name in inputs:  # every input is read (and refused) before any work
         if args.resume and (out / name / TAKE_MARKER).is_file():
             continue
         try:
@@ -110,7 +111,7 @@ def cmd_play(args) -> int:
             skipped.append({"file": str(path), "reason": str(exc)})
     takes = [prepare_take(s, kit, name=n, note_map=args.note_map) for s, n in zip(scores, names)]
     for t in takes:
-        if t.map_name not in ("pitch",) and not args.quiet:
+        if t.map_name != "pitch" and not args.quiet:
             log.info(f"{t.name}: note map {t.map_name}")
     # the stage's 60 fps, the video's 30 fps, at least
     motion_rate = max(args.motion or 0.0, 60.0 if args.usd else 0.0, 30.0 if args.render else 0.0) or None
@@ -132,16 +133,15 @@ def cmd_play(args) -> int:
         for group in run_takes(files, durations, out, job, executor=args.executor, address=args.address,
                                progress=report):
             summaries.extend(group)
-    done = [_read_summary(out / name) for _, name in _take_names(args.inputs) if (out / name / TAKE_MARKER).is_file()]
+    done = [_read_summary(out / name) for _, name in inputs if (out / name / TAKE_MARKER).is_file()]
     overall = write_overall_summary(out, done)
-    overall_skipped = skipped
     for s in summaries:
         print(f"{s['take']}: {s['notes']} notes, F1 {s['f1']:.3f} (±10 ms), median |time error| "
               f"{_ms(s['median_abs_time_error'])}, p95 {_ms(s['p95_abs_time_error'])}, "
               f"{s['speed_within_10_percent'] * 100:.1f} % of speeds within 10 %, {s['extra']} extra, "
               f"{s['unplayable_count']} unplayable")
     print(f"{overall['takes']} take(s): F1 {overall['f1']:.3f}; wrote {out}/")
-    for s in overall_skipped:
+    for s in skipped:
         print(f"skipped {s['file']}: {s['reason']}")
     return 0
 
