@@ -138,7 +138,6 @@ def export_usd(result, path, *, variants=None, fps: float = DEFAULT_FPS, layout:
     Raises:
         UserError: Bad suffix, layout, fps or variant selection.
     """
-
     path = Path(path)
     if path.suffix not in USD_SUFFIXES:
         raise UserError(f"{str(path)!r}: expected a file ending in {', '.join(USD_SUFFIXES)}")
