@@ -44,7 +44,7 @@ from ..sim.collisions import find_stick_collisions
 from ..sim.io import build_model, build_reference_bank
 from ..sim.kinematics import forward_kinematics
 from ..sim.simulator import SimOptions, Simulator
-from .take_tables import MATCH_WINDOW, notes_table, strikes_table, take_summary
+from .take_tables import MATCH_WINDOW, notes_table, per_note, strikes_table, take_summary
 
 __all__ = ["MATCH_WINDOW", "MERGE_NOTES", "PlayOptions", "PlayResult", "TakeNotes", "TakeResult", "memory_estimate",
            "play", "play_files", "play_scores", "prepare_take", "segments"]
@@ -500,17 +500,10 @@ def _join(parts: list) -> tuple[dict, np.ndarray]:
 
 
 def _pass_figures(take: TakeNotes, strikes: dict, note_strike: np.ndarray) -> dict:
-    err = _time_errors(take, strikes, note_strike)
+    err = per_note(strikes["time"], note_strike) - take.score.time
     hit = np.isfinite(err) & (np.abs(err) <= MATCH_WINDOW)
     return {"matched": int(hit.sum()), "notes": take.count,
             "median_abs_time_error": float(np.nanmedian(np.abs(err))) if np.isfinite(err).any() else None}
-
-
-def _time_errors(take: TakeNotes, strikes: dict, note_strike: np.ndarray) -> np.ndarray:
-    out = np.full(take.count, np.nan)
-    has = note_strike >= 0
-    out[has] = strikes["time"][note_strike[has]] - take.score.time[has]
-    return out
 
 
 TIME_LEARNING = 0.9

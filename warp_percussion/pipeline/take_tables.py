@@ -11,13 +11,23 @@ from ..score.notes import LIMBS
 if TYPE_CHECKING:  # the tables read a played take; play builds them (no import cycle at run time)
     from .play import TakeResult
 
-__all__ = ["MATCH_WINDOW", "SPEED_TOLERANCE", "motion_table", "notes_table", "strikes_table", "take_summary"]
+__all__ = ["MATCH_WINDOW", "SPEED_TOLERANCE", "motion_table", "notes_table", "per_note", "strikes_table",
+           "take_summary"]
 
 MATCH_WINDOW = 0.010
 """A strike matches a note of the same piece within this [s] (the onset F1's window)."""
 
 SPEED_TOLERANCE = 0.10
 """A note's impact speed is on target within this relative error."""
+
+
+def per_note(values: np.ndarray, note_strike: np.ndarray) -> np.ndarray:
+    """A strikes column ``values`` (k,) at each note's strike ``note_strike`` (n,) (−1: none): (n,)
+    float64, NaN where a note has no strike."""
+    out = np.full(note_strike.shape[0], np.nan)
+    has = note_strike >= 0
+    out[has] = values[note_strike[has]]
+    return out
 
 
 def strikes_table(result: TakeResult):
@@ -43,10 +53,8 @@ def notes_table(result: TakeResult):
 
     t, s = result.take, result.strikes
     has = result.note_strike >= 0
-    strike_time = np.full(t.count, np.nan)
-    strike_time[has] = s["time"][result.note_strike[has]]
-    impact = np.full(t.count, np.nan)
-    impact[has] = s["impact_speed"][result.note_strike[has]]
+    strike_time = per_note(s["time"], result.note_strike)
+    impact = per_note(s["impact_speed"], result.note_strike)
     limb = np.array(list(LIMBS) + [None], dtype=object)[t.limb]
     return pd.DataFrame({
         "time": t.score.time, "note": t.score.note.astype(np.int64), "velocity": t.score.velocity.astype(np.int64),
@@ -65,16 +73,14 @@ def take_summary(result: TakeResult) -> dict:
     t, s = result.take, result.strikes
     stroke = t.stroke == np.arange(t.count)  # notes merged into one stroke count once
     has = result.note_strike >= 0
-    error = np.full(t.count, np.nan)
-    error[has] = s["time"][result.note_strike[has]] - t.score.time[has]
+    error = per_note(s["time"], result.note_strike) - t.score.time
     hit = stroke & has & (np.abs(np.nan_to_num(error, nan=1.0)) <= MATCH_WINDOW)
     notes, strikes = int(stroke.sum()), int(s["time"].shape[0])
     tp = int(hit.sum())
     precision = tp / strikes if strikes else 0.0
     recall = tp / notes if notes else 0.0
     f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-    speed_error = np.full(t.count, np.nan)
-    speed_error[has] = s["impact_speed"][result.note_strike[has]] / t.target_speed[has] - 1.0
+    speed_error = per_note(s["impact_speed"], result.note_strike) / t.target_speed - 1.0
     within = stroke & has & (np.abs(np.nan_to_num(speed_error, nan=1.0)) <= SPEED_TOLERANCE)
     abs_error, abs_speed = np.abs(error[stroke & has]), np.abs(speed_error[stroke & has])
     reasons = t.reason[stroke & (t.limb < 0)]
