@@ -152,6 +152,11 @@ class TakeNotes:
         """Notes that get a stroke (merged ones share their group's), (n,) bool."""
         return self.limb >= 0
 
+    @property
+    def leading(self) -> np.ndarray:
+        """Notes that start their stroke (not merged into an earlier note's), (n,) bool."""
+        return self.stroke == np.arange(self.count)
+
 
 def _kit_pieces(kit: Kit, score: Score, note_map: str) -> tuple[str, np.ndarray, np.ndarray, dict[int, int]]:
     """Map name, piece index (n,) (−1 unmapped), articulation (n,) and unmapped counts of a score on ``kit``."""
@@ -250,7 +255,7 @@ class _Corrections:
 
 def _strokes(take: TakeNotes, learned: _Corrections, tip_radius: np.ndarray) -> Strokes:
     """The planned strokes of a take's played, leading notes (one per stroke), sorted by limb then time."""
-    lead = np.flatnonzero(take.played & (take.stroke == np.arange(take.count)))
+    lead = np.flatnonzero(take.played & take.leading)
     lead = lead[np.lexsort((take.score.time[lead], take.limb[lead]))]
     limb = take.limb[lead]
     speed = take.target_speed[lead] * learned.speed_scale[lead]
@@ -293,7 +298,7 @@ def _match(take: TakeNotes, strikes: dict) -> np.ndarray:
     note's limb on its piece nearest the note among those between its neighbours on that limb."""
     n = take.count
     out = np.full(n, -1, np.int64)
-    lead = np.flatnonzero(take.played & (take.stroke == np.arange(n)))
+    lead = np.flatnonzero(take.played & take.leading)
     if not lead.size or not strikes["time"].size:
         return out
     # strokes in (limb, time) order; a strike belongs to the stroke of its limb nearest in time
@@ -516,7 +521,7 @@ MISS_DEPTH = 0.004
 
 def _learn(take: TakeNotes, learned: _Corrections, strikes: dict, note_strike: np.ndarray) -> None:
     """One step of iterative learning for each leading note's stroke."""
-    lead = take.played & (take.stroke == np.arange(take.count))
+    lead = take.played & take.leading
     hit = lead & (note_strike >= 0)
     missed = lead & (note_strike < 0)
     error = strikes["time"][note_strike[hit]] - take.score.time[hit]

@@ -37,7 +37,7 @@ def strikes_table(result: TakeResult):
     s = result.strikes
     note_index = np.full(s["time"].shape[0], -1, np.int64)
     has = result.note_strike >= 0
-    own = result.take.stroke == np.arange(result.take.count)
+    own = result.take.leading
     note_index[result.note_strike[has & own]] = np.flatnonzero(has & own)
     return pd.DataFrame({
         "time": s["time"], "piece": s["piece"].astype(str), "limb": np.array(LIMBS)[s["limb"]],
@@ -71,7 +71,7 @@ def take_summary(result: TakeResult) -> dict:
     """A take's counts and figures (``summary.json``): precision / recall / F1 of strikes against
     notes at ±10 ms (same piece, one to one: each note's own stroke's strike), timing and speed errors."""
     t, s = result.take, result.strikes
-    stroke = t.stroke == np.arange(t.count)  # notes merged into one stroke count once
+    stroke = t.leading  # notes merged into one stroke count once
     has = result.note_strike >= 0
     error = per_note(s["time"], result.note_strike) - t.score.time
     hit = stroke & has & (np.abs(np.nan_to_num(error, nan=1.0)) <= MATCH_WINDOW)
