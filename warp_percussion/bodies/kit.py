@@ -187,16 +187,17 @@ class Kit:
         return out
 
     def mirrored(self) -> Kit:
-        """The left-handed kit: every piece and pedal reflected through the x–z plane, the limbs swapped."""
-        swap = {0: 1, 1: 0, 2: 3, 3: 2}
+        """The left-handed kit: every piece and pedal reflected through the x–z plane, the hands'
+        limbs swapped. The feet keep their pedals: the kick's beater (``right_foot``, hand 2) and the
+        hi-hat's footboard (``left_foot``, hand 3) are the same bodies, now on the other side."""
+        swap = {0: 1, 1: 0, 2: 2, 3: 3}
         pieces = tuple(replace(p, drum=_mirror_drum(p.drum), limbs=tuple(swap[k] for k in p.limbs))
                        for p in self.pieces)
-        params = dict(self.character.params)
         flip = np.array([1.0, -1.0, 1.0])
-        left, right = params["left_pedal"], params["right_pedal"]
-        character = load_character("drummer", **{k: params[k] for k in ("stature", "body_mass", "grip", "stick")},
-                                   sternum_position=list(np.asarray(params["sternum_position"]) * flip),
-                                   right_pedal=list(np.asarray(right) * flip), left_pedal=list(np.asarray(left) * flip))
+        params = {k: v for k, v in self.character.params.items() if k != "preset"}
+        for key in ("sternum_position", "right_pedal", "left_pedal"):  # every other setting kept
+            params[key] = list(np.asarray(params[key], dtype=np.float64) * flip)
+        character = load_character("drummer", **params)
         return replace(self, name=self.name + " (left-handed)", pieces=pieces, character=character)
 
 
