@@ -6,7 +6,7 @@ import numpy as np
 
 from ..score.notes import LIMBS
 
-__all__ = ["LIMBS", "MERGE_WINDOW", "assign_limbs"]
+__all__ = ["LIMBS", "MERGE_WINDOW", "assign_limbs", "merge_strokes"]
 
 MERGE_WINDOW = 0.005
 """Notes of one piece closer than this [s] are one stroke (an e-kit's head and rim of one rimshot)."""
@@ -17,7 +17,7 @@ HIHAT_LAST = 0.01
 RIGHT_HAND, LEFT_HAND, RIGHT_FOOT, LEFT_FOOT = range(4)
 
 
-def _merged(time, piece, free):
+def merge_strokes(time, piece, free) -> np.ndarray:
     """Per note (n,), the note whose stroke it shares (itself where it starts one): a note of the same
     ``piece`` (a merge key per note) less than MERGE_WINDOW after the first note of that piece's last
     stroke. Only notes with ``free`` (mapped, no override) merge."""
@@ -83,7 +83,7 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed
 
     foot = np.where(articulation == "kick", RIGHT_FOOT, np.where(articulation == "pedal", LEFT_FOOT, -1))
     # the hi-hat's pedal chick and a stick's note on it are two strokes
-    leader = _merged(time, np.where(foot >= 0, piece.astype(str) + ":foot", piece), mapped & ~given)
+    leader = merge_strokes(time, np.where(foot >= 0, piece.astype(str) + ":foot", piece), mapped & ~given)
     follower = leader != np.arange(n)
     reason[follower] = "merged"
 

@@ -35,7 +35,7 @@ from ..core.errors import UserError
 from ..core.memory import Estimate, reference_floats
 from ..core.progress import progress_reporter
 from ..gestures.ik import solve_ik
-from ..performance.sticking import MERGE_WINDOW, assign_limbs
+from ..performance.sticking import MERGE_WINDOW, assign_limbs, merge_strokes
 from ..performance.strokes import Strokes, preparation_height, tip_paths
 from ..score.notelist import find_scores, read_score
 from ..score.notemap import load_note_map
@@ -193,13 +193,9 @@ def prepare_take(score: Score, kit: Kit, *, name: str | None = None, note_map: s
     reason = np.full(n, None, dtype=object)
     reason[~mapped] = "unmapped note"
     # notes of one piece closer than MERGE_NOTES are one stroke: each points at its group's first
-    stroke = np.arange(n)
-    order = np.lexsort((score.time, piece))
-    same = (piece[order][1:] == piece[order][:-1]) & (np.diff(score.time[order]) < MERGE_NOTES) & mapped[order][1:]
-    first = order.copy()
-    for i in np.flatnonzero(same):  # chains of merged notes are short (2–3 notes); the loop runs only over them
-        first[i + 1] = first[i]
-    stroke[order] = first
+    # (sticking's rule: the window counts from the stroke's first note; overrides never merge)
+    given = np.array([x is not None for x in score.limb], dtype=bool)
+    stroke = merge_strokes(score.time, piece, mapped & ~given)
     leader = (stroke == np.arange(n)) & mapped
     points = np.zeros((n, 3))
     normals = np.tile([0.0, 0.0, 1.0], (n, 1))
