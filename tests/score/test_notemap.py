@@ -134,3 +134,15 @@ def test_unknown_map_names_are_refused(tmp_path):
         load_note_map("roland")
     with pytest.raises(UserError, match="no such file"):
         load_note_map(str(tmp_path / "absent.toml"))
+
+
+def test_a_pieces_note_is_its_general_midi_note():
+    """note_for gives the lowest GM note that plays a piece with its default articulation, the notes
+    General MIDI level 1 names: Acoustic Bass Drum 35, Acoustic Snare 38, Closed Hi-Hat 42, Pedal
+    Hi-Hat 44, Hi-Mid Tom 48, Low Tom 45, Low Floor Tom 41, Crash Cymbal 1 49, Ride Cymbal 1 51."""
+    from warp_percussion.score.notemap import GM
+
+    named = {"kick": 35, "snare": 38, "hihat": 42, "tom_high": 48, "tom_mid": 45, "tom_floor": 41, "crash": 49,
+             "ride": 51}
+    assert {piece: GM.note_for(piece) for piece in named} == named
+    assert GM.note_for("hihat", "pedal") == 44 and GM.note_for("timpani_32") is None

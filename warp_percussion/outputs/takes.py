@@ -24,6 +24,7 @@ from ..pipeline.play import DEFAULT_BATCH, PlayOptions, TakeResult, play, prepar
 from ..pipeline.take_tables import motion_table, notes_table, strikes_table, take_summary
 from ..score.midi import write_midi
 from ..score.notelist import read_score
+from ..score.notemap import GM
 from ..sound.kit import KitStrikes, load_piece_sound, render_kit
 from ..sound.mix import pan_from_positions
 from .audiofiles import write_kit_audio
@@ -127,7 +128,8 @@ def write_take(result: TakeResult, folder, kit, *, versions: dict, wall_time: fl
 
 def _write_performance_midi(result: TakeResult, kit, path: Path) -> None:
     """The strikes as MIDI: each strike's note number is its note's (an extra strike takes the first
-    note the score played on that piece, else the piece's GM note), its velocity the inverse of the
+    note the score played on that piece, else a tuned drum's lowest pitch or the piece's General MIDI
+    note), its velocity the inverse of the
     piece's velocity map of its impact speed; on the input's tempo map and resolution."""
     t, s = result.take, result.strikes
     note = np.zeros(s["time"].shape[0], np.int64)
@@ -141,15 +143,11 @@ def _write_performance_midi(result: TakeResult, kit, path: Path) -> None:
         elif any(q.kind == "stop" and q.reported == p.reported for q in kit.pieces):
             mine &= s["limb"] != 3
         velocity[mine] = p.speeds.velocity(s["impact_speed"][mine])
-        played = t.score.note[t.piece_name == p.reported]
-        fallback = int(played[0]) if played.size else _GM_NOTE.get(p.reported, 38)
+        played = t.score.note[t.piece == kit.index(p.name)]
+        fallback = (int(played[0]) if played.size else p.pitch[0] if p.pitch
+                    else GM.note_for(p.reported, "pedal" if p.kind == "stop" else None) or GM.note_for("snare"))
         note[mine & (note == 0)] = fallback
     write_midi(path, s["time"], note, np.clip(np.rint(velocity), 1, 127).astype(np.int64), t.score.tempo_map)
-
-
-_GM_NOTE = {"kick": 36, "snare": 38, "hihat": 42, "tom_high": 50, "tom_mid": 47, "tom_floor": 43, "crash": 49,
-            "ride": 51}
-"""General MIDI notes of the rock kit's pieces, for an extra strike on a piece the score never played."""
 
 
 def write_overall_summary(out, summaries: list[dict]) -> dict:

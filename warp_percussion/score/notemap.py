@@ -61,6 +61,13 @@ class NoteMap:
         unmapped, counts = np.unique(note[~mapped[note]], return_counts=True)
         return piece[note], articulation[note], {int(k): int(c) for k, c in zip(unmapped, counts)}
 
+    def note_for(self, piece: str, articulation: str | None = None) -> int | None:
+        """The lowest note that plays ``piece`` with ``articulation`` (default: the piece's first,
+        :data:`PIECE_ARTICULATIONS`), or None where the map has none."""
+        wanted = articulation or PIECE_ARTICULATIONS.get(piece, (None,))[0]
+        notes = [n for n, (p, a) in self.pieces.items() if p == piece and a == wanted]
+        return min(notes) if notes else None
+
 
 TD11 = NoteMap("td11", {
     36: ("kick", "kick"),
