@@ -163,11 +163,27 @@ def test_play_command_writes_a_take_other_tools_read(tmp_path):
     assert np.allclose(notes.strike_time.iloc[own.note_index.astype(int)].to_numpy(), own.time.to_numpy())
     audio, rate = soundfile.read(take / "audio.wav")
     assert rate == 48000 and audio.ndim == 2 and audio.shape[1] == 2 and np.abs(audio).max() <= 1.0
-    assert np.abs(audio).max() > 0.01
+    # the sound starts with the first strike: silent before its onset, loud within 20 ms after it
+    first = int(strikes.time.min() * rate)
+    assert np.abs(audio[: max(first - 48, 0)]).max() < 1e-6 and np.abs(audio[first:first + 960]).max() > 0.01
     midi = pretty_midi.PrettyMIDI(str(take / "performance.mid"))
     played = sorted(n.start for i in midi.instruments for n in i.notes)
     assert len(played) == len(strikes)
     assert np.abs(np.array(played) - np.sort(strikes.time.to_numpy())).max() < 2e-3  # within a tick
+    # each strike's MIDI note is its note's number, its velocity the kit TOML's speed map inverted by hand
+    import tomllib
+
+    spec = tomllib.loads((ROOT / "scenarios" / "kits" / "rock.toml").read_text())["pieces"]
+    events = np.array([(n.start, n.pitch, n.velocity) for i in midi.instruments for n in i.notes])
+    for row in strikes.itertuples():
+        piece = "hihat_pedal" if row.piece == "hihat" and row.limb == "left_foot" else row.piece
+        m = {"slowest": 0.7, "fastest": 8.0, "exponent": 1.3, **spec[piece].get("speed", {})}
+        u = (np.clip(row.impact_speed, m["slowest"], m["fastest"]) - m["slowest"]) / (m["fastest"] - m["slowest"])
+        velocity = np.clip(round(1 + 126 * u ** (1 / m["exponent"])), 1, 127)
+        near = events[np.abs(events[:, 0] - row.time) < 2e-3]  # within a tick: strikes at one instant
+        if not pd.isna(row.note_index):
+            near = near[near[:, 1] == notes.note.iloc[int(row.note_index)]]
+        assert np.any(np.abs(near[:, 2] - velocity) <= 1), (row, near)
     assert mido.MidiFile(take / "performance.mid").ticks_per_beat == mido.MidiFile(GROOVE).ticks_per_beat
     # motion.parquet: at each strike's onset the striking limb's tip is where the strike table says
     # the contact was, one tip radius (a stick's bead, the beater's ball) off the surface
