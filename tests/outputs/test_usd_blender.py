@@ -141,3 +141,31 @@ def test_solids_carry_their_materials(imported):
         assert np.allclose(colors[0], COLORS[role], atol=1e-6), name
         seen.add(role)
     assert seen == {"arm", "stick", "tip", "head", "shell", "rim", "marker"}
+
+
+def test_a_played_takes_stage_in_blender_puts_the_kit_and_the_sticks_where_they_were(tmp_path):
+    """A played take's stage (export_take_usd of a 2 s clip recorded at 100 Hz, staged at 50 fps so that
+    every time code holds a recorded frame) as Blender imports it: every kit piece stands at its centre,
+    and both stick tips are at the recorded tips on every frame within 0.5 mm."""
+    from pathlib import Path
+
+    from warp_percussion.bodies.kit import load_kit
+    from warp_percussion.outputs.usd import export_take_usd
+    from warp_percussion.pipeline.play import PlayOptions, play, prepare_take
+    from warp_percussion.score import read_score
+
+    kit = load_kit("rock")
+    clip = read_score(Path(__file__).resolve().parents[2] / "examples" / "groove.mid").clip(0.0, 2.0)
+    (result,) = play([prepare_take(clip, kit, name="clip")], kit, PlayOptions(passes=0, motion_rate=100.0))
+    stage = export_take_usd(result, kit, tmp_path / "take.usdc", fps=50.0)
+    script, out = tmp_path / "import.py", tmp_path / "blender.json"
+    script.write_text(IMPORT_SCRIPT)
+    run_blender(script, stage, out, cwd=tmp_path)
+    blender = json.loads(out.read_text())
+    recorded = result.motion["tip"][::2]  # 100 Hz frames at the stage's 50 fps
+    assert blender["frame_end"] == len(recorded) - 1
+    for piece in kit.pieces:
+        assert np.allclose(blender["frames"][0][f"/World/Kit/{piece.name}"][0], piece.drum.center, atol=1e-6)
+    for hand, side in ((0, "Right"), (1, "Left")):
+        tip = np.array([f[f"/World/Drummer/{side}StickBody/{side}Tip"][0] for f in blender["frames"]])
+        assert np.abs(tip - recorded[:, hand]).max() < TIP_TOLERANCE
