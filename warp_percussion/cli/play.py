@@ -131,7 +131,7 @@ def cmd_play(args) -> int:
         if report:
             report(0.0)
         for group in run_takes(files, durations, out, job, executor=args.executor, address=args.address,
-                               progress=report):
+                               progress=report, takes=takes):
             summaries.extend(group)
     done = [_read_summary(out / name) for _, name in inputs if (out / name / TAKE_MARKER).is_file()]
     overall = write_overall_summary(out, done)

@@ -190,11 +190,13 @@ class TakeJob:
     versions: dict | None = None
 
 
-def play_into_folders(files: list[tuple[str, str]], out, job: TakeJob) -> list[dict]:
+def play_into_folders(files: list[tuple[str, str]], out, job: TakeJob, takes: list | None = None) -> list[dict]:
     """Play the takes ``files`` ((path, take name) pairs) together and write each one's folder under
-    ``out``; returns their summaries."""
-    scores = [read_score(path, channel=job.channel) for path, _ in files]
-    takes = [prepare_take(s, job.kit, name=name, note_map=job.note_map) for s, (_, name) in zip(scores, files)]
+    ``out``; returns their summaries. ``takes``: the files already read and prepared (a local run has
+    them); without them each file is read here (a Ray worker)."""
+    if takes is None:
+        takes = [prepare_take(read_score(path, channel=job.channel), job.kit, name=name, note_map=job.note_map)
+                 for path, name in files]
     start = time.perf_counter()
     results = play(takes, job.kit, job.options)
     share = (time.perf_counter() - start) / max(len(results), 1)  # the group's wall time, shared by its takes
@@ -221,14 +223,15 @@ def take_groups(durations: np.ndarray, options: PlayOptions) -> list[np.ndarray]
 
 
 def run_takes(files: list[tuple[str, str]], durations: np.ndarray, out, job: TakeJob, *, executor: str = "local",
-              address: str | None = None, progress=None):
+              address: str | None = None, progress=None, takes: list | None = None):
     """Play ``files`` group by group (:func:`take_groups`), in this process or as Ray tasks, writing
     each take's folder when its group ends; yields each group's summaries as it finishes.
-    ``progress(seconds)`` is called with the seconds of music each group played."""
+    ``progress(seconds)`` is called with the seconds of music each group played. ``takes``: the files
+    already prepared, used by a local run (Ray workers read their own files)."""
     groups = take_groups(durations, job.options)
     if executor == "local":
         for g in groups:
-            yield play_into_folders([files[k] for k in g], out, job)
+            yield play_into_folders([files[k] for k in g], out, job, None if takes is None else [takes[k] for k in g])
             if progress:
                 progress(float(np.sum(durations[g])))
         return
