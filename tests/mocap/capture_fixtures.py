@@ -16,6 +16,9 @@ on real takes (a timpanist's mallet-head tracks at 250 Hz; issue 13):
   into each impact and out of it back to rest;
 * each stroke's lowest point sits at its own height, spread over ``level_spread`` (head deflection,
   strokes at different spots of a curved head);
+* a *bouncing* take (``Style.bounce``) throws the mallet up 2-5 cm after each rebound and brings it back
+  toward the head, to rest 1-2 cm above that stroke's lowest point 80-150 ms later (a timpani mallet's
+  flexible shaft and the timpanist's wrist), before it rises to the top;
 * the marker shakes after each impact (shaft vibration, a decaying 60 Hz wobble of 1 mm: chatter),
   carries 0.3 mm of noise, and loses a few frames away from the impacts (gaps).
 
@@ -25,7 +28,7 @@ Each :class:`Take` also records the truth: impact times, points and approach vel
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -52,6 +55,12 @@ class Style:
         lift: Height of each stroke's top above the head [m], for a prepared take (None: the exit of one
             contact joins the next one's entry directly).
         down_time: Length of a prepared stroke's down-stroke from rest at its top [s].
+        bounce: For a prepared take, how far above its lowest point [m] the tip comes back down after each
+            rebound (None: it rises straight to the top): the mallet bounces twice, thrown up
+            ``bounce_height`` [m] by the head, then back toward it (the shaft's flex, the wrist), at rest
+            there ``bounce_time`` [s] after the apex, before it rises to the top.
+        bounce_height: See ``bounce``.
+        bounce_time: See ``bounce``.
     """
 
     interval: tuple[float, float]
@@ -63,6 +72,9 @@ class Style:
     level_spread: float = 0.04
     lift: tuple[float, float] | None = None
     down_time: tuple[float, float] = (0.25, 0.4)
+    bounce: tuple[float, float] | None = None
+    bounce_height: tuple[float, float] = (0.02, 0.05)
+    bounce_time: tuple[float, float] = (0.08, 0.15)
 
 
 #: The staccato take: strokes arrive mostly sideways (vertical 0.15-0.7 m/s, total 1.2-1.9 m/s) and
@@ -75,6 +87,9 @@ LEGATO = Style(interval=(0.36, 0.5), normal_speed=(1.4, 1.9), total_speed=(1.5, 
 #: head, staccato approach and rebound, lowest points spread over 5 cm.
 PREPARED_STACCATO = Style(interval=(1.25, 2.5), normal_speed=(0.15, 0.7), total_speed=(1.2, 1.9), rebound=(2.4, 3.8),
                           level_spread=0.05, lift=(0.12, 0.25))
+#: The prepared staccato take whose mallet comes back toward the head after each rebound, to 1-2 cm above the
+#: stroke's lowest point (the lowest points spread over 5 cm, so some returns lie below others' level).
+PREPARED_BOUNCING = replace(PREPARED_STACCATO, bounce=(0.01, 0.02))
 #: A prepared legato take: 1.2-1.9 m/s mostly along the normal (total up to 1.9 m/s), lowest points over 5 cm.
 PREPARED_LEGATO = Style(interval=(1.25, 2.5), normal_speed=(1.2, 1.7), total_speed=(1.3, 1.9), rebound=(2.4, 3.8),
                         travel=(0.10, 0.20), level_spread=0.05, lift=(0.12, 0.25))
@@ -142,6 +157,8 @@ def generate_take(style: Style, *, head: np.ndarray, strokes: int = 8, rate: flo
     side = head[1] + 0.5 * np.where(np.arange(strokes) % 2, 1.0, -1.0) * draw(style.travel)  # left, right, ...
     if style.lift is not None:
         top, down = head[2] + draw(style.lift), draw(style.down_time)
+    if style.bounce is not None:
+        gap, bounce_height, bounce_time = draw(style.bounce), draw(style.bounce_height), draw(style.bounce_time)
     radius = float(np.linalg.norm(GRIP[[0, 2]]))
     grip_z = head[2] + GRIP[2]
     # the arc makes x move with z: dx/dz at the head; the sideways speed takes the rest of the total speed
@@ -162,13 +179,23 @@ def generate_take(style: Style, *, head: np.ndarray, strokes: int = 8, rate: flo
     frames = int(np.ceil((impacts[-1] + lead_in) * rate)) + 1
     t = np.arange(frames) / rate
     z, y = np.empty(frames), np.empty(frames)
+
+    def _rise(k, height):  # knots from contact k's exit up to rest at ``height`` (bouncing back first)
+        knots, t0, z0, speed = [], end[k], z_end[k], v_up[k]
+        if style.bounce is not None:
+            apex = t0 + 2.0 * bounce_height[k] / speed
+            low = (apex + bounce_time[k], level[k] + gap[k])
+            knots += [(apex, np.array([z0 + bounce_height[k], 0.0])), (low[0], np.array([low[1], 0.0]))]
+            t0, z0 = low
+        return knots + [(t0 + 2.0 * (height - z0) / speed, np.array([height, 0.0]))]
+
     rest_z, rest_y = np.array([head[2] + 0.15, 0.0]), np.array([head[1], 0.0])
     z_knots, y_knots = [(0.0, rest_z)], [(0.0, rest_y)]
     for k in range(strokes):
         y_in, y_out = side[k] - u[k] * tau_low[k], side[k] + u[k] * (duration[k] - tau_low[k])
         if style.lift is not None:  # down from rest at the top (risen to after the last rebound); swept in from rest
             if k:
-                z_knots.append((end[k - 1] + 2.0 * (top[k] - z_end[k - 1]) / v_up[k - 1], np.array([top[k], 0.0])))
+                z_knots += _rise(k - 1, top[k])
             z_knots.append((start[k] - down[k], np.array([top[k], 0.0])))
             sweep = min(0.5 * abs(side[k] - side[k - 1] if k else side[1] - side[0]) / max(abs(u[k]), 1e-9), down[k])
             y_knots.append((start[k] - sweep, np.array([y_in - u[k] * sweep / 2.0, 0.0])))
@@ -179,7 +206,7 @@ def generate_take(style: Style, *, head: np.ndarray, strokes: int = 8, rate: flo
         if style.lift is not None:  # swept out to rest
             y_knots.append((end[k] + sweep, np.array([y_out + u[k] * sweep / 2.0, 0.0])))
     if style.lift is not None:
-        z_knots.append((end[-1] + 2.0 * (top[-1] - z_end[-1]) / v_up[-1], np.array([top[-1], 0.0])))
+        z_knots += _rise(strokes - 1, top[-1])
     z_knots.append((t[-1] + 1.0 / rate, rest_z))
     y_knots.append((t[-1] + 1.0 / rate, rest_y))
     for path, knots in ((z, z_knots), (y, y_knots)):

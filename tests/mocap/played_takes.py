@@ -11,7 +11,14 @@ from pathlib import Path
 import numpy as np
 
 import warp_percussion as wpc
-from tests.mocap.capture_fixtures import LEGATO, PREPARED_LEGATO, PREPARED_STACCATO, STACCATO, generate_take
+from tests.mocap.capture_fixtures import (
+    LEGATO,
+    PREPARED_BOUNCING,
+    PREPARED_LEGATO,
+    PREPARED_STACCATO,
+    STACCATO,
+    generate_take,
+)
 from warp_percussion.bodies.drum import load_drum
 from warp_percussion.mocap.c3d import write_c3d
 from warp_percussion.mocap.captures import MarkerCapture
@@ -86,9 +93,11 @@ def extra_strikes(result) -> int:
 FIXTURES = {"staccato-250": (STACCATO, 250.0, 1), "staccato-100": (STACCATO, 100.0, 2),
             "legato-250": (LEGATO, 250.0, 3), "legato-120": (LEGATO, 120.0, 4)}
 """The four capture-like takes played on the timpano (style, capture rate [Hz], seed)."""
-PREPARED = {"prepared-staccato-250": (PREPARED_STACCATO, 250.0, 5), "prepared-legato-250": (PREPARED_LEGATO, 250.0, 6)}
-"""Takes at the real ones' pace (4-8 strokes per 10 s, each prepared from rest), played as the real takes
-were imported: the shoulder guessed (:data:`SHOULDER_GUESS` off), so the scale is estimated."""
+PREPARED = {"prepared-staccato-250": (PREPARED_STACCATO, 250.0, 5), "prepared-legato-250": (PREPARED_LEGATO, 250.0, 6),
+            "prepared-bouncing-250": (PREPARED_BOUNCING, 250.0, 7)}
+"""Takes at the real ones' pace (4-8 strokes per 10 s, each prepared from rest; the bouncing one's mallet
+coming back toward the head after each rebound), played as the real takes were imported: the shoulder
+guessed (:data:`SHOULDER_GUESS` off), so the scale is estimated."""
 #: How far the guessed shoulder of a :data:`PREPARED` take lies from the true one [m] (the reach ratio then
 #: scales the take by about 1.09).
 SHOULDER_GUESS = np.array([0.10, 0.0, 0.0])

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import warp_percussion as wpc
-from tests.mocap.capture_fixtures import LEGATO, PREPARED_STACCATO, STACCATO, generate_take
+from tests.mocap.capture_fixtures import LEGATO, PREPARED_BOUNCING, PREPARED_STACCATO, STACCATO, generate_take
 from tests.mocap.played_takes import (
     FIXTURES,
     PREPARED,
@@ -26,7 +26,9 @@ from tests.mocap.played_takes import (
 from warp_percussion.mocap.intent import (
     APPROACH_TIME,
     BLEND_TIME,
+    CLEARANCE,
     FOLLOW_TIME,
+    clear_weight,
     follow_through,
     level_weight,
     line_weight,
@@ -78,8 +80,10 @@ def test_strike_intent_meets_the_head_at_the_captured_time_and_velocity():
     t = np.arange(int(1.0 * rate)) / rate
     times, heights = np.array([0.4, 0.6]), np.array([0.015, -0.010])
     velocity = np.array([[0.0, 1.5, -0.3], [0.0, -1.5, -0.3]])
-    # a captured path: each stroke a V about its lowest point (approach velocity, then a 3 m/s rebound)
+    # a captured path: each stroke a V about its lowest point (approach velocity, then a 3 m/s rebound), 20 cm up
+    # away from them (clear of the head)
     tip = np.zeros((t.size, 1, 3))
+    tip[..., 2] = 0.2
     for time, height, v in zip(times, heights, velocity):
         near = np.abs(t - time) < 0.1
         dt = (t[near] - time)[:, None]
@@ -102,6 +106,41 @@ def test_strike_intent_meets_the_head_at_the_captured_time_and_velocity():
     assert np.all((tip[:, 0, 2] - out[:, 2])[line == 0] >= heights.min() - 1e-12)
     np.testing.assert_allclose(out[(shift == 0) & (line == 0)], tip[(shift == 0) & (line == 0), 0], atol=1e-12)
     assert (shift == 0).any() and (shift[(t > 0.45) & (t < 0.55)] > 0).all()
+
+
+def test_between_strikes_the_reference_stays_clear_of_the_head():
+    """A captured path that comes back through the head after its first strike (to 15 mm below the contact level,
+    as a bouncing mallet's return over a stroke that struck lower than the others) and to 5 mm above it before the
+    second: between the strikes the reference keeps CLEARANCE above the contact level over the head, as the soft
+    floor C + h²/4C computed here says, and is the unfloored reference wherever that is 2 C up or more, within the
+    strikes' level ramps and lines (a slow approach 6 mm above the head stays as it is), and off the head."""
+    rate, normal = 1000.0, np.array([0.0, 0.0, 1.0])
+    t = np.arange(int(1.6 * rate)) / rate
+    times, velocity = np.array([0.3, 1.2]), np.array([[0.0, 1.0, -0.2], [0.0, -1.0, -0.2]])
+    knots = ([0.0, 0.1, 0.3, 0.33, 0.4, 0.55, 0.7, 0.85, 1.0, 1.2, 1.3, 1.6],
+             [0.2, 0.1, 0.0, 0.08, 0.06, -0.015, 0.06, 0.005, 0.04, 0.0, 0.2, 0.2])
+    tip = np.zeros((t.size, 1, 3))
+    tip[:, 0, 2] = np.interp(t, *knots)
+    tip[:, 0, 1] = 0.05 * np.sin(t)
+    common = {"times": times, "hands": np.zeros(2, int), "lowest": np.zeros((2, 3)), "contacts": np.zeros((2, 3)),
+              "velocities": velocity, "normal": normal}
+    out = follow_through(tip, rate, **common, center=np.zeros(3), reach=0.3)[:, 0]
+    free = follow_through(tip, rate, **common)[:, 0]  # no reach: the floor everywhere
+    unfloored = follow_through(tip, rate, **common, center=np.array([5.0, 0.0, 0.0]), reach=0.3)[:, 0]
+    np.testing.assert_array_equal(out, free)
+    weight = clear_weight(t, times)
+    h = unfloored[:, 2]
+    floor = np.where(h >= 2 * CLEARANCE, h, CLEARANCE + np.clip(h, 0, None) ** 2 / (4 * CLEARANCE))
+    np.testing.assert_allclose(out[:, 2], h + weight * (floor - h), atol=1e-12)
+    np.testing.assert_array_equal(out[:, :2], unfloored[:, :2])
+    between = weight == 1.0
+    assert between[(t > 0.5) & (t < 0.9)].all() and out[between, 2].min() >= CLEARANCE - 1e-12
+    assert h[(t > 0.5) & (t < 0.6)].min() < -0.01 and h[(t > 0.8) & (t < 0.9)].min() < CLEARANCE
+    untouched = (weight == 0.0) | (h >= 2 * CLEARANCE)
+    np.testing.assert_array_equal(out[untouched], unfloored[untouched])
+    approach = (t > times[1] - APPROACH_TIME - BLEND_TIME) & (t < times[1])
+    assert h[approach].max() < 2 * CLEARANCE and weight[approach].max() == 0.0
+    assert np.abs(np.diff(out[:, 2])).max() <= np.abs(np.diff(unfloored[:, 2])).max() + 1e-3  # no jump
 
 
 # --------------------------------------------------------------------------------------------
@@ -222,6 +261,21 @@ def test_prepared_takes_have_the_real_takes_statistics():
     assert 0.025 <= np.ptp(clean[low, 2]) <= 0.05
 
 
+def test_a_bouncing_take_comes_back_toward_the_head_below_other_strokes_level():
+    """The bouncing prepared take (seed 7): after each rebound the mallet comes back down to 10-20 mm above its own
+    stroke's lowest point, 80-150 ms after its apex, without touching (the importer finds the 8 strokes and no
+    more), and some of those returns lie below the median lowest point, the level the simulated head is set at."""
+    take = generate_take(PREPARED_BOUNCING, head=HEAD, strokes=8, rate=250.0,
+                         seed=PREPARED["prepared-bouncing-250"][2], lead_in=1.0)
+    t, z = take.time, take.clean[:, 2]
+    returns = np.array([z[(t > a + 0.03) & (t < b - 0.3)].min() - p[2]
+                        for a, b, p in zip(take.impact_time, np.append(take.impact_time[1:], t[-1]), take.impact_point)])
+    assert returns.min() >= 0.01 - 1e-9 and returns.max() <= 0.02 + 1e-9
+    assert np.any(returns + take.impact_point[:, 2] < np.median(take.impact_point[:, 2]))
+    found = find_strikes(filled(take), take.rate)
+    assert found.times.size == 8 and np.abs(found.times - take.impact_time).max() <= IMPACT_TIME_TOLERANCE
+
+
 @pytest.fixture(scope="module", params=list(PREPARED))
 def prepared_take(request, tmp_path_factory) -> Played:
     """Each prepared take, imported with the shoulder guessed 10 cm off and played once."""
@@ -234,7 +288,8 @@ def test_prepared_takes_strike_each_stroke_once(prepared_take):
     within 20 ms with no strike the capture lacks, its tip within 10 mm RMS of the reference, and the rehearsals
     leave the worst speed error below the unrehearsed play's. (Before the rehearsal kept its speed steps to
     strikes begun on the line, the staccato take lost 2 of 8 strokes, touched 23 and 28 ms early, the worst error
-    growing 0.80 -> 1.79 over the rehearsals.)"""
+    growing 0.80 -> 1.79 over the rehearsals. Before the reference kept clear of the head between strikes, the
+    bouncing take's returns toward the head were struck twice, in both modes: two strikes the capture lacks.)"""
     run = prepared_take
     assert run.reference.strikes.count == run.take.impact_time.size
     assert struck_in_time(run.hybrid).size == run.take.impact_time.size

@@ -20,10 +20,20 @@ near each strike the tip reference is changed in two ways:
   a stroke arriving at 0.2 m/s along the normal is within 20 % of it only if the tip's normal
   velocity is right to 4 cm/s.
 
+* **Clear of the head between strikes.** From the end of each strike's line until the next strike's
+  level ramp (:func:`clear_weight`) the reference keeps at least :data:`CLEARANCE` above the
+  simulated contact level over the head: a soft floor that leaves heights of twice that or more as
+  they are. A timpani mallet's rebound comes back toward the head (the shaft's flex, the wrist)
+  to within a centimetre or two of *its* stroke's lowest point; with the lowest points spread
+  over centimetres and the level shift gone 140 ms after the impact, that return lay up to 15 mm
+  below the one simulated head plane, and the loop drove the tip onto the head: strikes the
+  capture does not have, one to three per capture-like take whose returns end 1-2 cm above their
+  lowest points (tests/mocap/capture_fixtures.py, ``Style.bounce``), in both modes.
+
 The simulated contact then stops the tip and makes the rebound, at the captured speed, where
 the capture struck; away from the strikes (:func:`level_weight` and
 :func:`line_weight` both 0) the reference is the
-captured path.
+captured path, lifted only where it comes within twice :data:`CLEARANCE` of the head.
 """
 
 from __future__ import annotations
@@ -33,8 +43,10 @@ import numpy as np
 __all__ = [
     "APPROACH_TIME",
     "BLEND_TIME",
+    "CLEARANCE",
     "FOLLOW_TIME",
     "LEVEL_TIME",
+    "clear_weight",
     "follow_through",
     "level_weight",
     "line_weight",
@@ -50,6 +62,8 @@ FOLLOW_TIME = 0.010
 BLEND_TIME = 0.03
 #: Length of each ramp of the level shift [s], before the approach line's blend and after it.
 LEVEL_TIME = 0.1
+#: Least height [m] of the reference's tip centre above the simulated contact level between strikes.
+CLEARANCE = 0.01
 
 
 def _smoothstep(s: np.ndarray) -> np.ndarray:
@@ -75,6 +89,22 @@ def line_weight(t: np.ndarray, time: float) -> np.ndarray:
     return window(t, time - APPROACH_TIME, time + FOLLOW_TIME, BLEND_TIME)
 
 
+def clear_weight(t: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """How much the floor :data:`CLEARANCE` above the head holds at times ``t`` [s] for strikes at ``times``
+    [s]: 0 from each strike's level ramp (:func:`level_weight`'s start) to the end of its line
+    (:func:`line_weight`'s full weight), 1 away from them, quintic ramps of :data:`BLEND_TIME`."""
+    held = [window(t, time - APPROACH_TIME - BLEND_TIME - LEVEL_TIME, time + FOLLOW_TIME + BLEND_TIME, BLEND_TIME)
+            for time in times]
+    return 1.0 - np.max(held, axis=0, initial=0.0)
+
+
+def _floor(height: np.ndarray) -> np.ndarray:
+    """Heights [m] above the contact level kept at :data:`CLEARANCE` or more: ``h`` from twice the clearance up,
+    ``C + h²/4C`` below (continuous in value and slope), ``C`` below the head."""
+    h = np.clip(height, 0.0, None)
+    return np.where(height >= 2.0 * CLEARANCE, height, CLEARANCE + h * h / (4.0 * CLEARANCE))
+
+
 def follow_through(
     tips: np.ndarray,
     rate: float,
@@ -85,6 +115,8 @@ def follow_through(
     contacts: np.ndarray,
     velocities: np.ndarray,
     normal: np.ndarray,
+    center: np.ndarray | None = None,
+    reach: float = np.inf,
 ) -> np.ndarray:
     """Tip paths whose strikes meet the simulated head and follow the approach through it (see the
     module's description).
@@ -98,10 +130,16 @@ def follow_through(
         contacts: Tip centre touching the head at each strike [m], shape (strike_count, 3).
         velocities: Approach velocity at each strike [m/s], shape (strike_count, 3).
         normal: The head's outward normal, shape (3,).
+        center: The head's centre [m], shape (3,), and ``reach``: how far from its axis [m] a tip centre
+            is over the head (its radius, the hoop's and the tip's): only there is the reference kept
+            :data:`CLEARANCE` above the contact level between strikes, eased out over twice that beyond
+            (default: everywhere).
+        reach: See ``center``.
 
     Returns:
         The new paths, shape (frames, hand_count, 3); frames where :func:`level_weight` and
-        :func:`line_weight` are 0 for every strike are the captured ones.
+        :func:`line_weight` are 0 for every strike are the captured ones, lifted where they come within
+        twice :data:`CLEARANCE` of the contact level over the head.
     """
     out = np.array(tips, dtype=np.float64)
     t = np.arange(out.shape[0]) / rate
@@ -115,5 +153,15 @@ def follow_through(
         weight = line_weight(t, time)
         line = contact + np.outer(t - time, velocity)
         out[:, hand] = (1.0 - weight[:, None]) * out[:, hand] + weight[:, None] * line
+    if times.size == 0:
+        return out
+    level = float(np.mean(contacts @ normal))  # the simulated contact plane
+    axis_offset = out - (np.zeros(3) if center is None else np.asarray(center, np.float64))
+    radial = np.linalg.norm(axis_offset - (axis_offset @ normal)[..., None] * normal, axis=-1)
+    over = 1.0 - _smoothstep((radial - reach) / (2.0 * CLEARANCE))  # eased out beyond the reach
+    for hand in range(out.shape[1]):
+        height = out[:, hand] @ normal - level
+        lift = clear_weight(t, times[hands == hand]) * (_floor(height) - height) * over[:, hand]
+        out[:, hand] += np.outer(lift, normal)
     return out
 
