@@ -528,7 +528,8 @@ def cmd_bench(args) -> int:
     check_memory(bench_memory_estimate(variants, args.steps, args.dt), memory_limit(args.max_memory), "bench")
     result = bench(mode=args.mode, variants=variants, steps=args.steps, dt=args.dt, device=device,
                    against=args.against, threads=args.threads, repeat=args.repeat)
-    result["command_startup_s"] = command_startup(device)
+    if args.startup:
+        result["command_startup_s"] = command_startup(device)
     if args.format == "json":
         print(json.dumps(result, indent=2))
         return 0
@@ -536,7 +537,8 @@ def cmd_bench(args) -> int:
           f"on {result['device']} ({result['threads']} thread(s), best of {result['repeat']})")
     print(f"  {result['variant_steps_per_s'] / 1e6:.3f} M variant-steps/s ({result['us_per_variant_step']:.3f} us "
           f"per variant-step), startup to first step {result['startup_to_first_step_s']:.2f} s")
-    print(f"  whole command `warp-percussion {' '.join(STARTUP_COMMAND)}`, warm: {result['command_startup_s']:.2f} s")
+    if args.startup:
+        print(f"  whole command `warp-percussion {' '.join(STARTUP_COMMAND)}`, warm: {result['command_startup_s']:.2f} s")
     print(f"  state + parameters {result['state_and_parameters_bytes_per_variant']:.0f} B/variant, "
           f"peak RSS {result['peak_rss_mib']:.0f} MiB")
     if "ratio" in result:
@@ -818,6 +820,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--against", choices=("mujoco",), default=None, help="also time mujoco.rollout in this run")
     p.add_argument("--repeat", type=number(int, ge=1), default=3,
                    help="runs of each side; the best counts (default 3: on shared cores one run in a few is slowed)")
+    p.add_argument("--startup", action="store_true",
+                   help="also time the whole `warp-percussion run french-legato -o variants=1` command, warm, in "
+                        "fresh processes (best of two after one; a few seconds)")
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(func=cmd_bench)
     return parser
