@@ -35,7 +35,7 @@ from ..pipeline.sweep import Sweep, load_sweep
 from ..sim.io import build_model, build_reference_bank
 from ..sim.simulator import SimOptions, Simulator
 
-__all__ = ["RECORD_RATE", "STARTUP_COMMAND", "STRIKE_CAPACITY", "bench", "bench_memory_estimate", "bench_sweep",
+__all__ = ["RECORDED", "RECORD_RATE", "STARTUP_COMMAND", "STRIKE_CAPACITY", "bench", "bench_memory_estimate", "bench_sweep",
            "command_startup", "mujoco_rollout", "resized"]
 
 
@@ -84,6 +84,12 @@ RECORD_RATE = 100.0
 """Recording rate of the benchmark's runs [Hz]."""
 
 
+RECORDED = ("q", "qd", "tau", "q_ref", "tip", "tip_ref", "butt", "contact_force")
+"""Recording fields the benchmark keeps: all but the body poses (``body_pos``, ``body_rot``: the
+forward kinematics of ``q``, 56 % of a frame, which only USD and render outputs read; the kernel
+writes them all the same, docs/performance.md "Memory")."""
+
+
 STRIKE_CAPACITY = 1
 """Strike events kept per variant: the benchmark's stroke has no drum within reach, so none happen
 (the default capacity's force windows alone would be 50 kB a variant)."""
@@ -92,7 +98,7 @@ STRIKE_CAPACITY = 1
 def _options(mode: str, dt: float, steps: int, threads: int | None = None) -> SimOptions:
     """The benchmark's simulation options."""
     return SimOptions(mode=mode, dt=dt, duration=steps * dt, record_rate=RECORD_RATE, thread_count=threads,
-                      strike_capacity=STRIKE_CAPACITY)
+                      strike_capacity=STRIKE_CAPACITY, recorded=RECORDED)
 
 
 def bench_memory_estimate(variants: int, steps: int, dt: float) -> Estimate:

@@ -44,6 +44,9 @@ class SimOptions:
             same strike event (chatter).
         strike_capacity: Strike events kept per variant (more are counted as overflow).
         force_window: Length of each strike's force window [s].
+        recorded: The :class:`~warp_percussion.sim.types.Recording` fields kept frame by frame
+            (default all); the kernel writes the others all the same, into one frame per variant
+            (for a caller that never reads them: the kernel benchmark holds no body poses).
     """
 
     mode: str = "hybrid"
@@ -56,8 +59,13 @@ class SimOptions:
     merge_gap: float = 0.025
     strike_capacity: int = 64
     force_window: float = 0.02
+    recorded: tuple[str, ...] | None = None
 
     def __post_init__(self):
+        unknown = set(self.recorded or ()) - set(Recording.__dataclass_fields__)
+        if unknown:
+            raise UserError(f"recorded: no recording fields {sorted(unknown)}; expected some of "
+                            f"{list(Recording.__dataclass_fields__)}")
         if self.mode not in Mode.values():
             raise UserError(f"control.mode must be one of {list(Mode.values())}, got {self.mode!r}")
         for key, value in (("sim.dt", self.dt), ("sim.duration", self.duration), ("sim.record_rate", self.record_rate)):
@@ -98,7 +106,8 @@ class SimOutput:
     time: np.ndarray
     """Frame times [s], shape (frame_count,)."""
     recording: dict[str, np.ndarray]
-    """Recorded arrays (see :class:`~warp_percussion.sim.types.Recording`), variant-major."""
+    """Recorded arrays (see :class:`~warp_percussion.sim.types.Recording`), variant-major: the fields
+    ``SimOptions.recorded`` keeps."""
     diverged: np.ndarray
     """Whether each variant diverged (and was frozen), shape (variant_count,) bool."""
     events: np.ndarray
@@ -158,7 +167,8 @@ class Simulator:
         self.kernel = step_kernel(model.topology, options.mode, coupled=head is not None, pieces=model.piece_count)
         wp.load_module(self.kernel.module, device=self.device)  # compile once, before the threads start
         self.recording = Recording.allocate(
-            model.variant_count, options.frame_count, model.dof_count, model.hand_count, self.device
+            model.variant_count, options.frame_count, model.dof_count, model.hand_count, self.device,
+            kept=options.recorded,
         )
         self._open_arrays = None  # the bank, state and strike buffers :meth:`advance`'s recorded launch uses
         self.reset(q0)

@@ -209,25 +209,32 @@ class Recording:
     """Body orientations (x, y, z, w), shape (variant_count, frame_count, dof_count), quat."""
 
     @staticmethod
-    def allocate(variant_count: int, frame_count: int, dof_count: int, hand_count: int, device) -> Recording:
-        shape_n = (variant_count, frame_count, dof_count)
-        shape_h = (variant_count, frame_count, hand_count)
-        return Recording(
-            q=wp.zeros(shape_n, dtype=float, device=device),
-            qd=wp.zeros(shape_n, dtype=float, device=device),
-            tau=wp.zeros(shape_n, dtype=float, device=device),
-            q_ref=wp.zeros(shape_n, dtype=float, device=device),
-            tip=wp.zeros(shape_h, dtype=wp.vec3, device=device),
-            tip_ref=wp.zeros(shape_h, dtype=wp.vec3, device=device),
-            butt=wp.zeros(shape_h, dtype=wp.vec3, device=device),
-            contact_force=wp.zeros(shape_h, dtype=wp.vec3, device=device),
-            body_pos=wp.zeros(shape_n, dtype=wp.vec3, device=device),
-            body_rot=wp.zeros(shape_n, dtype=wp.quat, device=device),
-        )
+    def allocate(variant_count: int, frame_count: int, dof_count: int, hand_count: int, device,
+                 kept: tuple[str, ...] | None = None) -> Recording:
+        """Zeroed buffers of ``frame_count`` frames for the ``kept`` fields (default all). Each other
+        field gets one frame per variant that every frame overwrites (a zero frame stride): the kernel
+        writes it as usual, nobody holds it (:meth:`numpy` leaves it out)."""
+        per_dof, per_hand = (dof_count, float), (hand_count, wp.vec3)
+        layout = {"q": per_dof, "qd": per_dof, "tau": per_dof, "q_ref": per_dof, "tip": per_hand,
+                  "tip_ref": per_hand, "butt": per_hand, "contact_force": per_hand, "body_pos": (dof_count, wp.vec3),
+                  "body_rot": (dof_count, wp.quat)}
+
+        def buffer(name: str, count: int, dtype) -> wp.array:
+            if kept is None or name in kept:
+                return wp.zeros((variant_count, frame_count, count), dtype=dtype, device=device)
+            frame = wp.zeros((variant_count, 1, count), dtype=dtype, device=device)
+            sink = wp.array(ptr=frame.ptr, dtype=dtype, shape=(variant_count, frame_count, count),
+                            strides=(frame.strides[0], 0, frame.strides[2]), capacity=frame.capacity, device=device)
+            sink._ref = frame  # the view keeps its one frame alive
+            return sink
+
+        return Recording(**{name: buffer(name, *layout[name]) for name in Recording.__dataclass_fields__})
 
     def numpy(self) -> dict[str, np.ndarray]:
-        """Host arrays in float32 as recorded, keyed by field name: on the CPU views of the recording
-        (no copy: the next run of the same simulator overwrites them), from a GPU copies."""
-        return {name: getattr(self, name).numpy() for name in self.__dataclass_fields__}
+        """Host arrays in float32 as recorded, keyed by field name (the kept fields only): on the CPU
+        views of the recording (no copy: the next run of the same simulator overwrites them), from a
+        GPU copies."""
+        return {name: getattr(self, name).numpy() for name in self.__dataclass_fields__
+                if getattr(self, name).strides[1] != 0}
 
 
