@@ -17,7 +17,7 @@ on real takes (a timpanist's mallet-head tracks at 250 Hz; issue 13):
 * each stroke's lowest point sits at its own height, spread over ``level_spread`` (head deflection,
   strokes at different spots of a curved head);
 * a *bouncing* take (``Style.bounce``) throws the mallet up 2-5 cm after each rebound and brings it back
-  toward the head, to rest 1-2 cm above that stroke's lowest point 80-150 ms later (a timpani mallet's
+  toward the head, to rest 1-2 cm above that stroke's lowest point 150-250 ms later (a timpani mallet's
   flexible shaft and the timpanist's wrist), before it rises to the top;
 * the marker shakes after each impact (shaft vibration, a decaying 60 Hz wobble of 1 mm: chatter),
   carries 0.3 mm of noise, and loses a few frames away from the impacts (gaps).
@@ -58,7 +58,8 @@ class Style:
         bounce: For a prepared take, how far above its lowest point [m] the tip comes back down after each
             rebound (None: it rises straight to the top): the mallet bounces twice, thrown up
             ``bounce_height`` [m] by the head, then back toward it (the shaft's flex, the wrist), at rest
-            there ``bounce_time`` [s] after the apex, before it rises to the top.
+            there ``bounce_time`` [s] after the apex, before it rises to the top (at half the pace of a
+            rise straight from the rebound).
         bounce_height: See ``bounce``.
         bounce_time: See ``bounce``.
     """
@@ -74,7 +75,7 @@ class Style:
     down_time: tuple[float, float] = (0.25, 0.4)
     bounce: tuple[float, float] | None = None
     bounce_height: tuple[float, float] = (0.02, 0.05)
-    bounce_time: tuple[float, float] = (0.08, 0.15)
+    bounce_time: tuple[float, float] = (0.15, 0.25)
 
 
 #: The staccato take: strokes arrive mostly sideways (vertical 0.15-0.7 m/s, total 1.2-1.9 m/s) and
@@ -187,6 +188,7 @@ def generate_take(style: Style, *, head: np.ndarray, strokes: int = 8, rate: flo
             low = (apex + bounce_time[k], level[k] + gap[k])
             knots += [(apex, np.array([z0 + bounce_height[k], 0.0])), (low[0], np.array([low[1], 0.0]))]
             t0, z0 = low
+            speed /= 2.0  # from rest, gently (a sharp turn there would be an impact)
         return knots + [(t0 + 2.0 * (height - z0) / speed, np.array([height, 0.0]))]
 
     rest_z, rest_y = np.array([head[2] + 0.15, 0.0]), np.array([head[1], 0.0])

@@ -23,12 +23,14 @@ from tests.mocap.played_takes import (
     scenario_file,
     struck_in_time,
 )
+from warp_percussion.bodies.drum import load_drum
 from warp_percussion.mocap.intent import (
     APPROACH_TIME,
     BLEND_TIME,
     CLEARANCE,
     FOLLOW_TIME,
     clear_weight,
+    drum_top,
     follow_through,
     level_weight,
     line_weight,
@@ -113,7 +115,7 @@ def test_between_strikes_the_reference_stays_clear_of_the_head():
     as a bouncing mallet's return over a stroke that struck lower than the others) and to 5 mm above it before the
     second: between the strikes the reference keeps CLEARANCE above the contact level over the head, as the soft
     floor C + h²/4C computed here says, and is the unfloored reference wherever that is 2 C up or more, within the
-    strikes' level ramps and lines (a slow approach 6 mm above the head stays as it is), and off the head."""
+    strikes' level ramps and lines (a slow approach 6 mm above the head stays as it is), and off the drum."""
     rate, normal = 1000.0, np.array([0.0, 0.0, 1.0])
     t = np.arange(int(1.6 * rate)) / rate
     times, velocity = np.array([0.3, 1.2]), np.array([[0.0, 1.0, -0.2], [0.0, -1.0, -0.2]])
@@ -124,10 +126,11 @@ def test_between_strikes_the_reference_stays_clear_of_the_head():
     tip[:, 0, 1] = 0.05 * np.sin(t)
     common = {"times": times, "hands": np.zeros(2, int), "lowest": np.zeros((2, 3)), "contacts": np.zeros((2, 3)),
               "velocities": velocity, "normal": normal}
-    out = follow_through(tip, rate, **common, center=np.zeros(3), reach=0.3)[:, 0]
-    free = follow_through(tip, rate, **common)[:, 0]  # no reach: the floor everywhere
-    unfloored = follow_through(tip, rate, **common, center=np.array([5.0, 0.0, 0.0]), reach=0.3)[:, 0]
-    np.testing.assert_array_equal(out, free)
+    drum = load_drum("timpano").with_(center=np.zeros(3))  # the head plane the contact level (a point tip)
+    out = follow_through(tip, rate, **common, drum=drum)[:, 0]
+    free = follow_through(tip, rate, **common)[:, 0]  # no drum: the floor over the contact level everywhere
+    unfloored = follow_through(tip, rate, **common, drum=drum.with_(center=np.array([5.0, 0.0, 0.0])))[:, 0]
+    np.testing.assert_allclose(out, free, atol=1e-15)
     weight = clear_weight(t, times)
     h = unfloored[:, 2]
     floor = np.where(h >= 2 * CLEARANCE, h, CLEARANCE + np.clip(h, 0, None) ** 2 / (4 * CLEARANCE))
@@ -141,6 +144,21 @@ def test_between_strikes_the_reference_stays_clear_of_the_head():
     approach = (t > times[1] - APPROACH_TIME - BLEND_TIME) & (t < times[1])
     assert h[approach].max() < 2 * CLEARANCE and weight[approach].max() == 0.0
     assert np.abs(np.diff(out[:, 2])).max() <= np.abs(np.diff(unfloored[:, 2])).max() + 1e-3  # no jump
+
+
+def test_the_drum_top_is_where_the_tip_touches_the_head_or_the_hoop():
+    """drum_top, the lowest tip centre clear of the drum at each distance from its axis, is where Drum.gap (the
+    host twin of the step kernel's contact distance) turns from positive to negative, over the head, across the
+    hoop and just inside it; beyond the hoop nothing is under the tip."""
+    drum, radius = load_drum("timpano"), 0.018
+    rho = np.concatenate((np.linspace(0.0, drum.radius, 50), drum.radius + drum.rim_radius
+                          + np.linspace(-0.999, 0.999, 41) * (drum.rim_radius + radius)))
+    top = drum_top(drum, rho, radius)
+    for side, sign in ((1e-7, 1.0), (-1e-7, -1.0)):
+        local = np.stack((rho, np.zeros_like(rho), top + side), axis=1)
+        gap, _ = drum.gap(drum.center + local @ drum.frame(), radius)
+        assert np.all(np.sign(gap) == sign) and np.abs(gap).max() < 1e-6
+    assert drum_top(drum, drum.radius + 2 * drum.rim_radius + radius + 1e-6, radius) == -np.inf
 
 
 # --------------------------------------------------------------------------------------------
@@ -263,7 +281,7 @@ def test_prepared_takes_have_the_real_takes_statistics():
 
 def test_a_bouncing_take_comes_back_toward_the_head_below_other_strokes_level():
     """The bouncing prepared take (seed 7): after each rebound the mallet comes back down to 10-20 mm above its own
-    stroke's lowest point, 80-150 ms after its apex, without touching (the importer finds the 8 strokes and no
+    stroke's lowest point, 150-250 ms after its apex, without touching (the importer finds the 8 strokes and no
     more), and some of those returns lie below the median lowest point, the level the simulated head is set at."""
     take = generate_take(PREPARED_BOUNCING, head=HEAD, strokes=8, rate=250.0,
                          seed=PREPARED["prepared-bouncing-250"][2], lead_in=1.0)

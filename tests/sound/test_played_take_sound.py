@@ -99,8 +99,10 @@ def test_onsets_in_the_mix_match_the_strike_table(take):
 
 
 def test_the_recorded_pedal_position_sets_the_hihats_closure(take):
-    """Where the file records the hi-hat pedal (the TD-11's controller 4, as the groove does), each
-    hi-hat strike sounds with the pedal's last position before it (value / 127), read with mido here."""
+    """Where the file records the hi-hat pedal (the TD-11's controller 4, as the groove does), the
+    simulated left foot follows it and each hand's hi-hat strike sounds with the closure of the foot's
+    pedal: the file's last position before the strike (value / 127, read with mido here) within 0.01
+    (the foot's following error); a chick, the foot pressing the cymbals together, sounds closed."""
     import mido
 
     result, kit, _ = take
@@ -117,7 +119,10 @@ def test_the_recorded_pedal_position_sets_the_hihats_closure(take):
     for k in np.flatnonzero(hihat):
         before = [v for t, v in zip(pedal_time, pedal_value) if t <= s["time"][k] + 1e-9]
         expected[k] = before[-1] / 127.0 if before else 1.0
-    closure = pedal_closure(result)
-    np.testing.assert_allclose(closure[hihat], expected[hihat], atol=1e-6)
+    closure = pedal_closure(result, kit)
+    hand, chick = hihat & (s["limb"] < 2), hihat & (s["limb"] == 3)
+    assert hand.sum() > 10 and chick.any()
+    np.testing.assert_allclose(closure[hand], expected[hand], atol=0.01)
+    np.testing.assert_array_equal(closure[chick], 1.0)
     strikes, _, _ = strike_sounds(s, result.strike_force, result.force_rate, kit, pedal=closure)
-    np.testing.assert_allclose(strikes.closure, expected, atol=1e-6)
+    np.testing.assert_allclose(strikes.closure, np.where(hihat, closure, 0.0), atol=1e-12)

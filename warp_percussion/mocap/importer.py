@@ -217,12 +217,10 @@ def import_mocap_report(
         strike_options=strike_options, source=source,
     )
     captured_tips = report.apply(smooth)  # the strikes (and their approach speeds) come from the unfiltered tips
-    tip_radius = character.sticks[0].tip_radius  # one stick size per character
-    contacts = report.strike_world + tip_radius * drum.normal
+    contacts = report.strike_world + character.sticks[0].tip_radius * drum.normal  # one stick size per character
     world_tips = follow_through(captured_tips, capture.rate, times=report.strike_time, hands=report.strike_hand,
                                 lowest=report.apply(report.strike_capture), contacts=contacts,
-                                velocities=report.strike_velocity, normal=drum.normal, center=drum.center,
-                                reach=drum.radius + drum.rim_radius + tip_radius)
+                                velocities=report.strike_velocity, normal=drum.normal, drum=drum)
     ik = solve_ik_path(character, world_tips, settings=IKSettings(first_iterations=ik_iterations), max_tip_error=None)
     worst = float(ik.tip_error.max())
     if worst > IK_TOLERANCE:

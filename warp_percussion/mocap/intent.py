@@ -20,10 +20,10 @@ near each strike the tip reference is changed in two ways:
   a stroke arriving at 0.2 m/s along the normal is within 20 % of it only if the tip's normal
   velocity is right to 4 cm/s.
 
-* **Clear of the head between strikes.** From the end of each strike's line until the next strike's
-  level ramp (:func:`clear_weight`) the reference keeps at least :data:`CLEARANCE` above the
-  simulated contact level over the head: a soft floor that leaves heights of twice that or more as
-  they are. A timpani mallet's rebound comes back toward the head (the shaft's flex, the wrist)
+* **Clear of the drum between strikes.** From the end of each strike's line until the next strike's
+  level ramp (:func:`clear_weight`) the reference keeps at least :data:`CLEARANCE` from the
+  simulated head and hoop (:func:`drum_top`) wherever it passes over them: a soft floor along the
+  normal that leaves tips twice that far or more as they are. A timpani mallet's rebound comes back toward the head (the shaft's flex, the wrist)
   to within a centimetre or two of *its* stroke's lowest point; with the lowest points spread
   over centimetres and the level shift gone 140 ms after the impact, that return lay up to 15 mm
   below the one simulated head plane, and the loop drove the tip onto the head: strikes the
@@ -33,12 +33,14 @@ near each strike the tip reference is changed in two ways:
 The simulated contact then stops the tip and makes the rebound, at the captured speed, where
 the capture struck; away from the strikes (:func:`level_weight` and
 :func:`line_weight` both 0) the reference is the
-captured path, lifted only where it comes within twice :data:`CLEARANCE` of the head.
+captured path, lifted only where it comes within twice :data:`CLEARANCE` of the drum.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from ..bodies.drum import Drum
 
 __all__ = [
     "APPROACH_TIME",
@@ -47,6 +49,7 @@ __all__ = [
     "FOLLOW_TIME",
     "LEVEL_TIME",
     "clear_weight",
+    "drum_top",
     "follow_through",
     "level_weight",
     "line_weight",
@@ -62,7 +65,7 @@ FOLLOW_TIME = 0.010
 BLEND_TIME = 0.03
 #: Length of each ramp of the level shift [s], before the approach line's blend and after it.
 LEVEL_TIME = 0.1
-#: Least height [m] of the reference's tip centre above the simulated contact level between strikes.
+#: Least height [m] of the reference's tip centre above the simulated drum (head or hoop) between strikes.
 CLEARANCE = 0.01
 
 
@@ -98,11 +101,22 @@ def clear_weight(t: np.ndarray, times: np.ndarray) -> np.ndarray:
     return 1.0 - np.max(held, axis=0, initial=0.0)
 
 
-def _floor(height: np.ndarray) -> np.ndarray:
-    """Heights [m] above the contact level kept at :data:`CLEARANCE` or more: ``h`` from twice the clearance up,
-    ``C + h²/4C`` below (continuous in value and slope), ``C`` below the head."""
-    h = np.clip(height, 0.0, None)
-    return np.where(height >= 2.0 * CLEARANCE, height, CLEARANCE + h * h / (4.0 * CLEARANCE))
+def drum_top(drum: Drum, rho: np.ndarray, tip_radius: float) -> np.ndarray:
+    """Lowest height [m] above ``drum``'s head plane of a tip centre (a sphere of ``tip_radius`` [m]) at
+    ``rho`` [m] from the head's axis that touches neither the head disk nor the hoop (the torus of
+    ``rim_radius`` about a circle ``radius + rim_radius`` wide, ``rim_height`` up): shape of ``rho``,
+    -inf where the tip is over neither."""
+    rho = np.asarray(rho, dtype=np.float64)
+    across = (drum.rim_radius + tip_radius) ** 2 - (rho - drum.radius - drum.rim_radius) ** 2
+    hoop = np.where(across >= 0.0, drum.rim_height + np.sqrt(np.clip(across, 0.0, None)), -np.inf)
+    return np.maximum(np.where(rho <= drum.radius, tip_radius, -np.inf), hoop)
+
+
+def _lift(height: np.ndarray) -> np.ndarray:
+    """How far [m] a tip ``height`` [m] above the drum is raised to keep :data:`CLEARANCE` ``C``: to the soft floor
+    ``C + h²/4C`` below ``2C`` (continuous in value and slope there), to ``C`` from under the surface, none above."""
+    h = np.minimum(height, 2.0 * CLEARANCE)
+    return CLEARANCE + np.clip(h, 0.0, None) ** 2 / (4.0 * CLEARANCE) - h
 
 
 def follow_through(
@@ -115,8 +129,7 @@ def follow_through(
     contacts: np.ndarray,
     velocities: np.ndarray,
     normal: np.ndarray,
-    center: np.ndarray | None = None,
-    reach: float = np.inf,
+    drum: Drum | None = None,
 ) -> np.ndarray:
     """Tip paths whose strikes meet the simulated head and follow the approach through it (see the
     module's description).
@@ -130,16 +143,14 @@ def follow_through(
         contacts: Tip centre touching the head at each strike [m], shape (strike_count, 3).
         velocities: Approach velocity at each strike [m/s], shape (strike_count, 3).
         normal: The head's outward normal, shape (3,).
-        center: The head's centre [m], shape (3,), and ``reach``: how far from its axis [m] a tip centre
-            is over the head (its radius, the hoop's and the tip's): only there is the reference kept
-            :data:`CLEARANCE` above the contact level between strikes, eased out over twice that beyond
-            (default: everywhere).
-        reach: See ``center``.
+        drum: The simulated drum: between strikes the reference keeps :data:`CLEARANCE` from its head and
+            hoop (:func:`drum_top` of a tip that much bigger) where it passes over them; default: above the
+            contact level everywhere.
 
     Returns:
         The new paths, shape (frames, hand_count, 3); frames where :func:`level_weight` and
         :func:`line_weight` are 0 for every strike are the captured ones, lifted where they come within
-        twice :data:`CLEARANCE` of the contact level over the head.
+        twice :data:`CLEARANCE` of the drum.
     """
     out = np.array(tips, dtype=np.float64)
     t = np.arange(out.shape[0]) / rate
@@ -155,13 +166,14 @@ def follow_through(
         out[:, hand] = (1.0 - weight[:, None]) * out[:, hand] + weight[:, None] * line
     if times.size == 0:
         return out
-    level = float(np.mean(contacts @ normal))  # the simulated contact plane
-    axis_offset = out - (np.zeros(3) if center is None else np.asarray(center, np.float64))
-    radial = np.linalg.norm(axis_offset - (axis_offset @ normal)[..., None] * normal, axis=-1)
-    over = 1.0 - _smoothstep((radial - reach) / (2.0 * CLEARANCE))  # eased out beyond the reach
+    level = float(np.mean(contacts @ normal))  # the tip centre touching the head, along the normal
+    if drum is None:
+        height = out @ normal - level
+    else:
+        local = drum.head_coordinates(out)  # the height above the surface C from the drum (a soft tip C bigger)
+        rho, tip_radius = np.hypot(local[..., 0], local[..., 1]), level - drum.center @ normal
+        height = local[..., 2] - drum_top(drum, rho, tip_radius + CLEARANCE) + CLEARANCE
     for hand in range(out.shape[1]):
-        height = out[:, hand] @ normal - level
-        lift = clear_weight(t, times[hands == hand]) * (_floor(height) - height) * over[:, hand]
-        out[:, hand] += np.outer(lift, normal)
+        out[:, hand] += np.outer(clear_weight(t, times[hands == hand]) * _lift(height[:, hand]), normal)
     return out
 

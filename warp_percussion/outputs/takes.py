@@ -20,6 +20,7 @@ import numpy as np
 from ..bodies.kit import Kit
 from ..core.errors import UserError
 from ..core.files import atomic_folder, json_default, write_text
+from ..performance.pedal import HiHatPedal
 from ..pipeline.play import DEFAULT_BATCH, PlayOptions, TakeResult, play, prepare_take, segments
 from ..pipeline.take_tables import motion_table, notes_table, strikes_table, take_summary
 from ..score.midi import write_midi
@@ -45,20 +46,20 @@ def take_audio(result: TakeResult, kit, *, sample_rate: int = 48000, stems: bool
     has = result.note_strike >= 0
     articulation[result.note_strike[has]] = result.take.articulation[has]
     strikes, sounds, pan = strike_sounds(result.strikes, result.strike_force, result.force_rate, kit,
-                                         articulation=articulation, pedal=pedal_closure(result))
+                                         articulation=articulation, pedal=pedal_closure(result, kit))
     duration = float(result.take.score.duration) + 2.0
     return render_kit(strikes, sounds, pan, duration=duration, sample_rate=sample_rate, stems=stems, limiter=limiter)
 
 
-def pedal_closure(result: TakeResult) -> np.ndarray | None:
-    """The hi-hat pedal's closure at each strike of a take, 0 (up) .. 1 (down): its last recorded
-    position before the strike (MIDI controller 4, TD-11: 127 closed), (k,); None where the score
-    records none (the articulations tell open from closed)."""
-    score = result.take.score
-    if not score.pedal_time.size:
+def pedal_closure(result: TakeResult, kit: Kit) -> np.ndarray | None:
+    """The hi-hat pedal's closure at each strike of a take, 0 (up) .. 1 (down), (k,): where the score
+    records the pedal (MIDI controller 4), the simulated left foot follows it, and the closure is its
+    footboard's recorded angle at the strike (:class:`~warp_percussion.performance.pedal.HiHatPedal`);
+    None where the score records none or the kit has no pedal (the articulations tell open from closed)."""
+    pedal = HiHatPedal.of(kit)
+    if pedal is None or not result.take.score.pedal_time.size:
         return None
-    before = np.searchsorted(score.pedal_time, result.strikes["time"], side="right") - 1
-    return np.where(before >= 0, score.pedal_value[np.maximum(before, 0)] / 127.0, 1.0)
+    return pedal.closure(result.strikes["pedal_angle"])
 
 
 def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit, *, articulation: np.ndarray | None = None,

@@ -24,10 +24,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["REBOUND", "Strokes", "preparation_height", "tip_paths"]
+__all__ = ["REBOUND", "SETTLE", "Strokes", "preparation_height", "tip_paths"]
 
 REBOUND = 1.0
 """Rebound speed of the reference after an impact, as a fraction of the impact speed."""
+
+SETTLE = 0.15
+"""Least time [s] a limb with a hold (:func:`tip_paths`) takes from a stroke back to it: the left foot
+settling on a closed hi-hat pedal, 3 mm above its stop, without striking it again (in 80 ms, a
+rebound's rise, it struck the stop a second time at 0.2–0.9 m/s, 45–65 ms after the chick)."""
 
 _HEIGHT = {"hand": (0.03, 0.045, 0.40), "foot": (0.02, 0.025, 0.12)}
 """Preparation height [m] ``clip(a + b·v, a, top)`` of a hand's and a foot's stroke for speed v [m/s]."""
@@ -80,15 +85,21 @@ def _smooth(s):
     return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
-def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray) -> np.ndarray:
+def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray, hold: dict | None = None) -> np.ndarray:
     """Every limb's tip-centre path [m] at ``time`` [s] (f,): shape (f, limb_count, 3).
 
     ``ready`` (limb_count, 3) [m] is where a limb without strokes waits. Before its first stroke a
-    limb holds that stroke's preparation point; after its last it rebounds and holds.
+    limb holds that stroke's preparation point; after its last it rebounds and holds. ``hold``
+    ``{limb: (f, 3) [m]}``: where such a limb waits at each frame instead (the left foot's recorded
+    pedal, :mod:`warp_percussion.performance.pedal`); a stroke's down-stroke blends from it and its
+    rebound back to it by a quintic that leaves the impact's position and speed as planned.
     """
     time = np.asarray(time, dtype=np.float64)
     limbs = ready.shape[0]
+    hold = hold or {}
     out = np.broadcast_to(ready, (time.shape[0], limbs, 3)).copy()
+    for limb, points in hold.items():
+        out[:, limb] = points
     for limb in range(limbs):  # a loop over the four limbs; every stroke and frame in whole arrays
         mine = strokes.limb == limb
         if not mine.any():
@@ -132,4 +143,9 @@ def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray) -> np.ndarr
         normal = (1.0 - w) * n[prev] + w * n[nxt]
         normal /= np.linalg.norm(normal, axis=1, keepdims=True)
         out[:, limb] = base + z[:, None] * normal
+        if limb in hold:  # the hold replaces the preparation point: fully while held, fading out to each impact
+            with np.errstate(invalid="ignore", divide="ignore"):
+                w = np.minimum(_smooth(dt0 / np.maximum(rise, SETTLE)), _smooth(dt1 / fall))
+            w = np.where(held | before | after, w, 0.0)
+            out[:, limb] += w[:, None] * (hold[limb] - base - height[:, None] * normal)
     return out

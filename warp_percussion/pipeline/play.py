@@ -35,6 +35,7 @@ from ..core.errors import UserError
 from ..core.memory import Estimate, reference_floats
 from ..core.progress import progress_reporter
 from ..gestures.ik import solve_ik
+from ..performance.pedal import HiHatPedal
 from ..performance.sticking import MERGE_WINDOW, assign_limbs, merge_strokes
 from ..performance.strokes import Strokes, preparation_height, tip_paths
 from ..score.notelist import find_scores, read_score
@@ -269,7 +270,8 @@ class TakeResult:
         take: Its notes as planned.
         strikes: Every strike of the last play in the take's windows, a dict of (k,) arrays (time [s],
             piece, limb, impact_speed [m/s], speed [m/s], x, y, z [m], peak_force [N], duration [s],
-            note_index (−1: extra)), sorted by time.
+            note_index (−1: extra), pedal_angle [rad]: the hi-hat footboard's recorded angle at the
+            onset), sorted by time.
         strike_force: Each strike's normal force from its onset [N], (k, window) at ``force_rate``.
         note_strike: Index into ``strikes`` of each note's own stroke's strike (−1: none), (n,).
         passes: The rehearsal's per-pass figures (F1, median |time error|), for the record.
@@ -385,6 +387,7 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
     batch = options.batch_size or min(DEFAULT_BATCH, seg_take.shape[0])
     tip_radius = np.array([s.tip_radius for s in kit.character.sticks])
     ready = _ready_points(kit)
+    pedal = HiHatPedal.of(kit)  # the left foot follows a score's recorded hi-hat pedal between its strokes
     frames = int(round(options.duration * REFERENCE_RATE)) + 2
     local_time = np.arange(frames) / REFERENCE_RATE - options.warmup  # relative to the window start
     learned = [_Corrections.start(t.count) for t in takes]
@@ -407,7 +410,8 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                 for k in np.unique(seg_take[rows]):  # a loop over the batch's takes; their segments at once
                     mine = np.flatnonzero(seg_take[rows] == k)
                     times = (seg_start[rows[mine], None] + local_time[None, :]).ravel()
-                    paths[mine] = tip_paths(planned[k], ready, times).reshape(mine.shape[0], frames, -1, 3)
+                    hold = pedal.hold(takes[k].score, times) if pedal else None
+                    paths[mine] = tip_paths(planned[k], ready, times, hold).reshape(mine.shape[0], frames, -1, 3)
                 out = runner.play(paths, progress=report)
                 table, force = _batch_strikes(out, seg_start[rows], options, kit)
                 take_of = seg_take[rows][table.pop("variant")]
@@ -458,8 +462,22 @@ def _batch_strikes(out, start: np.ndarray, options: PlayOptions, kit: Kit) -> tu
              "limb": e["hand"].astype(np.int64), "impact_speed": e["velocity"].astype(np.float64),
              "x": point[:, 0], "y": point[:, 1], "z": point[:, 2], "peak_force": e["peak_force"].astype(np.float64),
              "impulse": e["impulse"].astype(np.float64), "duration": e["duration"].astype(np.float64),
-             "bounces": e["bounces"].astype(np.int64), "rim": e["surface"].astype(np.int64) == 1}
+             "bounces": e["bounces"].astype(np.int64), "rim": e["surface"].astype(np.int64) == 1,
+             "pedal_angle": _pedal_angle(out, variant, e["onset"].astype(np.float64), kit)}
     return table, out.force_window[variant, slot]
+
+
+def _pedal_angle(out, variant: np.ndarray, onset: np.ndarray, kit: Kit) -> np.ndarray:
+    """The hi-hat footboard's recorded angle [rad] at each strike's onset [s from its segment's start]
+    (its variant's recording, linearly between frames), (k,); NaN for a player without one."""
+    names = kit.character.joint_names
+    if "left_foot" not in names:
+        return np.full(variant.shape[0], np.nan)
+    q = out.recording["q"][:, :, names.index("left_foot")].astype(np.float64)
+    frame = np.clip(onset / (out.time[1] - out.time[0]), 0.0, q.shape[1] - 1.0)
+    low = np.minimum(frame.astype(np.int64), q.shape[1] - 2)
+    w = frame - low
+    return (1.0 - w) * q[variant, low] + w * q[variant, low + 1]
 
 
 CROSSING_RATE = 100.0
@@ -494,7 +512,7 @@ def _batch_motion(out, start: np.ndarray, options: PlayOptions, sim: SimOptions)
 
 def _join(parts: list) -> tuple[dict, np.ndarray]:
     tables = [p[0] for p in parts]
-    strikes = {k: np.concatenate([t[k] for t in tables]) for k in _STRIKE_FIELDS}
+    strikes = {k: np.concatenate([t[k] for t in tables]) for k in tables[0]}  # _STRIKE_FIELDS and pedal_angle
     force = np.concatenate([p[1] for p in parts])
     order = np.lexsort((strikes["limb"], strikes["time"]))
     return {k: v[order] for k, v in strikes.items()}, force[order]
