@@ -197,16 +197,19 @@ def resized(sweep: Sweep, variants: int) -> Sweep:
 def bench_sweep(name_or_path, *, variants: int | None = None, device=None, repeat: int = 3) -> dict:
     """Run a sweep end to end into a temporary dataset (after a two-variant warm-up that compiles or
     loads the kernels) and the fused step alone for the same variants and steps, each the best of
-    ``repeat`` runs.
+    ``repeat`` runs, the two taking turns (the machine's drift reaches both alike).
 
     Returns a JSON-ready dict: ``variants_per_s``, ``pipeline_seconds`` (end to end),
     ``kernel_seconds`` (:func:`bench` of the sweep's mode, variants, steps and time step),
     ``pipeline_efficiency`` (their ratio), ``stage_seconds`` (references, model, simulation,
-    results, writing; of the best run) and ``peak_rss_mib``.
+    results, writing; of the best run), ``peak_rss_mib`` and ``load_average`` (the machine's over
+    the last minute, at the end: other work shares the cores).
     """
     sweep = load_sweep(name_or_path)
     sweep = resized(sweep, variants) if variants is not None else sweep
-    pipeline, stage_seconds = np.inf, {}
+    base = sweep.base
+    steps = SimOptions(dt=base.sim.dt, duration=base.sim.duration).step_count
+    pipeline, stage_seconds, kernel = np.inf, {}, {"seconds": np.inf}
     with tempfile.TemporaryDirectory() as folder:
         run_sweep(resized(sweep, min(2, sweep.variant_count)), Path(folder) / "warm-up", device=device)
         for k in range(repeat):
@@ -220,10 +223,9 @@ def bench_sweep(name_or_path, *, variants: int | None = None, device=None, repea
             seconds = time.perf_counter() - start
             if seconds < pipeline:
                 pipeline, stage_seconds = seconds, split
-    base = sweep.base
-    steps = SimOptions(dt=base.sim.dt, duration=base.sim.duration).step_count
-    kernel = bench(mode=base.control.mode, variants=sweep.variant_count, steps=steps, dt=base.sim.dt,
-                   device=device or base.sim.device, repeat=repeat)
+            alone = bench(mode=base.control.mode, variants=sweep.variant_count, steps=steps, dt=base.sim.dt,
+                          device=device or base.sim.device, repeat=1)
+            kernel = min(kernel, alone, key=lambda result: result["seconds"])
     return {
         "sweep": Path(sweep.source).stem,
         "variants": sweep.variant_count,
@@ -237,4 +239,5 @@ def bench_sweep(name_or_path, *, variants: int | None = None, device=None, repea
         "pipeline_efficiency": kernel["seconds"] / pipeline,
         "stage_seconds": stage_seconds,
         "peak_rss_mib": _peak_rss_mib(),
+        "load_average": os.getloadavg()[0],
     }

@@ -557,7 +557,8 @@ def _print_sweep_bench(result: dict, format: str) -> int:
     print(f"  end to end {result['pipeline_seconds']:.2f} s, {result['variants_per_s']:.0f} variants/s ({split})")
     print(f"  kernel alone, same variant-steps: {result['kernel_seconds']:.2f} s; pipeline efficiency "
           f"{result['pipeline_efficiency']:.3f} (kernel / end to end)")
-    print(f"  peak RSS {result['peak_rss_mib']:.0f} MiB")
+    print(f"  peak RSS {result['peak_rss_mib']:.0f} MiB; load average {result['load_average']:.1f} (other work "
+          "on the cores)")
     return 0
 
 
