@@ -10,7 +10,14 @@ import numpy as np
 import pytest
 
 import warp_percussion as wpc
-from tests.mocap.capture_fixtures import LEGATO, PREPARED_BOUNCING, PREPARED_STACCATO, STACCATO, generate_take
+from tests.mocap.capture_fixtures import (
+    LEGATO,
+    NOISE,
+    PREPARED_BOUNCING,
+    PREPARED_STACCATO,
+    STACCATO,
+    generate_take,
+)
 from tests.mocap.played_takes import (
     FIXTURES,
     PREPARED,
@@ -60,6 +67,23 @@ def test_every_captured_stroke_is_found_with_or_without_the_head_plane(style, ra
         speed, truth = np.linalg.norm(strikes.velocities, axis=1), np.linalg.norm(take.approach_velocity, axis=1)
         assert np.abs(speed / truth - 1.0).max() <= 0.2
     assert take.approach_velocity[:, 2].max() < 0.0 and (style is LEGATO or -take.approach_velocity[:, 2].max() <= 0.7)
+
+
+def test_a_slow_strokes_approach_speed_survives_the_marker_noise():
+    """Forty strokes arriving at 0.15 m/s along the normal and 1.5 m/s sideways, rebounding at 3 m/s, tracked at
+    250 Hz with the fixtures' 0.3 mm marker noise: each is found and its normal approach speed is within 0.04 m/s
+    RMS of the truth, unbiased (a difference of two samples 8 ms apart gave 0.057 m/s RMS, a third of the speed:
+    enough to slow a stroke's approach line until the hybrid tip touched the head 16 ms early)."""
+    rate, count, normal_speed = 250.0, 40, 0.15
+    t = np.arange(int(0.3 * (count + 1) * rate)) / rate
+    impacts = 0.3 * (1 + np.arange(count))
+    dt = t - impacts[np.argmin(np.abs(t[:, None] - impacts), axis=1)]  # time from the nearest impact
+    tip = np.column_stack((np.zeros_like(t), 1.5 * dt, np.where(dt < 0, -normal_speed * dt, 3.0 * dt)))
+    tip += np.random.default_rng(1).normal(0.0, NOISE, tip.shape)
+    strikes = find_strikes(tip, rate)
+    assert strikes.times.size == count and np.abs(strikes.times - impacts).max() < 1.0 / rate
+    assert np.sqrt(np.mean((strikes.speeds - normal_speed) ** 2)) <= 0.04
+    assert abs(strikes.speeds.mean() - normal_speed) <= 0.01
 
 
 def test_a_turn_in_the_air_and_a_pause_are_not_strikes():
@@ -307,11 +331,14 @@ def test_prepared_takes_strike_each_stroke_once(prepared_take):
     leave the worst speed error below the unrehearsed play's. (Before the rehearsal kept its speed steps to
     strikes begun on the line, the staccato take lost 2 of 8 strokes, touched 23 and 28 ms early, the worst error
     growing 0.80 -> 1.79 over the rehearsals. Before the reference kept clear of the head between strikes, the
-    bouncing take's returns toward the head were struck twice, in both modes: two strikes the capture lacks.)"""
+    bouncing take's returns toward the head were struck twice, in both modes: two strikes the capture lacks.
+    Every strike begins within 8 ms of its captured impact: before the approach speed was fitted over the last
+    12 ms, the marker noise slowed the staccato take's first line by 12 % and the tip touched 16 ms early.)"""
     run = prepared_take
     assert run.reference.strikes.count == run.take.impact_time.size
     assert struck_in_time(run.hybrid).size == run.take.impact_time.size
     assert extra_strikes(run.hybrid) == 0
     assert run.hybrid.metrics["tip_rms_error"][0] <= 0.010
+    assert run.hybrid.strikes.time_error.abs().max() < 0.008
     errors = run.hybrid.summary()["info"]["rehearsal"]["worst_speed_error"][0]
     assert errors[-1] < errors[0]

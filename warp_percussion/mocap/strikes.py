@@ -27,7 +27,7 @@ import numpy as np
 
 from ..core.errors import UserError
 
-__all__ = ["APPROACH_WINDOW", "CaptureStrikes", "FIT_WINDOW", "MIN_DECELERATION", "find_strikes"]
+__all__ = ["APPROACH_FIT", "APPROACH_WINDOW", "CaptureStrikes", "FIT_WINDOW", "MIN_DECELERATION", "find_strikes"]
 
 #: Half-width of the window fitted around each candidate impact [s].
 FIT_WINDOW = 0.012
@@ -37,6 +37,9 @@ FIT_WINDOW = 0.012
 MIN_DECELERATION = 25.0
 #: How long before the lowest point a contact may begin [s] (where the approach velocity is taken).
 APPROACH_WINDOW = 0.04
+#: Length of the approach a strike's approach velocity is fitted over, up to the contact's start [s]: real
+#: strokes are set in their last 12 ms.
+APPROACH_FIT = 0.012
 #: Sub-frame offsets (in frames) searched for the V's apex around the lowest sample.
 _APEX_OFFSETS = np.linspace(-1.5, 1.5, 61)
 
@@ -107,23 +110,27 @@ def _approach_velocity(tip: np.ndarray, centre: np.ndarray, rate: float) -> np.n
 
     A compliant head and mallet decelerate the tip over tens of ms before its lowest sample
     ``centre``: the contact began at the last sample before it (within :data:`APPROACH_WINDOW`)
-    whose upward acceleration along the normal was below :data:`MIN_DECELERATION`. Velocities and
-    accelerations are differences over ``step`` = 8 ms of frames (at least one), backward for the
-    velocity so that it never reaches into the contact.
+    whose upward acceleration along the normal was below :data:`MIN_DECELERATION` (second differences
+    over 8 ms of frames, at least one). The velocity is the slope of the least-squares line through
+    the :data:`APPROACH_FIT` before that sample (at least two samples), so it never reaches into the
+    contact: a difference of two 250 Hz samples 8 ms apart carries 0.05 m/s of a 0.3 mm marker noise,
+    a third of a 0.15 m/s stroke's normal speed (a line through four, 0.03 m/s).
     """
     step = max(1, round(0.008 * rate))
     frames = tip.shape[0]
     i = np.arange(frames)
     back, ahead = np.clip(i - step, 0, frames - 1), np.clip(i + step, 0, frames - 1)
-    velocity = (tip - tip[back]) * rate / step
     acceleration = (tip[ahead, 2] - 2.0 * tip[:, 2] + tip[back, 2]) * (rate / step) ** 2
     reach = max(1, round(APPROACH_WINDOW * rate))
+    span = max(1, round(APPROACH_FIT * rate))
+    lag = np.arange(-span, 1, dtype=np.float64)
+    weights = (lag - lag.mean()) / np.sum((lag - lag.mean()) ** 2) * rate  # slope of the line, per sample
     out = np.empty((centre.size, 3))
     for k, c in enumerate(centre):
         onset = c
         while onset > max(c - reach, 0) and acceleration[onset] >= MIN_DECELERATION:
             onset -= 1
-        out[k] = velocity[onset]
+        out[k] = weights @ tip[np.clip(onset + lag.astype(int), 0, frames - 1)]
     return out
 
 
