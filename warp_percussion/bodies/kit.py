@@ -31,7 +31,8 @@ from ..score.notes import LIMBS
 from .character import Character, load_character
 from .drum import Drum
 
-__all__ = ["ARTICULATIONS", "KIND_NAMES", "KIT_DIR", "LIMBS", "Kit", "Piece", "SpeedMap", "kit_names", "load_kit"]
+__all__ = ["ARTICULATIONS", "HANDS", "KIND_NAMES", "KIT_DIR", "LIMBS", "Kit", "Piece", "SpeedMap", "Sticking",
+           "kit_names", "load_kit"]
 
 KIT_DIR = Path(str(resources.files("warp_percussion.scenarios") / "kits"))
 """Where the bundled kits live (``scenarios/kits/*.toml``; installed inside the package)."""
@@ -111,6 +112,51 @@ class Piece:
         return d.center + self.places.get(articulation, _PLACE.get(articulation, 0.25)) * d.radius * toward
 
 
+HANDS = LIMBS[:2]
+"""The limbs that hold sticks: ``right_hand``, ``left_hand``."""
+
+
+@dataclass(frozen=True)
+class Sticking:
+    """A kit's sticking rules, its ``[sticking]`` table (docs/sticking.md "The kit's rules"); the
+    defaults are the right-handed player's of :func:`~warp_percussion.performance.sticking.assign_limbs`.
+
+    Attributes:
+        lead_hand: The hand that crosses over to the hi-hat (the other plays the snare), one of :data:`HANDS`.
+        limbs: A limb name for every note of a kit piece (key ``PIECE``) or of one articulation of it
+            (``PIECE.ARTICULATION``, which wins over ``PIECE``), as a note list's ``limb`` column names
+            one per note (the column wins over the kit).
+        min_interval: Least time [s] between two single strokes of one hand.
+        double_interval: Least time [s] between the two strokes of a double (≤ ``min_interval``;
+            equal: no doubles).
+        foot_interval: Least time [s] between two strokes of a foot.
+        far: |side| [m] beyond which a piece is far left or far right, for the crossing rule.
+        travel_speed: Fastest a hand moves across the kit [m/s].
+    """
+
+    lead_hand: str = "right_hand"
+    limbs: dict = field(default_factory=dict)
+    min_interval: float = 0.1
+    double_interval: float = 0.06
+    foot_interval: float = 0.045
+    far: float = 0.2
+    travel_speed: float = 5.0
+
+    def limb_for(self, piece: np.ndarray, articulation: np.ndarray) -> np.ndarray:
+        """The rules' limb name per note (None where no rule names one), for kit piece names (n,) and
+        articulations (n,) (object arrays): (n,) object."""
+        out = np.full(len(piece), None, dtype=object)
+        for key in sorted(self.limbs, key=lambda k: "." in k):  # a piece's rule, then its articulations'
+            name, _, art = key.partition(".")
+            out[(piece == name) & ((articulation == art) if art else True)] = self.limbs[key]
+        return out
+
+    def mirrored(self) -> Sticking:
+        """The left-handed player's rules: every hand named swapped for the other."""
+        swap = dict(zip(HANDS, HANDS[::-1]))
+        return replace(self, lead_hand=swap[self.lead_hand], limbs={k: swap.get(v, v) for k, v in self.limbs.items()})
+
+
 @dataclass(frozen=True)
 class Kit:
     """A kit and the player it is placed for.
@@ -121,6 +167,7 @@ class Kit:
         character: The drummer (two hands, two feet), placed for this kit.
         mallets: Whether the hands hold timpani mallets instead of sticks.
         source: The TOML file it was read from.
+        sticking: Its sticking rules (``[sticking]``).
     """
 
     name: str
@@ -128,6 +175,7 @@ class Kit:
     character: Character
     mallets: bool = False
     source: str = ""
+    sticking: Sticking = field(default_factory=Sticking)
 
     @property
     def piece_count(self) -> int:
@@ -188,8 +236,9 @@ class Kit:
 
     def mirrored(self) -> Kit:
         """The left-handed kit: every piece and pedal reflected through the x–z plane, the hands'
-        limbs swapped. The feet keep their pedals: the kick's beater (``right_foot``, hand 2) and the
-        hi-hat's footboard (``left_foot``, hand 3) are the same bodies, now on the other side."""
+        limbs swapped, in the pieces and the sticking rules (the left hand leads). The feet keep
+        their pedals: the kick's beater (``right_foot``, hand 2) and the hi-hat's footboard
+        (``left_foot``, hand 3) are the same bodies, now on the other side."""
         swap = {0: 1, 1: 0, 2: 2, 3: 3}
         pieces = tuple(replace(p, drum=_mirror_drum(p.drum), limbs=tuple(swap[k] for k in p.limbs))
                        for p in self.pieces)
@@ -198,7 +247,8 @@ class Kit:
         for key in ("sternum_position", "right_pedal", "left_pedal"):  # every other setting kept
             params[key] = list(np.asarray(params[key], dtype=np.float64) * flip)
         character = load_character("drummer", **params)
-        return replace(self, name=self.name + " (left-handed)", pieces=pieces, character=character)
+        return replace(self, name=self.name + " (left-handed)", pieces=pieces, character=character,
+                       sticking=self.sticking.mirrored())
 
 
 def _mirror_drum(drum: Drum) -> Drum:
@@ -221,7 +271,7 @@ _KIND_DEFAULTS = {
     "plate": (0.0, 0.003, 0.002, 2.0e6, 0.3, 2.0e6, 0.3, 0.2),
     "stop": (0.0, 0.003, 0.01, 1.0e6, 0.5, 1.0e6, 0.5, 0.3),
 }
-_KIT_KEYS = {"name", "description", "mallets", "character", "pieces"}
+_KIT_KEYS = {"name", "description", "mallets", "character", "pieces", "sticking"}
 
 
 def load_kit(name_or_path: str = "rock", *, left_handed: bool = False, **character) -> Kit:
@@ -268,7 +318,47 @@ def _kit_from_dict(data: dict, path: Path, overrides: dict) -> Kit:
     character = load_character("drummer", **character_params)
     pieces = tuple(_piece(name, spec, f"{where}: pieces.{name}") for name, spec in pieces_data.items())
     return Kit(name=str(data.get("name", path.stem)), pieces=pieces, character=character, mallets=mallets,
-               source=where)
+               source=where, sticking=_sticking(data.get("sticking", {}), f"{where}: sticking", pieces))
+
+
+_STICKING_TIMES = ("min_interval", "double_interval", "foot_interval", "far", "travel_speed")
+
+
+def _sticking(spec, where: str, pieces: tuple[Piece, ...]) -> Sticking:
+    """The ``[sticking]`` table: :class:`Sticking`'s fields, every value checked against the kit's pieces."""
+    if not isinstance(spec, dict):
+        raise UserError(f"{where}: expected a table")
+    known = {f.name for f in fields(Sticking)}
+    unknown = sorted(set(spec) - known)
+    if unknown:
+        raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+    lead = spec.get("lead_hand", Sticking.lead_hand)
+    if lead not in HANDS:
+        raise UserError(f"{where}.lead_hand: expected one of {', '.join(HANDS)}, got {lead!r}")
+    times = {k: _number(spec, k, getattr(Sticking, k), where, positive=True) for k in _STICKING_TIMES}
+    if times["double_interval"] > times["min_interval"]:
+        raise UserError(f"{where}.double_interval: expected at most min_interval ({times['min_interval']} s), "
+                        f"got {times['double_interval']}")
+    rules = spec.get("limbs", {})
+    if not isinstance(rules, dict):
+        raise UserError(f"{where}.limbs: expected a table of PIECE = limb or PIECE = {{ ARTICULATION = limb }}")
+    by_name = {p.name: p for p in pieces}
+    limbs = {}
+    for name, rule in rules.items():
+        if name not in by_name:
+            raise UserError(f"{where}.limbs.{name}: no such piece; the kit has {', '.join(by_name)}")
+        allowed = [LIMBS[k] for k in by_name[name].limbs]
+        for art, limb in (rule.items() if isinstance(rule, dict) else [("", rule)]):
+            key = f"{name}.{art}" if art else name
+            if art and art not in ARTICULATIONS:
+                raise UserError(f"{where}.limbs.{key}: unknown articulation; expected one of "
+                                f"{', '.join(ARTICULATIONS)}")
+            if limb not in allowed:
+                raise UserError(f"{where}.limbs.{key}: expected a limb that may strike {name} "
+                                f"({', '.join(allowed)}), got {limb!r}")
+            limbs[key] = limb
+    return Sticking(lead_hand=lead, limbs=limbs, **times)
+
 
 
 def _vector(value, where: str) -> np.ndarray:

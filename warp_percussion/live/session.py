@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import warp as wp
@@ -463,7 +463,7 @@ class Session:
         sides = np.array([s["point"][i][1] for i in recent] + [side])
         override = np.array([LIMBS[s["limb"][i]] for i in recent] + [None], dtype=object)
         rules = {k.split(".")[1]: v for k, v in plan.settings.items() if k.startswith("sticking.")}
-        limb, reason = assign_limbs(time, names, arts, sides, override, **rules)
+        limb, reason = assign_limbs(time, names, arts, sides, override, rules=replace(self.kit.sticking, **rules))
         limb, reason = int(limb[-1]), reason[-1]
         if limb >= 0 and limb not in piece.limbs:
             return -1, "limb cannot reach the piece"

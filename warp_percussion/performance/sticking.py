@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..bodies.kit import Sticking
 from ..score.notes import LIMBS
 
-__all__ = ["LIMBS", "MERGE_WINDOW", "assign_limbs", "merge_strokes"]
+__all__ = ["LIMBS", "MERGE_WINDOW", "Sticking", "assign_limbs", "merge_strokes"]
 
 MERGE_WINDOW = 0.005
 """Notes of one piece closer than this [s] are one stroke (an e-kit's head and rim of one rimshot)."""
@@ -35,17 +36,17 @@ def merge_strokes(time, piece, free) -> np.ndarray:
     return leader
 
 
-def _preferred(piece: str, side: float) -> tuple[int, int]:
-    """The hands to try for a piece, first choice first: the right hand crosses over to the hi-hat,
-    the left plays the snare, other pieces go to the hand on their side (+y is the player's left)."""
-    if piece == "hihat" or (piece != "snare" and side < 0):
-        return RIGHT_HAND, LEFT_HAND
-    return LEFT_HAND, RIGHT_HAND
+def _preferred(piece: str, side: float, lead: int) -> tuple[int, int]:
+    """The hands to try for a piece, first choice first: the ``lead`` hand crosses over to the hi-hat,
+    the other plays the snare, other pieces go to the hand on their side (+y is the player's left)."""
+    other = LEFT_HAND + RIGHT_HAND - lead
+    if piece in ("hihat", "snare"):
+        return (lead, other) if piece == "hihat" else (other, lead)
+    return (RIGHT_HAND, LEFT_HAND) if side < 0 else (LEFT_HAND, RIGHT_HAND)
 
 
-def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed=None, min_interval: float = 0.1,
-                 double_interval: float = 0.06, foot_interval: float = 0.045, far: float = 0.2,
-                 travel_speed: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
+def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed=None,
+                 rules: Sticking | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Assign a limb to every note.
 
     Args:
@@ -53,20 +54,18 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed
         piece: Each note's kit piece, (n,) object (None: unmapped, unplayable).
         articulation: Each note's articulation, (n,) object (``"kick"`` and ``"pedal"`` are the feet's).
         side: Lateral position of each note's piece, world y [m], (n,); +y is the player's left.
-        limb_override: A limb name of :data:`LIMBS` or None per note, (n,) object; a name wins.
-        allowed: Which hands can reach each note's place, (n, 4) bool by limb (default: both hands).
-        min_interval: Least time [s] between two single strokes of one limb.
-        double_interval: Least time [s] between the two strokes of a double (the second from the rebound).
-        foot_interval: Least time [s] between two strokes of a foot (heel-toe: the second with the toe).
-        far: |side| [m] beyond which a piece is far left or far right, for the crossing rule.
-        travel_speed: Fastest a hand moves across the kit [m/s]: a hand whose last stroke's place is
-            farther sideways than this allows in the time since is not free for the note.
+        limb_override: A limb name of :data:`LIMBS` or None per note, (n,) object; a name wins where
+            ``allowed`` lets it reach the note.
+        allowed: Which limbs can reach each note's place, (n, 4) bool by limb (default: every limb).
+        rules: The lead hand and the times and distances of the rules (a kit's ``[sticking]``,
+            :class:`~warp_percussion.bodies.kit.Sticking`, default its defaults; its ``limbs`` come in
+            as ``limb_override``).
 
     Returns:
         limb: Index into :data:`LIMBS` per note, (n,) int8; -1 where unplayable.
         reason: None, ``"merged"`` (one stroke with an earlier note of its piece, same limb), or why
             the note is unplayable (``"unmapped"``, ``"no free hand"``, ``"no free foot"``,
-            ``"arms would cross"``), (n,) object.
+            ``"arms would cross"``, ``"out of reach"``), (n,) object.
     """
     time = np.asarray(time, np.float64)
     n = time.shape[0]
@@ -87,6 +86,8 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed
     follower = leader != np.arange(n)
     reason[follower] = "merged"
 
+    rules = rules or Sticking()
+    lead = LIMBS.index(rules.lead_hand)
     last = np.full(4, -np.inf)       # each limb's last stroke [s]
     last_side = np.zeros(4)          # and the side of its piece
     strokes = np.flatnonzero((mapped | given) & ~follower)
@@ -95,21 +96,23 @@ def assign_limbs(time, piece, articulation, side, limb_override=None, *, allowed
     for i in strokes[np.argsort(time[strokes] + HIHAT_LAST * (piece[strokes] == "hihat"), kind="stable")]:
         t = time[i]
         if given[i]:
-            chosen = limb[i]
+            chosen = limb[i] if allowed is None or allowed[i, limb[i]] else -1
+            reason[i] = None if chosen >= 0 else "out of reach"
         elif foot[i] >= 0:
-            chosen = foot[i] if t - last[foot[i]] >= foot_interval else -1
+            chosen = foot[i] if t - last[foot[i]] >= rules.foot_interval else -1
             reason[i] = None if chosen >= 0 else "no free foot"
         else:
             chosen, crossed = -1, False
-            for least in (min_interval, double_interval):  # a single stroke if a hand has time, else a double
-                for hand in _preferred(piece[i], side[i]):
+            for least in (rules.min_interval, rules.double_interval):  # a single if a hand has time, else a double
+                for hand in _preferred(piece[i], side[i], lead):
                     if allowed is not None and not allowed[i, hand]:
                         continue
                     other, across = LEFT_HAND + RIGHT_HAND - hand, 1.0 if hand == RIGHT_HAND else -1.0
-                    if t - last[hand] < least or abs(side[i] - last_side[hand]) > travel_speed * (t - last[hand]):
+                    if t - last[hand] < least or abs(side[i] - last_side[hand]) > rules.travel_speed * (t - last[hand]):
                         continue
                     # the crossing rule: not across to a far piece while the other hand is across at a far one
-                    if across * side[i] > far and -across * last_side[other] > far and t - last[other] < min_interval:
+                    if (across * side[i] > rules.far and -across * last_side[other] > rules.far
+                            and t - last[other] < rules.min_interval):
                         crossed = True
                         continue
                     chosen = hand

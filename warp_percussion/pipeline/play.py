@@ -206,16 +206,13 @@ def prepare_take(score: Score, kit: Kit, *, name: str | None = None, note_map: s
     limb = np.full(n, -1, np.int64)
     lead = np.flatnonzero(leader)
     reported = np.array([p.reported for p in kit.pieces] + [None], dtype=object)
-    override = score.limb[lead] if score.limb is not None else None
-    allowed = kit.reachable(piece[lead], points[lead])
-    lead_limb, lead_reason = assign_limbs(score.time[lead], reported[piece[lead]], articulation[lead],
-                                          points[lead, 1], override, allowed=allowed)
-    lead_limb = lead_limb.astype(np.int64)
-    bad = (lead_limb >= 0) & ~allowed[np.arange(lead.shape[0]), np.maximum(lead_limb, 0)]  # an override out of reach
-    lead_reason = np.where(bad, "out of reach", lead_reason)
-    lead_limb = np.where(bad, -1, lead_limb)
-    limb[lead] = lead_limb
-    reason[lead] = np.where(lead_limb < 0, lead_reason, None)
+    # a note list's limb column wins over the kit's [sticking.limbs]; sticking checks either's reach
+    rule = kit.sticking.limb_for(np.array(kit.piece_names, dtype=object)[piece[lead]], articulation[lead])
+    override = np.where(given[lead], score.limb[lead], rule)
+    limb[lead], lead_reason = assign_limbs(score.time[lead], reported[piece[lead]], articulation[lead], points[lead, 1],
+                                           override, allowed=kit.reachable(piece[lead], points[lead]),
+                                           rules=kit.sticking)
+    reason[lead] = np.where(limb[lead] < 0, lead_reason, None)
     follower = mapped & ~leader
     limb[follower] = limb[stroke[follower]]
     reason[follower] = reason[stroke[follower]]
