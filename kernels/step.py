@@ -32,6 +32,7 @@ from .control import limit_torque, make_dls_step, pd_torque, reference_frame, re
 from .events import StrikeEvent, StrikeTracker, track_strike
 from .math import rotate_about_axis
 from .modal import membrane_add_load, membrane_motion, membrane_step
+from .plate import CHOKE_TIME, plate_axes, plate_step, plate_surface_velocity, plate_torque
 
 __all__ = ["CPU_COMPILER_FLAGS", "HEAD_TRAVEL", "MAX_TIP_SPEED", "NEAR_CONTACT", "SPEED_LIMIT", "step_kernel"]
 
@@ -57,11 +58,17 @@ reciprocals (together ≈ 25 % faster, docs/performance.md)."""
 
 
 @functools.cache
-def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces: int = 1) -> wp.Kernel:
+def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces: int = 1,
+                swing: bool = False) -> wp.Kernel:
     """The fused step kernel for ``topology`` in control ``mode`` (``"joint"`` or ``"hybrid"``), built once.
 
     ``pieces``: how many contact bodies (drums, plates, pedal stops; :mod:`warp_percussion.bodies.kit`)
     each variant has; every stick is checked against each, and strikes are tracked per stick and piece.
+
+    ``swing``: the plates (pieces with a ``plate_inertia``) tilt on their stands (:mod:`.plate`): each
+    (sub-)step measures the contact against the tilted plate moving at ``ω × r`` (penetration, the
+    Hunt–Crossley rate, friction's slip and the strike's approach speed are relative to it), and
+    steps the tilts ``tilt_io`` with the moments of the sticks' forces. Without it they are not read.
 
     ``coupled``: two-way coupling with the drum head's membrane modes (:mod:`.modal`). Every
     (sub-)step reads the head's displacement and velocity under each tip (the contact is measured
@@ -88,12 +95,14 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
     mat_h2 = wp.types.matrix(shape=(hands, 2), dtype=float)
     mat_hp = wp.types.matrix(shape=(hands, pieces), dtype=float)
     mat_hp_int = wp.types.matrix(shape=(hands, pieces), dtype=int)
+    mat_p4 = wp.types.matrix(shape=(pieces, 4), dtype=float)
+    mat_p2 = wp.types.matrix(shape=(pieces, 2), dtype=float)
     head_travel = HEAD_TRAVEL if coupled else 0.0
     fk = funcs.forward_kinematics
     stick_point = funcs.stick_point
     stick_jacobians = funcs.stick_jacobian
 
-    @cached_kernel((topology, mode, coupled, pieces), cpu_compiler_flags=CPU_COMPILER_FLAGS)
+    @cached_kernel((topology, mode, coupled, pieces, swing), cpu_compiler_flags=CPU_COMPILER_FLAGS)
     def _step_variants(
         # Model:
         gravity: wp.vec3,
@@ -126,6 +135,10 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
         friction: wp.array2d[float],
         friction_velocity: wp.array2d[float],
         two_sided: wp.array2d[int],
+        plate_inertia: wp.array2d[float],
+        plate_stiffness: wp.array2d[float],
+        plate_damping: wp.array2d[float],
+        plate_hold: wp.array2d[wp.vec2],
         ik_gain: wp.array[float],
         ik_damping: wp.array[float],
         ik_nullspace_gain: wp.array[float],
@@ -151,6 +164,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
         q_io: wp.array2d[float],
         qd_io: wp.array2d[float],
         diverged_io: wp.array[int],
+        tilt_io: wp.array2d[wp.vec4],
         # Strikes in/out:
         tracker_io: wp.array2d[StrikeTracker],
         event_io: wp.array2d[StrikeEvent],
@@ -187,6 +201,10 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
             qd[i] = qd_io[v, i]
             q_rest[i] = joint_rest[v, i]
         diverged = diverged_io[v]
+        plates = mat_p4()  # each plate's tilt (angles, rates)
+        if wp.static(swing):
+            for p in range(wp.static(pieces)):
+                plates[p] = tilt_io[v, p]
         last = step_end
         if step_end == step_total:
             last = step_end + 1  # one more pass to record the final state
@@ -207,7 +225,8 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                 tips = mat_h3()
                 forces = mat_h3()
                 rim_forces = mat_h3()
-                tip_velocities = mat_h3()
+                approach = mat_hp()  # each tip's speed toward each piece's surface, relative to it
+                plate_torques = mat_p2()
                 tau_contact = vec_n()
                 close = mat_hp_int()  # 1 where the tip might reach the piece within two steps
                 normal_forces = mat_hp()  # each piece's force on each tip along its normal
@@ -221,7 +240,10 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                     for p in range(wp.static(pieces)):
                         # only a tip that could reach the piece within two steps needs its velocity
                         # (Jacobian), the piece's force and the torques Jᵀ f
-                        frame, local = piece_side(drum_frame[v, p], drum_center[v, p], tip, two_sided[v, p])
+                        axes = drum_frame[v, p]
+                        if wp.static(swing):
+                            axes = plate_axes(axes, plates[p], plate_inertia[v, p])
+                        frame, local = piece_side(axes, drum_center[v, p], tip, two_sided[v, p])
                         radius = drum_radius[v, p]
                         if not drum_out_of_reach(local, tip_r, radius, rim_radius[v, p], rim_height[v, p], reach):
                             gap = drum_gap(local, tip_r, radius, rim_radius[v, p], rim_height[v, p])
@@ -231,7 +253,12 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                                 tip_velocity = wp.vec3(0.0)
                                 for i in range(wp.static(n)):
                                     tip_velocity = tip_velocity + jac_t[i] * qd[i]
-                                tip_velocities[hand] = tip_velocity
+                                normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
+                                arm = tip - tip_r * normal - drum_center[v, p]  # from the plate's centre
+                                if wp.static(swing):
+                                    tip_velocity = tip_velocity - plate_surface_velocity(drum_frame[v, p], plates[p],
+                                                                                         arm)
+                                approach[hand, p] = -wp.dot(tip_velocity, normal)
                                 head_motion = wp.vec2(0.0)
                                 if wp.static(coupled):
                                     rho = wp.sqrt(local[0] * local[0] + local[1] * local[1])
@@ -253,7 +280,9 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                                     f = f_head + f_rim
                                     forces[hand] = forces[hand] + f
                                     rim_forces[hand] = rim_forces[hand] + f_rim
-                                    normal_forces[hand, p] = wp.dot(f, wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2]))
+                                    normal_forces[hand, p] = wp.dot(f, normal)
+                                    if wp.static(swing):
+                                        plate_torques[p] = plate_torques[p] + plate_torque(drum_frame[v, p], arm, -f)
                                     if wp.length_sq(f_rim) > 0.0:
                                         rim_touched[hand, p] = 1
                                     for i in range(wp.static(n)):
@@ -373,18 +402,34 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                         for p in range(wp.static(pieces)):
                             if close[hand, p] == 1:
                                 tip = tips[hand]
-                                frame, local = piece_side(drum_frame[v, p], drum_center[v, p], tip, two_sided[v, p])
+                                axes = drum_frame[v, p]
+                                if wp.static(swing):
+                                    axes = plate_axes(axes, plates[p], plate_inertia[v, p])
+                                frame, local = piece_side(axes, drum_center[v, p], tip, two_sided[v, p])
                                 normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
                                 track_strike(
                                     event_io, event_count_io, event_overflow_io, tracker_io, force_window_io, v,
                                     hand, p, pieces, time, sub_dt, force_rate, merge_gap,
                                     normal_forces[hand, p], rim_touched[hand, p], local,
-                                    tip - tip_radius[v, hand] * normal, -wp.dot(tip_velocities[hand], normal),
+                                    tip - tip_radius[v, hand] * normal, approach[hand, p],
                                 )
+                    if wp.static(swing):
+                        # the plates after this (sub-)step, turned by the moments of the sticks' forces
+                        for p in range(wp.static(pieces)):
+                            if plate_inertia[v, p] > 0.0:
+                                damping = plate_damping[v, p]
+                                hold = plate_hold[v, p]
+                                if time >= hold[0] and time < hold[1]:
+                                    damping = damping + plate_inertia[v, p] / CHOKE_TIME
+                                plates[p] = plate_step(plates[p], plate_torques[p], plate_inertia[v, p],
+                                                       plate_stiffness[v, p], damping, sub_dt)
                 sub += 1
         for i in range(wp.static(n)):
             q_io[v, i] = q[i]
             qd_io[v, i] = qd[i]
         diverged_io[v] = diverged
+        if wp.static(swing):
+            for p in range(wp.static(pieces)):
+                tilt_io[v, p] = plates[p]
 
     return _step_variants

@@ -4,8 +4,8 @@ NVRTC's time is mostly a fixed cost per module and its optimiser's, not what a k
 the kernels are built for one small topology that emits every line of their source: two hands
 (the second hand's membrane load), passive grip fulcrums, an actuated joint in a hand's chain (the
 IK) and one outside both (which tracks its reference angle even in hybrid mode). The hybrid,
-membrane-coupled step is the superset of the step kernel's code (the joint and uncoupled variants
-only drop static branches of it); the path-IK kernel (with a butt task), the query kernels and the
+membrane-coupled step with swinging plates is the superset of the step kernel's code (the joint,
+uncoupled and fixed-plate variants only drop static branches of it); the path-IK kernel (with a butt task), the query kernels and the
 membrane module complete the set. The modules are compiled at NVRTC's optimisation level 1 (what
 is checked is that they compile: the front end and code generation are the same) by two worker
 processes side by side (about 5 s of wall time and 9 s of CPU here, from an empty kernel cache).
@@ -42,7 +42,7 @@ GROUPS = (("step",), ("path_ik", "forward_kinematics", "forward_dynamics", "moda
 def _module(name: str):
     """The Warp module of the named kernel(s), built for :data:`COVERING_TOPOLOGY`."""
     if name == "step":
-        return step_kernel(COVERING_TOPOLOGY, "hybrid", coupled=True).module
+        return step_kernel(COVERING_TOPOLOGY, "hybrid", coupled=True, swing=True).module
     if name == "path_ik":
         return ik_path_kernel(COVERING_TOPOLOGY, butt_rows=1).module  # with a butt task: every line
     if name == "modal":

@@ -48,6 +48,11 @@ class Drum:
         membrane: Membrane sound preset of :mod:`warp_percussion.bodies.membrane` (snare, tom, timpano).
         two_sided: A plate struck from either side (a cymbal): below its plane the underside is a
             surface like the top; a drum's head pushes only up (from ``BELOW_HEAD`` under it).
+        plate_mass: Mass [kg] of a plate that tilts on its stand about its centre (a thin disc:
+            inertia ``m R² / 4`` about its in-plane axes); 0 for a body fixed in place.
+        swing_frequency: Natural frequency [Hz] of the tilt on its restoring spring (felts, wing
+            nut, gravity; docs/kit.md).
+        swing_damping: Damping ratio of the tilt [-].
         params: The parameters it was built from.
     """
 
@@ -66,7 +71,25 @@ class Drum:
     friction_velocity: float = 0.05
     membrane: str = "snare"
     two_sided: bool = False
+    plate_mass: float = 0.0
+    swing_frequency: float = 0.0
+    swing_damping: float = 0.0
     params: dict = field(default_factory=dict)
+
+    @property
+    def plate_inertia(self) -> float:
+        """Moment of inertia [kg·m²] of the plate about an in-plane axis through its centre (0: fixed)."""
+        return 0.25 * self.plate_mass * self.radius**2
+
+    @property
+    def plate_stiffness(self) -> float:
+        """Restoring stiffness of the tilt [N·m/rad]: ``I ω²``."""
+        return self.plate_inertia * (2.0 * math.pi * self.swing_frequency) ** 2
+
+    @property
+    def plate_damping(self) -> float:
+        """Damping of the tilt [N·m·s/rad]: ``2 ζ I ω``."""
+        return 2.0 * self.swing_damping * self.plate_inertia * 2.0 * math.pi * self.swing_frequency
 
     def frame(self) -> np.ndarray:
         """Head frame: rows are the in-plane axes ``u``, ``v`` and the normal, shape (3, 3), read-only.

@@ -263,7 +263,19 @@ def kit_names() -> list[str]:
 
 _PIECE_KEYS = {"kind", "sound", "center", "diameter", "tilt", "normal", "rim_height", "rim_radius",
                "shell_depth", "head_stiffness", "head_damping", "rim_stiffness", "rim_damping", "friction", "limbs",
-               "speed", "reports_as", "pitch", "places"}
+               "speed", "reports_as", "pitch", "places", "mass", "swing_frequency", "swing_damping"}
+_SWING_KEYS = ("mass", "swing_frequency", "swing_damping")
+"""A plate's tilt on its stand (docs/kit.md, "Cymbals that swing")."""
+PLATE_AREAL_DENSITY = 9.7
+"""Default mass per area of a plate [kg/m²]: B20 bronze (8.8 g/cm³) 1.1 mm thick on average (a 16"
+crash 1.26 kg, a 20" ride 1.97 kg)."""
+SWING_FREQUENCY = 1.5
+"""Default natural frequency [Hz] of a plate rocking on its stand's felt."""
+SWING_DAMPING = 0.08
+"""Default damping ratio of the rocking [-] (a swing dies away over a few seconds)."""
+MAX_SWING_FREQUENCY = 100.0
+"""Stiffest swing [Hz] a kit may give a plate: the kernel's explicit spring is stable below
+``1 / (π dt)`` (318 Hz at 1 ms steps); a stiffer plate is as good as fixed."""
 _KIND_DEFAULTS = {
     # rim_height, rim_radius, shell depth, head k, head c, rim k, rim c, friction
     "drum": (0.012, 0.004, 0.2, 5.0e4, 0.6, 1.0e6, 0.3, 0.3),
@@ -420,9 +432,20 @@ def _piece(name: str, spec: dict, where: str) -> Piece:
     if not isinstance(places, dict) or any(k not in ARTICULATIONS or not isinstance(v, (int, float)) or not 0 <= v <= 1
                                            for k, v in places.items()):
         raise UserError(f"{where}.places: expected articulation = fraction of the radius (0..1), got {places!r}")
+    radius = 0.5 * _number(spec, "diameter", 0.0, where, positive=True)
+    given = [k for k in _SWING_KEYS if k in spec]
+    if given and kind != "plate":
+        raise UserError(f"{where}.{given[0]}: only a plate (kind = \"plate\") swings on a stand, this is a {kind}")
+    swing = {}
+    if kind == "plate":
+        swing = {"plate_mass": _number(spec, "mass", PLATE_AREAL_DENSITY * math.pi * radius**2, where, positive=True),
+                 "swing_frequency": _number(spec, "swing_frequency", SWING_FREQUENCY, where, positive=True),
+                 "swing_damping": _number(spec, "swing_damping", SWING_DAMPING, where)}
+        if swing["swing_frequency"] > MAX_SWING_FREQUENCY:
+            raise UserError(f"{where}.swing_frequency: expected at most {MAX_SWING_FREQUENCY:g} Hz, got "
+                            f"{swing['swing_frequency']:g}")
     drum = Drum(
-        name=name, center=center, normal=normal,
-        radius=0.5 * _number(spec, "diameter", 0.0, where, positive=True),
+        name=name, center=center, normal=normal, radius=radius,
         rim_radius=_number(spec, "rim_radius", rim_r, where, positive=True),
         rim_height=_number(spec, "rim_height", rim_h, where),
         shell_depth=_number(spec, "shell_depth", depth, where),
@@ -433,6 +456,7 @@ def _piece(name: str, spec: dict, where: str) -> Piece:
         friction=_number(spec, "friction", mu, where),
         membrane=str(spec.get("sound", name)),
         two_sided=kind == "plate",
+        **swing,
         params={"kit_piece": name, "kind": kind},
     )
     return Piece(name=name, kind=kind, drum=drum, sound=str(spec.get("sound", name)),

@@ -306,6 +306,7 @@ class Session:
         s, e = self.simulator.state, self.simulator.strikes
         return {"origin": self._origin, "step": self._step, "sound": self._stream.snapshot(),
                 "q": s.q.numpy().copy(), "qd": s.qd.numpy().copy(), "diverged": s.diverged.numpy().copy(),
+                "tilt": s.tilt.numpy().copy(),
                 "events": e.events.numpy().copy(), "count": e.count.numpy().copy(),
                 "overflow": e.overflow.numpy().copy(), "trackers": e.trackers.numpy().copy(),
                 "force_window": e.force_window.numpy().copy(), "frames": self._frames.copy(),
@@ -316,7 +317,7 @@ class Session:
     def set_state(self, state: dict) -> None:
         """Restore a :attr:`state`."""
         s, e = self.simulator.state, self.simulator.strikes
-        for array, key in ((s.q, "q"), (s.qd, "qd"), (s.diverged, "diverged"), (e.events, "events"),
+        for array, key in ((s.q, "q"), (s.qd, "qd"), (s.diverged, "diverged"), (s.tilt, "tilt"), (e.events, "events"),
                            (e.count, "count"), (e.overflow, "overflow"), (e.trackers, "trackers"),
                            (e.force_window, "force_window")):
             array.assign(state[key])

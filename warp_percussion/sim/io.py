@@ -76,6 +76,7 @@ def build_model(
     pieces = {len(d) if isinstance(d, tuple) else 1 for d in drum_values.unique}
     if len(pieces) != 1:
         raise ValueError(f"every variant needs the same number of pieces, got {sorted(pieces)}")
+    (piece_count,) = pieces
 
     def arr(values, dtype):
         return wp.array(values, dtype=dtype, device=device)
@@ -135,6 +136,10 @@ def build_model(
         friction=per_drum(lambda d: d.friction),
         friction_velocity=per_drum(lambda d: d.friction_velocity),
         two_sided=arr(each_piece(lambda d: d.two_sided).astype(np.int32), int),
+        plate_inertia=per_drum(lambda d: d.plate_inertia),
+        plate_stiffness=per_drum(lambda d: d.plate_stiffness),
+        plate_damping=per_drum(lambda d: d.plate_damping),
+        plate_hold=arr(np.full((v, piece_count, 2), np.inf, np.float32), wp.vec2),
         ik_gain=per_variant(ik_gain, "ik_gain"),
         ik_damping=per_variant(ik_damping, "ik_damping"),
         ik_nullspace_gain=per_variant(ik_nullspace_gain, "ik_nullspace_gain"),

@@ -164,7 +164,8 @@ class Simulator:
                                 wp.zeros((0, 0), dtype=int, device=self.device),
                                 wp.zeros((0, 0), dtype=float, device=self.device),
                                 wp.zeros((0, 0), dtype=wp.vec4, device=self.device))
-        self.kernel = step_kernel(model.topology, options.mode, coupled=head is not None, pieces=model.piece_count)
+        self.kernel = step_kernel(model.topology, options.mode, coupled=head is not None, pieces=model.piece_count,
+                                  swing=model.swings)
         wp.load_module(self.kernel.module, device=self.device)  # compile once, before the threads start
         self.recording = Recording.allocate(
             model.variant_count, options.frame_count, model.dof_count, model.hand_count, self.device,

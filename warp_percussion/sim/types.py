@@ -87,6 +87,17 @@ class Model:
     two_sided: wp.array
     """1 where a piece is a plate struck from either side (a cymbal), 0 for a drum's one-sided head,
     shape (variant_count, piece_count), int32."""
+    plate_inertia: wp.array
+    """Moment of inertia [kg·m²] of a plate that tilts on its stand about its centre, about its in-plane
+    axes u and v; 0 for a piece fixed in place, shape (variant_count, piece_count)."""
+    plate_stiffness: wp.array
+    """Restoring stiffness of a plate's tilt [N·m/rad], shape (variant_count, piece_count)."""
+    plate_damping: wp.array
+    """Damping of a plate's tilt [N·m·s/rad], shape (variant_count, piece_count)."""
+    plate_hold: wp.array
+    """Interval [s] on the run's clock during which a hand holds each plate (a choke: its tilt's
+    rates die within ``kernels.plate.CHOKE_TIME``), (from, until); (inf, inf) for none, shape
+    (variant_count, piece_count), vec2."""
     ik_gain: wp.array
     """DLS IK gain λ [-], shape (variant_count,)."""
     ik_damping: wp.array
@@ -112,14 +123,20 @@ class Model:
         """Contact bodies per variant (1: a drum)."""
         return self.drum_radius.shape[1]
 
+    @property
+    def swings(self) -> bool:
+        """Whether any piece is a plate that tilts (the step kernel then integrates the tilts)."""
+        return bool(np.any(self.plate_inertia.numpy() > 0.0))
+
     def state(self, q0: np.ndarray) -> State:
-        """A state at joint angles ``q0`` [rad], shape (variant_count, dof_count), at rest."""
+        """A state at joint angles ``q0`` [rad], shape (variant_count, dof_count), at rest (the plates level)."""
         q0 = np.ascontiguousarray(q0, dtype=np.float32)
         device = self.root_position.device
         return State(
             q=wp.array(q0, dtype=float, device=device),
             qd=wp.zeros(q0.shape, dtype=float, device=device),
             diverged=wp.zeros(self.variant_count, dtype=int, device=device),
+            tilt=wp.zeros((self.variant_count, self.piece_count), dtype=wp.vec4, device=device),
         )
 
 
@@ -133,6 +150,9 @@ class State:
     """Joint velocities [rad/s], shape (variant_count, dof_count)."""
     diverged: wp.array
     """1 where the variant's state turned non-finite (then frozen), shape (variant_count,), int32."""
+    tilt: wp.array
+    """Each plate's tilt on its stand: angles [rad] about its rest axes u and v, then their rates
+    [rad/s], shape (variant_count, piece_count), vec4 (zero for a fixed piece)."""
 
 
 @dataclass
