@@ -121,6 +121,8 @@ BAD = [
 
 @pytest.mark.parametrize(("sticking", "key", "expected"), BAD, ids=[b[1] for b in BAD])
 def test_a_bad_rule_names_the_file_the_key_and_what_it_expects(tmp_path, sticking, key, expected):
+    """Each bad ``[sticking]`` entry is refused when the kit is read: the UserError names the kit file,
+    the key and the values it expects."""
     with pytest.raises(UserError) as info:
         _kit(tmp_path, sticking)
     message = str(info.value)
