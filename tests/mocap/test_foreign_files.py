@@ -364,29 +364,56 @@ def test_motive_file_without_units_is_refused_naming_the_key(tmp_path):
 # Damaged files: every reader names the file, the place and what it expected
 
 
-def _c3d_bytes(tmp_path: Path) -> bytes:
-    """A small valid float C3D (markers TIP and BUTT, 50 frames at 100 Hz) as bytes."""
+def _c3d_bytes(tmp_path: Path, writer: str) -> bytes:
+    """A small valid float C3D (markers TIP and BUTT in mm, 50 frames at 100 Hz) as bytes, written by our writer
+    or by ezc3d."""
     t = np.arange(50)[:, None] / 100.0
     positions = np.stack([np.hstack([0.1 * np.sin(t), 0 * t, 1 + 0.1 * t]), np.hstack([0 * t, 0.1 * np.cos(t), 1.2 + 0 * t])], 1)
-    write_c3d(tmp_path / "good.c3d", MarkerCapture(100.0, ("TIP", "BUTT"), positions))
-    return (tmp_path / "good.c3d").read_bytes()
+    path = tmp_path / f"good-{writer}.c3d"
+    if writer == "ours":
+        write_c3d(path, MarkerCapture(100.0, ("TIP", "BUTT"), positions))
+    else:
+        capture = pytest.importorskip("ezc3d").c3d()
+        capture["parameters"]["POINT"]["RATE"]["value"] = [100.0]
+        capture["parameters"]["POINT"]["LABELS"]["value"] = ("TIP", "BUTT")
+        capture["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+        capture["data"]["points"] = np.concatenate((1e3 * positions.transpose(2, 1, 0), np.ones((1, 2, 50))))
+        capture.write(str(path))
+    return path.read_bytes()
 
 
 def _edit(data: bytes, at: int, new: bytes) -> bytes:
     return data[:at] + new + data[at + len(new):]
 
 
+def _record(data: bytes, name: bytes) -> int:
+    """Byte of the first parameter record called ``name`` (the POINT group's, which both writers put first)."""
+    return data.index(name) - 2
+
+
+def _value(data: bytes, name: bytes) -> int:
+    """Byte of that record's data: past its name, next-record offset, type and dimensions (C3D parameter records)."""
+    here = _record(data, name) + 2 + len(name)
+    return here + 4 + data[here + 3]
+
+
+def _point_data(data: bytes) -> int:
+    """Byte where the 3D points start: header word 9's block."""
+    return (struct.unpack_from("<H", data, 16)[0] - 1) * 512
+
+
 BVH_TEXT = YUP_BVH
-C3D_DAMAGE = [
-    ("parameters-past-end", lambda d: _edit(d, 0, b"\xc8"), "header byte 1 puts the parameter section at block 200; "
-     "expected a block from 2 to 5"),
-    ("frames-backwards", lambda d: _edit(d, 6, struct.pack("<HH", 5, 0)), "first frame 5, last frame 0"),
-    ("data-past-end", lambda d: _edit(d, d.index(b"DATA_START") + 14, struct.pack("<h", 300)),
-     "POINT:DATA_START (or header word 9) puts the 3D data at block 300"),
-    ("record-points-back", lambda d: _edit(d, d.index(b"USED") + 4, struct.pack("<h", -20)),
-     "parameter 'USED' at byte 526 points back to byte 512"),
-    ("same-label", lambda d: d.replace(b"BUTT", b"TIP "), "POINT:LABELS names 'TIP' more than once"),
-    ("truncated-data", lambda d: d[:-200], "the file declares 50 frames but holds only 43"),
+C3D_DAMAGE = [  # name, damage, message (of the damaged bytes)
+    ("parameters-past-end", lambda d: _edit(d, 0, b"\xc8"),
+     lambda d: f"header byte 1 puts the parameter section at block 200; expected a block from 2 to {len(d) // 512}"),
+    ("frames-backwards", lambda d: _edit(d, 6, struct.pack("<HH", 5, 0)), lambda d: "first frame 5, last frame 0"),
+    ("data-past-end", lambda d: _edit(d, _value(d, b"DATA_START"), struct.pack("<h", 300)),
+     lambda d: "POINT:DATA_START (or header word 9) puts the 3D data at block 300"),
+    ("record-points-back", lambda d: _edit(d, _record(d, b"USED") + 6, struct.pack("<h", -20)),
+     lambda d: f"parameter 'USED' at byte {_record(d, b'USED')} points back to byte {_record(d, b'USED') + 6 - 20}"),
+    ("same-label", lambda d: d.replace(b"BUTT", b"TIP "), lambda d: "POINT:LABELS names 'TIP' more than once"),
+    ("truncated-data", lambda d: d[: _point_data(d) + 43 * 2 * 16],  # 43 frames of 2 float points
+     lambda d: "the file declares 50 frames but holds only 43"),
 ]
 TEXT_DAMAGE = [
     ("short-line.bvh", BVH_TEXT.replace("2 145 -3 -40 25 60 14 21 1 50 -30 0 -5 10 70", "2 145 -3 -40 25 60 14 21 1 50 -30 0 -5"),
@@ -402,15 +429,20 @@ TEXT_DAMAGE = [
 ]
 
 
+@pytest.mark.parametrize("writer", ["ours", "ezc3d"])
 @pytest.mark.parametrize("name, damage, message", C3D_DAMAGE, ids=[c[0] for c in C3D_DAMAGE])
-def test_damaged_c3d_is_refused_naming_the_place(tmp_path, name, damage, message):
-    """Header pointers past the end, a frame range that runs backwards, a parameter record cut short,
-    a label used twice, point data cut short: one UserError naming the file and the field."""
+def test_damaged_c3d_is_refused_naming_the_place(tmp_path, name, damage, message, writer):
+    """A file from our writer or from ezc3d (its own layout: other parameters, groups and padding), damaged:
+    header pointers past the end, a frame range that runs backwards, a parameter record pointing back, a label
+    used twice, point data cut short: one UserError naming the file and the field. The undamaged file reads."""
+    good = _c3d_bytes(tmp_path, writer)
+    assert read_c3d(tmp_path / f"good-{writer}.c3d").labels == ("TIP", "BUTT")
     path = tmp_path / f"{name}.c3d"
-    path.write_bytes(damage(_c3d_bytes(tmp_path)))
+    path.write_bytes(damage(good))
     with pytest.raises(UserError) as error:
         read_c3d(path)
-    assert str(error.value).startswith(f"{path}: ") and message in str(error.value) and "\n" not in str(error.value)
+    expected = message(path.read_bytes())
+    assert str(error.value).startswith(f"{path}: ") and expected in str(error.value) and "\n" not in str(error.value)
 
 
 @pytest.mark.parametrize("name, text, message", TEXT_DAMAGE, ids=[c[0] for c in TEXT_DAMAGE])
