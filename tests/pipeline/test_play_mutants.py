@@ -19,7 +19,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from warp_percussion.bodies.kit import LIMBS, load_kit
-from warp_percussion.pipeline.play import MATCH_WINDOW, PlayOptions, _match, play, prepare_take
+from warp_percussion.pipeline.play import MATCH_WINDOW, PlayOptions, match_strikes, play, prepare_take
 from warp_percussion.pipeline.take_tables import take_summary
 from warp_percussion.score import read_score
 
@@ -125,7 +125,7 @@ def test_a_strike_on_another_piece_is_no_notes(groove):
     moved = (s["piece"] == "hihat") & (s["limb"] == 0)
     assert moved.sum() >= 8
     strikes = {**s, "piece": np.where(moved, "ride", s["piece"])}
-    note_strike = _match(take, strikes)
+    note_strike = match_strikes(take, strikes)
     lost = (take.piece_name == "hihat") & (limbs == 0)
     np.testing.assert_array_equal(note_strike[lost], -1)
     np.testing.assert_array_equal(note_strike[~lost], result.note_strike[~lost])
@@ -174,7 +174,7 @@ def test_matching_follows_its_rule_on_random_strikes(tmp_path, kit):
         order = np.argsort(strikes["time"])  # a strike table is sorted by time
         strikes = {key: value[order] for key, value in strikes.items()}
         expected = brute_force_match(take.score.time, take.limb, take.piece_name, take.stroke, strikes)
-        np.testing.assert_array_equal(_match(take, strikes), expected)
+        np.testing.assert_array_equal(match_strikes(take, strikes), expected)
         assert (expected >= 0).sum() > n // 3  # random places at 10 notes/s: some exceed a hand's travel
 
 

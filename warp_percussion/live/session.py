@@ -34,16 +34,16 @@ from ..core.errors import UserError
 from ..gestures.ik import solve_ik
 from ..outputs.takes import strike_sounds
 from ..performance.sticking import assign_limbs
-from ..performance.strokes import REBOUND, Strokes, _smooth, preparation_height, tip_paths
+from ..performance.strokes import REBOUND, Strokes, preparation_height, smoothstep, tip_paths
 from ..pipeline.play import (
-    _STRIKE_FIELDS,
     INITIAL_DEPTH,
     MERGE_NOTES,
+    STRIKE_FIELDS,
     TakeNotes,
     TakeResult,
-    _kit_pieces,
-    _match,
-    _ready_points,
+    kit_pieces,
+    match_strikes,
+    ready_points,
 )
 from ..score.notemap import PIECE_ARTICULATIONS
 from ..score.notes import LIMBS, Score, TempoMap
@@ -170,7 +170,7 @@ class Session:
         self.epoch_steps = int(round(EPOCH / dt))
         self.chunk_steps = max(1, int(round(CHUNK / dt)))
         self.frame_count = self.epoch_steps + self.chunk_steps + int(math.ceil((self.latency + 1.5) / dt))
-        self.ready = _ready_points(self.kit)
+        self.ready = ready_points(self.kit)
         self.tip_radius = np.array([s.tip_radius for s in self.kit.character.sticks])
         self._piece_index = {p.name: k for k, p in enumerate(self.kit.pieces) if p.kind != "stop"}
         self._reported = np.array([p.reported for p in self.kit.pieces], dtype=object)
@@ -232,7 +232,7 @@ class Session:
             raise UserError(f"note: expected a MIDI note 0..127, got {note_number!r}")
         score = Score("live", np.zeros(1), np.array([note_number], np.int16), np.array([velocity], np.int16),
                       np.array([None], dtype=object), 0.0, TempoMap.constant(), np.zeros(0), np.zeros(0, np.int16))
-        _, piece, articulation, _ = _kit_pieces(self.kit, score, self.note_map)
+        _, piece, articulation, _ = kit_pieces(self.kit, score, self.note_map)
         when = self._score_time(self.time) if time is None else time
         self._queue(when, int(note_number), velocity, int(piece[0]), articulation[0])
 
@@ -486,7 +486,7 @@ class Session:
             one = Strokes(**{k: getattr(table, k)[mine] for k in Strokes.__dataclass_fields__})
             planned = tip_paths(one, self.ready, times)[:, limb]
             end = max(self._planner.blend_end[limb], start + MIN_BLEND)
-            w = _smooth((times - start) / (end - start))[:, None]
+            w = smoothstep((times - start) / (end - start))[:, None]
             self._frames[first:cut, limb] += w * (planned - self._frames[first:cut, limb])
             self._frames[cut:, limb] = self._frames[cut - 1, limb]
         self._upload(first)
@@ -612,7 +612,7 @@ def session_take(session: Session) -> tuple[TakeResult, np.ndarray]:
                      stroke=rank[np.asarray(notes["stroke"], np.int64)[order]] if n else np.zeros(0, np.int64),
                      target_speed=np.asarray(notes["speed"], np.float64)[order] if n else np.zeros(0),
                      point=notes["point"][order], normal=notes["normal"][order])
-    note_strike = _match(take, strikes)
+    note_strike = match_strikes(take, strikes)
     note_strike[due > session.time - FORCE_WINDOW] = -1  # not struck yet, or struck and not reported yet
     result = TakeResult(take=take, strikes=strikes, strike_force=force, force_rate=session.options.force_rate,
                         note_strike=note_strike)
@@ -622,8 +622,8 @@ def session_take(session: Session) -> tuple[TakeResult, np.ndarray]:
 
 def _concat(tables: list[dict]) -> dict:
     if not tables:
-        out = {k: np.zeros(0) for k in _STRIKE_FIELDS}
+        out = {k: np.zeros(0) for k in STRIKE_FIELDS}
         out.update(piece=np.zeros(0, dtype=object), limb=np.zeros(0, np.int64), bounces=np.zeros(0, np.int64),
                    rim=np.zeros(0, bool))
         return out
-    return {k: np.concatenate([t[k] for t in tables]) for k in _STRIKE_FIELDS}
+    return {k: np.concatenate([t[k] for t in tables]) for k in STRIKE_FIELDS}

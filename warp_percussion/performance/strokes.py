@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["REBOUND", "SETTLE", "Strokes", "preparation_height", "tip_paths"]
+__all__ = ["REBOUND", "SETTLE", "Strokes", "preparation_height", "smoothstep", "tip_paths"]
 
 REBOUND = 1.0
 """Rebound speed of the reference after an impact, as a fraction of the impact speed."""
@@ -80,7 +80,8 @@ def _hermite(p0, m0, p1, m1, s, duration):
             + (s3 - s2) * duration * m1)
 
 
-def _smooth(s):
+def smoothstep(s):
+    """The quintic 10s³ − 15s⁴ + 6s⁵ of ``s`` clipped to [0, 1]: 0 to 1, flat at both ends."""
     s = np.clip(s, 0.0, 1.0)
     return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
@@ -136,8 +137,8 @@ def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray, hold: dict 
         # up to a higher piece the tip climbs in the first half of the move: it passes over the
         # higher piece's edge, never under it (down to a lower one it descends with the move)
         up = q[nxt, 2] > q[prev, 2]
-        w = _smooth(s)[:, None]
-        w_height = np.where(up, _smooth(2.0 * s), w[:, 0])
+        w = smoothstep(s)[:, None]
+        w_height = np.where(up, smoothstep(2.0 * s), w[:, 0])
         base = (1.0 - w) * q[prev] + w * q[nxt]
         base[:, 2] = (1.0 - w_height) * q[prev, 2] + w_height * q[nxt, 2]
         normal = (1.0 - w) * n[prev] + w * n[nxt]
@@ -145,7 +146,7 @@ def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray, hold: dict 
         out[:, limb] = base + z[:, None] * normal
         if limb in hold:  # the hold replaces the preparation point: fully while held, fading out to each impact
             with np.errstate(invalid="ignore", divide="ignore"):
-                w = np.minimum(_smooth(dt0 / np.maximum(rise, SETTLE)), _smooth(dt1 / fall))
+                w = np.minimum(smoothstep(dt0 / np.maximum(rise, SETTLE)), smoothstep(dt1 / fall))
             w = np.where(held | before | after, w, 0.0)
             out[:, limb] += w[:, None] * (hold[limb] - base - height[:, None] * normal)
     return out

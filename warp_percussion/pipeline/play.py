@@ -47,8 +47,9 @@ from ..sim.kinematics import forward_kinematics
 from ..sim.simulator import SimOptions, Simulator
 from .take_tables import MATCH_WINDOW, notes_table, per_note, strikes_table, take_summary
 
-__all__ = ["MATCH_WINDOW", "MERGE_NOTES", "PlayOptions", "PlayResult", "TakeNotes", "TakeResult", "memory_estimate",
-           "play", "play_files", "play_scores", "prepare_take", "segments"]
+__all__ = ["MATCH_WINDOW", "MERGE_NOTES", "PlayOptions", "PlayResult", "STRIKE_FIELDS", "TakeNotes", "TakeResult",
+           "kit_pieces", "match_strikes", "memory_estimate", "play", "play_files", "play_scores", "prepare_take",
+           "ready_points", "segments"]
 
 MERGE_NOTES = MERGE_WINDOW
 """Notes of one piece closer than this [s] are one stroke (the sticking's window)."""
@@ -159,7 +160,7 @@ class TakeNotes:
         return self.stroke == np.arange(self.count)
 
 
-def _kit_pieces(kit: Kit, score: Score, note_map: str) -> tuple[str, np.ndarray, np.ndarray, dict[int, int]]:
+def kit_pieces(kit: Kit, score: Score, note_map: str) -> tuple[str, np.ndarray, np.ndarray, dict[int, int]]:
     """Map name, piece index (n,) (−1 unmapped), articulation (n,) and unmapped counts of a score on ``kit``."""
     n = len(score)
     if any(p.pitch for p in kit.pieces):  # tuned drums: the note is the pitch; lower pitches to larger drums
@@ -189,7 +190,7 @@ def _kit_pieces(kit: Kit, score: Score, note_map: str) -> tuple[str, np.ndarray,
 def prepare_take(score: Score, kit: Kit, *, name: str | None = None, note_map: str = "auto") -> TakeNotes:
     """Stage 1: ``score``'s notes onto ``kit``: pieces, articulations, limbs, target speeds and places."""
     n = len(score)
-    map_name, piece, articulation, unmapped = _kit_pieces(kit, score, note_map)
+    map_name, piece, articulation, unmapped = kit_pieces(kit, score, note_map)
     mapped = piece >= 0
     reason = np.full(n, None, dtype=object)
     reason[~mapped] = "unmapped note"
@@ -288,7 +289,7 @@ class TakeResult:
     stick_crossings: int = 0
 
 
-def _match(take: TakeNotes, strikes: dict) -> np.ndarray:
+def match_strikes(take: TakeNotes, strikes: dict) -> np.ndarray:
     """Each note's own stroke's strike (index into ``strikes``, −1: none), (n,): the strike of the
     note's limb on its piece nearest the note among those between its neighbours on that limb."""
     n = take.count
@@ -370,7 +371,7 @@ def _capacity(options: PlayOptions) -> int:
     return int(np.ceil(40.0 * options.duration)) + 16
 
 
-def _ready_points(kit: Kit) -> np.ndarray:
+def ready_points(kit: Kit) -> np.ndarray:
     """Where each limb waits without strokes [m], (limbs, 3): the drummer's rest posture's tips,
     the hands lifted 0.1 m."""
     tips = forward_kinematics(kit.character, kit.character.q_rest[None]).tip[0]
@@ -383,7 +384,7 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
     seg_take, seg_start = segments(durations, options)
     batch = options.batch_size or min(DEFAULT_BATCH, seg_take.shape[0])
     tip_radius = np.array([s.tip_radius for s in kit.character.sticks])
-    ready = _ready_points(kit)
+    ready = ready_points(kit)
     pedal = HiHatPedal.of(kit)  # the left foot follows a score's recorded hi-hat pedal between its strokes
     frames = int(round(options.duration * REFERENCE_RATE)) + 2
     local_time = np.arange(frames) / REFERENCE_RATE - options.warmup  # relative to the window start
@@ -425,7 +426,7 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
             results = []
             for k, t in enumerate(takes):
                 strikes, force = _join(collected[k])
-                note_strike = _match(t, strikes)
+                note_strike = match_strikes(t, strikes)
                 history[k].append(_pass_figures(t, strikes, note_strike))
                 if rehearsal < options.passes:
                     _learn(t, learned[k], strikes, note_strike)
@@ -440,8 +441,9 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
     return results
 
 
-_STRIKE_FIELDS = ("time", "piece", "limb", "impact_speed", "x", "y", "z", "peak_force", "impulse", "duration",
-                  "bounces", "rim")
+STRIKE_FIELDS = ("time", "piece", "limb", "impact_speed", "x", "y", "z", "peak_force", "impulse", "duration",
+                 "bounces", "rim")
+"""A strike table's columns (a take's ``strikes``, each (k,)), ``variant`` and ``pedal_angle`` aside."""
 
 
 def _batch_strikes(out, start: np.ndarray, options: PlayOptions, kit: Kit) -> tuple[dict, np.ndarray]:
@@ -509,7 +511,7 @@ def _batch_motion(out, start: np.ndarray, options: PlayOptions, sim: SimOptions)
 
 def _join(parts: list) -> tuple[dict, np.ndarray]:
     tables = [p[0] for p in parts]
-    strikes = {k: np.concatenate([t[k] for t in tables]) for k in tables[0]}  # _STRIKE_FIELDS and pedal_angle
+    strikes = {k: np.concatenate([t[k] for t in tables]) for k in tables[0]}  # STRIKE_FIELDS and pedal_angle
     force = np.concatenate([p[1] for p in parts])
     order = np.lexsort((strikes["limb"], strikes["time"]))
     return {k: v[order] for k, v in strikes.items()}, force[order]
