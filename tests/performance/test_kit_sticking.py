@@ -13,6 +13,7 @@ import pytest
 from warp_percussion.bodies.kit import KIT_DIR, load_kit
 from warp_percussion.cli.main import main
 from warp_percussion.core.errors import UserError
+from warp_percussion.live.session import Session
 from warp_percussion.performance.sticking import assign_limbs
 from warp_percussion.pipeline.play import prepare_take
 from warp_percussion.score.notes import LIMBS, Score, TempoMap
@@ -91,6 +92,16 @@ def test_the_times_of_the_rules(tmp_path):
     assert None not in _limbs(load_kit("rock"), sixteenths)[0]
     limbs, reasons = _limbs(_kit(tmp_path, "double_interval = 0.1\n"), sixteenths)
     assert limbs == ["left_hand", "right_hand", None] * 2 and reasons[2::3] == ["no free hand"] * 2
+
+
+def test_a_live_session_starts_from_the_kits_rules(tmp_path):
+    """A live session on a kit with ``[sticking]`` times starts from them (the rock kit's are the
+    defaults), and ``set`` still changes them."""
+    session = Session(_kit(tmp_path, "min_interval = 0.2\ndouble_interval = 0.05\n"))
+    assert session.settings["sticking.min_interval"] == 0.2 and session.settings["sticking.double_interval"] == 0.05
+    session.set("sticking.min_interval", 0.15)
+    assert session.settings["sticking.min_interval"] == 0.15
+    assert Session("rock").settings["sticking.min_interval"] == 0.1
 
 
 def test_an_override_out_of_reach_gets_its_reason_from_sticking():

@@ -28,7 +28,7 @@ import numpy as np
 import warp as wp
 
 from ..bodies.character import PLAYER_IK_GAIN, player_arm
-from ..bodies.kit import Kit, load_kit
+from ..bodies.kit import Kit, Sticking, load_kit
 from ..bodies.reference import Reference
 from ..core.errors import UserError
 from ..gestures.ik import solve_ik
@@ -75,10 +75,12 @@ MAX_SHIFT = 0.008
 IMMEDIATE_FALL = 0.04
 """Down-stroke time [s] of an immediate-mode stroke (its height is what the speed reaches in it, at most
 play's preparation height)."""
-SETTINGS = {"tempo": 1.0, "dynamics": 1.0, "gain": 1.0, "sticking.min_interval": 0.1,
-            "sticking.double_interval": 0.06, "sticking.far": 0.2}
-"""Live edits (:meth:`Session.set`) and their defaults; ``gain.PIECE`` [×] and ``placement.PIECE``
-(an offset [m], three numbers) name a piece."""
+LIVE_STICKING = ("min_interval", "double_interval", "far")
+"""The sticking rules a live edit may change (``sticking.NAME``); a session starts from its kit's."""
+SETTINGS = {"tempo": 1.0, "dynamics": 1.0, "gain": 1.0,
+            **{f"sticking.{k}": getattr(Sticking, k) for k in LIVE_STICKING}}
+"""Live edits (:meth:`Session.set`) and their defaults (the sticking ones: a kit without ``[sticking]``'s);
+``gain.PIECE`` [×] and ``placement.PIECE`` (an offset [m], three numbers) name a piece."""
 
 
 @dataclass
@@ -196,7 +198,8 @@ class Session:
 
     def reset(self) -> None:
         """Back to time 0: the drummer at rest at its ready posture, no notes, silence; settings kept."""
-        settings = getattr(self, "_planner", _Planner()).settings
+        rules = {f"sticking.{k}": getattr(self.kit.sticking, k) for k in LIVE_STICKING}  # the kit's [sticking]
+        settings = getattr(self, "_planner", _Planner(settings={**SETTINGS, **rules})).settings
         self._planner = _Planner(settings=settings)
         self._origin, self._step = 0, 0
         self._frames[:] = self.ready
