@@ -7,8 +7,9 @@ tests/mocap/test_captured_gestures.py plays them (tests/mocap/played_takes.py)::
     python benchmarks/capture_figures.py                   # the four fixtures, seeds 1-4
     python benchmarks/capture_figures.py --seed-offset 10  # the same styles, other takes
 
-The last two rows are prepared takes at the real takes' pace (``PREPARED``: 4-8 strokes per 10 s), imported
-as the real ones were, with the shoulder guessed (10 cm off, the scale estimated from it).
+The last three takes are prepared at the real takes' pace (``PREPARED``: 4-8 strokes per 10 s; the bouncing one's
+mallet comes back toward the head after each rebound), imported as the real ones were, with the shoulder guessed
+(10 cm off, the scale estimated from it).
 
 Columns: strokes found on import; struck (a head strike within 20 ms); extra (strike events the capture
 does not have: matched to no captured stroke, or a second for one); tip RMS against the reference
