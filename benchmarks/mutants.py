@@ -45,6 +45,7 @@ OBLIQUE = ("tests/sim/test_contact.py", "-k", "oblique")
 CLAIM = ("tests/outputs/test_claim.py", "-k", "pinned or start")
 STRIKE_COLUMNS = ("tests/sim/test_strike_columns.py",)
 WINDOW_TIMING = ("tests/sim/test_timing_exact.py", "-k", "window")
+ONSET = ("tests/kernels/test_onset_interpolation.py",)
 SOUND_TIMING = ("tests/sim/test_timing_exact.py", "-k", "sound")
 EDIT_EFFECTS = ("tests/gestures/test_edit_effects.py",)
 MOVING_HEAD = ("tests/sim/test_moving_head.py",)
@@ -115,8 +116,13 @@ MUTANTS = (
            'table["velocity_ratio"] = table["velocity"].to_numpy() / intended_velocity',
            'table["velocity_ratio"] = intended_velocity / table["velocity"].to_numpy()', STRIKE_COLUMNS),
     Mutant("force window one sample late", "kernels/events.py",
-           "sample = int((time - e.onset) * force_rate + 0.5)", "sample = int((time - e.onset) * force_rate + 1.5)",
-           WINDOW_TIMING),
+           "sample = int((time - (e.onset + e.lead)) * force_rate + 0.5)",
+           "sample = int((time - (e.onset + e.lead)) * force_rate + 1.5)", WINDOW_TIMING),
+    Mutant("onset at the first contact sub-step (not interpolated)", "kernels/events.py",
+           "e.onset = time - lead", "e.onset = time", ONSET),
+    Mutant("onset interpolated by twice the depth", "kernels/events.py",
+           "lead = wp.min(wp.max(depth, 0.0) / approach_speed, h)",
+           "lead = wp.min(2.0 * wp.max(depth, 0.0) / approach_speed, h)", ONSET + STRIKE_COLUMNS),
     Mutant("sound onsets rounded to the nearest audio sample", "warp_percussion/sound/synthesis.py",
            "sample = np.floor(time * sample_rate).astype(np.int64)", "sample = np.round(time * sample_rate).astype(np.int64)",
            SOUND_TIMING),

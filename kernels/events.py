@@ -5,6 +5,12 @@ fixed-capacity buffer; re-contacts of the same stick and piece within ``merge_ga
 last contact (chatter, a buzz) belong to the same event and are counted as ``bounces``. A full
 buffer counts the event in ``overflow`` instead (never silently dropped). While an event is open the normal force is written to its force window at the contact
 sub-step rate.
+
+The onset lies inside the sub-step grid: at the first sub-step found in contact, at ``time``, the
+tip has penetrated ``δ`` at approach speed ``v_n``, so it crossed the surface ``lead = δ / v_n``
+earlier (clamped to one sub-step ``h``; 0 when ``v_n ≤ 0``) and the onset is ``time − lead``
+(docs/physics.md §6). The force window stays on the grid: its sample 0 is the force at ``time``,
+``onset + lead``.
 """
 
 
@@ -19,10 +25,12 @@ wp.set_module_options({"enable_backward": False})
 
 @wp.struct
 class StrikeEvent:
-    """One strike. Positions are of the tip at the onset."""
+    """One strike. Positions are of the tip at the first contact sub-step (``onset + lead``)."""
 
     onset: float
-    """Time of the first contact [s]."""
+    """Time the tip crossed the surface [s], interpolated inside the first contact sub-step."""
+    lead: float
+    """Time [s] from the onset to the first contact sub-step, in ``[0, h]``: force window sample 0."""
     x: float
     """Head coordinate along the head's u axis [m]."""
     y: float
@@ -30,7 +38,7 @@ class StrikeEvent:
     point: wp.vec3
     """Contact point in the world frame [m]."""
     velocity: float
-    """Tip speed toward the head plane at the onset [m/s] (> 0 approaching)."""
+    """Tip speed toward the head plane at the first contact sub-step [m/s] (> 0 approaching)."""
     peak_force: float
     """Largest normal force [N]."""
     impulse: float
@@ -81,6 +89,7 @@ def track_strike(
     local: wp.vec3,
     point: wp.vec3,
     approach_speed: float,
+    depth: float,
 ):
     """Advance the detector of stick ``hand`` on ``piece`` (of ``piece_count``) over one (sub-)step
     ``[time, time + h)`` [s].
@@ -89,7 +98,8 @@ def track_strike(
     contact comes more than ``merge_gap`` after its last one.
 
     ``normal_force`` [N] is the piece's force along its normal (> 0: touching), ``local`` the
-    tip centre in the piece's coordinates, ``point`` the contact point [m], ``approach_speed`` [m/s].
+    tip centre in the piece's coordinates, ``point`` the contact point [m], ``approach_speed`` [m/s]
+    and ``depth`` [m] the tip's penetration (both at ``time``; they place a new event's onset).
     """
     index = hand * piece_count + piece
     tracker = trackers[variant, index]
@@ -99,8 +109,12 @@ def track_strike(
         if tracker.slot == -1:
             slot = event_count[variant]
             if slot < events.shape[1]:
+                lead = float(0.0)
+                if approach_speed > 0.0:
+                    lead = wp.min(wp.max(depth, 0.0) / approach_speed, h)
                 e = StrikeEvent()
-                e.onset = time
+                e.onset = time - lead
+                e.lead = lead
                 e.x = local[0]
                 e.y = local[1]
                 e.point = point
@@ -131,7 +145,7 @@ def track_strike(
                 e.duration = e.duration + h
             if rim_touched == 1:
                 e.surface = SURFACE_RIM
-            sample = int((time - e.onset) * force_rate + 0.5)
+            sample = int((time - (e.onset + e.lead)) * force_rate + 0.5)
             if sample < force_window.shape[2]:
                 force_window[variant, tracker.slot, sample] = normal_force
             events[variant, tracker.slot] = e

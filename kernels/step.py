@@ -231,6 +231,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                 close = mat_hp_int()  # 1 where the tip might reach the piece within two steps
                 normal_forces = mat_hp()  # each piece's force on each tip along its normal
                 rim_touched = mat_hp_int()
+                depths = mat_hp()  # each tip's penetration of each piece (> 0 in contact)
                 contact_polar = mat_h2()  # (r, θ) on the head under each tip (coupled)
                 near = int(0)
                 for hand in range(wp.static(hands)):
@@ -271,6 +272,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                                 if gap < 2.0 * dt * wp.length(tip_velocity) + NEAR_CONTACT:
                                     near = 1
                                 if gap < 0.0:
+                                    depths[hand, p] = -gap
                                     f_head, f_rim = drum_force(
                                         local, tip_velocity, tip_r, frame, radius, rim_radius[v, p],
                                         rim_height[v, p], head_stiffness[v, hand, p], head_damping[v, p],
@@ -412,6 +414,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                                     hand, p, pieces, time, sub_dt, force_rate, merge_gap,
                                     normal_forces[hand, p], rim_touched[hand, p], local,
                                     tip - tip_radius[v, hand] * normal, approach[hand, p],
+                                    depths[hand, p],
                                 )
                     if wp.static(swing):
                         # the plates after this (sub-)step, turned by the moments of the sticks' forces

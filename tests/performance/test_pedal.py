@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
-from warp_percussion.bodies.kit import load_kit
+from warp_percussion.bodies.kit import KIT_DIR, load_kit
 from warp_percussion.outputs.takes import pedal_closure
 from warp_percussion.performance.pedal import CLEARANCE, SMOOTHING, HiHatPedal
 from warp_percussion.performance.strokes import Strokes, tip_paths
@@ -37,9 +37,10 @@ def _ramp_score() -> Score:
                  3.0, TempoMap.constant(), pedal_time, pedal_value)
 
 
-def test_the_footboard_is_the_drummers_left_foot(kit):
+def test_the_footboard_is_the_drummers_left_foot(kit, tmp_path):
     """Toe points equal the kernels' forward kinematics of the ``left_foot`` joint; the pedal up is the
-    footboard's rest, the pedal down leaves the toe's surface CLEARANCE above the stop."""
+    footboard's rest, the pedal down leaves the toe's surface CLEARANCE above the stop. A kit without a
+    stop, or whose stop lies beyond the footboard's travel, has no pedal to follow."""
     pedal = HiHatPedal.of(kit)
     c = kit.character
     angles = np.linspace(-0.3, 0.1, 9)
@@ -54,6 +55,9 @@ def test_the_footboard_is_the_drummers_left_foot(kit):
     assert gap - c.sticks[pedal.limb].tip_radius == pytest.approx(CLEARANCE, abs=2e-5)
     assert pedal.closure(pedal.angle([0, 127 / 2, 127])) == pytest.approx([0.0, 0.5, 1.0])
     assert HiHatPedal.of(load_kit("snare")) is None
+    low = tmp_path / "low.toml"
+    low.write_text((KIT_DIR / "rock.toml").read_text().replace("center = [0.46, 0.30, 0.07]", "center = [0.46, 0.30, -0.1]"))
+    assert HiHatPedal.of(load_kit(str(low))) is None
 
 
 def test_the_recorded_pedal_is_smoothed_as_a_foot_moves(kit):

@@ -118,13 +118,15 @@ def groove_notes(kit):
 
 def test_segments_join_without_a_seam(kit, groove_notes):
     """The take in 2 s windows (three segments, each warmed up from its own posture) strikes as the
-    take in one 8 s window: no strike counted twice or lost at a seam, nine in ten at the same
-    contact sub-step (0.1 ms) and none more than three sub-steps apart (an onset is the first
-    sub-step in contact, so a state a hair apart can start the contact one sub-step earlier)."""
+    take in one 8 s window: no strike counted twice or lost at a seam, on the same pieces, 95 % of
+    them within 0.1 ms and none more than 0.2 ms apart (onsets are interpolated inside the sub-step,
+    so a state a hair apart moves them a hair; the arms' postures differ by up to 0.1 rad in the
+    null space of the tip task after a seam, docs/play.md §3, which moves the last soft hi-hat
+    stroke 0.18 ms)."""
     split, whole = (play([groove_notes], kit, PlayOptions(passes=0, window=w))[0] for w in (2.0, 8.0))
     assert split.strikes["time"].shape == whole.strikes["time"].shape
     apart = np.abs(split.strikes["time"] - whole.strikes["time"])
-    assert np.mean(apart < 1.01e-4) >= 0.9 and apart.max() < 3.1e-4, apart
+    assert np.mean(apart < 1.0e-4) >= 0.95 and apart.max() < 2.0e-4, apart
     assert np.array_equal(split.strikes["piece"], whole.strikes["piece"])
     assert np.allclose(split.strikes["impact_speed"], whole.strikes["impact_speed"], rtol=0.02)
 

@@ -209,8 +209,9 @@ def test_strike_onset_and_duration_are_the_odes_contact_interval_within_one_subs
 
 
 def test_an_arms_strike_opens_and_closes_at_its_first_and_last_step_with_force():
-    """Every french-legato strike's onset is the first recorded step with a contact force and its
-    duration ends at the last (one sub-step per step, every step recorded)."""
+    """Every french-legato strike's onset lies within the step before its first recorded step with
+    a contact force (the crossing, kernels/events.py) and its duration runs from that step to the
+    last (one sub-step per step, every step recorded)."""
     result = run_scenario("french-legato", overrides={"variants": 1, "sim.duration": 1.0, "performer.strokes": 3,
                                                        "sim.contact_substeps": 1, "sim.record_rate": 1000.0})
     force = np.linalg.norm(result.trajectories["contact_force"][0, :, 0], axis=-1)
@@ -218,8 +219,9 @@ def test_an_arms_strike_opens_and_closes_at_its_first_and_last_step_with_force()
     firsts = touching[np.diff(touching, prepend=-10) > 1]
     lasts = touching[np.diff(touching, append=10**9) > 1]
     assert len(result.strikes) == 3 == len(firsts)
-    np.testing.assert_allclose(result.strikes["time"], firsts * 1e-3, atol=1e-6)
-    np.testing.assert_allclose(result.strikes["time"] + result.strikes["duration"], (lasts + 1) * 1e-3, atol=1e-6)
+    lead = firsts * 1e-3 - result.strikes["time"].to_numpy()
+    assert np.all((lead > 0.0) & (lead <= 1e-3 + 1e-6)), lead
+    np.testing.assert_allclose(result.strikes["duration"], (lasts + 1 - firsts) * 1e-3, atol=1e-6)
 
 
 # --- contact through the whole arm -------------------------------------------------------------------

@@ -71,6 +71,11 @@ def expected_table(result) -> list[dict]:
                 q, qd = trajectories["q"][v, onset].astype(np.float64), trajectories["qd"][v, onset].astype(np.float64)
                 ahead, behind = forward_kinematics(character, np.stack([q + EPSILON * qd, q - EPSILON * qd])).tip[:, h]
                 tip_velocity = (ahead - behind) / (2.0 * EPSILON)
+                # the onset: the crossing of the head plane, back from the first frame in contact by
+                # the tip's depth over its approach speed (at most one step)
+                depth = tip_radius - (centre - drum.center) @ drum.normal
+                approach = -tip_velocity @ drum.normal
+                lead = min(depth / approach, dt) if approach > 0 else 0.0
                 # the rim: a tube of radius rim_radius around the circle of radius R + rim_radius,
                 # rim_height above the plane; the head strikes here never come within its reach
                 local = (trajectories["tip"][v, frames, h] - drum.center) @ np.stack([u, w, drum.normal]).T
@@ -78,7 +83,7 @@ def expected_table(result) -> list[dict]:
                 rim_touched = np.hypot(ring, local[:, 2] - drum.rim_height) < drum.rim_radius + tip_radius
                 found.append({
                     "variant": v, "hand": h, "surface": "rim" if rim_touched.any() else "head",
-                    "time": onset * dt, "x": x, "y": y, "r": abs(complex(x, y)), "theta": np.angle(complex(x, y)),
+                    "time": onset * dt - lead, "x": x, "y": y, "r": abs(complex(x, y)), "theta": np.angle(complex(x, y)),
                     "world": centre - tip_radius * drum.normal, "velocity": -tip_velocity @ drum.normal,
                     "peak_force": force_n[frames].max(), "impulse": force_n[frames].sum() * dt,
                     "duration": (runs[0][1] - runs[0][0] + 1) * dt, "bounces": len(runs) - 1,
@@ -125,8 +130,9 @@ def test_the_run_has_a_strike_per_intended_strike_of_each_hand(tables):
 
 
 def test_onset_duration_forces_and_bounces_are_the_recorded_contacts(tables):
-    """Onset: the first frame with a contact force; duration: its first unbroken run; peak force
-    and impulse: the maximum and the sum·dt of the normal force over the strike's frames."""
+    """Onset: the head-plane crossing, depth / approach speed before the first frame with a contact
+    force; duration: its first unbroken run; peak force and impulse: the maximum and the sum·dt of
+    the normal force over the strike's frames."""
     _, table, expected = tables
     np.testing.assert_allclose(table["time"], column(expected, "time"), rtol=0, atol=1e-6)
     np.testing.assert_allclose(table["duration"], column(expected, "duration"), rtol=0, atol=1e-6)
@@ -134,8 +140,8 @@ def test_onset_duration_forces_and_bounces_are_the_recorded_contacts(tables):
     np.testing.assert_allclose(table["impulse"], column(expected, "impulse"), rtol=1e-4)
 
 
-def test_place_is_the_tip_at_the_onset_in_head_polar_and_world_coordinates(tables):
-    """``x``, ``y``: the recorded tip centre at the onset on the head's own axes; ``r``, ``θ``: the
+def test_place_is_the_tip_at_the_first_contact_in_head_polar_and_world_coordinates(tables):
+    """``x``, ``y``: the recorded tip centre at the first frame in contact on the head's own axes; ``r``, ``θ``: the
     same point as the modulus and argument of ``x + iy``; ``world_*``: the contact point, a tip
     radius below the centre along the head normal."""
     _, table, expected = tables
@@ -146,8 +152,8 @@ def test_place_is_the_tip_at_the_onset_in_head_polar_and_world_coordinates(table
     np.testing.assert_allclose(table[["world_x", "world_y", "world_z"]].to_numpy(), world, rtol=0, atol=1e-6)
 
 
-def test_velocity_is_the_tips_speed_toward_the_head_at_the_onset(tables):
-    """``velocity``: the tip's speed along −n at the onset, from the recorded joint speeds through
+def test_velocity_is_the_tips_speed_toward_the_head_at_the_first_contact(tables):
+    """``velocity``: the tip's speed along −n at the first frame in contact, from the recorded joint speeds through
     a central difference of forward kinematics (not the kernel's Jacobian)."""
     _, table, expected = tables
     np.testing.assert_allclose(table["velocity"], column(expected, "velocity"), rtol=3e-4)

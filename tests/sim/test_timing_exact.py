@@ -4,12 +4,14 @@ Sums, peaks, lengths and silence before an onset all survive a shift of everythi
 these tests pin the first samples instead. The runs are ``tests/sim/recorded_runs.py``'s (two
 hands, every 1 ms step recorded):
 
+* the onset is the surface crossing inside the strike's first contact (sub-)step, at most a
+  (sub-)step before it (kernels/events.py); the window starts at that first contact sub-step;
 * one sub-step per step: every step the kernel takes is a recorded frame, so each window sample
-  ``i`` is the recorded normal force of frame ``onset + i``, and the Hunt–Crossley law evaluated
+  ``i`` is the recorded normal force of the first contact frame ``+ i``, and the Hunt–Crossley law evaluated
   on the recorded tip (its depth, and its speed from the recorded joint speeds through forward
   kinematics) predicts every sample, the first included;
 * ten sub-steps per step: the recorded frames fall on every tenth window sample, at
-  ``(k·dt − onset)·force_rate`` exactly;
+  ``(k·dt − s)·force_rate`` exactly, ``s`` the grid sub-step at most one sub-step after the onset;
 * the sound of that run (:func:`warp_percussion.outputs.audiofiles.render_run`) against the head's
   modes driven by the windows in closed form: sample ``n`` is the modal velocity at ``n / fs``
   (:func:`warp_percussion.sound.synthesis.synthesize_modes`), the first nonzero one the first
@@ -34,24 +36,30 @@ EARLY = 0.006
 
 
 def strike_frames(result, row):
-    """The strike's onset frame and the normal force [N] of every recorded frame, for its hand."""
+    """The strike's first frame in contact (one step per frame: the first with a force from the
+    onset's step on, at most a step after the onset) and the normal force [N] of every recorded
+    frame, for its hand."""
     drum = result.drums[row.variant]
+    dt = result.info["dt"]
     force_n = result.trajectories["contact_force"][row.variant, :, row.hand] @ drum.normal
-    return int(round(row.time / result.info["dt"])), force_n
+    start = int(np.floor(row.time / dt + 1e-6))
+    first = start + int(np.argmax(force_n[start:] > 0.0))
+    assert -1e-6 <= first * dt - row.time <= dt + 1e-6
+    return first, force_n
 
 
-def test_each_window_sample_is_the_recorded_force_from_the_onset_frame_on():
-    """One sub-step per step: window sample i of every strike is the normal force of frame
-    onset + i (the first is the onset's own, nonzero; none before it), zero after the strike."""
+def test_each_window_sample_is_the_recorded_force_from_the_first_contact_frame_on():
+    """One sub-step per step: window sample i of every strike is the normal force of its first
+    contact frame + i (the first nonzero; none before it), zero after the strike."""
     result = two_hands_run(1)
     assert result.info["force_rate"] == 1.0 / result.info["dt"]
     for s, row in enumerate(result.strikes.itertuples()):
-        onset, force_n = strike_frames(result, row)
+        first, force_n = strike_frames(result, row)
         window = result.strike_forces[s]
-        assert force_n[onset - 1] == 0.0 < force_n[onset]
+        assert force_n[first - 1] == 0.0 < force_n[first]
         assert window[0] > 0.0
         length = int(round(row.duration / result.info["dt"]))
-        np.testing.assert_array_equal(window[:length], force_n[onset:onset + length].astype(np.float32))
+        np.testing.assert_array_equal(window[:length], force_n[first:first + length].astype(np.float32))
         assert not window[length:].any()
 
 
@@ -63,8 +71,8 @@ def test_each_window_sample_is_hunt_crossley_on_the_recorded_tip():
     for s, row in enumerate(result.strikes.itertuples()):
         character, drum = result.characters[row.variant], result.drums[row.variant]
         stick = character.sticks[row.hand]
-        onset, _ = strike_frames(result, row)
-        frames = onset + np.arange(int(round(row.duration / result.info["dt"])))
+        first, _ = strike_frames(result, row)
+        frames = first + np.arange(int(round(row.duration / result.info["dt"])))
         q, qd = (trajectories[key][row.variant, frames].astype(np.float64) for key in ("q", "qd"))
         fk = forward_kinematics(character, np.concatenate([q + EPSILON * qd, q - EPSILON * qd]))
         ahead, behind = np.split(fk.tip[:, row.hand], 2)
@@ -81,21 +89,21 @@ def test_each_window_sample_is_hunt_crossley_on_the_recorded_tip():
 
 
 def test_sub_stepped_windows_put_the_recorded_frames_where_they_fall():
-    """Ten sub-steps per step: onsets lie on the sub-step grid, the first window sample is the
-    onset's force, and each recorded frame k within the strike is window sample
-    (k·dt − onset)·force_rate, exactly."""
+    """Ten sub-steps per step: each window starts on the sub-step grid at most one sub-step after
+    its onset, its first sample is that sub-step's force, and each recorded frame k within the
+    strike is window sample (k·dt − start)·force_rate, exactly."""
     result = two_hands_run(10)
     dt, rate = result.info["dt"], result.info["force_rate"]
     assert rate == 10.0 / dt
     for s, row in enumerate(result.strikes.itertuples()):
         window = result.strike_forces[s]
-        grid = row.time * rate
-        assert grid == pytest.approx(round(grid), abs=1e-2)
+        start = np.ceil(row.time * rate - 1e-3) / rate  # the first grid sub-step at or after the onset
+        assert 0.0 <= start - row.time <= 1.0 / rate
         assert window[0] > 0.0
         _, force_n = strike_frames(result, row)
         length = int(round(row.duration * rate))
-        frames = np.arange(int(np.ceil(row.time / dt - 1e-3)), int(np.ceil((row.time + row.duration) / dt - 1e-3)))
-        samples = np.round((frames * dt - row.time) * rate).astype(int)
+        frames = np.arange(int(np.ceil(start / dt - 1e-3)), int(np.ceil((start + row.duration) / dt - 1e-3)))
+        samples = np.round((frames * dt - start) * rate).astype(int)
         assert frames.size >= 2 and samples[-1] < length and force_n[frames[0] - 1] == 0.0
         np.testing.assert_array_equal(window[samples], force_n[frames].astype(np.float32))
         assert window[length - 1] > 0.0 and not window[length:].any()

@@ -10,7 +10,7 @@ striking the stop, and only a chick note's stroke meets it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -50,11 +50,12 @@ class HiHatPedal:
     @staticmethod
     def of(kit) -> HiHatPedal | None:
         """The pedal of ``kit`` (a :class:`~warp_percussion.bodies.kit.Kit`): its ``left_foot`` and the stop
-        that foot strikes; None for a kit without them (snare, timpani)."""
+        that foot strikes; None for a kit without them (snare, timpani) or whose footboard, from its
+        rest to its limit, does not come within CLEARANCE of the stop."""
         c = kit.character
         limb = 3
         stop = next((p for p in kit.pieces if p.kind == "stop" and limb in p.limbs), None)
-        if stop is None or "left_foot" not in c.joint_names or len(c.sticks) <= limb:
+        if stop is None or "left_foot" not in c.joint_names:
             return None
         joint = c.joints[c.joint_names.index("left_foot")]
         stick = c.sticks[limb]
@@ -65,8 +66,7 @@ class HiHatPedal:
         height = (pedal.toe_point(angles) - stop.drum.center) @ stop.drum.normal - stick.tip_radius
         if not height[0] > CLEARANCE > height[-1]:
             return None
-        closed = float(np.interp(CLEARANCE, height[::-1], angles[::-1]))
-        return HiHatPedal(limb=limb, hinge=pedal.hinge, toe=pedal.toe, open=pedal.open, closed=closed)
+        return replace(pedal, closed=float(np.interp(CLEARANCE, height[::-1], angles[::-1])))
 
     def angle(self, value) -> np.ndarray:
         """Footboard angle [rad] of CC4 ``value`` (0 up .. 127 down; any shape, clipped)."""
