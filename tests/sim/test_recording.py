@@ -29,6 +29,9 @@ def _run(recorded):
 
 
 def test_kept_fields_match_a_full_recording_and_the_others_hold_one_frame():
+    """Three variants striking a drum for 0.5 s, keeping q, tip and contact_force: those come back
+    bit for bit as in the run that keeps all, they alone, with every frame's memory; each other
+    field holds one frame a variant, and that frame is the full recording's last."""
     full_sim, full = _run(None)
     kept_sim, kept = _run(KEPT)
     assert set(full.recording) == set(Recording.__dataclass_fields__)
@@ -48,5 +51,6 @@ def test_kept_fields_match_a_full_recording_and_the_others_hold_one_frame():
 
 
 def test_an_unknown_field_is_refused():
+    """A field the recording does not have is named in a UserError."""
     with pytest.raises(UserError, match=r"recorded: no recording fields \['body_velocity'\]"):
         SimOptions(recorded=("q", "body_velocity"))
