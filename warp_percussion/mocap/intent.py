@@ -23,12 +23,13 @@ near each strike the tip reference is changed in two ways:
 * **Clear of the drum between strikes.** From the end of each strike's line until the next strike's
   level ramp (:func:`clear_weight`) the reference keeps at least :data:`CLEARANCE` from the
   simulated head and hoop (:func:`drum_top`) wherever it passes over them: a soft floor along the
-  normal that leaves tips twice that far or more as they are. A timpani mallet's rebound comes back toward the head (the shaft's flex, the wrist)
-  to within a centimetre or two of *its* stroke's lowest point; with the lowest points spread
-  over centimetres and the level shift gone 140 ms after the impact, that return lay up to 15 mm
-  below the one simulated head plane, and the loop drove the tip onto the head: strikes the
-  capture does not have, one to three per capture-like take whose returns end 1-2 cm above their
-  lowest points (tests/mocap/capture_fixtures.py, ``Style.bounce``), in both modes.
+  normal that leaves tips twice that far or more as they are. A timpani mallet's rebound comes
+  back toward the head (the shaft's flex, the wrist) to within a centimetre or two of *its*
+  stroke's lowest point; with the lowest points spread over centimetres and the level shift gone
+  140 ms after the impact, that return lay up to 15 mm below the one simulated head plane, and
+  the loop drove the tip onto the head: strikes the capture does not have, one to four per
+  capture-like take whose returns end 1-2 cm above their lowest points
+  (tests/mocap/capture_fixtures.py, ``Style.bounce``), in both modes.
 
 The simulated contact then stops the tip and makes the rebound, at the captured speed, where
 the capture struck; away from the strikes (:func:`level_weight` and
