@@ -94,7 +94,7 @@ def line_weight(t: np.ndarray, time: float) -> np.ndarray:
 
 
 def clear_weight(t: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """How much the floor :data:`CLEARANCE` above the head holds at times ``t`` [s] for strikes at ``times``
+    """How much the floor :data:`CLEARANCE` from the drum holds at times ``t`` [s] for strikes at ``times``
     [s]: 0 from each strike's level ramp (:func:`level_weight`'s start) to the end of its line
     (:func:`line_weight`'s full weight), 1 away from them, quintic ramps of :data:`BLEND_TIME`."""
     held = [window(t, time - APPROACH_TIME - BLEND_TIME - LEVEL_TIME, time + FOLLOW_TIME + BLEND_TIME, BLEND_TIME)
