@@ -176,19 +176,21 @@ class RunResult:
 
 
 def tracking_metrics(trajectories: dict[str, np.ndarray], actuated: np.ndarray, diverged: np.ndarray) -> dict:
-    """Per-variant tracking errors of a recording (see :class:`RunResult`), in float64."""
-    def wide(key):
-        return np.asarray(trajectories[key], dtype=np.float64)
-
-    def rms(errors):  # variant by variant: a reduction over a whole batch sums in an order its size sets
-        return np.array([np.sqrt(np.mean(e**2)) for e in errors])
-
-    tip_error = np.linalg.norm(wide("tip") - wide("tip_ref"), axis=-1)  # (V, T, H)
-    joint_error = (wide("q") - wide("q_ref"))[..., actuated]
+    """Per-variant tracking errors of a recording (see :class:`RunResult`), in float64, one variant at
+    a time: a reduction over a whole batch sums in an order its size sets, and the whole batch's
+    float64 tips, angles and differences took another third of its recording (136 B a variant and
+    frame at 8 DOF and one hand; ``tests/pipeline/test_tracking_metrics.py``)."""
+    tip, tip_ref, q, q_ref = (trajectories[k] for k in ("tip", "tip_ref", "q", "q_ref"))
+    tip_rms, tip_max, joint_rms = (np.empty(len(q)) for _ in range(3))
+    for v in range(len(q)):
+        tip_error = np.linalg.norm(tip[v].astype(np.float64) - tip_ref[v].astype(np.float64), axis=-1)  # (T, H)
+        joint_error = (q[v].astype(np.float64) - q_ref[v].astype(np.float64))[:, actuated]
+        tip_rms[v], tip_max[v] = np.sqrt(np.mean(tip_error**2)), tip_error.max()
+        joint_rms[v] = np.sqrt(np.mean(joint_error**2))
     return {
-        "tip_rms_error": rms(tip_error),
-        "tip_max_error": tip_error.max(axis=(1, 2)),
-        "joint_rms_error": rms(joint_error),
+        "tip_rms_error": tip_rms,
+        "tip_max_error": tip_max,
+        "joint_rms_error": joint_rms,
         "diverged": np.asarray(diverged, dtype=bool),
     }
 
