@@ -130,13 +130,14 @@ def bench(
         sim = Simulator(model, bank, options, q0)  # compiles or loads the kernel
         t_loaded = time.perf_counter()
         mujoco = mujoco_rollout(character, ref, variants, steps, dt) if against == "mujoco" else None
-        seconds, diverged, mujoco_seconds = np.inf, 0, np.inf
+        seconds, cpu_seconds, diverged, mujoco_seconds = np.inf, np.inf, 0, np.inf
         for k in range(repeat):  # on two shared cores one run in a few is slowed by the host
             if k:
                 sim.reset(q0)  # the same start again, in the same recording (memory stays flat)
+            cpu = time.process_time()
             out = sim.run()
             if out.wall_time < seconds:
-                seconds, diverged = out.wall_time, int(out.diverged.sum())
+                seconds, cpu_seconds, diverged = out.wall_time, time.process_time() - cpu, int(out.diverged.sum())
             del out
             if mujoco is not None:
                 mujoco_seconds = min(mujoco_seconds, mujoco())
@@ -149,6 +150,7 @@ def bench(
         "threads": threads or (os.cpu_count() if device.is_cpu else 1),
         "repeat": repeat,
         "seconds": seconds,
+        "cpu_seconds": cpu_seconds,
         "variant_steps_per_s": variants * steps / seconds,
         "us_per_variant_step": 1e6 * seconds / (variants * steps),
         "startup_to_first_step_s": t_loaded - t0,
@@ -202,27 +204,35 @@ def bench_sweep(name_or_path, *, variants: int | None = None, device=None, repea
     Returns a JSON-ready dict: ``variants_per_s``, ``pipeline_seconds`` (end to end),
     ``kernel_seconds`` (:func:`bench` of the sweep's mode, variants, steps and time step),
     ``pipeline_efficiency`` (their ratio), ``stage_seconds`` (references, model, simulation,
-    results, writing; of the best run), ``peak_rss_mib`` and ``load_average`` (the machine's over
-    the last minute, at the end: other work shares the cores).
+    results, writing; of the best run), ``stage_cpu_seconds``, ``pipeline_cpu_seconds`` and
+    ``kernel_cpu_seconds`` (this process's CPU time, every thread's: on shared cores it tells the
+    one-thread host work from the kernels' two threads, which the wall times do not),
+    ``peak_rss_mib`` and ``load_average`` (the machine's over the last minute, at the end).
     """
     sweep = load_sweep(name_or_path)
     sweep = resized(sweep, variants) if variants is not None else sweep
     base = sweep.base
     steps = SimOptions(dt=base.sim.dt, duration=base.sim.duration).step_count
-    pipeline, stage_seconds, kernel = np.inf, {}, {"seconds": np.inf}
+    pipeline, stage_seconds, stage_cpu, pipeline_cpu, kernel = np.inf, {}, {}, np.inf, {"seconds": np.inf}
     with tempfile.TemporaryDirectory() as folder:
         run_sweep(resized(sweep, min(2, sweep.variant_count)), Path(folder) / "warm-up", device=device)
         for k in range(repeat):
             split: dict[str, float] = {}
+            cpu_split: dict[str, float] = {}
+            last_cpu = [time.process_time()]
 
-            def stages(name: str, seconds: float, split=split) -> None:
+            def stages(name: str, seconds: float, split=split, cpu_split=cpu_split, last_cpu=last_cpu) -> None:
                 split[name] = split.get(name, 0.0) + seconds
+                now = time.process_time()  # since the last stage ended (the first: since the sweep began)
+                cpu_split[name] = cpu_split.get(name, 0.0) + now - last_cpu[0]
+                last_cpu[0] = now
 
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), last_cpu[0]
             summary = run_sweep(sweep, Path(folder) / f"dataset-{k}", device=device, stages=stages)
             seconds = time.perf_counter() - start
             if seconds < pipeline:
-                pipeline, stage_seconds = seconds, split
+                pipeline, stage_seconds, stage_cpu = seconds, split, cpu_split
+                pipeline_cpu = time.process_time() - start_cpu
             alone = bench(mode=base.control.mode, variants=sweep.variant_count, steps=steps, dt=base.sim.dt,
                           device=device or base.sim.device, repeat=1)
             kernel = min(kernel, alone, key=lambda result: result["seconds"])
@@ -238,6 +248,9 @@ def bench_sweep(name_or_path, *, variants: int | None = None, device=None, repea
         "kernel_seconds": kernel["seconds"],
         "pipeline_efficiency": kernel["seconds"] / pipeline,
         "stage_seconds": stage_seconds,
+        "stage_cpu_seconds": stage_cpu,
+        "pipeline_cpu_seconds": pipeline_cpu,
+        "kernel_cpu_seconds": kernel["cpu_seconds"],
         "peak_rss_mib": _peak_rss_mib(),
         "load_average": os.getloadavg()[0],
     }

@@ -557,6 +557,9 @@ def _print_sweep_bench(result: dict, format: str) -> int:
     print(f"  end to end {result['pipeline_seconds']:.2f} s, {result['variants_per_s']:.0f} variants/s ({split})")
     print(f"  kernel alone, same variant-steps: {result['kernel_seconds']:.2f} s; pipeline efficiency "
           f"{result['pipeline_efficiency']:.3f} (kernel / end to end)")
+    cpu = ", ".join(f"{name} {seconds:.2f} s" for name, seconds in result["stage_cpu_seconds"].items())
+    print(f"  CPU time, every thread: end to end {result['pipeline_cpu_seconds']:.2f} s ({cpu}), kernel alone "
+          f"{result['kernel_cpu_seconds']:.2f} s")
     print(f"  peak RSS {result['peak_rss_mib']:.0f} MiB; load average {result['load_average']:.1f} (other work "
           "on the cores)")
     return 0
