@@ -15,17 +15,17 @@ GROOVE = Path(__file__).resolve().parents[2] / "examples" / "groove.mid"
 
 
 def _errors(calibration, notes, seconds):
-    """Each struck note's strike − due time [s] and its piece, and the share of notes struck, of ``notes``
-    ((time, piece, velocity)) played for ``seconds`` in steps of 5 ms."""
+    """Each struck note's strike − due time [s] and its kit piece's name, and the share of notes struck, of ``notes``
+    ((time, piece, velocity, articulation)) played for ``seconds`` in steps of 5 ms."""
     session = Session("rock", latency=0.15, calibration=calibration)
-    for t, piece, velocity in notes:
-        session.schedule(t, piece, velocity)
+    for t, piece, velocity, articulation in notes:
+        session.schedule(t, piece, velocity, articulation)
     for _ in range(int(seconds / 0.005)):
         session.step(5)
     result, _ = session_take(session)
     has = result.note_strike >= 0
     error = result.strikes["time"][result.note_strike[has]] - result.take.score.time[has]
-    return error, result.take.piece_name[has], has.mean()
+    return error, np.array([session.kit.pieces[k].name for k in result.take.piece[has]]), has.mean()
 
 
 @pytest.fixture(scope="module")
@@ -34,16 +34,16 @@ def calibration():
 
 
 def test_calibration_covers_the_kit_and_stays_small(calibration):
-    """Every played piece of the rock kit has a shift of a few milliseconds at any velocity, learned from a clip that
-    is not the groove (its notes are none of the groove's)."""
+    """Every played piece of the rock kit and the hi-hat's pedal has a shift of a few milliseconds at any velocity,
+    learned from a clip that is not the groove (its notes are none of the groove's)."""
     from warp_percussion.bodies.kit import load_kit
 
     kit = load_kit("rock")
-    assert set(calibration) == {p.name for p in kit.pieces if p.kind != "stop"}
-    speeds = {p.name: p.speeds.speed(np.array([20, 64, 127])) for p in kit.pieces if p.kind != "stop"}
+    assert set(calibration) == {p.name for p in kit.pieces}
+    speeds = {p.name: p.speeds.speed(np.array([20, 64, 127])) for p in kit.pieces}
     for name, (a, b) in calibration.items():  # the shift at soft, middle and loud speeds
         assert np.all(np.abs(a + b / speeds[name]) < 0.01), (name, a, b)
-    clip = {(round(t, 4), p) for t, p, _ in calibration_clip(kit)}
+    clip = {(round(t, 4), p) for t, p, _, _ in calibration_clip(kit)}
     score = read_score(GROOVE)
     assert len(clip) > 40 and not {round(float(t), 4) for t in score.time} & {t for t, _ in clip}
 
@@ -51,7 +51,7 @@ def test_calibration_covers_the_kit_and_stays_small(calibration):
 def test_calibration_takes_each_pieces_lag_out_of_its_clip(calibration):
     """Played again with its calibration, the clip strikes every note it struck unrehearsed, the p95 |strike − due|
     falls to under half (unrehearsed 5.3 ms, the soft hi-hat and ride early, the rest late), the spread too, and the
-    pieces that lagged most (hi-hat, kick, ride, snare, crash) lag less on average: the shifts have the right sign
+    pieces that lagged most (hi-hat, its pedal, kick, ride, snare, crash) lag less on average: the shifts have the right sign
     and size. (On other music: docs/live.md.)"""
     from warp_percussion.bodies.kit import load_kit
 
@@ -62,7 +62,7 @@ def test_calibration_takes_each_pieces_lag_out_of_its_clip(calibration):
     assert struck >= raw_struck
     assert np.percentile(np.abs(error), 95) < 0.5 * np.percentile(np.abs(raw_error), 95)
     assert error.std() < 0.5 * raw_error.std()
-    for p in ("hihat", "kick", "ride", "snare", "crash"):
+    for p in ("hihat", "hihat_pedal", "kick", "ride", "snare", "crash"):
         assert np.abs(error[piece == p]).mean() < 0.6 * np.abs(raw_error[raw_piece == p]).mean(), p
 
 

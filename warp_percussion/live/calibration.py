@@ -4,7 +4,8 @@
 A live session cannot rehearse a note before it plays it, as ``play`` does; the body's lag and its speed
 error are, though, mostly the piece's (the hi-hat high up lands early, the kick's pedal late). So a
 calibration clip (:func:`calibration_clip`: five bars of a rock groove, the hi-hat in 8ths, 16ths and
-triplets, on the ride, a tom fill, each other piece alone; not the music to be played) is played offline by a :class:`~warp_percussion.live.session.Session` as the live mode plays
+triplets, on the ride, a tom fill, each other piece and the hi-hat's pedal alone; not the music to be played) is
+played offline by a :class:`~warp_percussion.live.session.Session` as the live mode plays
 (the same planner, latency and step), and each piece's strike − due times are fitted as ``a + b / v`` of the
 note's target speed ``v`` [m/s] (soft strokes fall longer: the groove's soft hi-hat lands 4-6 ms early, a loud
 one 1-2 ms): the piece's shift; a second pass with them applied adds its residuals (as a rehearsal's second
@@ -46,20 +47,25 @@ CHUNK_S = 0.005
 longer step would leave the strokes less time than live leaves them)."""
 
 
-def calibration_clip(kit: Kit) -> list[tuple[float, str, int]]:
-    """(time [s], piece, velocity) notes: the bars of :data:`GROOVE` on the pieces the kit has, then every
-    other played piece of the kit alone, four notes a bar at two velocities."""
+def calibration_clip(kit: Kit) -> list[tuple[float, str, int, str | None]]:
+    """(time [s], piece, velocity, articulation) notes: the bars of :data:`GROOVE` on the pieces the kit has, then
+    every other played piece of the kit alone and each stop (the hi-hat's pedal) on its own, four notes a bar at two
+    velocities (a stop's eight, in 8ths at four: its fit spans the soft chicks too; articulation None: the piece's
+    first)."""
     names = [p.name for p in kit.pieces if p.kind != "stop"]
     notes = []
     bars = [[part for part in bar if part[0] in names] for bar in GROOVE]
     bars = [bar for bar in bars if bar]
     for b, bar in enumerate(bars):
         for piece, beats, velocities in bar:
-            notes += [(0.1 + BAR * (b + k / 8), piece, velocities[i % len(velocities)]) for i, k in enumerate(beats)]
-    others = [n for n in names if not any(part[0] == n for bar in bars for part in bar)]
-    for b, piece in enumerate(others, start=len(bars)):
-        notes += [(0.1 + BAR * (b + k / 4), piece, (100, 60)[k % 2]) for k in range(4)]
-    return sorted(notes)
+            notes += [(0.1 + BAR * (b + k / 8), piece, velocities[i % len(velocities)], None)
+                      for i, k in enumerate(beats)]
+    others = [(n, None, 4, (100, 60)) for n in names if not any(part[0] == n for bar in bars for part in bar)]
+    others += [(p.reported, "pedal", 8, (100, 60, 25, 40)) for p in kit.pieces if p.kind == "stop"]
+    for b, (piece, articulation, count, velocities) in enumerate(others, start=len(bars)):
+        notes += [(0.1 + BAR * (b + k / count), piece, velocities[k % len(velocities)], articulation)
+                  for k in range(count)]
+    return sorted(notes, key=lambda n: n[:2])
 
 
 def calibrate(kit: str | Kit = "rock", *, latency: float = 0.15, mode: str = "lookahead", dt: float = 1.0e-3,
@@ -79,12 +85,12 @@ _CACHE: dict[tuple, dict] = {}
 
 def _calibrate(kit: Kit, latency: float, mode: str, dt: float, device) -> dict:
     clip = calibration_clip(kit)
-    end = max(t for t, _, _ in clip) + latency + 0.3
+    end = max(n[0] for n in clip) + latency + 0.3
     calibration: dict[str, tuple[float, float]] = {}
     for _ in range(PASSES):
         session = Session(kit, latency=latency, mode=mode, dt=dt, device=device, calibration=calibration)
-        for time, piece, velocity in clip:
-            session.schedule(time, piece, velocity)
+        for time, piece, velocity, articulation in clip:
+            session.schedule(time, piece, velocity, articulation)
         for _ in range(int(np.ceil(end / CHUNK_S))):
             session.step(int(round(CHUNK_S / dt)))
         result, _ = session_take(session)

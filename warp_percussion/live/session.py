@@ -66,6 +66,10 @@ AUDIO_DELAY = FORCE_WINDOW + SLACK
 """The audio a step returns lags the simulation clock by this [s] (a strike not yet reported starts later)."""
 MIN_BLEND = 0.02
 """Shortest blend [s] from the written reference to a new plan."""
+BLEND_SHARE = 0.4
+"""Share of the time from planning a look-ahead note to when it is due that the blend to its stroke takes (at least
+:data:`MIN_BLEND`): a soft stroke short of time gives up preparation height for it (blends of 20 ms left the groove's
+soft hi-hat strokes landing up to ±8 ms apart, docs/live.md)."""
 MIN_HEIGHT = 0.01
 """Lowest preparation height [m] of a stroke short of time."""
 MIN_SPEED = 0.1
@@ -409,11 +413,14 @@ class Session:
         foot = articulation in ("kick", "pedal")
         p = self.kit.pieces[piece] if piece >= 0 else None
         speed = float(p.speeds.speed(velocity)) * plan.settings["dynamics"] if p else 0.0
+        a, b = self.calibration.get(p.name, (0.0, 0.0)) if p else (0.0, 0.0)  # the body's lag on the piece at the speed
+        shift = min(max(a + b / max(speed, MIN_SPEED), -MAX_SHIFT), MAX_SHIFT)
         earliest = now + MIN_BLEND
         if self.mode == "lookahead":
             due = arrival + self.latency
+            earliest = now + max(MIN_BLEND, BLEND_SHARE * (due - now))
             height = float(preparation_height(np.array([speed]), np.array([foot]))[0])
-            height = min(height, max(0.5 * speed * (due - earliest), 0.0)) if p else height
+            height = min(height, max(0.5 * speed * (due - shift - earliest), 0.0)) if p else height  # lands shift early
             if height < MIN_HEIGHT:
                 height, due = MIN_HEIGHT, earliest + 2.0 * MIN_HEIGHT / max(speed, 1e-3)
         else:
@@ -443,8 +450,6 @@ class Session:
             return -1
         aim = point + (self.tip_radius[limb] - INITIAL_DEPTH) * normal
         fall = 2.0 * height / max(speed, 1e-3)
-        a, b = self.calibration.get(p.name, (0.0, 0.0))  # the body's lag on this piece at this speed
-        shift = min(max(a + b / max(speed, MIN_SPEED), -MAX_SHIFT), MAX_SHIFT)
         when = max(due - shift, earliest + fall)
         s = plan.strokes
         at = int(np.searchsorted([t for t, k in zip(s["time"], s["limb"]) if k == limb], when))
