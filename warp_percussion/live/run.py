@@ -3,14 +3,17 @@ in from MIDI, a MIDI file or OSC, statistics and a recording (docs/live.md).
 
 Three kinds of thread: the audio callback (the device's, or the null sink's real-time clock) only copies
 ready samples out of a preallocated ring, counting an xrun when a block is not ready by its deadline;
-the producer plans, steps the session and fills the ring :data:`LEAD` seconds ahead of the callback, and
-while the ring is full does the next step's planning and sounding ahead (``Session.prepare``); the producer
-and the null sink ask for real-time priority (:data:`PRIORITY`); the inputs (MIDI, OSC) put notes and edits on a queue the producer drains. A note's arrival is the audio
-clock when it came (the samples the callback has played); a MIDI file's notes arrive at their own times.
+the producer plans, steps the session :data:`CHUNK` seconds of audio at a time (whatever the block) and
+fills the ring :data:`LEAD` seconds ahead of the callback, and while the ring is full does the next step's
+planning and sounding ahead (``Session.prepare``) and the garbage collection of the young objects; the
+producer and the null sink ask for real-time priority (:data:`PRIORITY`); the inputs (MIDI, OSC) put notes
+and edits on a queue the producer drains. A note's arrival is the audio clock when it came (the samples the
+callback has played); a MIDI file's notes arrive at their own times.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import queue
@@ -37,6 +40,14 @@ __all__ = ["LEAD", "LiveOptions", "list_ports", "run_live"]
 
 LEAD = 0.03
 """How far [s] the producer keeps the ring ahead of the audio callback."""
+CHUNK = 0.005
+"""Audio [s] the producer makes per step of the session, rounded to whole blocks (at least one): a step's
+fixed cost (its launch, the strikes' collection, each piece's render call) is paid once per chunk, not per
+64-sample block."""
+GC_INTERVAL = 1.0
+"""Audio [s] between the producer's collections of Python's young garbage (generations 0 and 1) while the
+ring is full; the automatic collector is off while live, so that the old generation is never scanned in the
+loop (a full collection of this process takes 70-100 ms, longer than :data:`LEAD`; docs/live.md)."""
 RING = 1.0
 """Length [s] of the output ring."""
 SWITCH_INTERVAL = 2e-4
@@ -118,6 +129,11 @@ class _Clock:
         self.blocks += 1
         if self.blocks == self.last:
             self.done.set()
+
+
+def _chunk_blocks(block: int, rate: int) -> int:
+    """Blocks of ``block`` samples at ``rate`` [Hz] the producer makes at once: :data:`CHUNK`'s worth, at least one."""
+    return max(1, int(round(CHUNK * rate / block)))
 
 
 def _realtime(name: str, granted: dict) -> None:
@@ -262,21 +278,29 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
     compute: list[float] = []
     cpu: list[float] = []
     ahead: list[float] = []
+    collections: list[float] = []
     granted: dict | None = {} if options.realtime else None
     recorded: list[np.ndarray] = []
     errors: list[str] = []
-    steps_per_block = options.block / options.rate / session.dt
+    chunk_blocks = _chunk_blocks(options.block, options.rate)
+    steps_per_chunk = chunk_blocks * options.block / options.rate / session.dt
     lead = int(LEAD * options.rate)
 
     def produce():
         if granted is not None:
             _realtime("live-producer", granted)
         debt = 0.0
+        collect_at = 0
         while not stop.is_set():
-            if ring.written - ring.read >= lead + options.block:  # ready ahead: the next step's planning now
+            if ring.written - ring.read >= lead + chunk_blocks * options.block:  # ready ahead: work done now
                 begin = _time.perf_counter()
                 session.prepare()
                 ahead.append(_time.perf_counter() - begin)
+                if ring.read >= collect_at:
+                    begin = _time.perf_counter()
+                    gc.collect(1)
+                    collections.append(_time.perf_counter() - begin)
+                    collect_at = ring.read + int(GC_INTERVAL * options.rate)
                 _time.sleep(options.block / options.rate / 4)
                 continue
             start, start_cpu = _time.perf_counter(), _time.thread_time()
@@ -285,7 +309,7 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
                     _handle(session, inbox.get_nowait(), errors)
                 except queue.Empty:
                     break
-            debt += steps_per_block
+            debt += steps_per_chunk
             n = int(debt)
             debt -= n
             emit(session.step(n).audio)
@@ -300,31 +324,43 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
     while ring.written < lead:  # the ring primed to its lead before the callback starts
         emit(session.step(1).audio)
     producer = threading.Thread(target=produce, daemon=True, name="live-producer")
-    producer.start()
+    collecting = gc.isenabled()
+    gc.collect()  # the setup's garbage, before the clock starts
+    gc.disable()  # no collection at an allocation's whim: the producer collects the young objects when it can
     stream = None
-    if options.audio_out == "null":
-        sink = threading.Thread(target=_null_sink, args=(clock, options.rate, stop, granted), daemon=True,
-                                name="null-sink")
-        sink.start()
-    else:
-        stream = _device_stream(clock, options.rate, options.audio_out)
-        stream.start()
     interrupted = False
     try:
-        while not clock.done.wait(0.25):  # seldom awake: this thread has no real-time priority to hold the GIL with
-            pass
-    except KeyboardInterrupt:
-        interrupted = True
-    stop.set()
-    producer.join()
+        producer.start()
+        if options.audio_out == "null":
+            sink = threading.Thread(target=_null_sink, args=(clock, options.rate, stop, granted), daemon=True,
+                                    name="null-sink")
+            sink.start()
+        else:
+            stream = _device_stream(clock, options.rate, options.audio_out)
+            stream.start()
+        try:
+            while not clock.done.wait(0.25):  # seldom awake: this thread has no real-time priority to hold the GIL
+                pass
+        except KeyboardInterrupt:
+            interrupted = True
+    finally:
+        stop.set()
+        if producer.is_alive():
+            producer.join()
+        if collecting:
+            gc.enable()
     if stream is not None:
         stream.stop()
         stream.close()
     for source in inputs:
         (source.shutdown if hasattr(source, "shutdown") else source.close)()
     take = session_take(session)
-    stats = _stats(session, take, clock, compute, cpu, options, errors, interrupted)
+    stats = _stats(session, take, clock, np.asarray(compute) / chunk_blocks, np.asarray(cpu) / chunk_blocks, options,
+                   errors, interrupted)
+    stats["chunk"] = chunk_blocks * options.block
+    stats["chunk_compute_s"] = _spread(np.asarray(compute))
     stats["prepare_s"] = _spread(np.asarray(ahead))
+    stats["gc_s"] = _spread(np.asarray(collections))
     stats["calibration_shift_s"] = session.calibration
     stats["realtime_priority"] = granted
     if stats_path is not None:
@@ -335,12 +371,11 @@ def run_live(options: LiveOptions, *, stats_path=None, out=None, report=print) -
     return stats
 
 
-def _stats(session: Session, take: tuple, clock: _Clock, compute: list[float], cpu: list[float],
+def _stats(session: Session, take: tuple, clock: _Clock, per_block: np.ndarray, per_block_cpu: np.ndarray,
            options: LiveOptions, errors: list[str], interrupted: bool) -> dict:
-    """The run's statistics from the session's ``take`` (:func:`~.session.session_take`'s pair)."""
+    """The run's statistics from the session's ``take`` (:func:`~.session.session_take`'s pair) and the producer's
+    work [s] (wall and CPU) per audio block of each chunk it made."""
     block = options.block / options.rate
-    per_block = np.asarray(compute, np.float64)  # the producer makes one block's steps at a time
-    per_block_cpu = np.asarray(cpu, np.float64)
     result, arrival = take
     has = result.note_strike >= 0
     strike = np.full(has.shape, np.nan)
