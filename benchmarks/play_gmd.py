@@ -4,7 +4,7 @@ Run: ``python benchmarks/play_gmd.py [FOLDER] [--takes N] [--passes P] [--no-aud
 ``.mid`` under FOLDER (default: the shared GMD subset, 49 takes, 41 minutes) on the rock kit in one
 process, writes the take folders into a temporary folder, and prints the issue's figures (F1 of
 strikes against notes at ±10 ms, median / p95 |time error|, impact speeds within 10 % and 5 % of the
-velocity map's, unplayable notes), the wall time of each stage and the peak memory.
+velocity map's, unplayable notes, the two sticks' crossings and closest approach), the wall time of each stage and the peak memory.
 """
 
 from __future__ import annotations
@@ -75,6 +75,10 @@ def main() -> None:
     print(f"impact speed within 10 % / 5 %     {np.sum(speeds <= 0.10) / strokes * 100:.1f} % / "
           f"{np.sum(speeds <= 0.05) / strokes * 100:.1f} % of strokes")
     print(f"unplayable                         {unplayable / max(strokes, 1) * 100:.2f} % of strokes")
+    crossings = [s["stick_crossings"] for s in summaries]
+    clearance = [s["stick_clearance"] for s in summaries if s.get("stick_clearance") is not None]
+    print(f"stick crossings                    {sum(crossings)} in {np.count_nonzero(crossings)} of {len(paths)} takes"
+          + (f", closest approach {min(clearance) * 1e3:.1f} mm between the shafts" if clearance else ""))
     print(f"wall time                          {wall:.1f} s ({music / wall:.1f} x real time)")
     for name, seconds in stages.items():
         print(f"  {name:32s} {seconds:7.1f} s")

@@ -35,13 +35,14 @@ from ..core.errors import UserError
 from ..core.memory import Estimate, reference_floats
 from ..core.progress import progress_reporter
 from ..gestures.ik import solve_ik
+from ..performance.clearance import keep_apart
 from ..performance.pedal import HiHatPedal
 from ..performance.sticking import MERGE_WINDOW, assign_limbs, merge_strokes
 from ..performance.strokes import Strokes, preparation_height, tip_paths
 from ..score.notelist import find_scores, read_score
 from ..score.notemap import load_note_map
 from ..score.notes import Score
-from ..sim.collisions import find_stick_collisions
+from ..sim.collisions import StickCollisions, find_stick_collisions
 from ..sim.io import build_model, build_reference_bank
 from ..sim.kinematics import forward_kinematics
 from ..sim.simulator import SimOptions, Simulator
@@ -248,16 +249,17 @@ class _Corrections:
         return _Corrections(np.zeros(n), np.ones(n), np.full(n, INITIAL_DEPTH))
 
 
-def _strokes(take: TakeNotes, learned: _Corrections, tip_radius: np.ndarray) -> Strokes:
-    """The planned strokes of a take's played, leading notes (one per stroke), sorted by limb then time."""
+def _strokes(take: TakeNotes, learned: _Corrections, tip_radius: np.ndarray, ready: np.ndarray) -> Strokes:
+    """The planned strokes of a take's played, leading notes (one per stroke), sorted by limb then
+    time, the two sticks kept apart (:func:`~warp_percussion.performance.clearance.keep_apart`)."""
     lead = np.flatnonzero(take.played & take.leading)
     lead = lead[np.lexsort((take.score.time[lead], take.limb[lead]))]
     limb = take.limb[lead]
     speed = take.target_speed[lead] * learned.speed_scale[lead]
     normal = take.normal[lead]
     point = take.point[lead] + (tip_radius[limb] - learned.depth[lead])[:, None] * normal
-    return Strokes(time=take.score.time[lead] + learned.time_shift[lead], limb=limb, point=point, normal=normal,
-                   speed=speed, height=preparation_height(speed, limb >= 2))
+    return keep_apart(Strokes(time=take.score.time[lead] + learned.time_shift[lead], limb=limb, point=point,
+                              normal=normal, speed=speed, height=preparation_height(speed, limb >= 2)), ready)
 
 
 @dataclass
@@ -277,6 +279,8 @@ class TakeResult:
         stick_crossings: Episodes of the two sticks passing through each other (the kernel does
             not make them push apart: :mod:`warp_percussion.sim.collisions` finds them in the last
             play's recording at :data:`CROSSING_RATE` or the motion rate).
+        stick_clearance: The closest approach [m] of the two sticks' surfaces (shafts as capsules)
+            in the last play's windows; negative: they overlapped (inf: one stick).
     """
 
     take: TakeNotes
@@ -287,6 +291,7 @@ class TakeResult:
     passes: list = field(default_factory=list)
     motion: dict | None = None
     stick_crossings: int = 0
+    stick_clearance: float = np.inf
 
 
 def match_strikes(take: TakeNotes, strikes: dict) -> np.ndarray:
@@ -395,10 +400,11 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
     with wp.ScopedDevice(options.device), progress_reporter(progress, total, "variant-steps",
                                                             description="play") as report:
         for rehearsal in range(options.passes + 1):
-            planned = [_strokes(t, learned[k], tip_radius) for k, t in enumerate(takes)]
+            planned = [_strokes(t, learned[k], tip_radius, ready) for k, t in enumerate(takes)]
             collected = [[] for _ in takes]
             moving = [[] for _ in takes]
             crossings = np.zeros(len(takes), np.int64)
+            clearance = np.full(len(takes), np.inf)
             last = rehearsal == options.passes
             for b0 in range(0, seg_take.shape[0], batch):
                 rows = np.arange(b0, min(b0 + batch, seg_take.shape[0]))
@@ -417,7 +423,9 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                     mine = take_of == k
                     collected[k].append(({f: v[mine] for f, v in table.items()}, force[mine]))
                 if last:
-                    np.add.at(crossings, seg_take[rows], _batch_crossings(out, options, runner.sim_options, kit))
+                    found = _batch_crossings(out, options, runner.sim_options, kit)
+                    np.add.at(crossings, seg_take[rows], found.count)
+                    np.minimum.at(clearance, seg_take[rows], found.closest)
                 if last and options.motion_rate:
                     motion = _batch_motion(out, seg_start[rows], options, runner.sim_options)
                     for k in np.unique(seg_take[rows]):
@@ -437,7 +445,8 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                     motion = {f: v[keep] for f, v in motion.items()}
                 results.append(TakeResult(take=t, strikes=strikes, strike_force=force,
                                           force_rate=runner.sim_options.force_rate, note_strike=note_strike,
-                                          passes=history[k], motion=motion, stick_crossings=int(crossings[k])))
+                                          passes=history[k], motion=motion, stick_crossings=int(crossings[k]),
+                                          stick_clearance=float(clearance[k])))
     return results
 
 
@@ -489,14 +498,13 @@ def _window_frames(out, options: PlayOptions, sim: SimOptions) -> tuple[np.ndarr
     return frame_time, (frame_time >= -1e-9) & (frame_time < options.window - 1e-9)
 
 
-def _batch_crossings(out, options: PlayOptions, sim: SimOptions, kit: Kit) -> np.ndarray:
-    """Stick-stick crossing episodes inside each segment's own window, (s,)."""
+def _batch_crossings(out, options: PlayOptions, sim: SimOptions, kit: Kit) -> StickCollisions:
+    """Stick-stick crossing episodes and clearances inside each segment's own window (s,)."""
     frame_time, inside = _window_frames(out, options, sim)
     sticks = [0, 1]  # the hands' sticks; the feet's beater and footboard never meet them
     radius = np.array([kit.character.sticks[h].radius for h in sticks])
-    found = find_stick_collisions(frame_time[inside], out.recording["tip"][:, inside][:, :, sticks],
-                                  out.recording["butt"][:, inside][:, :, sticks], radius)
-    return found.count
+    return find_stick_collisions(frame_time[inside], out.recording["tip"][:, inside][:, :, sticks],
+                                 out.recording["butt"][:, inside][:, :, sticks], radius)
 
 
 def _batch_motion(out, start: np.ndarray, options: PlayOptions, sim: SimOptions) -> dict:

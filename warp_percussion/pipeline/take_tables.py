@@ -101,6 +101,7 @@ def take_summary(result: TakeResult) -> dict:
         "median_abs_speed_error": q(abs_speed, 50), "p95_abs_speed_error": q(abs_speed, 95),
         "speed_within_10_percent": float(within.sum() / notes) if notes else 0.0,
         "stick_crossings": int(result.stick_crossings),
+        "stick_clearance": float(result.stick_clearance) if np.isfinite(result.stick_clearance) else None,
         "rehearsal": result.passes,
     }
 
