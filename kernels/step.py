@@ -255,8 +255,8 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                                 for i in range(wp.static(n)):
                                     tip_velocity = tip_velocity + jac_t[i] * qd[i]
                                 normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
-                                arm = tip - tip_r * normal - drum_center[v, p]  # from the plate's centre
                                 if wp.static(swing):
+                                    arm = tip - tip_r * normal - drum_center[v, p]  # from the plate's centre
                                     tip_velocity = tip_velocity - plate_surface_velocity(drum_frame[v, p], plates[p],
                                                                                          arm)
                                 approach[hand, p] = -wp.dot(tip_velocity, normal)
