@@ -4,7 +4,7 @@ Run: ``python benchmarks/play_gmd.py [FOLDER] [--takes N] [--passes P] [--no-aud
 ``.mid`` under FOLDER (default: the shared GMD subset, 49 takes, 41 minutes) on the rock kit in one
 process, writes the take folders into a temporary folder, and prints the issue's figures (F1 of
 strikes against notes at ±10 ms, median / p95 |time error|, impact speeds within 10 % and 5 % of the
-velocity map's, unplayable notes, the two sticks' crossings and closest approach), the wall time of each stage and the peak memory.
+velocity map's, unplayable notes, the two sticks' crossings and closest approach, the extra strikes of each piece), the wall time of each stage and the peak memory.
 """
 
 from __future__ import annotations
@@ -82,6 +82,13 @@ def main() -> None:
     print(f"wall time                          {wall:.1f} s ({music / wall:.1f} x real time)")
     for name, seconds in stages.items():
         print(f"  {name:32s} {seconds:7.1f} s")
+    extra = {}
+    for r in results:  # the strikes no note's stroke made, by piece
+        own = np.zeros(r.strikes["time"].shape[0], bool)
+        own[r.note_strike[r.note_strike >= 0]] = True
+        for piece in r.strikes["piece"][~own]:
+            extra[str(piece)] = extra.get(str(piece), 0) + 1
+    print("extra strikes per piece            " + ", ".join(f"{k} {v}" for k, v in sorted(extra.items())))
     print(f"peak memory                        {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
 
