@@ -54,7 +54,9 @@ def _centroid(signal):
 
 @pytest.mark.parametrize("preset", sorted(kit.PIECE_SOUNDS))
 def test_each_piece_sounds_its_modes(preset):
-    """A stroke's spectrum peaks within 1 % of each of the piece's strong, isolated modes (at least 3)."""
+    """A stroke's spectrum peaks within 1 % of each of the piece's strong, isolated modes (at least 3):
+    its neighbours lie more than 2 % and more than three half-power bandwidths ``1 / (π τ)`` away (a
+    mode whose resonance overlaps its neighbours' has no peak of its own)."""
     sound = kit.load_piece_sound(preset, glide=0.0, wires=0.0)
     modes = sound.modes(FS)
     bank = modes.bank
@@ -65,7 +67,7 @@ def test_each_piece_sounds_its_modes(preset):
     ordered = np.sort(bank.frequency)
     gap = np.minimum(np.diff(ordered, prepend=0.0), np.diff(ordered, append=np.inf))
     gap = np.interp(bank.frequency, ordered, gap) / bank.frequency
-    isolated = gap > 0.02
+    isolated = (gap > 0.02) & (gap * bank.frequency > 3.0 / (np.pi * bank.decay_time))
     candidates = np.flatnonzero(isolated & (strength > 0.02 * strength.max()) & (bank.frequency < 8000.0))
     checked = candidates[np.argsort(-strength[candidates])][:8]
     assert checked.size >= 3, f"{preset}: only {checked.size} isolated strong modes"
@@ -190,9 +192,6 @@ def test_a_loud_dense_groove_never_clips():
     np.testing.assert_allclose(limited.mix[untouched], summed[untouched], atol=2e-6)
 
 
-@pytest.mark.xfail(strict=True, reason="open (issue 23): 20 of 24 found within 5 ms (83 %); missed: two mid-tom "
-                   "and a floor-tom stroke (14 modes, nothing above ~1 kHz) and a ride stroke on the bow (r/R 0.45, "
-                   "where the plate shapes are small), under the snare's wires that set the envelope's scale")
 def test_onsets_found_by_librosa_match_the_strikes():
     """librosa's onset detector finds ≥ 95 % of isolated strikes (drums and cymbals) within 5 ms; its
     peak picker may not merge onsets closer than the issue's 15 ms (``wait``, ``pre_max`` 10 ms)."""

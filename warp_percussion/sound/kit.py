@@ -3,7 +3,8 @@
 Each :class:`PieceSound` becomes one :class:`~warp_percussion.sound.modalbank.ModeBank`:
 
 - drums (kick, snare, toms, timpani): the batter head's membrane modes
-  (:class:`~warp_percussion.bodies.membrane.Membrane`, Bessel zeros or measured ratios), a strike
+  (:class:`~warp_percussion.bodies.membrane.Membrane`, Bessel zeros or measured ratios; a kit drum's up
+  to :data:`HEAD_BAND`, the contact's spectrum deciding how much each is struck), a strike
   at ``(ρ, θ)`` driving mode ``(m, n)`` by ``J_m(j_mn ρ) cos m(θ − φ)``; a second (resonant) head's
   ``(0, 1)`` mode coupled to the batter's through the enclosed air (two normal modes, κ); the hoop's
   few short modes, struck by rim shots and cross-sticks; the pitch glide of a hard stroke
@@ -13,7 +14,7 @@ Each :class:`PieceSound` becomes one :class:`~warp_percussion.sound.modalbank.Mo
 - cymbals and hi-hat: plates (:mod:`warp_percussion.sound.plates`), a bell's modes struck by zone 2,
   the hi-hat's decay set by its pedal closure, a hand's choke.
 
-A striking body's own radiation (the kick's beater click) is a dipole term ``click · dF/dt``.
+A striking body's own radiation (a stick's click, the kick's beater) is a dipole term ``click · dF/dt``.
 Levels come from the physics through one fixed gain, :data:`KIT_GAIN`; docs/sound.md gives every
 model's sources and parameters.
 """
@@ -29,11 +30,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..bodies.membrane import MYLAR_HEAD_DENSITY, Membrane, bessel_zero, snare, timpano, tom
+from ..bodies.membrane import J01, MYLAR_HEAD_DENSITY, Membrane, bessel_zero, lowest_modes, snare, timpano, tom
 from ..core.errors import UserError
 from ..core.units import INCH
 from .mix import limit, pan_from_positions, pan_gains
-from .modalbank import BLOCK, ModeBank, contact_integrals, render_bank
+from .modalbank import BLOCK, ModeBank, _powers, contact_spectrum, render_bank
 from .plates import Plate, plate_modes
 from .synthesis import DEFAULT_PEAK, SAMPLE_RATE, sample_count
 
@@ -84,6 +85,25 @@ WIRE_NOISE = 1.0
 CLOSURE_STEPS = 20
 """Hi-hat closure levels of the per-block poles."""
 
+HEAD_BAND = 5000.0
+"""Highest drum head mode [Hz]: a stick's contact of 0.5–3 ms excites the head's modes up to a few kHz
+(its spectrum falls as ``f⁻²`` beyond ``1 / contact``); they die within milliseconds but make the attack."""
+
+HEAD_MODES = 150
+"""Most modes of a drum head: a low head's modes crowd (density ``∝ f / f₀₁²``), and its slack head's long
+contact leaves those above its lowest 150 (1.4 kHz on the 16" floor tom, 2.2 kHz on the 12" tom) barely
+excited; a snare's 150 reach 4.8 kHz."""
+
+HEAD_DECAY_EXPONENT = 1.5
+"""``p`` of the kit heads' decay law ``τ_mn = τ₀₁ (f₀₁ / f_mn)^p``: the high modes, which carry the
+attack, die within milliseconds (2.9 kHz on the 10" tom: 9 ms), faster than at a constant Q (p = 1), so
+that a stroke's bright onset does not linger under the strokes after it (an estimate: the kit heads'
+high modes are not measured here)."""
+
+STICK_CLICK = 3.5e-6
+"""Dipole radiation of a stick [m/N]: the kick beater's (5e-6 m/N) scaled by the rigid body's volume per
+mass, ≈ 1.2 cm³/g for hickory against ≈ 1.7 for a felt beater (``p ∝ ρ V / (4π r c m) · dF/dt``)."""
+
 _KINDS = ("head", "rim", "bow", "bell")
 _ZONE_WEIGHT = np.array([
     [1.0, 1.0, 1.0, 0.3, 1.0],  # head modes
@@ -108,7 +128,8 @@ class PieceSound:
         rim: Hoop mode frequencies [Hz] (rim shots, cross-sticks).
         rim_decay_time: Their decay time [s].
         rim_mass: Their modal mass [kg].
-        click: Dipole radiation of the striking body [m/N]: ``click · dF/dt`` joins the velocity.
+        click: Dipole radiation of the striking body [m/N]: ``click · dF/dt`` joins the radiated
+            velocity (not weighted by ``level``: it is the stick's or beater's sound, not the piece's).
         wires: Snare wire rattle per snare-side head velocity of the loose wires (0: wires off).
         wire_gate: The wires' hold [m/s²]: the acceleration the strainer's tension gives their mass;
             while the snare-side head accelerates less, they stay on it.
@@ -425,17 +446,26 @@ def piece_signal(sound: PieceSound, strikes: KitStrikes, rows: np.ndarray, *, sa
     onset_block = np.minimum((onset * sample_rate).astype(np.int64) // BLOCK, block_count - 1)
     decay_level, decay_factor = _damping(sound, modes, strikes, rows, onset_block, block_count, sample_rate)
     rate_level = _glide(sound, modes, gain, onset_block, force, strikes.force_rate, block_count, sample_rate)
-    keys, block_state = np.unique(np.stack([decay_level, rate_level], axis=1), axis=0, return_inverse=True)
-    state_poles = np.stack([bank.poles(decay_factor[d], 1.0 + r * GLIDE_STEP) for d, r in keys])
-    channels = render_bank(bank, gain=gain, onset=onset, force=force, force_rate=strikes.force_rate,
-                           sample_rate=sample_rate, sample_count=sample_count,
-                           block_state=block_state.reshape(-1), state_poles=state_poles, floor=floor)
-    signal = channels[0].astype(np.float64)
+    glides = int(rate_level.max(initial=0)) + 1  # (decay level, glide level) as one integer key
+    keys, block_state = np.unique((decay_level + 1) * glides + rate_level, return_inverse=True)
+    state_poles = np.stack([bank.poles(decay_factor[d], 1.0 + r * GLIDE_STEP)
+                            for d, r in zip(keys // glides - 1, keys % glides)])
+    loudness = np.abs(bank.readout).max(axis=0)
+
+    def channel(c: int, kept: np.ndarray) -> np.ndarray:
+        """Readout ``c`` of the modes ``kept`` (the snare side: the two heads' normal modes, not all)."""
+        part = ModeBank(bank.frequency[kept], bank.decay_time[kept], bank.modal_mass[kept], bank.readout[c : c + 1, kept])
+        return render_bank(part, gain=gain[:, kept], onset=onset, force=force, force_rate=strikes.force_rate,
+                           sample_rate=sample_rate, sample_count=sample_count, block_state=block_state.reshape(-1),
+                           state_poles=state_poles[:, kept], floor=floor, loudness=loudness[kept])[0]
+
+    signal = channel(0, np.arange(bank.mode_count)).astype(np.float64)
     if sound.click > 0:
-        signal += sound.level * sound.click * _force_rate_of_change(onset, force, strikes.force_rate, sample_rate,
-                                                                    sample_count)
-    if sound.wires > 0 and channels.shape[0] > 1:
-        signal += sound.level * _wires(sound, channels[1], sample_rate)
+        for start, change in zip(*_force_rate_of_change(onset, force, strikes.force_rate, sample_rate)):
+            stop = min(start + change.shape[0], sample_count)
+            signal[start:stop] += sound.click * change[: stop - start]
+    if sound.wires > 0 and bank.readout.shape[0] > 1:
+        signal += sound.level * _wires(sound, channel(1, np.flatnonzero(bank.readout[1])), sample_rate)
     return signal
 
 
@@ -465,24 +495,25 @@ def _damping(sound, modes, strikes, rows, onset_block, block_count, sample_rate)
 def _glide(sound, modes, gain, onset_block, force, force_rate, block_count, sample_rate):
     """Glide level of each block: ``δ / GLIDE_STEP`` with ``δ = glide · E h / (4 T π R²) ∫|∇w|² dA``
     (``ΔT/T`` of the mean square slope, halved for the frequency), ≤ :data:`GLIDE_MAX`; each mode's
-    displacement amplitude is ``|g| |∫F e^{−sτ} dτ| / (M |s|)``, the contact's spectrum at its pole."""
-    from scipy.signal import lfilter
-
+    displacement amplitude is ``|g| |∫F e^{−sτ} dτ| / (M |s|)``, the contact's spectrum at its pole.
+    A strike's energy fades by ``e^{−2 L / (fs τ)}`` per block in each mode: its course over the blocks
+    (until the slowest mode's has fallen by 1e-12) is one matrix product, added at its block."""
     level = np.zeros(block_count, dtype=np.int64)
     batter = np.flatnonzero(modes.glide_weight > 0)
     if sound.glide == 0 or sound.head is None or batter.size == 0 or onset_block.size == 0:
         return level
     bank = modes.bank
-    pole = np.broadcast_to(bank.poles()[batter], (force.shape[0], batter.size))
-    drive = np.abs(contact_integrals(pole, force, force_rate)[0])  # |F̂(ω)|: a long contact drives high modes less
+    pole = bank.poles()[batter]
+    drive = np.abs(contact_spectrum(pole, force, force_rate))  # |F̂(ω)|: a long contact drives high modes less
     amplitude = np.abs(gain[:, batter]) * drive / (bank.modal_mass[batter] * np.abs(pole))
     coefficient = _glide_coefficient(sound)
-    energy = np.zeros(block_count)
-    for k, mode in enumerate(batter):
-        kicks = np.bincount(onset_block, weights=0.5 * amplitude[:, k] ** 2, minlength=block_count)
-        fade = math.exp(-2.0 * BLOCK / (sample_rate * bank.decay_time[mode]))
-        energy += modes.glide_weight[mode] * lfilter([1.0], [1.0, -fade], kicks)
-    level = np.rint(np.minimum(coefficient * energy, GLIDE_MAX) / GLIDE_STEP).astype(np.int64)
+    fade = np.exp(-2.0 * BLOCK / (sample_rate * bank.decay_time[batter]))
+    span = min(int(math.ceil(math.log(1e-12) / math.log(fade.max()))), block_count)
+    course = (modes.glide_weight[batter] * 0.5 * amplitude**2) @ _powers(fade, span).T.real  # (strikes, span)
+    energy = np.zeros(block_count + span)
+    for start, strike in zip(onset_block, course):
+        energy[start : start + span] += strike
+    level = np.rint(np.minimum(coefficient * energy[:block_count], GLIDE_MAX) / GLIDE_STEP).astype(np.int64)
     changes = np.zeros(block_count, dtype=bool)  # a strike's block, and every GLIDE_BLOCKS-th
     changes[::GLIDE_BLOCKS] = True
     changes[onset_block] = True
@@ -497,21 +528,21 @@ def _glide_coefficient(sound: PieceSound) -> float:
     return sound.glide * MYLAR_STIFFNESS / (4.0 * tension * math.pi * head.radius**2)
 
 
-def _force_rate_of_change(onset, force, force_rate, sample_rate, sample_count) -> np.ndarray:
+def _force_rate_of_change(onset, force, force_rate, sample_rate) -> tuple[np.ndarray, np.ndarray]:
     """``dF/dt`` [N/s] of the strikes' forces at the audio rate: differences of each audio sample's
-    exact mean of the sample-and-hold force."""
-    out = np.zeros(sample_count + 1)
-    edges = np.arange(force.shape[1] + 1) / force_rate
+    exact mean of the sample-and-hold force. Returns each strike's first audio sample ``⌊onset · fs⌋``,
+    shape (k,) int, and its samples from there, shape (k, span)."""
+    window = force.shape[1]
     integral = np.concatenate([np.zeros((force.shape[0], 1)), np.cumsum(force, axis=1) / force_rate], axis=1)
-    span = int(np.ceil(force.shape[1] / force_rate * sample_rate)) + 2
-    for s in range(onset.shape[0]):
-        first = int(np.floor(onset[s] * sample_rate))
-        times = (first + np.arange(span + 1)) / sample_rate - onset[s]
-        mean = np.diff(np.interp(times, edges, integral[s], left=0.0)) * sample_rate
-        change = np.diff(np.concatenate([[0.0], mean])) * sample_rate
-        stop = min(first + span, sample_count)
-        out[first:stop] += change[: stop - first]
-    return out[:sample_count]
+    span = int(np.ceil(window / force_rate * sample_rate)) + 2
+    first = np.floor(onset * sample_rate).astype(np.int64)
+    times = (first[:, None] + np.arange(span + 1)[None, :]) / sample_rate - onset[:, None]
+    position = np.clip(times * force_rate, 0.0, window)  # in force samples: the integral is linear in each
+    k = np.minimum(position.astype(np.int64), window - 1)
+    rows = np.arange(force.shape[0])[:, None]
+    at = integral[rows, k] + (position - k) * force[rows, k] / force_rate
+    mean = np.diff(at, axis=1) * sample_rate
+    return first, np.diff(mean, axis=1, prepend=0.0) * sample_rate
 
 
 def _wires(sound: PieceSound, snare_side: np.ndarray, sample_rate: float) -> np.ndarray:
@@ -542,34 +573,44 @@ def _wire_noise(name: str, band: tuple[float, float], sample_rate: float) -> np.
     return filtered / filtered.std()
 
 
-def _drum(name, radius, fundamental, decay_time, *, resonant_ratio, coupling=0.3, modes=14, **fields):
-    """A two-headed drum: batter of ``radius`` [m] at ``fundamental`` [Hz] and ``decay_time`` [s], a
-    thinner resonant head tuned ``resonant_ratio`` × it, hoop modes."""
-    batter = Membrane(radius=radius, fundamental=fundamental, decay_time=decay_time, modes=modes, name=name)
+def _head_modes(fundamental: float, band: float = HEAD_BAND) -> int:
+    """How many of a head's ideal modes lie below ``band`` [Hz], at most :data:`HEAD_MODES`."""
+    ratios = np.array([bessel_zero(m, n) for m, n in lowest_modes(HEAD_MODES)]) / J01
+    return max(1, int(np.searchsorted(ratios, band / fundamental)))
+
+
+def _drum(name, radius, fundamental, decay_time, *, resonant_ratio, coupling=0.3, band=HEAD_BAND, **fields):
+    """A two-headed stick-struck drum: batter of ``radius`` [m] at ``fundamental`` [Hz] and ``decay_time``
+    [s] (its modes below ``band`` [Hz], :func:`_head_modes`), a thinner resonant head tuned
+    ``resonant_ratio`` × it, hoop modes."""
+    batter = Membrane(radius=radius, fundamental=fundamental, decay_time=decay_time,
+                      modes=_head_modes(fundamental, band), decay_exponent=HEAD_DECAY_EXPONENT, name=name)
     resonant = Membrane(radius=radius, fundamental=fundamental * resonant_ratio, decay_time=1.2 * decay_time,
                         modes=1, areal_density=0.6 * MYLAR_HEAD_DENSITY, name=f"{name} resonant")
     fields.setdefault("rim", (1250.0, 2900.0, 4700.0))
+    fields.setdefault("click", STICK_CLICK)
     return PieceSound(name=name, head=batter, resonant=resonant, head_coupling=coupling, **fields)
 
 
 def kick(**overrides) -> PieceSound:
-    """22-inch bass drum: low, short (a pillow inside), felt beater click, ported resonant head."""
-    return replace(_drum("kick", 11 * INCH, 58.0, 0.18, resonant_ratio=1.08, modes=10,
-                         click=2.0e-5, rim=(), level=0.25), **overrides)
+    """22-inch bass drum: low, short (a pillow inside), felt beater click, ported resonant head; its head's
+    modes to 600 Hz (the felt's contact of 5–13 ms hardly excites those above)."""
+    return replace(_drum("kick", 11 * INCH, 58.0, 0.18, resonant_ratio=1.08, band=600.0, click=5.0e-6, rim=(),
+                         level=0.25), **overrides)
 
 
 def snare_drum(**overrides) -> PieceSound:
     """14 × 5.5-inch snare: the batter of :func:`~warp_percussion.bodies.membrane.snare`, a thin
     snare-side head under the wires (held at ≈ 50 g: some 10 N of strainer tension on ≈ 20 g of wire)."""
-    head = snare(decay_time=0.35, modes=16)
-    base = _drum("snare", head.radius, float(head.fundamental), 0.35, resonant_ratio=1.35,
-                 modes=16, wires=1.0, wire_gate=500.0)
+    head = snare(decay_time=0.35)
+    base = _drum("snare", head.radius, float(head.fundamental), 0.35, resonant_ratio=1.35, wires=1.0, wire_gate=500.0)
     return replace(base, **overrides)
 
 
 def snare_solo(**overrides) -> PieceSound:
     """A concert snare: tighter head, crisper, denser wires."""
-    fields = dict(head=snare(fundamental=380.0, decay_time=0.25, modes=16), wires=1.5, wire_gate=300.0, glide=0.5)
+    fields = dict(head=snare(fundamental=380.0, decay_time=0.25, modes=_head_modes(380.0),
+                             decay_exponent=HEAD_DECAY_EXPONENT), wires=1.5, wire_gate=300.0, glide=0.5)
     return replace(snare_drum(), name="snare_solo", **{**fields, **overrides})
 
 
@@ -622,21 +663,21 @@ def hihat(**overrides) -> PieceSound:
     """14-inch hi-hat: a plate whose decay the pedal sets (open 1.5 s, closed 40 ms)."""
     plate = Plate(radius=7 * INCH, mass=0.9, lowest=420.0, exponent=1.55, mode_count=110, decay_time=1.5,
                   decay_exponent=0.5, seed=14)
-    return replace(PieceSound(name="hihat", plate=plate, closed_decay_time=0.04, level=60.0), **overrides)
+    return replace(PieceSound(name="hihat", plate=plate, closed_decay_time=0.04, click=STICK_CLICK, level=60.0), **overrides)
 
 
 def crash(**overrides) -> PieceSound:
     """18-inch crash: long, dense; a hand chokes it."""
     plate = Plate(radius=9 * INCH, mass=1.4, lowest=230.0, exponent=1.6, mode_count=140, decay_time=3.5,
                   decay_exponent=0.6, bell=(760.0, 1610.0, 2540.0), bell_decay_time=2.5, seed=18)
-    return replace(PieceSound(name="crash", plate=plate, level=80.0), **overrides)
+    return replace(PieceSound(name="crash", plate=plate, click=STICK_CLICK, level=80.0), **overrides)
 
 
 def ride(**overrides) -> PieceSound:
     """20-inch ride: heavier, longer, with a bright, pitched bell."""
     plate = Plate(radius=10 * INCH, mass=2.4, lowest=190.0, exponent=1.7, mode_count=140, decay_time=6.0,
                   decay_exponent=0.7, bell=(690.0, 1460.0, 2330.0, 3310.0, 4370.0), bell_decay_time=5.0, seed=20)
-    return replace(PieceSound(name="ride", plate=plate, level=60.0), **overrides)
+    return replace(PieceSound(name="ride", plate=plate, click=STICK_CLICK, level=60.0), **overrides)
 
 
 PIECE_SOUNDS = {

@@ -26,7 +26,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["BLOCK", "ModeBank", "contact_integrals", "render_bank"]
+__all__ = ["BLOCK", "ModeBank", "contact_integrals", "contact_spectrum", "render_bank"]
 
 BLOCK = 256
 """Samples per synthesis block (5.3 ms at 48 kHz): the time grain of state changes."""
@@ -100,6 +100,22 @@ def contact_integrals(pole: np.ndarray, force: np.ndarray, force_rate: float) ->
     return cumulative[:, -1], before + held * e[:, :-1]
 
 
+def contact_spectrum(pole: np.ndarray, force: np.ndarray, force_rate: float) -> np.ndarray:
+    """``∫ F(τ) e^{−sτ} dτ`` over whole sample-and-hold contacts at poles every strike shares: the total
+    of :func:`contact_integrals` as one matrix product.
+
+    Args:
+        pole: [1/s], shape (modes,), complex.
+        force: Force [N] from each onset, shape (strikes, window).
+        force_rate: Rate of the force samples [Hz].
+
+    Returns:
+        Shape (strikes, modes), complex.
+    """
+    e = _powers(np.exp(-pole / force_rate), force.shape[1] + 1)  # e^{−s k / fr}, (window + 1, modes)
+    return force.astype(np.complex128) @ ((e[:-1] - e[1:]) / pole)
+
+
 def render_bank(
     bank: ModeBank,
     *,
@@ -112,6 +128,7 @@ def render_bank(
     block_state: np.ndarray,
     state_poles: np.ndarray,
     floor: float,
+    loudness: np.ndarray | None = None,
 ) -> np.ndarray:
     """The velocity readouts of a bank driven by a piece's strikes.
 
@@ -126,6 +143,8 @@ def render_bank(
         block_state: State of each block, shape (ceil(sample_count / BLOCK),), int.
         state_poles: Poles of each state [1/s], shape (states, modes).
         floor: Amplitude [readout units] below which a mode is inaudible.
+        loudness: Readout weight of each mode's amplitude in that test, shape (modes,) (default: its
+            largest ``|readout|``; a bank of some of a piece's channels passes the piece's).
 
     Returns:
         Shape (channels, sample_count), float32: ``Σ_m readout[ch, m] · v_m``.
@@ -135,12 +154,12 @@ def render_bank(
     order = np.argsort(-bank.decay_time, kind="stable")  # longest-lived first: live modes form a prefix
     bank = ModeBank(bank.frequency[order], bank.decay_time[order], bank.modal_mass[order], bank.readout[:, order])
     gain, state_poles = gain[:, order], state_poles[:, order]
+    loudness = np.abs(bank.readout).max(axis=0) if loudness is None else loudness[order]
     channels = bank.readout.shape[0]
     block_count = int(block_state.shape[0])
     contact = int(np.ceil(force.shape[1] / force_rate * sample_rate))
     out = np.zeros((channels, (block_count + 1) * BLOCK + contact + 2), dtype=np.float64)
     injection: dict[int, np.ndarray] = {}
-    loudness = np.abs(bank.readout).max(axis=0)
     tables = _Tables(bank, state_poles, sample_rate, BLOCK + contact + 2, int(np.ceil(sample_rate / force_rate)) + 1)
     for first in range(0, onset.shape[0], _STRIKE_CHUNK):
         chunk = slice(first, first + _STRIKE_CHUNK)
@@ -182,7 +201,7 @@ def _strike_chunk(bank, gain, onset, force, force_rate, sample_rate, block_state
     hold = -((bank.readout[None, :, :] * (coefficient / pole)[:, None, :]).sum(axis=2)).real  # (strikes, channels)
     channels = bank.readout.shape[0]
     for u in np.unique(state):
-        table = tables.get(int(u))
+        table = tables.strike(int(u))
         same = np.flatnonzero(state == u)
         before = -(amplitude[same] @ table.direct).real.reshape(same.size, channels, -1)
         during = (lead[same].reshape(-1, bank.mode_count) @ table.held).real
@@ -198,8 +217,9 @@ def _strike_chunk(bank, gain, onset, force, force_rate, sample_rate, block_state
 def _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, loudness, out, tables) -> None:
     """Run the amplitudes through the blocks. Between events (an injection or a change of state) the
     amplitudes at block ``j`` of a segment are ``Z e^{s L j / fs}``; the segment's output is their
-    product with the state's table, :data:`_ROWS` blocks at a time, leaving out the modes that have
-    fallen below ``floor`` (high modes die first)."""
+    product with the state's table in runs of at most :data:`_ROWS` blocks, each leaving out the modes
+    that have fallen below ``floor`` by its start: a run lasts until half its modes have fallen silent
+    or as long as the runs before it together (a strike's high modes die within a few blocks)."""
     block_count = block_state.shape[0]
     events = set(injection) | set((np.flatnonzero(np.diff(block_state)) + 1).tolist())
     boundaries = sorted(events | {block_count})
@@ -209,20 +229,25 @@ def _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, l
     for b in boundaries:
         if b > at and np.any(amplitude):
             state = int(block_state[at])
-            table = tables.get(state)
+            table = tables.free(state)
             real, imag, powers = table.real, table.imag, table.powers
             pole = state_poles[state]
             level = np.abs(amplitude) * loudness
             alive = np.ceil(np.log(np.maximum(level, floor) / floor) / (-pole.real * BLOCK / sample_rate))
-            for first in range(0, min(b - at, int(alive.max(initial=0.0)) + 1), _ROWS):
-                live = int(np.flatnonzero(alive >= first)[-1]) + 1  # modes run longest-lived first
-                rows = min(_ROWS, b - at - first)
+            first, last = 0, min(b - at, int(alive.max(initial=0.0)) + 1)
+            while first < last:
+                running = alive >= first
+                live = int(np.flatnonzero(running)[-1]) + 1  # modes run longest-lived first
+                lives = alive[:live][running[:live]]
+                half = int(np.partition(lives, lives.size // 2)[lives.size // 2]) - first  # until half fall silent
+                rows = min(max(first, half, 1), _ROWS, b - at - first)
                 start = amplitude[:live] * np.exp(pole[:live] * (first * BLOCK / sample_rate))
                 start = start[None, :] * powers[:rows, :live]
                 signal = start.real.astype(np.float32) @ real[:live] + start.imag.astype(np.float32) @ imag[:live]
                 signal = signal.reshape(rows, channels, BLOCK).transpose(1, 0, 2).reshape(channels, -1)
                 begin = (at + first) * BLOCK
                 out[:, begin : begin + rows * BLOCK] += signal
+                first += rows
             amplitude = amplitude * np.exp(pole * (b - at) * BLOCK / sample_rate)
             amplitude[np.abs(amplitude) * loudness < floor] = 0.0
         if b in injection:
@@ -231,7 +256,8 @@ def _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, l
 
 
 class _Tables:
-    """Each state's tables, built when first asked for (``get(state)``).
+    """Each state's tables, built when first asked for: ``strike(state)`` for the strikes' direct
+    samples, ``free(state)`` for the free decay (most states, a glide's steps, only run free).
 
     ``direct``: ``readout[ch, m] · e^{s_m k / fs}`` for ``k < span``, shape (modes, channels · span),
     complex; ``held``: the same for ``k < ceil(fs / fr) + 1``, shape (modes, channels · that);
@@ -242,18 +268,28 @@ class _Tables:
 
     def __init__(self, bank: ModeBank, state_poles: np.ndarray, sample_rate: float, span: int, held: int):
         self.bank, self.state_poles, self.sample_rate, self.span, self.held_span = bank, state_poles, sample_rate, span, held
-        self._built: dict[int, SimpleNamespace] = {}
+        self._strike: dict[int, SimpleNamespace] = {}
+        self._free: dict[int, SimpleNamespace] = {}
 
-    def get(self, state: int) -> SimpleNamespace:
-        if state not in self._built:
-            bank, pole = self.bank, self.state_poles[state]
-            grow = _powers(np.exp(pole / self.sample_rate), max(self.span, BLOCK)).T  # (modes, k)
-            weighted = bank.readout[:, :, None] * grow[None, :, :]  # (channels, modes, k)
-            block = weighted[:, :, :BLOCK].transpose(1, 0, 2).reshape(bank.mode_count, -1)
-            self._built[state] = SimpleNamespace(
-                direct=weighted[:, :, : self.span].transpose(1, 0, 2).reshape(bank.mode_count, -1),
-                held=np.ascontiguousarray(weighted[:, :, : self.held_span].transpose(1, 0, 2)).reshape(
-                    bank.mode_count, -1),
+    def _weighted(self, state: int, count: int) -> np.ndarray:
+        """``readout[ch, m] · e^{s_m k / fs}`` for ``k < count``, shape (modes, channels, count)."""
+        grow = _powers(np.exp(self.state_poles[state] / self.sample_rate), count).T  # (modes, k)
+        return self.bank.readout.T[:, :, None] * grow[:, None, :]
+
+    def strike(self, state: int) -> SimpleNamespace:
+        if state not in self._strike:
+            weighted = self._weighted(state, max(self.span, self.held_span))
+            modes = self.bank.mode_count
+            self._strike[state] = SimpleNamespace(
+                direct=np.ascontiguousarray(weighted[:, :, : self.span]).reshape(modes, -1),
+                held=np.ascontiguousarray(weighted[:, :, : self.held_span]).reshape(modes, -1))
+        return self._strike[state]
+
+    def free(self, state: int) -> SimpleNamespace:
+        if state not in self._free:
+            block = self._weighted(state, BLOCK).reshape(self.bank.mode_count, -1)
+            pole = self.state_poles[state]
+            self._free[state] = SimpleNamespace(
                 real=block.real.astype(np.float32), imag=(-block.imag).astype(np.float32),
                 powers=_powers(np.exp(pole * BLOCK / self.sample_rate), _ROWS))
-        return self._built[state]
+        return self._free[state]

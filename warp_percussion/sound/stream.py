@@ -201,10 +201,9 @@ class _PieceStream:
         inject = max(end, now)
         self._event(inject, "amplitude", coefficient * total * np.exp(pole * (inject / rate - onset)))
         if self.sound.click > 0:
-            start = int(math.floor(onset * rate))
-            span = int(math.ceil(strikes.force.shape[1] / fr * rate)) + 2
-            click = _force_rate_of_change(np.array([onset - start / rate]), strikes.force[i : i + 1], fr, rate, span)
-            click = self.sound.level * self.sound.click * scale * click[max(now - start, 0):]
+            first, change = _force_rate_of_change(strikes.time[i : i + 1], strikes.force[i : i + 1], fr, rate)
+            start = int(first[0])
+            click = self.sound.click * scale * change[0, max(now - start, 0):]
             direct = np.zeros((self.channels, click.shape[0]))
             direct[0] = click
             self._direct(max(start, now), direct)
