@@ -69,6 +69,18 @@ def test_every_captured_stroke_is_found_with_or_without_the_head_plane(style, ra
     assert take.approach_velocity[:, 2].max() < 0.0 and (style is LEGATO or -take.approach_velocity[:, 2].max() <= 0.7)
 
 
+@pytest.mark.parametrize("style, seed", [(PREPARED_STACCATO, 37), (PREPARED_BOUNCING, 6), (PREPARED_BOUNCING, 15),
+                                         (PREPARED_BOUNCING, 48), (STACCATO, 55), (STACCATO, 64), (STACCATO, 65)])
+def test_slow_strokes_into_a_compliant_head_are_found_through_the_noise(style, seed):
+    """The seven takes of seeds 1-100 (prepared staccato, bouncing, staccato at 250 Hz) where a stroke was lost:
+    slow strokes (0.2 m/s along the normal, 100-230 m/s² at most) whose rebound builds after the lowest point, the
+    0.3 mm noise putting the lowest sample a frame before the turn (the curvature there 23 m/s², 55 two frames
+    on) or tilting the V's last samples away from the head. Each stroke is found once, within 10 ms."""
+    take = generate_take(style, head=HEAD, strokes=8, rate=250.0, seed=seed, lead_in=1.0 if style.lift else 0.4)
+    strikes = find_strikes(filled(take), take.rate)
+    assert strikes.times.size == 8 and np.abs(strikes.times - take.impact_time).max() <= IMPACT_TIME_TOLERANCE
+
+
 def test_a_slow_strokes_approach_speed_survives_the_marker_noise():
     """Forty strokes arriving at 0.15 m/s along the normal and 1.5 m/s sideways, rebounding at 3 m/s, tracked at
     250 Hz with the fixtures' 0.3 mm marker noise: each is found and its normal approach speed is within 0.04 m/s

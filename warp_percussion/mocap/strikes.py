@@ -7,10 +7,12 @@ the capture so that z is the normal). An impact is a sample around which
   deceleration of at least :data:`MIN_DECELERATION`: the head stopped the tip (captured rebounds
   decelerate at 85-265 m/s², a turn in the air at a few m/s²). The deceleration is the larger of
   a "V" fit's velocity jump (two straight lines meeting at the impact: a hard head, a reversal
-  within a frame) over twice :data:`FIT_WINDOW`, and a parabola's curvature (a compliant head and
-  mallet, a reversal over several frames),
+  within a frame) over twice :data:`FIT_WINDOW`, and the curvature of parabolas centred from the
+  lowest sample to :data:`REBOUND_LAG` after it, averaged (a compliant head and mallet, a reversal
+  over several frames: a slow stroke's rebound builds after its lowest point),
 * the tip arrives at ``min_speed`` or more *in any direction* (a stroke may arrive mostly
-  sideways, with a vertical speed of only 0.15 m/s), and moves toward the head just before,
+  sideways, with a vertical speed of only 0.15 m/s), and moves toward the head just before (the V's
+  approach side, or the approach line where the noise tilts a slow stroke's flat bottom),
 * and, when the head height is known, the tip is at most ``height_tolerance`` above it.
 
 Of impacts closer than ``min_interval`` (chatter: the tip bouncing on the head) the one with the
@@ -27,7 +29,7 @@ import numpy as np
 
 from ..core.errors import UserError
 
-__all__ = ["APPROACH_FIT", "APPROACH_WINDOW", "CaptureStrikes", "FIT_WINDOW", "MIN_DECELERATION", "find_strikes"]
+__all__ = ["APPROACH_FIT", "APPROACH_WINDOW", "CaptureStrikes", "FIT_WINDOW", "MIN_DECELERATION", "REBOUND_LAG", "find_strikes"]
 
 #: Half-width of the window fitted around each candidate impact [s].
 FIT_WINDOW = 0.012
@@ -40,6 +42,10 @@ APPROACH_WINDOW = 0.04
 #: Length of the approach a strike's approach velocity is fitted over, up to the contact's start [s]: real
 #: strokes are set in their last 12 ms.
 APPROACH_FIT = 0.012
+#: How far after the lowest sample [s] the curvature is averaged (at least one frame): a slow stroke into a
+#: compliant head and mallet (0.2 m/s, 100 m/s² at most) turns over the contact's second half, and 0.3 mm of
+#: marker noise may put the lowest sample a frame before the turn.
+REBOUND_LAG = 0.008
 #: Sub-frame offsets (in frames) searched for the V's apex around the lowest sample.
 _APEX_OFFSETS = np.linspace(-1.5, 1.5, 61)
 
@@ -188,9 +194,16 @@ def find_strikes(
     offset, apex, v_down, v_up, _ = _fit_v(heights, rate)
     velocity = _approach_velocity(tip, centre, rate)
     # a jump within a frame (the V's, over the nominal window at any rate) or a reversal over several
-    # (a compliant head and mallet, seen as the parabola's curvature)
-    deceleration = np.maximum((v_down + v_up) / (2.0 * FIT_WINDOW), _parabola_acceleration(heights, rate))
-    keep = ((v_down > 0.0) & (v_up > 0.0) & (deceleration >= MIN_DECELERATION)
+    # (a compliant head and mallet, seen as the parabolas' mean curvature from the lowest sample to
+    # REBOUND_LAG after it: a slow stroke's rebound builds over the contact's second half)
+    lag = np.arange(max(1, round(REBOUND_LAG * rate)) + 1)
+    later = windows[np.clip(centre[:, None] - half + lag, 0, windows.shape[0] - 1)]
+    curvature = _parabola_acceleration(later.reshape(-1, 2 * half + 1), rate).reshape(later.shape[:2]).mean(axis=1)
+    deceleration = np.maximum((v_down + v_up) / (2.0 * FIT_WINDOW), curvature)
+    # toward the head before: the V's approach side, or the approach line (a slow stroke's flat bottom, where
+    # the noise may tilt the V's last few samples)
+    toward = (v_down > 0.0) | (velocity[:, 2] < 0.0)
+    keep = (toward & (v_up > 0.0) & (deceleration >= MIN_DECELERATION)
             & (np.linalg.norm(velocity, axis=1) >= min_speed))
     if head_height is not None:
         keep &= apex <= head_height + height_tolerance
