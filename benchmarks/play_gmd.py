@@ -76,7 +76,7 @@ def main() -> None:
           f"{np.sum(speeds <= 0.05) / strokes * 100:.1f} % of strokes")
     print(f"unplayable                         {unplayable / max(strokes, 1) * 100:.2f} % of strokes")
     crossings = [s["stick_crossings"] for s in summaries]
-    clearance = [s["stick_clearance"] for s in summaries if s.get("stick_clearance") is not None]
+    clearance = [s["stick_clearance"] for s in summaries if s["stick_clearance"] is not None]
     print(f"stick crossings                    {sum(crossings)} in {np.count_nonzero(crossings)} of {len(paths)} takes"
           + (f", closest approach {min(clearance) * 1e3:.1f} mm between the shafts" if clearance else ""))
     print(f"wall time                          {wall:.1f} s ({music / wall:.1f} x real time)")
