@@ -122,7 +122,10 @@ def test_streamed_audio_is_the_kits_sound_of_the_strikes(session):
 def test_live_command_headless_records_a_take_and_consistent_stats(tmp_path):
     """``live --midi-file groove.mid --audio-out null --seconds 3``: exit 0; notes.parquet's notes are due at
     arrival + latency and struck within 10 ms; strikes.parquet and audio.wav read back; the stats file's fields
-    agree with each other and with the recording."""
+    agree with each other and with the recording (the producer made four 64-sample blocks at a time, its young
+    garbage collected, and Python's automatic collector is back on after the run)."""
+    import gc
+
     import pandas as pd
     import soundfile
 
@@ -136,6 +139,8 @@ def test_live_command_headless_records_a_take_and_consistent_stats(tmp_path):
     assert s["seconds"] == pytest.approx(s["blocks"] * 64 / 48000) and s["seconds"] >= 3.0
     c = s["block_compute_s"]
     assert 0 < c["mean"] <= c["max"] and c["p99"] <= c["max"]
+    assert s["chunk"] == 256 and s["chunk_compute_s"]["mean"] == pytest.approx(4 * c["mean"])
+    assert s["gc_s"] is not None and gc.isenabled()
     notes = pd.read_parquet(out / "notes.parquet")
     strikes = pd.read_parquet(out / "strikes.parquet")
     played = notes[notes["limb"].notna()]

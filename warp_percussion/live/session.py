@@ -66,10 +66,6 @@ AUDIO_DELAY = FORCE_WINDOW + SLACK
 """The audio a step returns lags the simulation clock by this [s] (a strike not yet reported starts later)."""
 MIN_BLEND = 0.02
 """Shortest blend [s] from the written reference to a new plan."""
-BLEND_SHARE = 0.4
-"""Share of the time from planning a look-ahead note to when it is due that the blend to its stroke takes (at least
-:data:`MIN_BLEND`): a soft stroke short of time gives up preparation height for it (blends of 20 ms left the groove's
-soft hi-hat strokes landing up to ±8 ms apart, docs/live.md)."""
 MIN_HEIGHT = 0.01
 """Lowest preparation height [m] of a stroke short of time."""
 MIN_SPEED = 0.1
@@ -418,7 +414,6 @@ class Session:
         earliest = now + MIN_BLEND
         if self.mode == "lookahead":
             due = arrival + self.latency
-            earliest = now + max(MIN_BLEND, BLEND_SHARE * (due - now))
             height = float(preparation_height(np.array([speed]), np.array([foot]))[0])
             height = min(height, max(0.5 * speed * (due - shift - earliest), 0.0)) if p else height  # lands shift early
             if height < MIN_HEIGHT:
