@@ -69,7 +69,7 @@ MUTANTS = (
     Mutant("implicit h²·Ks term dropped", "kernels/step.py",
            "\n                               + sub_dt * sub_dt * joint_ks[v, i])", ")", ("tests/sim/test_dynamics.py", "-k", "stiff")),
     Mutant("impact velocity = speed magnitude", "kernels/step.py",
-           "-wp.dot(tip_velocities[hand], normal),", "wp.length(tip_velocities[hand]),", OBLIQUE),
+           "approach[hand, p] = -wp.dot(tip_velocity, normal)", "approach[hand, p] = wp.length(tip_velocity)", OBLIQUE),
     Mutant("forearm mass x2", "warp_percussion/bodies/character.py",
            'fore_len, fore_mass, fore_com, fore_inertia = segment("forearm", p["forearm_scale"])\n',
            'fore_len, fore_mass, fore_com, fore_inertia = segment("forearm", p["forearm_scale"])\n'
