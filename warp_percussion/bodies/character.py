@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -184,28 +184,36 @@ class Character:
 
     @functools.cached_property
     def topology(self) -> Topology:
-        """The compile-time shape that the kernels are specialised for (computed once: batching and
-        model building ask for it per variant)."""
-        return Topology(
-            parents=tuple(j.parent for j in self.joints),
-            axes=tuple(j.axis for j in self.joints),
-            actuated=tuple(j.actuated for j in self.joints),
+        """The compile-time shape that the kernels are specialised for: computed once per character
+        (batching and model building ask for it per variant), its tests on the joints' frames,
+        offsets and inertias as three whole-array ones, and one shared object per structure
+        (:func:`_shared_topology`)."""
+        joints = self.joints
+        frames = np.array([j.frame for j in joints])  # (dof, 3, 3)
+        inertias = np.array([j.inertia for j in joints])
+        off_diagonal = inertias * (1.0 - np.eye(3))
+        return _shared_topology(Topology(
+            parents=tuple(j.parent for j in joints),
+            axes=tuple(j.axis for j in joints),
+            actuated=tuple(j.actuated for j in joints),
             stick_bodies=tuple(s.body for s in self.sticks),
-            massive=tuple(j.mass > 0.0 for j in self.joints),
-            aligned=tuple(bool(np.array_equal(j.frame, np.eye(3))) for j in self.joints),
-            coincident=tuple(not np.any(j.offset) for j in self.joints),
-            principal=tuple(bool(np.count_nonzero(j.inertia - np.diag(np.diag(j.inertia))) == 0) for j in self.joints),
-        )
+            massive=tuple(j.mass > 0.0 for j in joints),
+            aligned=tuple((frames == np.eye(3)).all(axis=(1, 2)).tolist()),
+            coincident=tuple((np.array([j.offset for j in joints]) == 0.0).all(axis=1).tolist()),
+            principal=tuple((off_diagonal == 0.0).all(axis=(1, 2)).tolist()),
+        ))
 
     def joint_values(self, name: str) -> np.ndarray:
         """A per-joint attribute as an array, shape (dof_count, ...)."""
         return np.array([getattr(j, name) for j in self.joints], dtype=np.float64)
 
     def with_joint_values(self, name: str, values) -> Character:
-        """A copy with one per-joint attribute replaced (a scalar or one value per DOF)."""
-        values = np.broadcast_to(np.asarray(values, dtype=np.float64), (self.dof_count,))
-        joints = tuple(replace(j, **{name: float(x)}) for j, x in zip(self.joints, values))
-        return replace(self, joints=joints)
+        """A copy with one per-joint attribute replaced (a scalar or one value per DOF): one
+        ``replace`` of the character, each joint copied with :func:`_joint_with`."""
+        if name not in _JOINT_VALUES:
+            raise ValueError(f"with_joint_values: {name!r} is not a per-joint number; expected one of {_JOINT_VALUES}")
+        values = np.broadcast_to(np.asarray(values, dtype=np.float64), (self.dof_count,)).tolist()
+        return replace(self, joints=tuple(_joint_with(j, name, x) for j, x in zip(self.joints, values)))
 
     def default_stroke_amplitude(self) -> np.ndarray:
         """Excursion [rad] of the built-in stroke: shoulder flexion, elbow and wrist lift the tip."""
@@ -215,6 +223,31 @@ class Character:
                 if joint == name or joint.endswith("_" + name):
                     amp[i] = value
         return amp
+
+
+_JOINT_VALUES = tuple(f.name for f in fields(Joint) if f.type == "float")
+"""The :class:`Joint` attributes that are one number [SI] each (what :meth:`Character.with_joint_values` sets)."""
+
+
+def _joint_with(joint: Joint, name: str, value: float) -> Joint:
+    """``joint`` with the number ``name`` set to ``value``: its other fields copied as they are, not
+    passed through ``dataclasses.replace`` (about 20 µs a joint, most of a sweep's character cost;
+    ``Joint`` has no ``__post_init__`` to run and its arrays are shared, as ``replace`` shares them)."""
+    copy = object.__new__(Joint)
+    copy.__dict__.update(joint.__dict__)
+    copy.__dict__[name] = value
+    return copy
+
+
+_TOPOLOGIES: dict[Topology, Topology] = {}
+"""One :class:`Topology` object per joint structure seen in this process (a handful: one per preset
+and stick arrangement)."""
+
+
+def _shared_topology(topology: Topology) -> Topology:
+    """The one object equal to ``topology``: a sweep's thousands of characters of one structure
+    share it, so grouping them by it compares one object, not eight tuples."""
+    return _TOPOLOGIES.setdefault(topology, topology)
 
 
 def _segment_inertia(mass: float, length: float, gyration: tuple[float, float, float]) -> np.ndarray:
