@@ -444,7 +444,8 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str, *, progr
     """Run shard ``index`` and serialise it: ``(index, {kind: bytes, "_strike_count": n})``.
 
     Variants that can share a kernel (:func:`warp_percussion.pipeline.build.batch_groups`) run as one
-    batch each; the tables come out ordered by variant index. ``progress`` and ``stages``: see
+    batch each, recording frame by frame only what the shard writes (without ``outputs.trajectories``:
+    :data:`~warp_percussion.pipeline.run.RESULT_KEYS`); the tables come out ordered by variant index. ``progress`` and ``stages``: see
     :func:`run_sweep` (this reports the references and the simulation of each batch).
     """
     import pandas as pd
@@ -453,11 +454,13 @@ def build_shard(sweep: Sweep, index: int, batch_size: int, device: str, *, progr
     params = [sweep.variant(i) for i in range(lo, hi)]
     scenarios = sweep.scenarios(lo, hi, variants=params)
     outputs = sweep.base.outputs
+    recorded = None if outputs.trajectories else ()  # without trajectories: what the metrics read only
     strikes, forces, variants, trajectories, clips = [], [], [], [], []
     for members in batch_groups(scenarios):
         batch = [scenarios[i] for i in members]
         on_steps, on_stage = _batch_reports(batch, progress, stages)
-        result = run_scenarios(batch, device=device, progress=on_steps, stages=on_stage, strict_reach=False)
+        result = run_scenarios(batch, device=device, progress=on_steps, stages=on_stage, strict_reach=False,
+                               recorded=recorded)
         global_index = np.asarray(members, np.int64) + lo
         table = result.strikes.copy()
         local_variant = table["variant"].to_numpy()

@@ -33,6 +33,7 @@ from .scenario import Scenario, load_scenario
 
 __all__ = [
     "METRIC_UNITS",
+    "RESULT_KEYS",
     "RunResult",
     "STRIKES_PER_SECOND",
     "TRAJECTORY_KEYS",
@@ -58,6 +59,12 @@ TRAJECTORY_KEYS = (
 (variants, frames, hand_count, 3) [m]; ``contact_force`` (variants, frames, hand_count, 3) [N], the
 drum's force on each tip at the frame instant; ``body_pos`` (variants, frames, dof_count, 3) [m];
 ``body_rot`` (variants, frames, dof_count, 4) quaternions (x, y, z, w)."""
+
+
+RESULT_KEYS = ("q", "q_ref", "tip", "tip_ref", "butt")
+"""Recorded arrays a run's results read whatever it keeps: the tracking metrics (``q``, ``q_ref``, ``tip``,
+``tip_ref``) and the stick collisions (``tip``, ``butt``); a rehearsed batch also reads ``contact_force``
+(:meth:`~.rehearsal.Rehearsal.update`)."""
 
 
 METRIC_UNITS = {
@@ -196,7 +203,7 @@ def tracking_metrics(trajectories: dict[str, np.ndarray], actuated: np.ndarray, 
 
 
 def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stages=None,
-                  strict_reach: bool = True) -> RunResult:
+                  strict_reach: bool = True, recorded: tuple[str, ...] | None = None) -> RunResult:
     """Run one variant per scenario, all in one batch.
 
     Each scenario brings its own character, drum, reference (at any capture rate) and control
@@ -216,6 +223,10 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
         strict_reach: A synthetic performance or edit out of its body's reach is an error
             (:class:`UserError`); otherwise (a sweep) it is simulated from the closest angles, flagged
             in the ``reach_error`` metric and named in a warning, and the other variants carry on.
+        recorded: The trajectories to keep (keys of :data:`TRAJECTORY_KEYS`; default all): the batch
+            records only these and :data:`RESULT_KEYS` frame by frame (``SimOptions.recorded``), and
+            ``RunResult.trajectories`` holds those and ``time``; ``()`` for a caller that writes no
+            trajectories (a dataset's shard). The metrics and strikes are the same bits either way.
     """
     clock = _StageClock(stages)
     if not scenarios:
@@ -233,11 +244,16 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
     sim = base.sim
     intended = max((int(np.bincount(r.strikes.hand, minlength=1).max()) if r.strikes.count else 0)
                    for r in references)
+    counts = _rehearsal_counts(scenarios, references, reference_index)
+    rehearsals = int(counts.max())
+    if recorded is not None:
+        recorded = tuple(dict.fromkeys(RESULT_KEYS + (("contact_force",) if rehearsals else ()) + tuple(recorded)))
     options = SimOptions(
         mode=base.control.mode, dt=sim.dt, duration=sim.duration, record_rate=sim.record_rate,
         thread_count=sim.threads, chunk_count=8 if progress else 1, contact_substeps=sim.contact_substeps,
         merge_gap=sim.merge_gap, force_window=sim.force_window,
         strike_capacity=sim.strike_capacity or max(16, 2 * intended * characters[0].hand_count + 8),
+        recorded=recorded,
     )
     recorded_rate = 1.0 / (options.record_every * sim.dt)
     if abs(recorded_rate - sim.record_rate) > 1e-6 * sim.record_rate:
@@ -247,8 +263,6 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
                ("ik_gain", "ik_damping", "ik_nullspace_gain", "ik_nullspace_reference", "gravity_compensation")}
     membranes = ([scenario_membrane(s, d) for s, d in zip(scenarios, drums)]
                  if base.drum.membrane_coupling else None)
-    counts = _rehearsal_counts(scenarios, references, reference_index)
-    rehearsals = int(counts.max())
     plays = rehearsals + 1
     with progress_reporter(progress, len(scenarios) * options.step_count, "variant-step",
                            description=base.name) as report:
