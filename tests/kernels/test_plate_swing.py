@@ -83,7 +83,7 @@ def test_the_kits_plates_swing_as_their_toml_says(tmp_path):
     the mirrored kit the same); a plate without them weighs 9.7 kg/m² of its area; a drum given a
     mass, or a plate a swing stiffer than the kernel's step allows, is a UserError naming the key."""
     kit = load_kit("rock")
-    for name, mass, frequency, damping in (("crash", 1.2, 1.5, 0.08), ("ride", 2.3, 1.2, 0.1), ("hihat", 0.7, 10.0, 0.3)):
+    for name, mass, frequency, damping in (("crash", 1.2, 1.5, 0.08), ("ride", 2.3, 4.0, 0.1), ("hihat", 0.7, 6.0, 0.3)):
         d = kit.pieces[kit.index(name)].drum
         assert (d.plate_mass, d.swing_frequency, d.swing_damping) == (mass, frequency, damping)
         assert d.plate_stiffness == pytest.approx(d.plate_inertia * (2 * np.pi * frequency) ** 2, rel=1e-12)
