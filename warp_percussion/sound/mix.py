@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.errors import UserError
+from ..core.masks import true_runs
 
 __all__ = ["LIMITER_TIME", "PAN_WIDTH", "limit", "pan_from_positions", "pan_gains"]
 
@@ -74,7 +75,13 @@ def limit(signal: np.ndarray, *, ceiling: float, sample_rate: float) -> tuple[np
     if wanted.min(initial=1.0) >= 1.0:
         return signal.astype(np.float32), 0
     w = max(1, int(round(LIMITER_TIME * sample_rate)))
-    floor = ndimage.minimum_filter1d(wanted, 4 * w + 1, mode="nearest")
-    gain = np.minimum(ndimage.uniform_filter1d(floor, 2 * w + 1, mode="nearest"), wanted)
-    gain[ndimage.minimum_filter1d(floor, 2 * w + 1, mode="nearest") >= 1.0] = 1.0  # a mean of ones (no running-sum drift)
+    reach = 3 * w  # the gain at a sample depends on ``wanted`` within ±reach only
+    gain = np.ones_like(wanted)
+    near = ndimage.maximum_filter1d(wanted < 1.0, 2 * reach + 1)
+    for first, last in true_runs(near):  # the envelope where it can differ from 1, each run with its reach
+        lo, hi = max(first - reach, 0), min(last + 1 + reach, wanted.shape[0])
+        floor = ndimage.minimum_filter1d(wanted[lo:hi], 4 * w + 1, mode="nearest")
+        part = np.minimum(ndimage.uniform_filter1d(floor, 2 * w + 1, mode="nearest"), wanted[lo:hi])
+        part[ndimage.minimum_filter1d(floor, 2 * w + 1, mode="nearest") >= 1.0] = 1.0  # a mean of ones (no drift)
+        gain[first : last + 1] = part[first - lo : last + 1 - lo]
     return (signal * gain[:, None]).astype(np.float32), int(np.count_nonzero(gain < 1.0))
