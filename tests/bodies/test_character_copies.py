@@ -10,6 +10,7 @@ import pytest
 from warp_percussion.kernels.articulation import Topology
 
 from warp_percussion.bodies.character import Joint, load_character, player_arm
+from warp_percussion.core.errors import UserError
 
 PRESETS = [("adult", {}), ("adult", {"fulcrum": False, "grip": "french"}), ("adult_two_hands", {}), ("drummer", {})]
 
@@ -106,3 +107,14 @@ def test_topology_equals_the_per_joint_definition_and_is_shared_by_structure(nam
         joints[k] = dataclasses.replace(joints[k], **{attribute: value})
         changed = dataclasses.replace(c, joints=tuple(joints))
         assert changed.topology == _per_joint_topology(changed) != c.topology, attribute
+
+
+@pytest.mark.parametrize("key", ["ks", "kd", "armature", "damping"])
+def test_a_negative_or_missing_spring_value_is_refused_by_name(key):
+    """The four per-DOF spring parameters are checked in one whole-array test: a negative or NaN value
+    of any of them is a UserError naming that parameter and its values; zeros are accepted."""
+    for bad in (-1.0, float("nan")):
+        values = [1.0] * 6 + [bad]
+        with pytest.raises(UserError, match=rf"parameter {key!r} must be finite and non-negative, got \[1.0, "):
+            load_character("adult", **{key: values})
+    assert load_character("adult", **{key: 0.0}).joint_values(key)[:7].tolist() == [0.0] * 7

@@ -383,9 +383,12 @@ def _adult(params: dict, preset: str = "adult", own_keys: tuple[str, ...] = ()) 
     rest = _per_dof(p, "rest_posture", count).copy()
     if "rest_posture" not in params:  # the grip sets the forearm rotation unless a posture is given
         rest[4] = GRIP_FOREARM_ROTATION[p["grip"]]
-    for key, values in (("ks", ks), ("kd", kd), ("armature", armature), ("damping", damping)):
-        if not np.all(np.isfinite(values)) or np.any(values < 0):
-            raise UserError(f"character parameter {key!r} must be finite and non-negative, got {values.tolist()}")
+    springs = np.stack((ks, kd, armature, damping))
+    bad = ~(np.isfinite(springs) & (springs >= 0.0)).all(axis=1)  # one test for the four
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise UserError(f"character parameter {('ks', 'kd', 'armature', 'damping')[k]!r} must be finite and "
+                        f"non-negative, got {springs[k].tolist()}")
 
     def segment(key: str, length_scale: float):
         mass_fraction, com_fraction, gyration, length = DE_LEVA[key]
