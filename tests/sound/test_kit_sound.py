@@ -192,6 +192,29 @@ def test_a_loud_dense_groove_never_clips():
     np.testing.assert_allclose(limited.mix[untouched], summed[untouched], atol=2e-6)
 
 
+def test_the_limiter_equals_its_envelope_computed_over_the_whole_signal():
+    """``mix.limit`` computes its gain only around the samples over the ceiling: the same gain as the
+    documented envelope (mean over ±w of the minimum over ±2w of ``min(1, ceiling / peak)``) taken over
+    the whole signal, with loud bursts inside and at both ends."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(5)
+    signal = 0.05 * rng.standard_normal((FS * 3, 2))
+    for start in rng.integers(0, FS * 3 - 400, 12):
+        signal[start : start + 400] *= 30.0
+    signal[:40] *= 40.0
+    signal[-25:] *= 40.0
+    wanted = np.minimum(1.0, synthesis.DEFAULT_PEAK / np.abs(signal).max(axis=1))
+    w = round(mix.LIMITER_TIME * FS)
+    floor = ndimage.minimum_filter1d(wanted, 4 * w + 1, mode="nearest")
+    gain = np.minimum(ndimage.uniform_filter1d(floor, 2 * w + 1, mode="nearest"), wanted)
+    gain[ndimage.minimum_filter1d(floor, 2 * w + 1, mode="nearest") >= 1.0] = 1.0
+    limited, touched = mix.limit(signal, ceiling=synthesis.DEFAULT_PEAK, sample_rate=FS)
+    np.testing.assert_array_equal(limited, (signal * gain[:, None]).astype(np.float32))
+    assert touched == np.count_nonzero(gain < 1.0) > 0
+    assert np.abs(limited).max() <= synthesis.DEFAULT_PEAK + 1e-6
+
+
 def test_onsets_found_by_librosa_match_the_strikes():
     """librosa's onset detector finds ≥ 95 % of isolated strikes (drums and cymbals) within 5 ms; its
     peak picker may not merge onsets closer than the issue's 15 ms (``wait``, ``pre_max`` 10 ms)."""

@@ -73,9 +73,11 @@ def test_open_hihat_notes_open_the_pedal(take):
     np.testing.assert_array_equal(strikes.closure, (hihat & (articulation != "open")).astype(float))
 
 
-@pytest.mark.xfail(strict=True, reason="open (issue 23): 28 of 45 isolated strikes (62 %) found within 5 ms; the misses "
-                   "are strikes the simulation makes quiet: kick contacts of 2-5 N, head strikes at r/R 0.95, "
-                   "closed hi-hat bow strokes of 16-25 N (r/R 0.6), 15-30 N fill strokes under the crash")
+@pytest.mark.xfail(strict=True, reason="open (issue 23): 29 of 43 isolated strikes (67 %) found within 5 ms, 30 of 43 "
+                   "with the sound models before they had an attack (tests/sound/test_kit_sound.py: 19 then 24 of 24 "
+                   "isolated strokes); the misses are strokes the simulation makes soft and long: kicks of 20-27 N "
+                   "lasting 11-13 ms, snare and tom fill strokes of 15-35 N lasting 4-9 ms 40-150 ms after louder "
+                   "ones, hi-hat bow strokes at pedal closure 0.71 under the snare's ringing wires or the crash")
 def test_onsets_in_the_mix_match_the_strike_table(take):
     """librosa's onset detector finds ≥ 95 % of the strikes that have no other strike within 15 ms
     within 5 ms of their onset. Its peak picker may not merge or skip onsets closer than that
