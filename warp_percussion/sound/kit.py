@@ -459,7 +459,7 @@ def piece_signal(sound: PieceSound, strikes: KitStrikes, rows: np.ndarray, *, sa
                            sample_rate=sample_rate, sample_count=sample_count, block_state=block_state.reshape(-1),
                            state_poles=state_poles[:, kept], floor=floor, loudness=loudness[kept])[0]
 
-    signal = channel(0, np.arange(bank.mode_count)).astype(np.float64)
+    signal = channel(0, np.arange(bank.mode_count))
     if sound.click > 0:
         for start, change in zip(*_force_rate_of_change(onset, force, strikes.force_rate, sample_rate)):
             stop = min(start + change.shape[0], sample_count)

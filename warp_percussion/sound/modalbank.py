@@ -147,7 +147,7 @@ def render_bank(
             largest ``|readout|``; a bank of some of a piece's channels passes the piece's).
 
     Returns:
-        Shape (channels, sample_count), float32: ``Σ_m readout[ch, m] · v_m``.
+        Shape (channels, sample_count), float64: ``Σ_m readout[ch, m] · v_m``.
     """
     heard = onset < sample_count / sample_rate
     gain, onset, force = gain[heard], onset[heard], force[heard]
@@ -166,7 +166,7 @@ def render_bank(
         _strike_chunk(bank, gain[chunk], onset[chunk], force[chunk], force_rate, sample_rate, block_state,
                       state_poles, floor, loudness, out, injection, tables)
     _free_decay(bank, injection, sample_rate, block_state, state_poles, floor, loudness, out, tables)
-    return out[:, :sample_count].astype(np.float32)
+    return out[:, :sample_count]
 
 
 def _strike_chunk(bank, gain, onset, force, force_rate, sample_rate, block_state, state_poles, floor, loudness, out,
