@@ -181,7 +181,10 @@ def test_matching_follows_its_rule_on_random_strikes(tmp_path, kit):
 def test_strikes_at_a_segment_seam_are_counted_once(tmp_path, kit):
     """Notes just before each seam of 1 s windows, just after it and late in the tail that the
     earlier segment also simulates: each note has exactly one strike of its piece and limb within
-    10 ms (a hand count), and the take cut at the seams strikes as the take in one window."""
+    10 ms (a hand count), and the take cut at the seams strikes as the take in one window: nine in
+    ten within 0.05 ms (onsets are interpolated inside the sub-step), all within 0.5 ms (the high
+    tom 0.11 s after the second seam is 0.42 ms apart: the arms' null-space posture after a seam,
+    docs/play.md §3)."""
     rows = [(0.4, SNARE, 90), (0.4, HIHAT, 80)]
     for seam in (1.0, 2.0):
         rows += [(seam - 0.003, SNARE, 100), (seam + 0.001, KICK, 90), (seam + 0.002, HIHAT, 85),
@@ -197,5 +200,6 @@ def test_strikes_at_a_segment_seam_are_counted_once(tmp_path, kit):
     before = (s["time"] % 1.0 > 0.99)
     assert after.sum() >= 6 and before.sum() >= 2
     assert s["time"].shape == whole.strikes["time"].shape
-    assert np.abs(s["time"] - whole.strikes["time"]).max() < 3.1e-4
+    apart = np.abs(s["time"] - whole.strikes["time"])
+    assert np.mean(apart < 5.0e-5) >= 0.9 and apart.max() < 5.0e-4, apart
     assert np.array_equal(s["piece"], whole.strikes["piece"]) and np.array_equal(s["limb"], whole.strikes["limb"])
