@@ -152,6 +152,30 @@ def test_a_faster_impact_is_louder_and_brighter(preset):
     assert _centroid(hard) > 1.1 * _centroid(soft)
 
 
+def _band_ratio(signal, edge, reference=None):
+    """Energy above ``edge`` [Hz] over the energy below it (or over ``reference``'s above it) [dB]."""
+    frequency, spectrum = _spectrum(signal)
+    high = np.sum(spectrum[frequency >= edge] ** 2)
+    if reference is None:
+        return 10.0 * np.log10(high / np.sum(spectrum[frequency < edge] ** 2))
+    frequency, spectrum = _spectrum(reference)
+    return 10.0 * np.log10(high / np.sum(spectrum[frequency >= edge] ** 2))
+
+
+@pytest.mark.parametrize("preset", ["snare", "tom_high", "tom_mid", "tom_floor"])
+@pytest.mark.parametrize("contact", [0.001, 0.003])
+def test_a_drum_stroke_has_a_bright_attack_that_dies_fast(preset, contact):
+    """The first 10 ms of a stick stroke carry energy above 2 kHz within 40 dB of the energy below
+    (the head's high modes and the stick's click: the attack), and 200 ms later that band has fallen
+    more than 50 dB (the high modes die within milliseconds). The heads' 14-16 modes decaying as
+    ``1 / f`` before, with no click, gave −42 to −65 dB and −14 to −48 dB: they fail both."""
+    sound = kit.load_piece_sound(preset, wires=0.0, glide=0.0)
+    signal = _mono(sound, _strikes(0, [0.01], peak=100.0, contact=contact), duration=0.5)
+    attack, late = signal[int(0.01 * FS) : int(0.02 * FS)], signal[int(0.21 * FS) : int(0.22 * FS)]
+    assert _band_ratio(attack, 2000.0) > -40.0
+    assert _band_ratio(late, 2000.0, reference=attack) < -50.0
+
+
 def test_a_piece_panned_left_is_louder_on_the_left():
     """Drummer's view: +y pans left, the audience's mirrors it; a left piece is louder on the left."""
     pan = kit.pan_from_positions(np.array([0.4, -0.3]))  # +y is the player's left
