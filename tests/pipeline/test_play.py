@@ -118,15 +118,14 @@ def groove_notes(kit):
 
 def test_segments_join_without_a_seam(kit, groove_notes):
     """The take in 2 s windows (three segments, each warmed up from its own posture) strikes as the
-    take in one 8 s window: no strike counted twice or lost at a seam, on the same pieces, 95 % of
-    them within 0.1 ms and none more than 0.2 ms apart (onsets are interpolated inside the sub-step,
-    so a state a hair apart moves them a hair; the arms' postures differ by up to 0.1 rad in the
-    null space of the tip task after a seam, docs/play.md §3, which moves the last soft hi-hat
-    stroke 0.18 ms)."""
+    take in one 8 s window: no strike counted twice or lost at a seam, on the same pieces, every one
+    within 0.1 ms (issue 22; onsets are interpolated inside the sub-step). The margin is thin (0.088
+    ms at most): what is left is the posture each segment starts from, up to 0.13 rad from the
+    one-window run's in the tip task's null space (docs/play.md §3)."""
     split, whole = (play([groove_notes], kit, PlayOptions(passes=0, window=w))[0] for w in (2.0, 8.0))
     assert split.strikes["time"].shape == whole.strikes["time"].shape
     apart = np.abs(split.strikes["time"] - whole.strikes["time"])
-    assert np.mean(apart < 1.0e-4) >= 0.95 and apart.max() < 2.0e-4, apart
+    assert apart.max() < 1.0e-4, apart
     assert np.array_equal(split.strikes["piece"], whole.strikes["piece"])
     assert np.allclose(split.strikes["impact_speed"], whole.strikes["impact_speed"], rtol=0.02)
 
