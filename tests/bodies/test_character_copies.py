@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from warp_percussion.kernels.articulation import Topology
 
-from warp_percussion.bodies.character import Joint, load_character, player_arm
+from warp_percussion.bodies.character import PLAYER_SPRING_SCALE, Joint, load_character, player_arm
 from warp_percussion.core.errors import UserError
 
 PRESETS = [("adult", {}), ("adult", {"fulcrum": False, "grip": "french"}), ("adult_two_hands", {}), ("drummer", {})]
@@ -78,16 +78,25 @@ def test_with_joint_values_gives_the_joints_replace_gives_with_one_replace_a_cal
         c.with_joint_values("offset", 0.0)
 
 
-def test_player_arm_scales_the_actuated_springs_only():
-    """The trained player: stiffness x4 and damping x2 on the seven arm joints, the fulcrum's spring as
-    the preset's; two calls of ``with_joint_values``, so two ``replace``s in all."""
-    c = load_character("adult", stature=1.7)
-    trained = player_arm(c, "trained")
-    actuated = c.actuated
-    np.testing.assert_array_equal(trained.joint_values("ks"), np.where(actuated, 4.0, 1.0) * c.joint_values("ks"))
-    np.testing.assert_array_equal(trained.joint_values("kd"), np.where(actuated, 2.0, 1.0) * c.joint_values("kd"))
-    assert not actuated[-1] and trained.joints[-1].ks == c.joints[-1].ks
-    assert _replace_calls(lambda: player_arm(c, "trained")) == 2
+@pytest.mark.parametrize("name", ["adult", "drummer"])
+def test_player_arm_scales_the_actuated_springs_only(name):
+    """Every player, with and without a kept spring: the springs are the old whole-array formula's to
+    the bit (``np.where(actuated, factor * values, values)``; the capture damping's factor is 2√2),
+    every other field as the preset's, the passive joints the preset's own objects, and one
+    ``replace`` in all."""
+    c = load_character(name, stature=1.7)
+    for player, factors in PLAYER_SPRING_SCALE.items():
+        for keep in ((), ("kd",)):
+            arm = player_arm(c, player, keep=keep)
+            for key in ("ks", "kd"):
+                factor = 1.0 if key in keep else factors[key]
+                expected = np.where(c.actuated, factor * c.joint_values(key), c.joint_values(key))
+                np.testing.assert_array_equal(arm.joint_values(key), expected, err_msg=f"{player} {key}")
+            for a, b in zip(arm.joints, c.joints, strict=True):
+                assert _same_joint(dataclasses.replace(a, ks=b.ks, kd=b.kd), b)
+                assert a is b or b.actuated
+    assert player_arm(c, "preset") is c
+    assert _replace_calls(lambda: player_arm(c, "capture")) == 1
 
 
 @pytest.mark.parametrize("name, params", PRESETS)

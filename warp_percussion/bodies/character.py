@@ -213,7 +213,7 @@ class Character:
         if name not in _JOINT_VALUES:
             raise ValueError(f"with_joint_values: {name!r} is not a per-joint number; expected one of {_JOINT_VALUES}")
         values = np.broadcast_to(np.asarray(values, dtype=np.float64), (self.dof_count,)).tolist()
-        return replace(self, joints=tuple(_joint_with(j, name, x) for j, x in zip(self.joints, values)))
+        return replace(self, joints=tuple(_joint_with(j, **{name: x}) for j, x in zip(self.joints, values)))
 
     def default_stroke_amplitude(self) -> np.ndarray:
         """Excursion [rad] of the built-in stroke: shoulder flexion, elbow and wrist lift the tip."""
@@ -229,13 +229,12 @@ _JOINT_VALUES = tuple(f.name for f in fields(Joint) if f.type == "float")
 """The :class:`Joint` attributes that are one number [SI] each (what :meth:`Character.with_joint_values` sets)."""
 
 
-def _joint_with(joint: Joint, name: str, value: float) -> Joint:
-    """``joint`` with the number ``name`` set to ``value``: its other fields copied as they are, not
-    passed through ``dataclasses.replace`` (about 20 µs a joint, most of a sweep's character cost;
-    ``Joint`` has no ``__post_init__`` to run and its arrays are shared, as ``replace`` shares them)."""
+def _joint_with(joint: Joint, **values: float) -> Joint:
+    """``joint`` with some of its numbers (:data:`_JOINT_VALUES`) set: its other fields copied as they
+    are, not passed through ``dataclasses.replace`` (about 20 µs a joint, most of a sweep's character
+    cost; ``Joint`` has no ``__post_init__`` to run and its arrays are shared, as ``replace`` shares them)."""
     copy = object.__new__(Joint)
-    copy.__dict__.update(joint.__dict__)
-    copy.__dict__[name] = value
+    copy.__dict__.update(joint.__dict__, **values)
     return copy
 
 
@@ -595,12 +594,14 @@ PLAYER_SPRING_SCALE = {
 
 
 def player_arm(character: Character, player: str, *, keep: tuple[str, ...] = ()) -> Character:
-    """``character`` with the springs of ``player`` (:data:`PLAYER_SPRING_SCALE`), except the ``keep`` ones."""
-    for key, factor in PLAYER_SPRING_SCALE[player].items():
-        if key not in keep and factor != 1.0:
-            values = character.joint_values(key)
-            character = character.with_joint_values(key, np.where(character.actuated, factor * values, values))
-    return character
+    """``character`` with the springs of ``player`` (:data:`PLAYER_SPRING_SCALE`), except the ``keep`` ones:
+    each actuated joint copied once with all its factors, the passive ones kept (one ``replace``)."""
+    factors = {key: factor for key, factor in PLAYER_SPRING_SCALE[player].items() if key not in keep and factor != 1.0}
+    if not factors:
+        return character
+    joints = tuple(_joint_with(j, **{key: factor * getattr(j, key) for key, factor in factors.items()}) if j.actuated
+                   else j for j in character.joints)
+    return replace(character, joints=joints)
 
 
 def load_character(name: str = "adult", *, stature: float = 1.74, body_mass: float = 73.0, **params) -> Character:
