@@ -57,43 +57,76 @@ def capture(tmp_path_factory):
     return path
 
 
-def _summary_variants(out):
-    return json.loads((out / "summary.json").read_text())["variants"]
-
-
-def _reference_frames(out):
-    with np.load(out) as z:
-        return z["q"].shape[0]
-
-
 CLOSED_PIPE_CASES = {
-    # name: (arguments with {run}, {capture} and {out} filled in, what {out} is, a check of its contents)
-    "run": (["run", "french-legato", "--out", "{out}", *SHORT_RUN], "legato", lambda out: _summary_variants(out) == 1),
-    "report": (["report", "french-legato", "--no-sizes", "--out", "{out}", *SHORT_RUN], "report",
-               lambda out: len(json.loads((out / "comparison.json").read_text())) > 0),
+    # name: (arguments with {run}, {capture}, {notes} and {out} filled in, what {out} is)
+    "run": (["run", "french-legato", "--out", "{out}", *SHORT_RUN], "legato"),
+    "report": (["report", "french-legato", "--no-sizes", "--out", "{out}", *SHORT_RUN], "report"),
     "import-mocap": (["import-mocap", "{capture}", "--tip", "TIP", "--drum", "timpano", "--head-normal", "0,0,1",
-                      "--shoulder", "0.3,-0.2,1.35", "--scale", "1", "--out", "{out}"], "take.npz",
-                     lambda out: _reference_frames(out) > 100),
-    "export-usd": (["export-usd", "{run}", "--out", "{out}"], "legato.usda",
-                   lambda out: "timeCodesPerSecond = 60" in out.read_text()),
-    "audio": (["audio", "{run}", "--out", "{out}"], "audio",
-              lambda out: len(json.loads((out / "audio.json").read_text())["variants"]) == 1),
-    "export-model": (["export-model", "--out", "{out}"], "adult.xml", lambda out: "<mujoco" in out.read_text()),
-    "schema": (["schema", "--out", "{out}"], "schema.json", lambda out: "properties" in json.loads(out.read_text())),
+                      "--shoulder", "0.3,-0.2,1.35", "--scale", "1", "--out", "{out}"], "take.npz"),
+    "export-usd": (["export-usd", "{run}", "--out", "{out}"], "legato.usda"),
+    "audio": (["audio", "{run}", "--out", "{out}"], "audio"),
+    "play": (["play", "{notes}", "--passes", "0", "--out", "{out}"], "perf"),
+    "export-model": (["export-model", "--out", "{out}"], "adult.xml"),
+    "schema": (["schema", "--out", "{out}"], "schema.json"),
 }
+WALL_CLOCK_KEYS = ("wall_time", "wall_time_s", "elapsed_s")
+"""The only values of an output that may differ between two runs of one command: how long it took."""
+
+
+@pytest.fixture(scope="module")
+def notes(tmp_path_factory):
+    """A two-bar note list (kick, snare, hi-hat at 100 bpm) for ``play``."""
+    path = tmp_path_factory.mktemp("notes") / "bars.csv"
+    eighths = np.arange(16) * 0.3
+    rows = [(t, 42, 80) for t in eighths] + [(t, 36, 100) for t in eighths[::4]] + [(t, 38, 90) for t in eighths[2::4]]
+    path.write_text("time,note,velocity\n" + "".join(f"{t:.3f},{n},{v}\n" for t, n, v in sorted(rows)))
+    return path
+
+
+def _contents(out: Path) -> dict:
+    """Every file under ``out`` (or ``out`` itself) by relative path: its bytes, or for JSON and CSV its
+    data without the wall-clock keys and columns."""
+    import pandas as pd
+
+    def drop_clock(value):
+        if isinstance(value, dict):
+            return {k: drop_clock(v) for k, v in value.items() if k not in WALL_CLOCK_KEYS}
+        return [drop_clock(v) for v in value] if isinstance(value, list) else value
+
+    def read(path: Path):
+        if path.suffix == ".json":
+            return drop_clock(json.loads(path.read_text()))
+        if path.suffix == ".csv":
+            table = pd.read_csv(path)
+            return table.drop(columns=[c for c in WALL_CLOCK_KEYS if c in table]).to_dict("list")
+        return path.read_bytes()
+
+    files = sorted(p for p in out.rglob("*") if p.is_file()) if out.is_dir() else [out]
+    return {str(p.relative_to(out.parent)): read(p) for p in files}
 
 
 @pytest.mark.parametrize("case", sorted(CLOSED_PIPE_CASES))
-def test_a_closed_stdout_costs_no_result(case, run_dir, capture, tmp_path):
-    """Each command run with its standard output closed by the reader (``... | head -1``) still writes
-    its outputs, complete, exits 0 and prints no traceback or error (its progress and logs on standard
-    error included)."""
-    args, name, complete = CLOSED_PIPE_CASES[case]
-    out = tmp_path / name
-    proc = with_stdout_closed(*(a.format(run=run_dir, capture=capture, out=out) for a in args))
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "Traceback" not in proc.stderr and "error:" not in proc.stderr, proc.stderr[-2000:]
-    assert out.exists() and complete(out), case
+def test_a_closed_stdout_costs_no_result(case, run_dir, capture, notes, tmp_path):
+    """Each command run with its standard output closed by the reader (``... | head -1``) exits 0 with
+    no traceback or error (its progress and logs on standard error included) and writes exactly what
+    the same command writes to an open terminal: the same files, byte for byte (JSON and CSV files less
+    their wall-clock times)."""
+    args, name = CLOSED_PIPE_CASES[case]
+    outs = {kind: tmp_path / kind / name for kind in ("closed", "open")}
+    for kind, out in outs.items():
+        out.parent.mkdir()
+        filled = [a.format(run=run_dir, capture=capture, notes=notes, out=out) for a in args]
+        if kind == "closed":
+            proc = with_stdout_closed(*filled)
+        else:
+            proc = subprocess.run([sys.executable, "-m", "warp_percussion.cli", *filled], capture_output=True,
+                                  text=True, timeout=600, check=False)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        assert "Traceback" not in proc.stderr and "error:" not in proc.stderr, proc.stderr[-2000:]
+    closed, opened = (_contents(out) for out in outs.values())
+    assert len(closed) > 0 and closed.keys() == opened.keys(), case
+    for key in closed:
+        assert closed[key] == opened[key], key
 
 
 def test_help_survives_a_closed_stdout():
