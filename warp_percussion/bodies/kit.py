@@ -372,7 +372,6 @@ def _sticking(spec, where: str, pieces: tuple[Piece, ...]) -> Sticking:
     return Sticking(lead_hand=lead, limbs=limbs, **times)
 
 
-
 def _vector(value, where: str) -> np.ndarray:
     v = np.asarray(value, dtype=np.float64) if isinstance(value, (list, tuple)) else None
     if v is None or v.shape != (3,) or not np.all(np.isfinite(v)):
