@@ -51,9 +51,8 @@ def test_a_run_keeps_what_it_is_asked_and_what_its_results_read(strikes_scenario
 def test_a_rehearsed_batch_also_keeps_the_contact_force_it_learns_from(strikes_scenarios, tmp_path):
     """A reference played from a file (strike speeds known), rehearsed three times: with
     ``recorded=()`` the batch still records ``contact_force`` (each rehearsal reads it), and the final
-    play's metrics, strikes and forces are the same bits as with every field recorded. (This
-    synthetic reference's rehearsed plays strike nothing, before this change too; the rehearsals'
-    updates, which read the tips and the contact force, still differ from the plain play's.)"""
+    play's metrics, strikes and forces are the same bits as with every field recorded, and each variant
+    strikes all its intended strokes (tests/pipeline/test_rehearsal_contacts.py)."""
     scenario = strikes_scenarios[0]
     reference = scenario_reference(scenario, scenario_character(scenario))
     assert np.isfinite(reference.strikes.velocity).any()
@@ -64,6 +63,8 @@ def test_a_rehearsed_batch_also_keeps_the_contact_force_it_learns_from(strikes_s
     full = run_scenarios(batch)
     kept = run_scenarios(batch, recorded=())
     assert full.info["rehearsal"]["rehearsals"] == [3, 3]
+    struck = full.strikes[full.strikes.intended >= 0]
+    assert struck.groupby("variant").intended.nunique().tolist() == [reference.strikes.count] * 2
     assert set(kept.trajectories) == {"time", "contact_force", *RESULT_KEYS}
     _same_results(kept, full)
     plain = run_scenarios([s.with_overrides({"control.rehearsals": 0}) for s in batch], recorded=())

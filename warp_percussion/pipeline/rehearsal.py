@@ -160,7 +160,7 @@ class Rehearsal:
         self.worst_speed_error.append(_worst_speed_errors(table, self.counts.size))
         target = np.einsum("vfhd,vd->vfh", self.intended, self.normal) + self._line_offsets()
         error = np.einsum("vfhd,vd->vfh", np.asarray(recording["tip"], np.float64), self.normal) - target
-        touching = np.linalg.norm(recording["contact_force"], axis=-1) > 0.0
+        touching = (np.linalg.norm(recording["contact_force"], axis=-1) > 0.0) | _touched(self.time, table, error.shape)
         error[touching] = 0.0  # the head's doing, not the loop's
         error = np.moveaxis(sample_frames(np.moveaxis(error, 1, 0), self.rate, self.time + PHASE_LEAD), 0, 1)
         error[touching] = 0.0
@@ -197,6 +197,20 @@ class Rehearsal:
         self.worst_speed_error.append(_worst_speed_errors(table, self.counts.size))
         return {"rehearsals": self.counts.tolist(), "worst_speed_error": np.array(self.worst_speed_error).T.tolist(),
                 "speed_ratio": speed_ratios(table, [self.references[k].strikes.count for k in self.reference_index])}
+
+
+def _touched(time: np.ndarray, table, shape: tuple) -> np.ndarray:
+    """Frames at ``time`` [s] (frames,) that the head touched the tip since the previous frame, by the
+    strike ``table``'s onsets and first contacts: shape ``shape`` (variants, frames, hand_count). A
+    recorded frame holds the contact force of one instant, and a contact shorter than a frame (3.4 ms
+    at 8 m/s against 4 ms frames) can fall between two; the error read :data:`PHASE_LEAD` ahead would
+    then be the rebound's (the strikes sweep's first variant: +3 cm on the command at its impact, and
+    no strike)."""
+    out = np.zeros(shape, bool)
+    step = time[1] - time[0]
+    for v, hand, onset, duration in table[["variant", "hand", "time", "duration"]].itertuples(index=False):
+        out[v, (time >= onset) & (time < onset + duration + step), hand] = True
+    return out
 
 
 def _worst_speed_errors(table, variant_count: int) -> np.ndarray:
