@@ -31,6 +31,7 @@ from ..core.memory import Estimate, simulation_estimate
 from ..gestures.stroke import smooth_stroke
 from ..outputs.dataset import run_sweep
 from ..outputs.mjcf import character_to_mjcf
+from ..pipeline.build import forget_characters
 from ..pipeline.sweep import Sweep, load_sweep
 from ..sim.io import build_model, build_reference_bank
 from ..sim.simulator import SimOptions, Simulator
@@ -199,7 +200,8 @@ def resized(sweep: Sweep, variants: int) -> Sweep:
 def bench_sweep(name_or_path, *, variants: int | None = None, device=None, repeat: int = 3) -> dict:
     """Run a sweep end to end into a temporary dataset (after a two-variant warm-up that compiles or
     loads the kernels) and the fused step alone for the same variants and steps, each the best of
-    ``repeat`` runs, the two taking turns (the machine's drift reaches both alike).
+    ``repeat`` runs, the two taking turns (the machine's drift reaches both alike). Every run builds
+    its characters anew (none kept from the warm-up or an earlier run), as a fresh command does.
 
     Returns a JSON-ready dict: ``variants_per_s``, ``pipeline_seconds`` (end to end),
     ``kernel_seconds`` (:func:`bench` of the sweep's mode, variants, steps and time step),
@@ -217,6 +219,7 @@ def bench_sweep(name_or_path, *, variants: int | None = None, device=None, repea
     with tempfile.TemporaryDirectory() as folder:
         run_sweep(resized(sweep, min(2, sweep.variant_count)), Path(folder) / "warm-up", device=device)
         for k in range(repeat):
+            forget_characters()  # each repeat builds its characters, as a fresh command does
             split: dict[str, float] = {}
             cpu_split: dict[str, float] = {}
             last_cpu = [time.process_time()]

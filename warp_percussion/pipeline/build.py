@@ -220,6 +220,12 @@ _CHARACTERS_KEPT = 4096
 """Characters kept between calls (a sweep's batches are grouped, then built, from the same scenarios)."""
 
 
+def forget_characters() -> None:
+    """Empty the characters kept between calls, so that the next sweep builds each again (as a fresh
+    process does; ``bench --sweep`` before each repeat)."""
+    _CHARACTERS.clear()
+
+
 def _character(scenario: Scenario) -> Character:
     """:func:`scenario_character`, built once per distinct description in this process."""
     key = json.dumps([scenario["character"], scenario.control.ks, scenario.control.kd, scenario.control.player],
