@@ -15,8 +15,8 @@ with ``A`` the armature and ``Kd`` the controller's plus the passive damping. A 
 in contact, or close enough to touch within the step, is split into ``contact_substeps`` sub-steps
 (so a 3 ms contact is resolved with ≥ 10 samples at dt = 1 ms and 10 sub-steps); strike events are
 tracked at every (sub-)step (:mod:`.events`). Frames are written to the recording at every
-``record_every``-th step. A variant whose state turns non-finite is flagged, its last finite state
-kept, and it no longer advances.
+``record_every``-th step (the plates' tilt angles by the swinging kernel only). A variant whose
+state turns non-finite is flagged, its last finite state kept, and it no longer advances.
 """
 
 
@@ -188,6 +188,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
         contact_force_out: wp.array3d[wp.vec3],
         body_pos_out: wp.array3d[wp.vec3],
         body_rot_out: wp.array3d[wp.quat],
+        tilt_out: wp.array3d[wp.vec2],
     ):
         v = wp.tid() + variant_offset
         r = ref_index[v]
@@ -361,6 +362,9 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                             rot_rows, pos, wp.static(stick_bodies[hand]), stick_butt[v, hand]
                         )
                         contact_force_out[v, fr, hand] = forces[hand]
+                    if wp.static(swing):
+                        for p in range(wp.static(pieces)):
+                            tilt_out[v, fr, p] = wp.vec2(plates[p][0], plates[p][1])
                 if step < step_total and diverged == 0:
                     rhs = vec_n()
                     for i in range(wp.static(n)):

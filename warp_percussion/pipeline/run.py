@@ -246,8 +246,8 @@ def run_scenarios(scenarios: list[Scenario], *, device=None, progress=None, stag
                    for r in references)
     counts = _rehearsal_counts(scenarios, references, reference_index)
     rehearsals = int(counts.max())
-    if recorded is not None:
-        recorded = tuple(dict.fromkeys(RESULT_KEYS + (("contact_force",) if rehearsals else ()) + tuple(recorded)))
+    recorded = TRAJECTORY_KEYS[1:] if recorded is None else recorded  # default: the trajectories (no tilt)
+    recorded = tuple(dict.fromkeys(RESULT_KEYS + (("contact_force",) if rehearsals else ()) + tuple(recorded)))
     options = SimOptions(
         mode=base.control.mode, dt=sim.dt, duration=sim.duration, record_rate=sim.record_rate,
         thread_count=sim.threads, chunk_count=8 if progress else 1, contact_substeps=sim.contact_substeps,

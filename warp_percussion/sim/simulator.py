@@ -169,7 +169,7 @@ class Simulator:
         wp.load_module(self.kernel.module, device=self.device)  # compile once, before the threads start
         self.recording = Recording.allocate(
             model.variant_count, options.frame_count, model.dof_count, model.hand_count, self.device,
-            kept=options.recorded,
+            kept=options.recorded, piece_count=model.piece_count,
         )
         self._open_arrays = None  # the bank, state and strike buffers :meth:`advance`'s recorded launch uses
         self.reset(q0)

@@ -227,17 +227,21 @@ class Recording:
     """Body origins [m], shape (variant_count, frame_count, dof_count), vec3."""
     body_rot: wp.array
     """Body orientations (x, y, z, w), shape (variant_count, frame_count, dof_count), quat."""
+    tilt: wp.array
+    """Each plate's tilt angles [rad] about its rest axes u and v (``State.tilt``'s first two), shape
+    (variant_count, frame_count, piece_count), vec2; written by the swinging step kernel only (zero
+    for a fixed piece, and for every piece of a model without plates)."""
 
     @staticmethod
     def allocate(variant_count: int, frame_count: int, dof_count: int, hand_count: int, device,
-                 kept: tuple[str, ...] | None = None) -> Recording:
+                 kept: tuple[str, ...] | None = None, piece_count: int = 1) -> Recording:
         """Zeroed buffers of ``frame_count`` frames for the ``kept`` fields (default all). Each other
         field gets one frame per variant that every frame overwrites (a zero frame stride): the kernel
         writes it as usual, nobody holds it (:meth:`numpy` leaves it out)."""
         per_dof, per_hand = (dof_count, float), (hand_count, wp.vec3)
         layout = {"q": per_dof, "qd": per_dof, "tau": per_dof, "q_ref": per_dof, "tip": per_hand,
                   "tip_ref": per_hand, "butt": per_hand, "contact_force": per_hand, "body_pos": (dof_count, wp.vec3),
-                  "body_rot": (dof_count, wp.quat)}
+                  "body_rot": (dof_count, wp.quat), "tilt": (piece_count, wp.vec2)}
 
         def buffer(name: str, count: int, dtype) -> wp.array:
             if kept is None or name in kept:
