@@ -30,7 +30,9 @@ from .shapes import (
     SHELL_RADIUS_SCALE,
     body_matrices,
     character_shapes,
+    drum_pose,
     marker_radius,
+    plate_poses,
     playback,
     playback_at,
     rim_mesh,
@@ -170,33 +172,38 @@ class _TakeView:
 def render_take(result, kit, path, *, fps: float = DEFAULT_ANIMATION_FPS, size: tuple[int, int] = (960, 720),
                 audio=None) -> Path:
     """Render a played take (:class:`~warp_percussion.pipeline.play.TakeResult` with its motion) as an
-    ``.mp4`` of the kit and the drummer with the tips' paths and a marker per strike; ``audio`` (a WAV
+    ``.mp4`` of the kit (its plates swinging) and the drummer with the tips' paths and a marker per strike; ``audio`` (a WAV
     file, the take's sound) is muxed in by imageio's ffmpeg.
 
     Raises:
         UserError: Bad suffix, or a take played without its motion recorded.
     """
-    import pandas as pd
-
     path = Path(path)
     if path.suffix.lower() != ".mp4":
         raise UserError(f"{str(path)!r}: a take's video is an .mp4")
     m = result.motion
     if m is None or "body_pos" not in m:
         raise UserError("a take's video needs its motion: play it with a motion rate")
-    s = result.strikes
-    strikes = pd.DataFrame({"variant": 0, "time": s["time"] - m["time"][0], "peak_force": s["peak_force"],
-                            "world_x": s["x"], "world_y": s["y"], "world_z": s["z"]})
-    time = m["time"] - m["time"][0]
-    view = _TakeView(drums=[kit.drums()], characters=[kit.character], strikes=strikes,
-                     trajectories={"time": time, "body_pos": m["body_pos"][None], "body_rot": m["body_rot"][None],
-                                   "tip": m["tip"][None], "tip_ref": m["tip_ref"][None]})
-    scene = _Scene(view, [0], playback(time, fps=fps), size, offscreen=True)
+    scene = _take_scene(result, kit, fps, size)
     try:
         atomic_write_path(path, lambda tmp: _write_animation(scene, tmp, ".mp4", audio=audio))
     finally:
         scene.plotter.close()
     return path
+
+
+def _take_scene(result, kit, fps: float, size: tuple[int, int]) -> _Scene:
+    """The off-screen scene of a played take with its motion: the kit, its plates swinging, the drummer."""
+    import pandas as pd
+
+    m, s = result.motion, result.strikes
+    strikes = pd.DataFrame({"variant": 0, "time": s["time"] - m["time"][0], "peak_force": s["peak_force"],
+                            "world_x": s["x"], "world_y": s["y"], "world_z": s["z"]})
+    time = m["time"] - m["time"][0]
+    view = _TakeView(drums=[kit.drums()], characters=[kit.character], strikes=strikes,
+                     trajectories={"time": time, **{f: m[f][None] for f in ("body_pos", "body_rot", "tip", "tip_ref",
+                                                                              "tilt")}})
+    return _Scene(view, [0], playback(time, fps=fps), size, offscreen=True)
 
 
 def _write_still(scene, tmp: str, suffix: str) -> None:
@@ -258,6 +265,7 @@ class _Scene:
         self.variants = variants
         self.frames = frames
         self.poses = []  # per view: body poses at every playback frame, (frame_count, n, 4, 4)
+        self.plates = []  # per view: [(a swinging plate's piece, its actors, its motion at every playback frame)]
         self.bodies = []  # per view: [(actor, body index)]
         self.markers = []  # per view: [(actor, onset [s])]
         self.labels = []
@@ -268,18 +276,24 @@ class _Scene:
     def _build(self, pv, v: int, aspect: float):
         result, plotter = self.result, self.plotter
         style = {"smooth_shading": True, "ambient": 0.35, "diffuse": 0.65, "specular": 0.1}
-        for drum in _pieces(result.drums[v]):
-            plotter.add_mesh(pv.Cylinder(center=drum.center - 0.5 * HEAD_THICKNESS * drum.normal,
-                                         direction=drum.normal, radius=drum.radius, height=HEAD_THICKNESS,
-                                         resolution=96), color=COLORS["head"], **style)
-            plotter.add_mesh(pv.Cylinder(center=drum.center - (HEAD_THICKNESS + 0.5 * drum.shell_depth) * drum.normal,
-                                         direction=drum.normal, radius=SHELL_RADIUS_SCALE * drum.radius,
-                                         height=drum.shell_depth, resolution=96, capping=False),
-                             color=COLORS["shell"], **style)
+        traj = result.trajectories
+        plates = []  # (piece, its actors, their world motion at every playback frame (K, 4, 4))
+        for p, drum in enumerate(_pieces(result.drums[v])):
+            actors = [plotter.add_mesh(pv.Cylinder(center=drum.center - 0.5 * HEAD_THICKNESS * drum.normal,
+                                                   direction=drum.normal, radius=drum.radius, height=HEAD_THICKNESS,
+                                                   resolution=96), color=COLORS["head"], **style),
+                      plotter.add_mesh(pv.Cylinder(center=drum.center - (HEAD_THICKNESS + 0.5 * drum.shell_depth)
+                                                   * drum.normal, direction=drum.normal,
+                                                   radius=SHELL_RADIUS_SCALE * drum.radius, height=drum.shell_depth,
+                                                   resolution=96, capping=False), color=COLORS["shell"], **style)]
             points, quads = rim_mesh(drum)
             faces = np.hstack([np.full((len(quads), 1), 4), quads]).ravel()
-            plotter.add_mesh(pv.PolyData(points @ drum.frame() + drum.center, faces), color=COLORS["rim"], **style)
-        traj = result.trajectories
+            actors.append(plotter.add_mesh(pv.PolyData(points @ drum.frame() + drum.center, faces), color=COLORS["rim"],
+                                           **style))
+            if "tilt" in traj and drum.plate_inertia > 0.0:  # a plate swinging on its stand, about its centre
+                tilt = self.frames.positions(traj["tilt"][v][:, p], axis=0)
+                plates.append((p, actors, plate_poses(drum, tilt) @ np.linalg.inv(drum_pose(drum))))
+        self.plates.append(plates)
         self.poses.append(body_matrices(self.frames.positions(traj["body_pos"][v], axis=0),
                                         self.frames.rotations(traj["body_rot"][v], axis=0)))
         bodies = []
@@ -314,6 +328,9 @@ class _Scene:
         for view, v in enumerate(self.variants):
             for actor, body in self.bodies[view]:
                 actor.user_matrix = self.poses[view][k, body]
+            for _, actors, motion in self.plates[view]:
+                for actor in actors:
+                    actor.user_matrix = motion[k]
             for actor, onset in self.markers[view]:
                 actor.SetVisibility(bool(not accumulate_markers or onset <= t + 0.5 / self.frames.fps))
             take = isinstance(self.result, _TakeView)

@@ -28,6 +28,7 @@ __all__ = [
     "character_shapes",
     "drum_pose",
     "marker_radius",
+    "plate_poses",
     "playback",
     "playback_at",
     "rim_mesh",
@@ -258,6 +259,23 @@ def drum_pose(drum) -> np.ndarray:
     out = np.eye(4)
     out[:3, :3] = drum.frame().T
     out[:3, 3] = drum.center
+    return out
+
+
+def plate_poses(drum, tilt: np.ndarray) -> np.ndarray:
+    """4×4 poses (..., 4, 4) of a plate's frame (as :func:`drum_pose`) turned about its centre by its
+    tilt angles ``tilt`` (..., 2) [rad] about its rest axes u and v: the rotation vector ``a u + b v``
+    (``kernels/plate.py``), by Rodrigues' formula."""
+    frame = drum.frame()
+    turn = np.asarray(tilt, float) @ frame[:2]  # (..., 3)
+    angle = np.linalg.norm(turn, axis=-1)[..., None, None]
+    k = np.zeros(turn.shape + (3,))
+    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -turn[..., 2], turn[..., 1], -turn[..., 0]
+    k = k - np.swapaxes(k, -1, -2)  # the cross-product matrix of the rotation vector
+    safe = np.where(angle > 0.0, angle, 1.0)
+    rotation = np.eye(3) + np.sin(angle) / safe * k + (1.0 - np.cos(angle)) / safe**2 * (k @ k)
+    out = np.broadcast_to(drum_pose(drum), turn.shape[:-1] + (4, 4)).copy()
+    out[..., :3, :3] = rotation @ frame.T
     return out
 
 

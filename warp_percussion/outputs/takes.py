@@ -117,7 +117,7 @@ def write_take(result: TakeResult, folder, kit, *, versions: dict, wall_time: fl
                                                                              sample_rate=audio.sample_rate, clipped=0))
         summary["clipped_samples"] = int(audio.clipped)
         if motion:
-            motion_table(result, kit.character.joint_names).to_parquet(tmp / "motion.parquet", index=False)
+            motion_table(result, kit).to_parquet(tmp / "motion.parquet", index=False)
         if usd:
             export_take_usd(result, kit, tmp / "take.usdc")
         if video:

@@ -64,6 +64,7 @@ from .shapes import (
     character_shapes,
     drum_pose,
     marker_radius,
+    plate_poses,
     playback,
     rim_mesh,
     rotation_to_axis,
@@ -291,14 +292,15 @@ def _author_bodies(stage, prim_path: str, character, body_pos, body_rot, samples
 
 def export_take_usd(result, kit, path, *, fps: float = DEFAULT_FPS) -> Path:
     """Write a played take (:class:`~warp_percussion.pipeline.play.TakeResult` with its motion) as a
-    USD stage: ``/World/Kit/<piece>`` (each piece's head or plate, rim and shell), ``/World/Drummer``
+    USD stage: ``/World/Kit/<piece>`` (each piece's head or plate, rim and shell; a plate's
+    ``xformOp:transform`` time-sampled with its recorded tilt, :func:`~.shapes.plate_poses`), ``/World/Drummer``
     (every body, time-sampled), ``/World/Strikes`` (a marker per strike, shown during its contact).
 
     Raises:
         UserError: Bad suffix, or a take played without its motion recorded.
     """
     import pandas as pd
-    from pxr import UsdGeom
+    from pxr import UsdGeom, Vt
 
     path = Path(path)
     if path.suffix not in USD_SUFFIXES:
@@ -309,10 +311,14 @@ def export_take_usd(result, kit, path, *, fps: float = DEFAULT_FPS) -> Path:
     frames = playback(m["time"], fps=fps)
     stage = _new_stage(frames)
     UsdGeom.Scope.Define(stage, "/World/Kit")
-    for piece in kit.pieces:
-        _author_drum(stage, f"/World/Kit/{piece.name}", piece.drum)
-    UsdGeom.Scope.Define(stage, "/World/Drummer")
     samples: list[tuple] = []
+    tilt = frames.positions(m["tilt"], axis=0)  # (K, pieces, 2) [rad]
+    for p, piece in enumerate(kit.pieces):
+        op = _author_drum(stage, f"/World/Kit/{piece.name}", piece.drum)
+        if piece.drum.plate_inertia > 0.0:  # a plate swinging on its stand
+            samples.append((op.GetAttr().GetPath(), Vt.Matrix4dArray.FromNumpy(
+                np.ascontiguousarray(plate_poses(piece.drum, tilt[:, p]).transpose(0, 2, 1)))))
+    UsdGeom.Scope.Define(stage, "/World/Drummer")
     _author_bodies(stage, "/World/Drummer", kit.character, frames.positions(m["body_pos"], axis=0),
                    frames.rotations(m["body_rot"], axis=0), samples)
     s = result.strikes
@@ -379,11 +385,13 @@ def _author_shape(stage, prim_path: str, shape):
     return mesh
 
 
-def _author_drum(stage, prim_path: str, drum) -> None:
+def _author_drum(stage, prim_path: str, drum):
+    """The drum's Xform at its head frame with its Head, Shell and Rim; returns its transform op."""
     from pxr import Gf, UsdGeom
 
     xform = UsdGeom.Xform.Define(stage, prim_path)
-    xform.AddTransformOp().Set(Gf.Matrix4d(*drum_pose(drum).T.ravel().tolist()))
+    op = xform.AddTransformOp()
+    op.Set(Gf.Matrix4d(*drum_pose(drum).T.ravel().tolist()))
     prim = xform.GetPrim()
     prim.SetCustomDataByKey("warp_percussion:preset", drum.name)
     prim.SetCustomDataByKey("warp_percussion:radius", float(drum.radius))
@@ -395,6 +403,7 @@ def _author_drum(stage, prim_path: str, drum) -> None:
         cylinder.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, float(z)))
     points, quads = rim_mesh(drum)
     _author_mesh(stage, f"{prim_path}/Rim", points, np.full(len(quads), 4), quads.ravel(), "rim")
+    return op
 
 
 def _author_curve(stage, prim_path: str, points: np.ndarray, role: str) -> None:

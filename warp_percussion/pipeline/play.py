@@ -275,7 +275,7 @@ class TakeResult:
         strike_force: Each strike's normal force from its onset [N], (k, window) at ``force_rate``.
         note_strike: Index into ``strikes`` of each note's own stroke's strike (−1: none), (n,).
         passes: The rehearsal's per-pass figures (F1, median |time error|), for the record.
-        motion: Joint angles and tips at the motion rate, when asked for.
+        motion: Joint angles, tips, body poses and the plates' tilt at the motion rate, when asked for.
         stick_crossings: Episodes of the two sticks passing through each other (the kernel does
             not make them push apart: :mod:`warp_percussion.sim.collisions` finds them in the last
             play's recording at :data:`CROSSING_RATE` or the motion rate).
@@ -510,11 +510,11 @@ def _batch_crossings(out, options: PlayOptions, sim: SimOptions, kit: Kit) -> St
 def _batch_motion(out, start: np.ndarray, options: PlayOptions, sim: SimOptions) -> dict:
     """The batch's recorded frames inside each segment's own window, in take time: ``time`` (s, f)
     [s], ``q`` (s, f, dof) [rad], ``tip`` and ``tip_ref`` (s, f, limbs, 3) [m], ``body_pos`` (s, f, dof, 3)
-    [m] and ``body_rot`` (s, f, dof, 4)."""
+    [m], ``body_rot`` (s, f, dof, 4) and each piece's ``tilt`` (s, f, pieces, 2) [rad]."""
     frame_time, inside = _window_frames(out, options, sim)
     r = out.recording
-    return {"time": start[:, None] + frame_time[None, inside], "q": r["q"][:, inside], "tip": r["tip"][:, inside],
-            "tip_ref": r["tip_ref"][:, inside], "body_pos": r["body_pos"][:, inside], "body_rot": r["body_rot"][:, inside]}
+    return {"time": start[:, None] + frame_time[None, inside],
+            **{f: r[f][:, inside] for f in ("q", "tip", "tip_ref", "body_pos", "body_rot", "tilt")}}
 
 
 def _join(parts: list) -> tuple[dict, np.ndarray]:

@@ -9,6 +9,7 @@ import numpy as np
 from ..score.notes import LIMBS
 
 if TYPE_CHECKING:  # the tables read a played take; play builds them (no import cycle at run time)
+    from ..bodies.kit import Kit
     from .play import TakeResult
 
 __all__ = ["MATCH_WINDOW", "SPEED_TOLERANCE", "motion_table", "notes_table", "per_note", "strikes_table",
@@ -106,15 +107,20 @@ def take_summary(result: TakeResult) -> dict:
     }
 
 
-def motion_table(result: TakeResult, joint_names: tuple[str, ...]):
-    """``motion.parquet``'s rows: the take's joint angles [rad] and each limb's tip [m] at the motion
-    rate (pandas DataFrame: ``time``, one column per joint, ``<limb>_x/_y/_z``)."""
+def motion_table(result: TakeResult, kit: Kit):
+    """``motion.parquet``'s rows: the take's joint angles [rad], each limb's tip [m] and each plate's
+    tilt [rad] at the motion rate (pandas DataFrame: ``time``, one column per joint, ``<limb>_x/_y/_z``,
+    ``<plate>_tilt_u/_tilt_v``: the angles about the plate's rest axes u and v, docs/play.md "Options")."""
     import pandas as pd
 
     m = result.motion
     columns = {"time": m["time"]}
-    columns.update({name: m["q"][:, i] for i, name in enumerate(joint_names)})
+    columns.update({name: m["q"][:, i] for i, name in enumerate(kit.character.joint_names)})
     for limb, name in enumerate(LIMBS[: m["tip"].shape[1]]):
         for axis, suffix in enumerate("xyz"):
             columns[f"{name}_{suffix}"] = m["tip"][:, limb, axis]
+    for p, piece in enumerate(kit.pieces):
+        if piece.drum.plate_inertia > 0.0:
+            for axis, suffix in enumerate("uv"):
+                columns[f"{piece.name}_tilt_{suffix}"] = m["tilt"][:, p, axis]
     return pd.DataFrame(columns)
