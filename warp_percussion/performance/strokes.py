@@ -24,7 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["REBOUND", "SETTLE", "Strokes", "preparation_height", "smoothstep", "tip_paths"]
+__all__ = ["CLEAR_MARGIN", "LATEST_DESCENT", "REBOUND", "SETTLE", "Footprints", "Strokes", "descent_start",
+           "preparation_height", "smoothstep", "tip_paths"]
 
 REBOUND = 1.0
 """Rebound speed of the reference after an impact, as a fraction of the impact speed."""
@@ -33,6 +34,10 @@ SETTLE = 0.15
 """Least time [s] a limb with a hold (:func:`tip_paths`) takes from a stroke back to it: the left foot
 settling on a closed hi-hat pedal, 3 mm above its stop, without striking it again (in 80 ms, a
 rebound's rise, it struck the stop a second time at 0.2–0.9 m/s, 45–65 ms after the chick)."""
+
+CLEAR_MARGIN = 0.02
+"""Margin [m] beyond a piece's rim the tip keeps before it descends below the piece's surface (the
+arm's lag behind its plan, a few ms at 2–4 m/s)."""
 
 _HEIGHT = {"hand": (0.03, 0.045, 0.40), "foot": (0.02, 0.025, 0.12)}
 """Preparation height [m] ``clip(a + b·v, a, top)`` of a hand's and a foot's stroke for speed v [m/s]."""
@@ -73,6 +78,64 @@ class Strokes:
         return int(self.time.shape[0])
 
 
+@dataclass(frozen=True)
+class Footprints:
+    """The kit's pieces a hand's path must not pass under: each piece's disc in its own plane.
+
+    Attributes:
+        center: Head or plate centre [m], (p, 3).
+        normal: Unit surface normal, (p, 3).
+        radius: Footprint radius [m]: the piece's radius, its hoop, the tip's radius and :data:`CLEAR_MARGIN`, (p,).
+        level: Least height [m] of the tip centre above the piece's plane over its footprint: the hoop's
+            top plus the tip's radius, (p,).
+    """
+
+    center: np.ndarray
+    normal: np.ndarray
+    radius: np.ndarray
+    level: np.ndarray
+
+    @staticmethod
+    def of(kit, tip_radius: float) -> Footprints:
+        """The footprints of ``kit``'s pieces that face up (drum heads and plates, not the kick's head
+        nor the pedal's stop), for a tip of ``tip_radius`` [m]."""
+        drums = [p.drum for p in kit.pieces if p.kind not in ("kick", "stop")]
+        return Footprints(center=np.array([d.center for d in drums]).reshape(-1, 3),
+                          normal=np.array([d.normal for d in drums]).reshape(-1, 3),
+                          radius=np.array([d.radius + d.rim_radius for d in drums]) + tip_radius + CLEAR_MARGIN,
+                          level=np.array([d.rim_height + d.rim_radius for d in drums]) + tip_radius)
+
+
+def descent_start(start: np.ndarray, end: np.ndarray, pieces: Footprints) -> np.ndarray:
+    """Fraction of the lateral move from aim point ``start`` to a lower ``end`` (k, 3) [m] before
+    which the tip keeps ``start``'s height (k,): where the straight line between them leaves the last
+    footprint it passes over below the piece's level (the piece it leaves included), 0 when it
+    passes under none or does not go down; ``end`` inside a footprint does not count that piece."""
+    d = end - start
+    n = pieces.normal[None]  # (1, p, 3)
+    a = start[:, None] - pieces.center[None]  # (k, p, 3): from each piece's centre, in its plane below
+    a_in, d_in = a - np.sum(a * n, -1, keepdims=True) * n, d[:, None] - np.sum(d[:, None] * n, -1, keepdims=True) * n
+    qa, qb = np.sum(d_in * d_in, -1), np.sum(a_in * d_in, -1)
+    qc = np.sum(a_in * a_in, -1) - pieces.radius[None] ** 2
+    disc = qb * qb - qa * qc
+    with np.errstate(invalid="ignore", divide="ignore"):
+        root = np.sqrt(np.maximum(disc, 0.0))
+        w_in = np.clip((-qb - root) / qa, 0.0, 1.0)
+        w_out = np.clip((-qb + root) / qa, 0.0, 1.0)
+    crosses = (disc > 0) & (qa > 0) & (w_out > w_in) & (qc + 2 * qb + qa > 0)  # over it, and the end outside
+    height = np.sum(a * n, -1)[..., None] + np.stack([w_in, w_out], -1) * np.sum(d[:, None] * n, -1)[..., None]
+    under = crosses & (height.min(-1) < pieces.level[None])
+    down = d[:, 2] < 0
+    return np.where(down, np.max(np.where(under, w_out, 0.0), axis=1, initial=0.0), 0.0)
+
+
+LATEST_DESCENT = 0.9
+"""Latest lateral fraction of a move to a lower piece at which the tip starts down to it."""
+
+_S = np.linspace(0.0, 1.0, 1025)
+"""Time fractions of a move, to invert :func:`smoothstep` by interpolation."""
+
+
 def _hermite(p0, m0, p1, m1, s, duration):
     """Cubic Hermite at ``s`` ∈ [0, 1] from value p0, slope m0 [per s] to p1, m1 over ``duration`` [s]."""
     s2, s3 = s * s, s * s * s
@@ -86,7 +149,8 @@ def smoothstep(s):
     return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
-def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray, hold: dict | None = None) -> np.ndarray:
+def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray, hold: dict | None = None,
+              pieces: Footprints | None = None) -> np.ndarray:
     """Every limb's tip-centre path [m] at ``time`` [s] (f,): shape (f, limb_count, 3).
 
     ``ready`` (limb_count, 3) [m] is where a limb without strokes waits. Before its first stroke a
@@ -94,6 +158,8 @@ def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray, hold: dict 
     ``{limb: (f, 3) [m]}``: where such a limb waits at each frame instead (the left foot's recorded
     pedal, :mod:`warp_percussion.performance.pedal`); a stroke's down-stroke blends from it and its
     rebound back to it by a quintic that leaves the impact's position and speed as planned.
+    ``pieces``: the kit's footprints over which a hand moving to a lower piece keeps its height
+    (:func:`descent_start`); without them it descends with the move.
     """
     time = np.asarray(time, dtype=np.float64)
     limbs = ready.shape[0]
@@ -135,10 +201,19 @@ def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray, hold: dict 
         with np.errstate(invalid="ignore", divide="ignore"):
             s = np.where(before, 1.0, np.where(after, 0.0, np.clip(dt0 / move, 0.0, 1.0)))
         # up to a higher piece the tip climbs in the first half of the move: it passes over the
-        # higher piece's edge, never under it (down to a lower one it descends with the move)
+        # higher piece's edge, never under it; down to a lower one, with the kit's footprints, it
+        # keeps its height until past those it would pass under (the piece it leaves among them)
+        # and descends from there to the impact (without them: with the move)
         up = q[nxt, 2] > q[prev, 2]
         w = smoothstep(s)[:, None]
         w_height = np.where(up, smoothstep(2.0 * s), w[:, 0])
+        if pieces is not None and t.shape[0] > 1:
+            lateral = np.zeros(t.shape[0])
+            lateral[:-1] = np.minimum(descent_start(q[:-1], q[1:], pieces), LATEST_DESCENT)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                begin = np.interp(lateral, smoothstep(_S), _S)[prev] * move  # [s] after the stroke
+                down = smoothstep((dt0 - begin) / (interval - begin))
+            w_height = np.where(up, w_height, np.where(before, 1.0, np.where(after, 0.0, down)))
         base = (1.0 - w) * q[prev] + w * q[nxt]
         base[:, 2] = (1.0 - w_height) * q[prev, 2] + w_height * q[nxt, 2]
         normal = (1.0 - w) * n[prev] + w * n[nxt]

@@ -22,7 +22,7 @@ The pipeline, stage by stage:
 from __future__ import annotations
 
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -35,10 +35,11 @@ from ..core.errors import UserError
 from ..core.memory import Estimate, reference_floats
 from ..core.progress import progress_reporter
 from ..gestures.ik import solve_ik
+from ..performance.choke import Chokes, plan_chokes
 from ..performance.clearance import keep_apart
 from ..performance.pedal import HiHatPedal
 from ..performance.sticking import MERGE_WINDOW, assign_limbs, merge_strokes
-from ..performance.strokes import Strokes, preparation_height, tip_paths
+from ..performance.strokes import Footprints, Strokes, preparation_height, tip_paths
 from ..score.notelist import find_scores, read_score
 from ..score.notemap import load_note_map
 from ..score.notes import Score
@@ -130,6 +131,7 @@ class TakeNotes:
         point: Strike point on the surface [m], (n, 3).
         normal: The surface's normal there, (n, 3).
         unmapped: Notes of the score the map or kit cannot play, per note number.
+        chokes: The score's chokes and the hands that hold them (docs/sticking.md, "Chokes").
     """
 
     name: str
@@ -145,6 +147,7 @@ class TakeNotes:
     point: np.ndarray
     normal: np.ndarray
     unmapped: dict[int, int] = field(default_factory=dict)
+    chokes: Chokes = field(default_factory=Chokes.empty)
 
     @property
     def count(self) -> int:
@@ -222,9 +225,11 @@ def prepare_take(score: Score, kit: Kit, *, name: str | None = None, note_map: s
     for k, p in enumerate(kit.pieces):  # a loop over the kit's pieces
         mine = piece == k
         speeds[mine] = p.speeds.speed(score.velocity[mine])
+    held = kit_pieces(kit, replace(score, time=score.choke_time, note=score.choke_note),
+                      map_name if note_map == "auto" else note_map)[1]  # the notes' own map
     return TakeNotes(name=name or score.source, score=score, map_name=map_name, piece=piece,
                      piece_name=reported[piece], articulation=articulation, limb=limb, reason=reason, stroke=stroke, target_speed=speeds,
-                     point=points, normal=normals, unmapped=unmapped)
+                     point=points, normal=normals, unmapped=unmapped, chokes=plan_chokes(score, kit, held, piece, limb))
 
 
 def segments(durations: np.ndarray, options: PlayOptions) -> tuple[np.ndarray, np.ndarray]:
@@ -337,8 +342,10 @@ class _Batch:
                                       force_window=0.02)
         self.simulator = None
 
-    def play(self, paths: np.ndarray, progress=None):
-        """Play segments whose tip paths are ``paths`` (s, f, limbs, 3) [m] at REFERENCE_RATE."""
+    def play(self, paths: np.ndarray, holds: np.ndarray, progress=None):
+        """Play segments whose tip paths are ``paths`` (s, f, limbs, 3) [m] at REFERENCE_RATE, a hand
+        holding each plate over ``holds`` (s, pieces, 2) [s on the segment's clock] (``Model.plate_hold``)."""
+        self.model.plate_hold.assign(holds)
         c = self.character
         s = paths.shape[0]
         q_rest = np.broadcast_to(c.q_rest, (paths.shape[1], c.dof_count))
@@ -371,6 +378,23 @@ def memory_estimate(segment_count: int, longest_take: float, kit: Kit, options: 
                     "the takes' length, --batch-size" + (", --stems" if stems else ""))
 
 
+def _plate_holds(takes: list[TakeNotes], take: np.ndarray, start: np.ndarray, options: PlayOptions,
+                 kit: Kit) -> np.ndarray:
+    """``Model.plate_hold`` of segments of ``take`` (s,) with windows from ``start`` [s] (s,), (s,
+    pieces, 2) float32 on each segment's clock (0 at its warm-up's start): per plate, the first held
+    choke whose hold overlaps the segment (one interval a plate: a second in one segment is heard,
+    not felt); (inf, inf) for none."""
+    holds = np.full((take.shape[0], kit.piece_count, 2), np.inf, np.float32)
+    begin = start - options.warmup
+    for k in np.unique(take):  # a loop over the batch's takes
+        chokes = takes[k].chokes
+        mine = np.flatnonzero(take == k)
+        for j in np.flatnonzero(chokes.held)[::-1]:  # a loop over its chokes, the first written last
+            on = mine[(chokes.start[j] < begin[mine] + options.duration) & (chokes.until[j] > begin[mine])]
+            holds[on, chokes.piece[j]] = np.stack([chokes.start[j] - begin[on], chokes.until[j] - begin[on]], axis=1)
+    return holds
+
+
 def _capacity(options: PlayOptions) -> int:
     """Strike buffer per segment: 40 strikes a second (four limbs at 10 Hz), with room to spare."""
     return int(np.ceil(40.0 * options.duration)) + 16
@@ -391,6 +415,7 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
     tip_radius = np.array([s.tip_radius for s in kit.character.sticks])
     ready = ready_points(kit)
     pedal = HiHatPedal.of(kit)  # the left foot follows a score's recorded hi-hat pedal between its strokes
+    pieces = Footprints.of(kit, float(tip_radius[:2].max()))  # what a hand moving down keeps its height over
     frames = int(round(options.duration * REFERENCE_RATE)) + 2
     local_time = np.arange(frames) / REFERENCE_RATE - options.warmup  # relative to the window start
     learned = [_Corrections.start(t.count) for t in takes]
@@ -415,8 +440,9 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                     mine = np.flatnonzero(seg_take[rows] == k)
                     times = (seg_start[rows[mine], None] + local_time[None, :]).ravel()
                     hold = pedal.hold(takes[k].score, times) if pedal else None
-                    paths[mine] = tip_paths(planned[k], ready, times, hold).reshape(mine.shape[0], frames, -1, 3)
-                out = runner.play(paths, progress=report)
+                    paths[mine] = tip_paths(planned[k], ready, times, hold, pieces).reshape(mine.shape[0], frames, -1, 3)
+                out = runner.play(paths, _plate_holds(takes, seg_take[rows], seg_start[rows], options, kit),
+                                  progress=report)
                 table, force = _batch_strikes(out, seg_start[rows], options, kit)
                 take_of = seg_take[rows][table.pop("variant")]
                 for k in np.unique(seg_take[rows]):
