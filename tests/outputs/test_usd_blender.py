@@ -10,6 +10,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from tests.blender import BPY_MISSING, run_blender
 from warp_percussion.outputs.shapes import COLORS
@@ -48,7 +49,7 @@ for name, obj in objects.items():
 for frame in range(scene.frame_start, scene.frame_end + 1):
     scene.frame_set(frame)
     out["frames"].append({name: [list(o.matrix_world.translation), min(o.matrix_world.to_scale()),
-                                 not (o.hide_viewport or o.hide_render)]
+                                 not (o.hide_viewport or o.hide_render), list(o.matrix_world.col[2][:3])]
                           for name, o in objects.items()})
 json.dump(out, open(sys.argv[2], "w"))
 """
@@ -146,7 +147,9 @@ def test_solids_carry_their_materials(imported):
 def test_a_played_takes_stage_in_blender_puts_the_kit_and_the_sticks_where_they_were(tmp_path):
     """A played take's stage (export_take_usd of a 2 s clip recorded at 100 Hz, staged at 50 fps so that
     every time code holds a recorded frame) as Blender imports it: every kit piece stands at its centre,
-    and both stick tips are at the recorded tips on every frame within 0.5 mm."""
+    each plate's normal is scipy's rotation of its recorded tilt (about its rest axes u and v) applied
+    to its rest normal on every frame, the struck hi-hat swinging, and both stick tips are at the
+    recorded tips on every frame within 0.5 mm."""
     from pathlib import Path
 
     from warp_percussion.bodies.kit import load_kit
@@ -166,6 +169,14 @@ def test_a_played_takes_stage_in_blender_puts_the_kit_and_the_sticks_where_they_
     assert blender["frame_end"] == len(recorded) - 1
     for piece in kit.pieces:
         assert np.allclose(blender["frames"][0][f"/World/Kit/{piece.name}"][0], piece.drum.center, atol=1e-6)
+    tilt = result.motion["tilt"][::2].astype(np.float64)
+    for p, piece in enumerate(kit.pieces):
+        u, v, n = piece.drum.frame()
+        normal = np.array([f[f"/World/Kit/{piece.name}"][3] for f in blender["frames"]])
+        expected = Rotation.from_rotvec(tilt[:, p, :1] * u + tilt[:, p, 1:] * v).as_matrix() @ n
+        assert np.abs(normal - expected).max() < 1e-5, piece.name
+    swing = np.degrees(np.abs(tilt[:, kit.index("hihat")]).max())
+    assert swing > 0.1, swing
     for hand, side in ((0, "Right"), (1, "Left")):
         tip = np.array([f[f"/World/Drummer/{side}StickBody/{side}Tip"][0] for f in blender["frames"]])
         assert np.abs(tip - recorded[:, hand]).max() < TIP_TOLERANCE
