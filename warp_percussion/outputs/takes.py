@@ -20,6 +20,7 @@ import numpy as np
 from ..bodies.kit import Kit
 from ..core.errors import UserError
 from ..core.files import atomic_folder, json_default, write_text
+from ..performance.choke import strike_chokes
 from ..performance.pedal import HiHatPedal
 from ..pipeline.play import DEFAULT_BATCH, PlayOptions, TakeResult, play, prepare_take, segments
 from ..pipeline.take_tables import motion_table, notes_table, strikes_table, take_summary
@@ -34,7 +35,7 @@ from .render import render_take
 from .usd import export_take_usd
 
 __all__ = ["TAKE_MARKER", "TakeJob", "pedal_closure", "play_into_folders", "run_takes", "strike_sounds", "take_audio",
-           "take_groups", "write_overall_summary", "write_take"]
+           "take_chokes", "take_groups", "write_overall_summary", "write_take"]
 
 
 TAKE_MARKER = "summary.json"
@@ -46,9 +47,18 @@ def take_audio(result: TakeResult, kit, *, sample_rate: int = 48000, stems: bool
     has = result.note_strike >= 0
     articulation[result.note_strike[has]] = result.take.articulation[has]
     strikes, sounds, pan = strike_sounds(result.strikes, result.strike_force, result.force_rate, kit,
-                                         articulation=articulation, pedal=pedal_closure(result, kit))
+                                         articulation=articulation, pedal=pedal_closure(result, kit),
+                                         choke=take_chokes(result, kit))
     duration = float(result.take.score.duration) + 2.0
     return render_kit(strikes, sounds, pan, duration=duration, sample_rate=sample_rate, stems=stems, limiter=limiter)
+
+
+def take_chokes(result: TakeResult, kit: Kit) -> np.ndarray:
+    """When a hand grabs each strike's piece after it [s], (k,) (inf: never): the take's held chokes
+    (docs/sticking.md, "Chokes")."""
+    c = result.take.chokes
+    reported = np.array([p.reported for p in kit.pieces], dtype=object)
+    return strike_chokes(result.strikes["piece"], result.strikes["time"], reported[c.piece[c.held]], c.start[c.held])
 
 
 def pedal_closure(result: TakeResult, kit: Kit) -> np.ndarray | None:
@@ -63,13 +73,14 @@ def pedal_closure(result: TakeResult, kit: Kit) -> np.ndarray | None:
 
 
 def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit, *, articulation: np.ndarray | None = None,
-                  pedal: np.ndarray | None = None):
+                  pedal: np.ndarray | None = None, choke: np.ndarray | None = None):
     """What the kit's sound models need of a strike table ``s`` (a take's ``strikes``, (k,) arrays)
     and its force windows ``force`` (k, w) at ``force_rate`` [Hz]: the :class:`KitStrikes` (one piece
     per reported name), the pieces' sound models and their pans. ``articulation`` (k,), each strike's
     note's (None: all closed): ``open`` and ``open_edge`` strike the hi-hat with its pedal up.
     ``pedal`` (k,): the hi-hat pedal's closure at each strike, 0 (up) .. 1 (down), where the score
-    records it (MIDI controller 4); it wins over the articulation."""
+    records it (MIDI controller 4); it wins over the articulation. ``choke`` (k,): when a hand grabs
+    each strike's piece after it [s] (None: never)."""
     names = list(kit.reported_names)
     # each name's first piece that sounds, a stop (the hi-hat's pedal chick) only where no other reports it
     pieces = [min((p for p in kit.pieces if p.reported == name), key=lambda p: p.kind == "stop") for name in names]
@@ -91,7 +102,7 @@ def strike_sounds(s: dict, force: np.ndarray, force_rate: float, kit, *, articul
     strikes = KitStrikes(piece=piece, time=s["time"], force=force, force_rate=force_rate,
                          radius=radius, angle=np.arctan2(local[:, 1], local[:, 0]), speed=s["impact_speed"],
                          zone=zone, closure=np.where(hihat, np.where(opened, 0.0, 1.0) if pedal is None else pedal, 0.0),
-                         choke=np.full(piece.shape[0], np.inf))
+                         choke=np.full(piece.shape[0], np.inf) if choke is None else choke)
     sounds = [_piece_sound(p.sound) for p in pieces]
     pan = pan_from_positions(np.array([p.drum.center[1] for p in pieces]))
     return strikes, sounds, pan

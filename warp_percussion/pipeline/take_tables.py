@@ -97,6 +97,8 @@ def take_summary(result: TakeResult) -> dict:
         "struck": int((stroke & has).sum()), "matched": tp, "strikes": strikes, "extra": strikes - int((stroke & has).sum()),
         "unplayable": unplayable, "unplayable_count": int(sum(unplayable.values())),
         "unmapped": {str(k): v for k, v in sorted(t.unmapped.items())},
+        "chokes": int(t.chokes.held.sum()), "unplayable_chokes": int((t.chokes.reason == "unplayable-choke").sum()),
+        "ignored_chokes": {str(k): v for k, v in t.chokes.count("not a cymbal").items()},
         "precision": precision, "recall": recall, "f1": f1,
         "median_abs_time_error": q(abs_error, 50), "p95_abs_time_error": q(abs_error, 95),
         "median_abs_speed_error": q(abs_speed, 50), "p95_abs_speed_error": q(abs_speed, 95),

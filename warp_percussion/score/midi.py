@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 from collections import Counter
 from pathlib import Path
 
@@ -81,7 +82,8 @@ def read_midi(path, *, channel: int | None = 9) -> Score:
             reads all channels.
 
     Note-ons of velocity 0 are note-offs; a note-off with no sounding note-on of its note before it
-    (or at its tick) is refused, as are files with no notes on the channel and tempo 0.
+    (or at its tick) is refused, as are files with no notes on the channel and tempo 0. Polyphonic
+    aftertouch on a note is a choke (:func:`_chokes`).
     """
     path = Path(path)
     midi = _open(path)
@@ -91,7 +93,7 @@ def read_midi(path, *, channel: int | None = 9) -> Score:
     # a tick's note-ons before its note-offs (a retrigger writes off, on at one tick), then controllers
     chosen = sorted((int(t), _kind(m), k) for k, (t, m) in enumerate(zip(ticks, messages))
                     if _kind(m) is not None and (channel is None or m.channel == channel))
-    note_tick, note, velocity, pedal_tick, pedal_value = [], [], [], [], []
+    note_tick, note, velocity, pedal_tick, pedal_value, touches = [], [], [], [], [], []
     sounding = Counter()
     for tick, kind, k in chosen:
         message = messages[k]
@@ -107,6 +109,8 @@ def read_midi(path, *, channel: int | None = 9) -> Score:
                                 f"{message.channel + 1} at tick {tick} ({tempo_map.seconds(tick):.3f} s), track "
                                 f"{tracks[k]}")
             sounding[key] -= 1
+        elif kind == 3:
+            touches.append((tick, message.channel, message.note, message.value))
         elif message.control == PEDAL_CONTROLLER:
             pedal_tick.append(tick)
             pedal_value.append(message.value)
@@ -116,20 +120,53 @@ def read_midi(path, *, channel: int | None = 9) -> Score:
         raise UserError(f"{path}: no notes on channel {channel + 1} (notes on channel(s) "
                         f"{', '.join(map(str, channels))}); pass --channel {channels[0]} or --channel all")
     note_tick = np.asarray(note_tick, np.int64)
+    choke_tick, choke_end, choke_note = _chokes(touches, chosen, messages)
     return Score(
         source=str(path), time=tempo_map.seconds(note_tick), note=np.asarray(note, np.int16),
         velocity=np.asarray(velocity, np.int16), limb=np.full(len(note), None, dtype=object),
         duration=float(tempo_map.seconds(chosen[-1][0])), tempo_map=tempo_map,
         pedal_time=tempo_map.seconds(np.asarray(pedal_tick, np.int64)),
         pedal_value=np.asarray(pedal_value, np.int16),
+        choke_time=tempo_map.seconds(choke_tick), choke_until=np.where(
+            choke_end >= 0, tempo_map.seconds(np.maximum(choke_end, 0)), np.inf), choke_note=choke_note,
     )
 
 
+def _chokes(touches, chosen, messages) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Holds from polyphonic aftertouch ``touches`` [(tick, channel, note, value)] in time order, as
+    e-kits such as the TD-11 send a hand's grip on a cymbal's edge: a value above 0 on a note not held
+    starts a hold (the pressure stream that follows adds nothing); 0, or the note's next note-on
+    (``chosen``'s kind-0 events), ends it. Returns each hold's start tick (c,), end tick (c,) (−1:
+    not ended in the file, so its piece's next strike ends it) and note (c,) int16."""
+    ons = {}
+    for tick, kind, k in chosen:  # in tick order
+        if kind == 0:
+            ons.setdefault((messages[k].channel, messages[k].note), []).append(tick)
+    start, end, note, held = [], [], [], {}  # held: (channel, note) -> its open hold's index
+    for tick, channel, number, value in touches:
+        key = channel, number
+        k = held.get(key)
+        if k is not None and 0 <= end[k] <= tick:  # a note-on has ended it since
+            del held[key]
+            k = None
+        if value > 0 and k is None:
+            later = ons.get(key, [])
+            i = bisect.bisect_right(later, tick)
+            held[key] = len(start)
+            start.append(tick)
+            end.append(later[i] if i < len(later) else -1)
+            note.append(number)
+        elif value == 0 and k is not None:
+            end[held.pop(key)] = tick
+    return np.asarray(start, np.int64), np.asarray(end, np.int64), np.asarray(note, np.int16)
+
+
 def _kind(message) -> int | None:
-    """0 for a note-on, 1 for a note-off (or a note-on of velocity 0), 2 for a controller, else None."""
+    """0 for a note-on, 1 for a note-off (or a note-on of velocity 0), 2 for a controller, 3 for
+    polyphonic aftertouch, else None."""
     if message.type == "note_on":
         return 0 if message.velocity > 0 else 1
-    return {"note_off": 1, "control_change": 2}.get(message.type)
+    return {"note_off": 1, "control_change": 2, "polytouch": 3}.get(message.type)
 
 
 def write_midi(path, time, note, velocity, tempo_map: TempoMap, *, channel: int = 9,

@@ -38,10 +38,32 @@ def _shown(value) -> str:
     return repr(value) if isinstance(value, str) else "empty" if pd.isna(value) else str(value)
 
 
+def _choke(table, path: Path, row) -> np.ndarray:
+    """The ``choke`` column, (n,) float64: 0 where a row is a note (empty, false, 0), seconds of hold
+    where it is a number > 0, inf where it is true (a hold until its piece's next strike)."""
+    import pandas as pd
+
+    if "choke" not in table.columns:
+        return np.zeros(len(table))
+    column = table["choke"]
+    if pd.api.types.is_bool_dtype(column):
+        return np.where(column.fillna(False).to_numpy(bool), np.inf, 0.0)
+    text = column.astype(str).str.strip().str.lower()
+    value = pd.to_numeric(column, errors="coerce").to_numpy(np.float64)
+    value = np.where(text == "true", np.inf, np.where(column.isna() | text.isin(["", "false"]), 0.0, value))
+    bad = np.flatnonzero(~(value >= 0))
+    if bad.size:
+        raise UserError(f"{path}: column 'choke' at {row(bad[0])} is {_shown(column.iloc[bad[0]])}; expected "
+                        "seconds of hold > 0, true (until the next strike), or false / 0 / empty for a note")
+    return value
+
+
 def read_note_list(path) -> Score:
     """Read a note list: columns ``time`` [s], ``note``, ``velocity`` and optionally ``limb`` (a name of
-    :data:`LIMBS` or empty). The rows may come in any order; the score is sorted by time (stable) and
-    its tempo map is 120 bpm."""
+    :data:`LIMBS` or empty) and ``choke`` (a row whose ``choke`` is seconds of hold > 0, or true: until
+    its piece's next strike, is a hand grabbing the piece of its ``note`` at its ``time``, not a note;
+    its velocity may be empty). The rows may come in any order; the score is sorted by time (stable)
+    and its tempo map is 120 bpm."""
     import pandas as pd
 
     path = Path(path)
@@ -56,15 +78,18 @@ def read_note_list(path) -> Score:
     missing = [c for c in COLUMNS if c not in table.columns]
     if missing:
         raise UserError(f"{path}: no column(s) {', '.join(map(repr, missing))}; a note list has columns time [s], "
-                        f"note, velocity and optionally limb (found {', '.join(map(str, table.columns))})")
-    if not len(table):
-        raise UserError(f"{path}: no notes (an empty note list)")
+                        f"note, velocity and optionally limb and choke (found {', '.join(map(str, table.columns))})")
+    choke = _choke(table, path, row)
+    held = choke > 0
+    if not len(table) or held.all():
+        raise UserError(f"{path}: no notes (an empty note list)" if not len(table) else f"{path}: no notes (every row "
+                        "is a choke)")
     values = {}
     for name, low, high, integral in (("time", 0.0, np.inf, False), ("note", 0, 127, True),
                                       ("velocity", 1, 127, True)):
         column = pd.to_numeric(table[name], errors="coerce").to_numpy(np.float64)
-        bad = np.flatnonzero(~np.isfinite(column) | (column < low) | (column > high)
-                             | (integral & (column != np.round(column))))
+        bad = np.flatnonzero((~np.isfinite(column) | (column < low) | (column > high)
+                              | (integral & (column != np.round(column)))) & ~(held & (name == "velocity")))
         if bad.size:
             expected = "a number >= 0 [s]" if name == "time" else f"an integer {low}..{high}"
             raise UserError(f"{path}: column {name!r} at {row(bad[0])} is {_shown(table[name].iloc[bad[0]])}; "
@@ -80,10 +105,13 @@ def read_note_list(path) -> Score:
                             f"of {', '.join(LIMBS)} or empty")
         limb[given] = names[given]
     order = np.argsort(values["time"], kind="stable")
-    time = values["time"][order]
-    return Score(source=str(path), time=time, note=values["note"][order].astype(np.int16),
-                 velocity=values["velocity"][order].astype(np.int16), limb=limb[order], duration=float(time[-1]),
-                 tempo_map=TempoMap.constant(), pedal_time=np.zeros(0), pedal_value=np.zeros(0, np.int16))
+    notes, chokes = order[~held[order]], order[held[order]]
+    time = values["time"][notes]
+    return Score(source=str(path), time=time, note=values["note"][notes].astype(np.int16),
+                 velocity=values["velocity"][notes].astype(np.int16), limb=limb[notes],
+                 duration=float(values["time"].max()), tempo_map=TempoMap.constant(), pedal_time=np.zeros(0),
+                 pedal_value=np.zeros(0, np.int16), choke_time=values["time"][chokes],
+                 choke_until=values["time"][chokes] + choke[chokes], choke_note=values["note"][chokes].astype(np.int16))
 
 
 def read_score(path, *, channel: int | None = 9) -> Score:

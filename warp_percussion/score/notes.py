@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -89,6 +89,11 @@ class Score:
         tempo_map: The file's tempo map (a note list's is 120 bpm).
         pedal_time: Controller-4 (hi-hat pedal position) events [s], (m,) float64.
         pedal_value: Their values 0..127 (TD-11: 127 = fully closed), (m,) int16.
+        choke_time: When a hand grabs a cymbal to choke it [s] (MIDI polyphonic aftertouch, a note
+            list's ``choke`` rows), (c,) float64, sorted.
+        choke_until: When it lets go [s] (aftertouch back to 0, the note's next note-on, a note list's
+            seconds of hold); inf: at its piece's next strike, (c,) float64.
+        choke_note: The note number whose piece is held, (c,) int16.
     """
 
     source: str
@@ -100,6 +105,9 @@ class Score:
     tempo_map: TempoMap
     pedal_time: np.ndarray
     pedal_value: np.ndarray
+    choke_time: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    choke_until: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    choke_note: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int16))
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
@@ -108,8 +116,11 @@ class Score:
         """The notes in [``start``, ``end``) [s], their times shifted to start at 0. The pedal's
         position at ``start`` (its last event before it) becomes an event at 0; the tempo map starts
         at the tick nearest ``start`` (so its seconds differ from the shifted times by at most half
-        a tick)."""
+        a tick). The chokes that start in [``start``, ``end``) are kept, shifted likewise; one begun
+        before ``start`` is dropped (it holds a cymbal nothing in the clip has struck yet, and the
+        piece's first strike in the clip would end it)."""
         keep = (self.time >= start) & (self.time < end)
+        choke = (self.choke_time >= start) & (self.choke_time < end)
         pedal = (self.pedal_time >= start) & (self.pedal_time < end)
         before = np.flatnonzero(self.pedal_time < start)[-1:]
         if before.size and not np.any(self.pedal_time[pedal] == start):
@@ -119,4 +130,6 @@ class Score:
             limb=self.limb[keep], duration=max(min(end, self.duration) - start, 0.0),
             tempo_map=self.tempo_map.shifted(int(self.tempo_map.ticks(start))),
             pedal_time=np.maximum(self.pedal_time[pedal] - start, 0.0), pedal_value=self.pedal_value[pedal],
+            choke_time=self.choke_time[choke] - start, choke_until=self.choke_until[choke] - start,
+            choke_note=self.choke_note[choke],
         )
