@@ -212,7 +212,7 @@ def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray, hold: dict 
             lateral[:-1] = np.minimum(descent_start(q[:-1], q[1:], pieces), LATEST_DESCENT)
             with np.errstate(invalid="ignore", divide="ignore"):
                 begin = np.interp(lateral, smoothstep(_S), _S)[prev] * move  # [s] after the stroke
-                down = smoothstep((dt0 - begin) / (interval - begin))
+                down = smoothstep((dt0 - begin) / (np.where(held, move, interval) - begin))
             w_height = np.where(up, w_height, np.where(before, 1.0, np.where(after, 0.0, down)))
         base = (1.0 - w) * q[prev] + w * q[nxt]
         base[:, 2] = (1.0 - w_height) * q[prev, 2] + w_height * q[nxt, 2]
