@@ -14,7 +14,9 @@ Hermite pieces in time:
 
 The lateral move between the pieces (a smooth quintic) ends before the down-stroke, which falls
 along the piece's normal; toward a higher piece the tip climbs in the move's first half, so that it
-passes over that piece's edge rather than under it. The timing, depth and speed corrections a rehearsal learns
+passes over that piece's edge rather than under it; toward a lower one it keeps its height until it
+has left the kit's footprints it would pass under, the piece it leaves among them
+(:func:`descent_start`), and descends from there. The timing, depth and speed corrections a rehearsal learns
 (:mod:`warp_percussion.pipeline.play`) enter as each stroke's ``t_k``, ``depth_k`` and ``v_k``.
 """
 
