@@ -3,8 +3,9 @@
 
 A live session cannot rehearse a note before it plays it, as ``play`` does; the body's lag and its speed
 error are, though, mostly the piece's (the hi-hat high up lands early, the kick's pedal late). So a
-calibration clip (:func:`calibration_clip`: five bars of a rock groove, the hi-hat in 8ths, 16ths and
-triplets, on the ride, a tom fill, each other piece and the hi-hat's pedal alone; not the music to be played) is
+calibration clip (:func:`calibration_clip`: six bars of a rock groove, the hi-hat in 8ths, 16ths and
+triplets, on the ride, a tom fill, a loud one, each other piece and the hi-hat's pedal alone; not the music to be
+played) is
 played offline by a :class:`~warp_percussion.live.session.Session` as the live mode plays
 (the same planner, latency and step), and each piece's strike − due times are fitted as ``a + b / v`` of the
 note's target speed ``v`` [m/s] (soft strokes fall longer: the groove's soft hi-hat lands 4-6 ms early, a loud
@@ -28,13 +29,15 @@ BAR = 2.0
 """Seconds of one bar of the clip (120 bpm)."""
 GROOVE = (
     # (piece, beats in the bar [1/8], velocities in turn): a rock groove at two dynamics, in 16ths and triplets,
-    # on the ride, a tom fill
+    # on the ride, a tom fill, the toms and the crash at 127 and soft (the speeds of a loud fill, for the toms' b)
     [("hihat", range(8), (100, 70)), ("kick", (0, 4), (110,)), ("snare", (2, 6), (120,)), ("crash", (0,), (100,))],
     [("hihat", np.arange(0, 8, 0.5), (25, 8, 45, 12)), ("kick", (0, 3, 4), (80, 40)), ("snare", (2, 5.5, 6), (70, 25))],
     [("hihat", np.arange(0, 8, 2 / 3), (35, 15, 60)), ("kick", (0, 4), (100,)), ("snare", (2, 6), (110,))],
     [("ride", range(8), (90, 30)), ("kick", (0, 4, 5), (100, 55)), ("snare", (2, 3.5, 6), (105, 30))],
     [("tom_high", (0, 0.5), (90, 40)), ("tom_mid", (1, 1.5, 2), (95, 35, 85)), ("tom_floor", (3, 3.5, 4), (100, 45)),
      ("snare", (5, 5.5, 6, 6.5), (110, 20)), ("kick", (0, 4), (100,)), ("crash", (7,), (110,))],
+    [("tom_high", (0, 0.75, 1.5), (127, 50)), ("tom_mid", (2, 2.75, 3.5), (127, 50)),
+     ("tom_floor", (4, 4.75, 5.5), (127, 50)), ("crash", (3, 7), (127, 60)), ("kick", (0, 4, 6), (110,))],
 )
 """The clip's bars where the kit has these pieces (the rock kit's names)."""
 PASSES = 2

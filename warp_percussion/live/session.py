@@ -7,7 +7,9 @@ incrementally over the strokes already planned, target speed from the piece's ve
 point), and the reference tip path of every limb is rewritten with
 :func:`~warp_percussion.performance.strokes.tip_paths` ahead of the simulation clock, never behind it:
 frames from the next step on are blended from what was written to the new plan by a quintic that ends
-when the new stroke's down-stroke starts, so the reference stays smooth at the clock. The bank holds
+when the new stroke's down-stroke starts or after :data:`BLEND_SHARE` of the time to the stroke, whichever is later,
+so the reference stays smooth at the clock; a blend up to a higher piece climbs in its first half (over the piece's
+edge, as tip_paths' moves do). The bank holds
 :data:`EPOCH` seconds plus a look-ahead window of frames; every :data:`EPOCH` the kernel's clock is moved
 back (:meth:`~warp_percussion.sim.simulator.Simulator.rebase`) and the window rolls on.
 
@@ -66,6 +68,11 @@ AUDIO_DELAY = FORCE_WINDOW + SLACK
 """The audio a step returns lags the simulation clock by this [s] (a strike not yet reported starts later)."""
 MIN_BLEND = 0.02
 """Shortest blend [s] from the written reference to a new plan."""
+BLEND_SHARE = 0.4
+"""Least share of the time to a new stroke [×] its blend from the written reference lasts."""
+CLIMB_MOVE = 0.05
+"""Sideways distance [m] from the written tip to the new plan's over which a blend up to a higher piece climbs
+first (a move between pieces; a stroke on the same piece blends as one)."""
 MIN_HEIGHT = 0.01
 """Lowest preparation height [m] of a stroke short of time."""
 MIN_SPEED = 0.1
@@ -453,7 +460,7 @@ class Session:
         for key, value in (("time", when), ("limb", limb), ("point", aim), ("normal", normal), ("speed", speed),
                            ("height", height), ("note", index), ("piece", piece)):
             s[key].insert(position, value)
-        plan.blend_end[limb] = max(now + MIN_BLEND, when - fall)
+        plan.blend_end[limb] = max(now + max(MIN_BLEND, BLEND_SHARE * (when - now)), when - fall)
         return limb
 
     def _limb(self, due: float, piece, articulation, side: float) -> tuple[int, str | None]:
@@ -489,8 +496,14 @@ class Session:
             one = Strokes(**{k: getattr(table, k)[mine] for k in Strokes.__dataclass_fields__})
             planned = tip_paths(one, self.ready, times)[:, limb]
             end = max(self._planner.blend_end[limb], start + MIN_BLEND)
-            w = smoothstep((times - start) / (end - start))[:, None]
-            self._frames[first:cut, limb] += w * (planned - self._frames[first:cut, limb])
+            u = (times - start) / (end - start)
+            w = np.repeat(smoothstep(u)[:, None], 3, axis=1)
+            written = self._frames[first:cut, limb]
+            at_end = min(int(np.searchsorted(times, end)), len(times) - 1)
+            if (planned[at_end, 2] > written[0, 2]
+                    and np.linalg.norm(planned[at_end, :2] - written[0, :2]) > CLIMB_MOVE):
+                w[:, 2] = smoothstep(2.0 * u)  # up to a higher piece: over its edge, as tip_paths' moves climb
+            self._frames[first:cut, limb] += w * (planned - written)
             self._frames[cut:, limb] = self._frames[cut - 1, limb]
         self._upload(first)
 
