@@ -4,8 +4,8 @@ Run: ``python benchmarks/bench_live.py [--seconds 600] [--block 64] [--rate 4800
 [--mode lookahead] [--midi FILE] [--no-realtime] [--no-calibration]``. Loops the MIDI file (default examples/groove.mid) end to end for
 ``--seconds`` of audio on the null sink (its real-time clock) and prints the issue's table: xruns, p99
 compute per block as a share of the block (the producer makes a 5 ms chunk of blocks at a time; and the producer
-thread's CPU time, which the machine's other load does not stretch), look-ahead |strike − (note + latency)| p95 and its jitter
-(std), with the stats JSON.
+thread's CPU time, which the machine's other load does not stretch), the notes struck, look-ahead |strike − (note +
+latency)| p95 and its jitter (std), with the stats JSON.
 """
 
 from __future__ import annotations
@@ -68,6 +68,7 @@ def main() -> None:
     print(f"| CPU time per block p99 / block | {stats['block_cpu_s']['p99'] / stats['block_s'] * 100:.1f} % |")
     print(f"| real-time priority | {stats['realtime_priority']} |")
     print(f"| young-garbage collections (producer) | {stats['gc_s']} s |")
+    print(f"| notes struck | {stats['struck']} of {stats['notes']} |")
     print(f"| |strike − (note + latency)| p95 | {error.get('p95_abs', float('nan')) * 1e3:.2f} ms |")
     print(f"| jitter (std of that error) | {error.get('std', float('nan')) * 1e3:.2f} ms |")
     print(json.dumps({k: v for k, v in stats.items() if k != "per_note_latency_s"}, indent=1))

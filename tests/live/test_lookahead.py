@@ -41,8 +41,8 @@ def test_every_groove_note_is_struck_near_its_due_time(groove):
 def test_the_hand_reaches_the_hihat_from_the_floor_tom(groove):
     """The right hand's first hi-hat note after a floor-tom stroke (0.77 m away, 0.32 s later, due 8.655 s) lands
     within 3 ms of its due time at about its target speed, and the two soft hi-hat notes after it are struck by
-    the hi-hat (before: 12.8 ms late, the next two not struck: the blend's straight mix from the floor tom's hold
-    passed under the hi-hat's edge)."""
+    the hi-hat (before: 12.8 ms late, the next two not struck: the blend from the floor tom's hold to the plan
+    lasted 20 ms, the reference crossing 0.6 m in it)."""
     result, kit = groove
     take = result.take
     names = np.array([kit.pieces[k].name for k in take.piece])
