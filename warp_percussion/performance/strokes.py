@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CLEAR_MARGIN", "LATEST_DESCENT", "REBOUND", "SETTLE", "Footprints", "Strokes", "descent_start",
-           "preparation_height", "smoothstep", "tip_paths"]
+__all__ = ["CLEAR_MARGIN", "DESCENT_SPEED", "LATEST_DESCENT", "REBOUND", "SETTLE", "Footprints", "Strokes",
+           "descent_start", "preparation_height", "smoothstep", "tip_paths"]
 
 REBOUND = 1.0
 """Rebound speed of the reference after an impact, as a fraction of the impact speed."""
@@ -134,6 +134,9 @@ def descent_start(start: np.ndarray, end: np.ndarray, pieces: Footprints) -> np.
 LATEST_DESCENT = 0.9
 """Latest lateral fraction of a move to a lower piece at which the tip starts down to it."""
 
+DESCENT_SPEED = 8.0
+"""Fastest [m/s] a hand's planned path descends to a lower piece (the quintic's peak, 1.875 × its mean)."""
+
 _S = np.linspace(0.0, 1.0, 1025)
 """Time fractions of a move, to invert :func:`smoothstep` by interpolation."""
 
@@ -204,8 +207,9 @@ def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray, hold: dict 
             s = np.where(before, 1.0, np.where(after, 0.0, np.clip(dt0 / move, 0.0, 1.0)))
         # up to a higher piece the tip climbs in the first half of the move: it passes over the
         # higher piece's edge, never under it; down to a lower one, with the kit's footprints, it
-        # keeps its height until past those it would pass under (the piece it leaves among them)
-        # and descends from there to the impact (without them: with the move)
+        # keeps its height until past those it would pass under (the piece it leaves among them),
+        # or as long as DESCENT_SPEED allows, and descends from there to the end of a held stroke's
+        # move or a quick stroke's impact (without them: with the move)
         up = q[nxt, 2] > q[prev, 2]
         w = smoothstep(s)[:, None]
         w_height = np.where(up, smoothstep(2.0 * s), w[:, 0])
@@ -213,8 +217,10 @@ def tip_paths(strokes: Strokes, ready: np.ndarray, time: np.ndarray, hold: dict 
             lateral = np.zeros(t.shape[0])
             lateral[:-1] = np.minimum(descent_start(q[:-1], q[1:], pieces), LATEST_DESCENT)
             with np.errstate(invalid="ignore", divide="ignore"):
-                begin = np.interp(lateral, smoothstep(_S), _S)[prev] * move  # [s] after the stroke
-                down = smoothstep((dt0 - begin) / (np.where(held, move, interval) - begin))
+                end = np.where(held, move, interval)  # [s] after the stroke
+                begin = np.interp(lateral, smoothstep(_S), _S)[prev] * move
+                begin = np.clip(end - 1.875 * (q[prev, 2] - q[nxt, 2]) / DESCENT_SPEED, 0.0, begin)
+                down = smoothstep((dt0 - begin) / (end - begin))
             w_height = np.where(up, w_height, np.where(before, 1.0, np.where(after, 0.0, down)))
         base = (1.0 - w) * q[prev] + w * q[nxt]
         base[:, 2] = (1.0 - w_height) * q[prev, 2] + w_height * q[nxt, 2]
