@@ -65,6 +65,7 @@ def _under(kit, take, path, time) -> dict[str, int]:
 
 
 def test_the_notes_are_the_right_hands_on_the_pieces_asked(kit, take):
+    """The score's notes map onto the hi-hat, snare, ride and floor tom, all the right hand's, all played."""
     names = [kit.piece_names[k] for k in take.piece]
     assert names == ["hihat", "snare"] * 2 + ["ride", "tom_floor"] * 2 + ["hihat", "snare"]
     assert np.all(take.limb == 0) and np.all(take.played)
