@@ -5,7 +5,7 @@ from __future__ import annotations
 from ..bodies.kit import kit_names
 from ..live.run import LiveOptions, list_ports, run_live
 from ..live.session import MODES
-from .play import _channel
+from .play import parse_channel
 
 __all__ = ["EXAMPLE", "add_live_command", "cmd_live"]
 
@@ -55,7 +55,7 @@ def cmd_live(args) -> int:
         return 0
     options = LiveOptions(kit=args.kit, mode=args.mode, latency=args.latency, block=args.block, rate=args.rate,
                           seconds=args.seconds, audio_out=args.audio_out, midi_in=args.midi_in,
-                          midi_file=args.midi_file, channel=_channel(args.channel), osc_port=args.osc_port,
+                          midi_file=args.midi_file, channel=parse_channel(args.channel), osc_port=args.osc_port,
                           note_map=args.note_map, device=args.device, realtime=args.realtime,
                           calibrate=args.calibrate)
     run_live(options, stats_path=args.stats, out=args.out)

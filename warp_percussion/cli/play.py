@@ -17,7 +17,7 @@ from ..outputs.takes import TAKE_MARKER, TakeJob, run_takes, write_overall_summa
 from ..pipeline.play import PlayOptions, memory_estimate, prepare_take, segments
 from ..score.notelist import find_scores, read_score
 
-__all__ = ["EXAMPLE", "add_play_command", "cmd_play"]
+__all__ = ["EXAMPLE", "add_play_command", "cmd_play", "parse_channel"]
 
 log = logging.getLogger("warp_percussion")
 
@@ -66,7 +66,9 @@ def add_play_command(add_command, number, device_name) -> None:
     p.set_defaults(func=cmd_play)
 
 
-def _channel(text: str) -> int | None:
+def parse_channel(text: str) -> int | None:
+    """A ``--channel`` value (1-16 or ``all``) as the 0-based channel the score readers take (None: all);
+    shared by ``play`` and ``live``."""
     if text == "all":
         return None
     if not text.isdigit() or not 1 <= int(text) <= 16:
@@ -91,7 +93,7 @@ def _take_names(inputs: list[str]) -> list[tuple[Path, str]]:
 
 
 def cmd_play(args) -> int:
-    channel = _channel(args.channel)
+    channel = parse_channel(args.channel)
     kit = load_kit(args.kit, left_handed=args.left_handed)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
