@@ -364,11 +364,16 @@ def test_motive_file_without_units_is_refused_naming_the_key(tmp_path):
 # Damaged files: every reader names the file, the place and what it expected
 
 
+def _c3d_positions() -> np.ndarray:
+    """The markers TIP and BUTT of the small C3D [m], shape (50, 2, 3): 50 frames at 100 Hz."""
+    t = np.arange(50)[:, None] / 100.0
+    return np.stack([np.hstack([0.1 * np.sin(t), 0 * t, 1 + 0.1 * t]), np.hstack([0 * t, 0.1 * np.cos(t), 1.2 + 0 * t])], 1)
+
+
 def _c3d_bytes(tmp_path: Path, writer: str) -> bytes:
     """A small valid float C3D (markers TIP and BUTT in mm, 50 frames at 100 Hz) as bytes, written by our writer
     or by ezc3d."""
-    t = np.arange(50)[:, None] / 100.0
-    positions = np.stack([np.hstack([0.1 * np.sin(t), 0 * t, 1 + 0.1 * t]), np.hstack([0 * t, 0.1 * np.cos(t), 1.2 + 0 * t])], 1)
+    positions = _c3d_positions()
     path = tmp_path / f"good-{writer}.c3d"
     if writer == "ours":
         write_c3d(path, MarkerCapture(100.0, ("TIP", "BUTT"), positions))
@@ -436,7 +441,9 @@ def test_damaged_c3d_is_refused_naming_the_place(tmp_path, name, damage, message
     header pointers past the end, a frame range that runs backwards, a parameter record pointing back, a label
     used twice, point data cut short: one UserError naming the file and the field. The undamaged file reads."""
     good = _c3d_bytes(tmp_path, writer)
-    assert read_c3d(tmp_path / f"good-{writer}.c3d").labels == ("TIP", "BUTT")
+    capture = read_c3d(tmp_path / f"good-{writer}.c3d")
+    assert capture.labels == ("TIP", "BUTT") and capture.rate == 100.0
+    np.testing.assert_allclose(capture.positions, _c3d_positions(), atol=1e-6)  # float32 mm, read back in m
     path = tmp_path / f"{name}.c3d"
     path.write_bytes(damage(good))
     with pytest.raises(UserError) as error:
