@@ -206,11 +206,16 @@ def _touched(time: np.ndarray, table, shape: tuple) -> np.ndarray:
     at 8 m/s against 4 ms frames) can fall between two; the error read :data:`PHASE_LEAD` ahead would
     then be the rebound's (the strikes sweep's first variant: +3 cm on the command at its impact, and
     no strike)."""
-    out = np.zeros(shape, bool)
-    step = time[1] - time[0]
-    for v, hand, onset, duration in table[["variant", "hand", "time", "duration"]].itertuples(index=False):
-        out[v, (time >= onset) & (time < onset + duration + step), hand] = True
-    return out
+    variant, hand = table["variant"].to_numpy(np.int64), table["hand"].to_numpy(np.int64)
+    onset = table["time"].to_numpy(np.float64)
+    end = onset + table["duration"].to_numpy(np.float64) + (time[1] - time[0])
+    # each strike's frames [first, last) in the sorted frame times, marked at once by a difference array
+    first = np.searchsorted(time, onset, side="left")
+    last = np.maximum(np.where(np.isnan(end), first, np.searchsorted(time, end, side="left")), first)
+    count = np.zeros((shape[0], shape[1] + 1, shape[2]), np.int64)
+    np.add.at(count, (variant, first, hand), 1)
+    np.add.at(count, (variant, last, hand), -1)
+    return np.cumsum(count[:, :-1], axis=1) > 0
 
 
 def _worst_speed_errors(table, variant_count: int) -> np.ndarray:
