@@ -49,6 +49,7 @@ def test_the_recorded_tilt_is_the_same_bits_however_the_batch_is_split(device):
     """Four variants on one thread and on two: the same tilt recording."""
     one = _run(plate(), variants=4, thread_count=1)[1].recording["tilt"]
     two = _run(plate(), variants=4, thread_count=2)[1].recording["tilt"]
+    assert one.shape[0] == 4 and np.abs(one[:, :, 0, 0]).max(axis=1).min() > 0.02  # every variant swung
     np.testing.assert_array_equal(one, two)
 
 
