@@ -46,10 +46,13 @@ __all__ = [
     "PIECE_SOUNDS",
     "PieceSound",
     "ZONES",
+    "force_rate_of_change",
+    "glide_coefficient",
     "load_piece_sound",
     "pan_from_positions",
     "piece_signal",
     "render_kit",
+    "wire_noise",
 ]
 
 KIT_GAIN = 0.0125
@@ -461,7 +464,7 @@ def piece_signal(sound: PieceSound, strikes: KitStrikes, rows: np.ndarray, *, sa
 
     signal = channel(0, np.arange(bank.mode_count))
     if sound.click > 0:
-        for start, change in zip(*_force_rate_of_change(onset, force, strikes.force_rate, sample_rate)):
+        for start, change in zip(*force_rate_of_change(onset, force, strikes.force_rate, sample_rate)):
             stop = min(start + change.shape[0], sample_count)
             signal[start:stop] += sound.click * change[: stop - start]
     if sound.wires > 0 and bank.readout.shape[0] > 1:
@@ -506,7 +509,7 @@ def _glide(sound, modes, gain, onset_block, force, force_rate, block_count, samp
     pole = bank.poles()[batter]
     drive = np.abs(contact_spectrum(pole, force, force_rate))  # |F̂(ω)|: a long contact drives high modes less
     amplitude = np.abs(gain[:, batter]) * drive / (bank.modal_mass[batter] * np.abs(pole))
-    coefficient = _glide_coefficient(sound)
+    coefficient = glide_coefficient(sound)
     fade = np.exp(-2.0 * BLOCK / (sample_rate * bank.decay_time[batter]))
     span = min(int(math.ceil(math.log(1e-12) / math.log(fade.max()))), block_count)
     course = (modes.glide_weight[batter] * 0.5 * amplitude**2) @ _powers(fade, span).T.real  # (strikes, span)
@@ -520,7 +523,7 @@ def _glide(sound, modes, gain, onset_block, force, force_rate, block_count, samp
     return level[np.maximum.accumulate(np.where(changes, np.arange(block_count), 0))]
 
 
-def _glide_coefficient(sound: PieceSound) -> float:
+def glide_coefficient(sound: PieceSound) -> float:
     """``glide · E h / (4 T π R²)`` [1]: the glide ``δ`` per unit ``∫|∇w|² dA`` of the batter head (its
     tension ``T`` as tuned with its air)."""
     head = sound.head
@@ -528,7 +531,7 @@ def _glide_coefficient(sound: PieceSound) -> float:
     return sound.glide * MYLAR_STIFFNESS / (4.0 * tension * math.pi * head.radius**2)
 
 
-def _force_rate_of_change(onset, force, force_rate, sample_rate) -> tuple[np.ndarray, np.ndarray]:
+def force_rate_of_change(onset, force, force_rate, sample_rate) -> tuple[np.ndarray, np.ndarray]:
     """``dF/dt`` [N/s] of the strikes' forces at the audio rate: differences of each audio sample's
     exact mean of the sample-and-hold force. Returns each strike's first audio sample ``⌊onset · fs⌋``,
     shape (k,) int, and its samples from there, shape (k, span)."""
@@ -557,12 +560,12 @@ def _wires(sound: PieceSound, snare_side: np.ndarray, sample_rate: float) -> np.
     acceleration = np.diff(velocity, prepend=0.0) * sample_rate
     envelope = signal.lfilter([smooth], [1.0, smooth - 1.0], np.abs(np.stack([velocity, acceleration])), axis=1)
     drive = envelope[0] * np.maximum(1.0 - sound.wire_gate / np.maximum(envelope[1], 1e-30), 0.0)
-    noise = _wire_noise(sound.name, sound.wire_band, float(sample_rate))
+    noise = wire_noise(sound.name, sound.wire_band, float(sample_rate))
     return sound.wires * drive * np.resize(noise, drive.shape[0])
 
 
 @functools.lru_cache(maxsize=16)
-def _wire_noise(name: str, band: tuple[float, float], sample_rate: float) -> np.ndarray:
+def wire_noise(name: str, band: tuple[float, float], sample_rate: float) -> np.ndarray:
     """:data:`WIRE_NOISE` seconds of unit-variance noise band-passed to ``band`` [Hz] (2nd-order
     Butterworth), seeded by the piece's name and repeated along the take (inaudible under the rattle's envelope)."""
     from scipy import signal

@@ -30,9 +30,9 @@ from .kit import (
     KIT_GAIN,
     KitStrikes,
     PieceSound,
-    _force_rate_of_change,
-    _glide_coefficient,
-    _wire_noise,
+    force_rate_of_change,
+    glide_coefficient,
+    wire_noise,
 )
 from .mix import pan_gains
 from .modalbank import BLOCK, contact_integrals
@@ -115,12 +115,12 @@ class _PieceStream:
                                  for c in range(CLOSURE_STEPS + 1)})
         self.batter = np.flatnonzero(modes.glide_weight[order] > 0) if sound.glide > 0 and sound.head else np.zeros(0, int)
         if self.batter.size:
-            self.glide_coefficient = _glide_coefficient(sound)
+            self.glide_coefficient = glide_coefficient(sound)
             self.glide_weight = modes.glide_weight[order][self.batter]
             self.fade = np.exp(-2.0 * BLOCK / (sample_rate * self.decay_time[self.batter]))
         self.wired = sound.wires > 0 and self.channels > 1
         if self.wired:
-            self.noise = _wire_noise(sound.name, sound.wire_band, float(sample_rate))
+            self.noise = wire_noise(sound.name, sound.wire_band, float(sample_rate))
             self.smooth = 1.0 - math.exp(-1.0 / (0.001 * sample_rate))
         glides = range(int(np.rint(GLIDE_MAX / GLIDE_STEP)) + 1) if self.batter.size else [0]
         self.tables = {(level, glide): np.exp(np.outer(self._poles(level, glide), np.arange(BLOCK + 1) / self.rate))
@@ -201,7 +201,7 @@ class _PieceStream:
         inject = max(end, now)
         self._event(inject, "amplitude", coefficient * total * np.exp(pole * (inject / rate - onset)))
         if self.sound.click > 0:
-            first, change = _force_rate_of_change(strikes.time[i : i + 1], strikes.force[i : i + 1], fr, rate)
+            first, change = force_rate_of_change(strikes.time[i : i + 1], strikes.force[i : i + 1], fr, rate)
             start = int(first[0])
             click = self.sound.click * scale * change[0, max(now - start, 0):]
             direct = np.zeros((self.channels, click.shape[0]))
