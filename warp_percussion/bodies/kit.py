@@ -333,9 +333,6 @@ def _kit_from_dict(data: dict, path: Path, overrides: dict) -> Kit:
                source=where, sticking=_sticking(data.get("sticking", {}), f"{where}: sticking", pieces))
 
 
-_STICKING_TIMES = ("min_interval", "double_interval", "foot_interval", "far", "travel_speed")
-
-
 def _sticking(spec, where: str, pieces: tuple[Piece, ...]) -> Sticking:
     """The ``[sticking]`` table: :class:`Sticking`'s fields, every value checked against the kit's pieces."""
     if not isinstance(spec, dict):
@@ -347,7 +344,8 @@ def _sticking(spec, where: str, pieces: tuple[Piece, ...]) -> Sticking:
     lead = spec.get("lead_hand", Sticking.lead_hand)
     if lead not in HANDS:
         raise UserError(f"{where}.lead_hand: expected one of {', '.join(HANDS)}, got {lead!r}")
-    times = {k: _number(spec, k, getattr(Sticking, k), where, positive=True) for k in _STICKING_TIMES}
+    times = {f.name: _number(spec, f.name, f.default, where, positive=True)  # its numbers (as the speed map's)
+             for f in fields(Sticking) if f.type == "float"}
     if times["double_interval"] > times["min_interval"]:
         raise UserError(f"{where}.double_interval: expected at most min_interval ({times['min_interval']} s), "
                         f"got {times['double_interval']}")
