@@ -17,6 +17,7 @@ sample when that block has begun.
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -213,9 +214,8 @@ class _PieceStream:
             self._event(max(int(math.ceil(choke * rate / BLOCK)) * BLOCK, now), "choke", None)
 
     def _event(self, sample: int, kind: str, payload) -> None:
-        self.count += 1
-        self.events.append((sample, self.count, kind, payload))
-        self.events.sort(key=lambda e: (e[0], e[1]))
+        self.count += 1  # unique: the order of two events at one sample (tuples never compare past it)
+        bisect.insort(self.events, (sample, self.count, kind, payload))
 
     def _energy_at(self, now: int, sample: int) -> np.ndarray:
         """The glide energies at ``sample``'s block (from stream sample ``now``) with the kicks pending before it."""
