@@ -195,7 +195,7 @@ class _PieceStream:
         if n.size:  # v(n) = Re Σ readout c (D_k e^{s τ} − F_k / s), τ = n / fs − onset in force sample k
             k = np.minimum(((n / rate - onset) * fr).astype(np.int64), window - 1)
             table = self.tables[level, glide]  # e^{s j / fs}: e^{s τ} from the first sample's
-            grow = np.exp(pole * (n[0] / rate - onset))[None, :] * _powers(table, n.size)
+            grow = np.exp(pole * (n[0] / rate - onset))[None, :] * _table_powers(table, n.size)
             z = coefficient * partial[k] * grow
             hold = (self.readout @ (coefficient / pole)).real  # (channels,)
             self._direct(n[0], (z @ self.readout.T).real.T - hold[:, None] * force[k][None, :])
@@ -302,8 +302,9 @@ class _PieceStream:
         return self.sound.wires * drive * noise
 
 
-def _powers(table: np.ndarray, count: int) -> np.ndarray:
-    """``e^{s j / fs}`` for ``j < count`` from a state's table (modes, BLOCK + 1), shape (count, modes)."""
+def _table_powers(table: np.ndarray, count: int) -> np.ndarray:
+    """``e^{s j / fs}`` for ``j < count`` from a state's table (modes, BLOCK + 1), shape (count, modes)
+    (not :func:`~.modalbank._powers`'s doubling, which rounds differently)."""
     out = np.empty((count, table.shape[0]), np.complex128)
     step = np.ones(table.shape[0], np.complex128)
     for first in range(0, count, BLOCK):
