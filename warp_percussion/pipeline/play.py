@@ -386,12 +386,17 @@ def _plate_holds(takes: list[TakeNotes], take: np.ndarray, start: np.ndarray, op
     not felt); (inf, inf) for none."""
     holds = np.full((take.shape[0], kit.piece_count, 2), np.inf, np.float32)
     begin = start - options.warmup
-    for k in np.unique(take):  # a loop over the batch's takes
+    for k in np.unique(take):  # a loop over the batch's takes; their segments and chokes at once
         chokes = takes[k].chokes
         mine = np.flatnonzero(take == k)
-        for j in np.flatnonzero(chokes.held)[::-1]:  # a loop over its chokes, the first written last
-            on = mine[(chokes.start[j] < begin[mine] + options.duration) & (chokes.until[j] > begin[mine])]
-            holds[on, chokes.piece[j]] = np.stack([chokes.start[j] - begin[on], chokes.until[j] - begin[on]], axis=1)
+        held = np.flatnonzero(chokes.held)
+        overlap = ((chokes.start[held][None] < begin[mine, None] + options.duration)
+                   & (chokes.until[held][None] > begin[mine, None]))
+        seg, j = np.nonzero(overlap)  # by segment, then choke in grab order
+        piece = chokes.piece[held[j]]
+        first = np.unique(seg * kit.piece_count + piece, return_index=True)[1]  # each plate's first choke
+        on, j, piece = mine[seg[first]], held[j[first]], piece[first]
+        holds[on, piece] = np.stack([chokes.start[j] - begin[on], chokes.until[j] - begin[on]], axis=1)
     return holds
 
 
