@@ -54,7 +54,9 @@ def test_pieces_on_the_left_are_louder_on_the_left(take):
     assert checked >= 3
     hihat = np.array([str(x) == "hihat" for x in result.strikes["piece"]])
     gap = np.array([np.min(np.abs(np.delete(times, i) - t), initial=np.inf) for i, t in enumerate(times)])
-    for t in times[hihat & (gap > 0.1)]:  # the hi-hat with no other strike 100 ms either side
+    alone = times[hihat & (gap > 0.1)]
+    assert alone.size >= 2, alone
+    for t in alone:  # the hi-hat with no other strike 100 ms either side
         window = audio.mix[int(t * fs) : int((t + 0.02) * fs)].astype(np.float64)
         left, right = np.sqrt(np.mean(window**2, axis=0))
         assert left > right, (t, left, right)
@@ -68,7 +70,9 @@ def test_open_hihat_notes_open_the_pedal(take):
     hihat = np.array([str(x) == "hihat" for x in s["piece"]])
     strikes, _, _ = strike_sounds(s, result.strike_force, result.force_rate, kit)
     np.testing.assert_array_equal(strikes.closure, hihat.astype(float))
-    articulation = np.where(hihat & (np.arange(hihat.size) % 2 == 0), "open", "closed").astype(object)
+    even = np.arange(hihat.size) % 2 == 0
+    assert (hihat & even).sum() >= 2 and (hihat & ~even).sum() >= 2  # open and closed hi-hat strikes both
+    articulation = np.where(hihat & even, "open", "closed").astype(object)
     strikes, _, _ = strike_sounds(s, result.strike_force, result.force_rate, kit, articulation=articulation)
     np.testing.assert_array_equal(strikes.closure, (hihat & (articulation != "open")).astype(float))
 
