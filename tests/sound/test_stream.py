@@ -29,9 +29,13 @@ def _strikes(seed=1, count=14):
                       closure=np.where(piece == 2, rng.choice([0.0, 0.5, 1.0], count), 0.0), choke=choke)
 
 
+def _rows(s: KitStrikes, rows: slice) -> KitStrikes:
+    return KitStrikes(**{k: getattr(s, k)[rows] for k in ("piece", "time", "force", "radius", "angle", "speed",
+                                                            "zone", "closure", "choke")}, force_rate=s.force_rate)
+
+
 def _one(s: KitStrikes, i: int) -> KitStrikes:
-    return KitStrikes(**{k: getattr(s, k)[i : i + 1] for k in ("piece", "time", "force", "radius", "angle", "speed",
-                                                                  "zone", "closure", "choke")}, force_rate=s.force_rate)
+    return _rows(s, slice(i, i + 1))
 
 
 def _stream(stream, strikes, samples, rng, ahead=500):
@@ -92,8 +96,12 @@ def test_snapshot_restores_the_same_samples(kit):
     stream = KitStream(sounds, pan, sample_rate=RATE)
     for i in range(6):
         stream.add(_one(strikes, i))
-    stream.render(int(strikes.time[3] * RATE))
+    start = int(strikes.time[3] * RATE)
+    stream.render(start)
     saved = stream.snapshot()
     first = stream.render(20000)
     stream.restore(saved)
     assert np.array_equal(stream.render(20000), first)
+    offline = render_kit(_rows(strikes, slice(0, 6)), sounds, pan, duration=(start + 20000) / RATE + 0.01, sample_rate=RATE).mix[start:]
+    peak = np.abs(offline[:20000]).max()
+    assert peak > 0.01 and np.abs(first - offline[:20000]).max() < 1e-3 * peak  # what it replays is the sound
