@@ -97,6 +97,7 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
     mat_hp_int = wp.types.matrix(shape=(hands, pieces), dtype=int)
     mat_p4 = wp.types.matrix(shape=(pieces, 4), dtype=float)
     mat_p2 = wp.types.matrix(shape=(pieces, 2), dtype=float)
+    mat_hp3 = wp.types.matrix(shape=(hands * pieces, 3), dtype=float)  # a vec3 per (hand, piece): row hand·pieces + p
     head_travel = HEAD_TRAVEL if coupled else 0.0
     fk = funcs.forward_kinematics
     stick_point = funcs.stick_point
@@ -233,6 +234,8 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                 normal_forces = mat_hp()  # each piece's force on each tip along its normal
                 rim_touched = mat_hp_int()
                 depths = mat_hp()  # each tip's penetration of each piece (> 0 in contact)
+                locals_ = mat_hp3()  # each tip centre in each close piece's coordinates (its side's)
+                normals = mat_hp3()  # each close piece's normal (its side's) [-]
                 contact_polar = mat_h2()  # (r, θ) on the head under each tip (coupled)
                 near = int(0)
                 for hand in range(wp.static(hands)):
@@ -256,6 +259,8 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                                 for i in range(wp.static(n)):
                                     tip_velocity = tip_velocity + jac_t[i] * qd[i]
                                 normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
+                                locals_[wp.static(hand * pieces + p)] = local
+                                normals[wp.static(hand * pieces + p)] = normal
                                 if wp.static(swing):
                                     arm = tip - tip_r * normal - drum_center[v, p]  # from the plate's centre
                                     tip_velocity = tip_velocity - plate_surface_velocity(drum_frame[v, p], plates[p],
@@ -406,18 +411,13 @@ def step_kernel(topology: Topology, mode: str, *, coupled: bool = False, pieces:
                                                   press, polar[0], polar[1])
                     for hand in range(wp.static(hands)):
                         for p in range(wp.static(pieces)):
-                            if close[hand, p] == 1:
-                                tip = tips[hand]
-                                axes = drum_frame[v, p]
-                                if wp.static(swing):
-                                    axes = plate_axes(axes, plates[p], plate_inertia[v, p])
-                                frame, local = piece_side(axes, drum_center[v, p], tip, two_sided[v, p])
-                                normal = wp.vec3(frame[2, 0], frame[2, 1], frame[2, 2])
+                            if close[hand, p] == 1:  # the contact pass's tip, side and coordinates
                                 track_strike(
                                     event_io, event_count_io, event_overflow_io, tracker_io, force_window_io, v,
                                     hand, p, pieces, time, sub_dt, force_rate, merge_gap,
-                                    normal_forces[hand, p], rim_touched[hand, p], local,
-                                    tip - tip_radius[v, hand] * normal, approach[hand, p],
+                                    normal_forces[hand, p], rim_touched[hand, p], locals_[wp.static(hand * pieces + p)],
+                                    tips[hand] - tip_radius[v, hand] * normals[wp.static(hand * pieces + p)],
+                                    approach[hand, p],
                                     depths[hand, p],
                                 )
                     if wp.static(swing):
