@@ -36,6 +36,8 @@ from .shapes import (
     playback,
     playback_at,
     rim_mesh,
+    take_motion,
+    take_strike_table,
 )
 
 __all__ = [
@@ -181,9 +183,7 @@ def render_take(result, kit, path, *, fps: float = DEFAULT_ANIMATION_FPS, size: 
     path = Path(path)
     if path.suffix.lower() != ".mp4":
         raise UserError(f"{str(path)!r}: a take's video is an .mp4")
-    m = result.motion
-    if m is None or "body_pos" not in m:
-        raise UserError("a take's video needs its motion: play it with a motion rate")
+    take_motion(result, "video")
     scene = _take_scene(result, kit, fps, size)
     try:
         atomic_write_path(path, lambda tmp: _write_animation(scene, tmp, ".mp4", audio=audio))
@@ -194,13 +194,9 @@ def render_take(result, kit, path, *, fps: float = DEFAULT_ANIMATION_FPS, size: 
 
 def _take_scene(result, kit, fps: float, size: tuple[int, int]) -> _Scene:
     """The off-screen scene of a played take with its motion: the kit, its plates swinging, the drummer."""
-    import pandas as pd
-
-    m, s = result.motion, result.strikes
-    strikes = pd.DataFrame({"variant": 0, "time": s["time"] - m["time"][0], "peak_force": s["peak_force"],
-                            "world_x": s["x"], "world_y": s["y"], "world_z": s["z"]})
+    m = result.motion
     time = m["time"] - m["time"][0]
-    view = _TakeView(drums=[kit.drums()], characters=[kit.character], strikes=strikes,
+    view = _TakeView(drums=[kit.drums()], characters=[kit.character], strikes=take_strike_table(result),
                      trajectories={"time": time, **{f: m[f][None] for f in ("body_pos", "body_rot", "tip", "tip_ref",
                                                                               "tilt")}})
     return _Scene(view, [0], playback(time, fps=fps), size, offscreen=True)

@@ -35,6 +35,8 @@ __all__ = [
     "rotation_to_axis",
     "solid_mesh",
     "strike_frames",
+    "take_motion",
+    "take_strike_table",
     "torus_mesh",
 ]
 
@@ -310,3 +312,27 @@ COLORS = {
     "reference_path": (0.85, 0.20, 0.75),
 }
 """Display colours (linear RGB in [0, 1]) of each kind of geometry, the same in USD and renders."""
+
+
+def take_motion(result, what: str) -> dict:
+    """A played take's recorded motion (:class:`~warp_percussion.pipeline.play.TakeResult`'s ``motion``),
+    for ``what`` (the output that needs it, for the message).
+
+    Raises:
+        UserError: The take was played without its motion recorded.
+    """
+    m = result.motion
+    if m is None or "body_pos" not in m:
+        raise UserError(f"a take's {what} needs its motion: play it with a motion rate")
+    return m
+
+
+def take_strike_table(result):
+    """A played take's strikes as a one-variant run's strike table (``variant`` 0, ``time`` from the motion's
+    first frame, ``world_x/y/z``): what the stage and the render read."""
+    import pandas as pd
+
+    m, s = result.motion, result.strikes
+    return pd.DataFrame({"variant": 0, "time": s["time"] - m["time"][0], "duration": s["duration"],
+                         "peak_force": s["peak_force"], "world_x": s["x"], "world_y": s["y"], "world_z": s["z"],
+                         "piece": s["piece"].astype(str), "limb": s["limb"], "impact_speed": s["impact_speed"]})

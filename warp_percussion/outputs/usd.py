@@ -70,6 +70,8 @@ from .shapes import (
     rotation_to_axis,
     solid_mesh,
     strike_frames,
+    take_motion,
+    take_strike_table,
 )
 
 __all__ = [
@@ -299,15 +301,12 @@ def export_take_usd(result, kit, path, *, fps: float = DEFAULT_FPS) -> Path:
     Raises:
         UserError: Bad suffix, or a take played without its motion recorded.
     """
-    import pandas as pd
     from pxr import UsdGeom, Vt
 
     path = Path(path)
     if path.suffix not in USD_SUFFIXES:
         raise UserError(f"{str(path)!r}: expected a file ending in {', '.join(USD_SUFFIXES)}")
-    m = result.motion
-    if m is None or "body_pos" not in m:
-        raise UserError("a take's USD stage needs its motion: play it with a motion rate")
+    m = take_motion(result, "USD stage")
     frames = playback(m["time"], fps=fps)
     stage = _new_stage(frames)
     UsdGeom.Scope.Define(stage, "/World/Kit")
@@ -321,11 +320,7 @@ def export_take_usd(result, kit, path, *, fps: float = DEFAULT_FPS) -> Path:
     UsdGeom.Scope.Define(stage, "/World/Drummer")
     _author_bodies(stage, "/World/Drummer", kit.character, frames.positions(m["body_pos"], axis=0),
                    frames.rotations(m["body_rot"], axis=0), samples)
-    s = result.strikes
-    table = pd.DataFrame({"variant": 0, "time": s["time"] - m["time"][0], "duration": s["duration"],
-                          "peak_force": s["peak_force"], "world_x": s["x"], "world_y": s["y"], "world_z": s["z"],
-                          "piece": s["piece"].astype(str), "limb": s["limb"], "impact_speed": s["impact_speed"]})
-    _author_strikes(stage, "/World/Strikes", table, 0, frames)
+    _author_strikes(stage, "/World/Strikes", take_strike_table(result), 0, frames)
     _save(_sampled_layer(stage, samples, frames.frame_count), path)
     return path
 
