@@ -22,6 +22,7 @@ loop may do a step's planning and sounding ahead (:meth:`Session.prepare`) while
 
 from __future__ import annotations
 
+import bisect
 import copy
 import math
 from dataclasses import dataclass, field, replace
@@ -385,9 +386,9 @@ class Session:
         if not (isinstance(time, (int, float)) and math.isfinite(time)):
             raise UserError(f"time: expected seconds, got {time!r}")
         plan = self._planner
-        plan.queued.append((float(time), plan.order, int(note), int(velocity), int(piece), articulation))
+        # in order of arrival; ``order`` is unique, so tuples never compare past it
+        bisect.insort(plan.queued, (float(time), plan.order, int(note), int(velocity), int(piece), articulation))
         plan.order += 1
-        plan.queued.sort()
 
     def _plan(self) -> None:
         """Plan the notes that have arrived by the clock, apply placements due, rewrite the reference."""
