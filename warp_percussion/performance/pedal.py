@@ -84,11 +84,12 @@ class HiHatPedal:
         c, s = np.cos(a), np.sin(a)  # a turn about +y: x' = x cos + z sin, z' = -x sin + z cos
         return self.hinge + np.concatenate([x * c + z * s, np.broadcast_to(y, c.shape), -x * s + z * c], axis=-1)
 
-    def follow(self, pedal_time, pedal_value, time) -> np.ndarray:
-        """The footboard angle [rad] at ``time`` [s] (f,) that follows the recorded pedal: each CC4
+    @staticmethod
+    def smoothed(pedal_time, pedal_value) -> tuple[np.ndarray, np.ndarray]:
+        """The recorded pedal as :meth:`follow` reads it: grid times [s] and the CC4 value there, each
         event's value held to the next (the first one's before it), smoothed by a Gaussian of σ
-        :data:`SMOOTHING`, as an angle. ``pedal_time`` (m,) [s] sorted, ``pedal_value`` (m,) 0..127, m ≥ 1."""
-        time = np.asarray(time, np.float64)
+        :data:`SMOOTHING`. ``pedal_time`` (m,) [s] sorted, ``pedal_value`` (m,) 0..127, m ≥ 1. A take's
+        curve: compute it once and pass it to :meth:`hold` for each of its batches."""
         pedal_time, value = np.asarray(pedal_time, np.float64), np.asarray(pedal_value, np.float64)
         half = int(np.ceil(4.0 * SMOOTHING / _GRID))
         # the grid spans the events alone (the curve is flat beyond), so a time's angle does not depend on
@@ -100,12 +101,19 @@ class HiHatPedal:
         mean = np.diff(integral[before] + value[before] * (edges - pedal_time[before])) / _GRID
         kernel = np.exp(-0.5 * (np.arange(-half, half + 1) * _GRID / SMOOTHING) ** 2)
         smooth = np.convolve(np.pad(mean, half, mode="edge"), kernel / kernel.sum(), mode="valid")
-        return self.angle(np.interp(time, 0.5 * (edges[1:] + edges[:-1]), smooth))
+        return 0.5 * (edges[1:] + edges[:-1]), smooth
 
-    def hold(self, score, time) -> dict | None:
+    def follow(self, pedal_time, pedal_value, time, smoothed=None) -> np.ndarray:
+        """The footboard angle [rad] at ``time`` [s] (f,) that follows the recorded pedal (:meth:`smoothed`,
+        or its result ``smoothed`` where given), as an angle."""
+        grid, smooth = smoothed or self.smoothed(pedal_time, pedal_value)
+        return self.angle(np.interp(np.asarray(time, np.float64), grid, smooth))
+
+    def hold(self, score, time, smoothed=None) -> dict | None:
         """Where the footboard's toe waits between strokes at ``time`` [s] (f,), for
         :func:`~warp_percussion.performance.strokes.tip_paths`: ``{limb: (f, 3) points [m]}`` following
-        ``score``'s recorded pedal, or None where the score records none."""
+        ``score``'s recorded pedal (``smoothed``: its :meth:`smoothed` curve, computed here if not given),
+        or None where the score records none."""
         if not score.pedal_time.size:
             return None
-        return {self.limb: self.toe_point(self.follow(score.pedal_time, score.pedal_value, time))}
+        return {self.limb: self.toe_point(self.follow(score.pedal_time, score.pedal_value, time, smoothed))}

@@ -421,6 +421,9 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
     ready = ready_points(kit)
     pedal = HiHatPedal.of(kit)  # the left foot follows a score's recorded hi-hat pedal between its strokes
     pieces = Footprints.of(kit, float(tip_radius[:2].max()))  # what a hand moving down keeps its height over
+    # each take's smoothed pedal, once: the same for every batch and pass
+    pedals = [HiHatPedal.smoothed(t.score.pedal_time, t.score.pedal_value) if pedal and t.score.pedal_time.size
+              else None for t in takes]
     frames = int(round(options.duration * REFERENCE_RATE)) + 2
     local_time = np.arange(frames) / REFERENCE_RATE - options.warmup  # relative to the window start
     learned = [_Corrections.start(t.count) for t in takes]
@@ -444,7 +447,7 @@ def play(takes: list[TakeNotes], kit: Kit, options: PlayOptions = PlayOptions(),
                 for k in np.unique(seg_take[rows]):  # a loop over the batch's takes; their segments at once
                     mine = np.flatnonzero(seg_take[rows] == k)
                     times = (seg_start[rows[mine], None] + local_time[None, :]).ravel()
-                    hold = pedal.hold(takes[k].score, times) if pedal else None
+                    hold = pedal.hold(takes[k].score, times, pedals[k]) if pedal else None
                     paths[mine] = tip_paths(planned[k], ready, times, hold, pieces).reshape(mine.shape[0], frames, -1, 3)
                 out = runner.play(paths, _plate_holds(takes, seg_take[rows], seg_start[rows], options, kit),
                                   progress=report)
