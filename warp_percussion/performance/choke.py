@@ -95,9 +95,9 @@ def plan_chokes(score: Score, kit: Kit, piece: np.ndarray, note_piece: np.ndarra
         reach = kit.reachable(np.maximum(piece, 0), centre)
         hands = np.array([_preferred(kit.pieces[k].reported, centre[j, 1], LIMBS.index(kit.sticking.lead_hand))
                           if plate[j] else (RIGHT_HAND, LEFT_HAND) for j, k in enumerate(piece)], np.int64).reshape(c, 2)
+        strokes = np.flatnonzero(note_limb >= 0)
         for choice in (1, 0):  # the first choice last, so that it wins where both are free
             hand = hands[:, choice]
-            strokes = np.flatnonzero(note_limb >= 0)
             near = _next_after(note_limb[strokes], score.time[strokes], hand, start - CHOKE_FREE, "left")
             busy = near >= 0
             busy[busy] = score.time[strokes[near[busy]]] <= start[busy] + CHOKE_FREE
