@@ -284,9 +284,13 @@ def test_a_corpus_on_ray_writes_the_tables_a_local_run_writes(tmp_path):
         for table in ("notes.parquet", "strikes.parquet"):
             pd.testing.assert_frame_equal(pd.read_parquet(runs["local"] / take / table),
                                           pd.read_parquet(runs["ray"] / take / table))
+    written = {p: p.stat().st_mtime_ns for p in runs["local"].rglob("*") if p.is_file()}
     again = subprocess.run([sys.executable, "-m", "warp_percussion.cli", "--quiet", "play", str(corpus), "--out",
                             str(runs["local"]), "--resume"], capture_output=True, text=True, cwd=ROOT)
     assert again.returncode == 0 and "2 take(s)" in again.stdout and "one:" not in again.stdout
+    for take in ("one", "a/two"):  # each take's folder left as it was: not played again
+        kept = {p: t for p, t in written.items() if p.is_relative_to(runs["local"] / take)}
+        assert kept and {p: p.stat().st_mtime_ns for p in (runs["local"] / take).rglob("*") if p.is_file()} == kept
 
 
 def test_take_video_has_every_frame_and_the_takes_sound(tmp_path, kit, groove_notes):
